@@ -1,0 +1,18 @@
+# Project-wide target settings: warnings as errors on fovea's own code, sanitizer and assert switches.
+
+add_library(fovea_warnings INTERFACE)
+target_compile_options(fovea_warnings INTERFACE -Wall -Wextra -Wpedantic -Werror)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^arm" AND NOT CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
+  # GCC notes an ABI change of parameter passing on 32-bit ARM that does not concern a self-contained binary.
+  target_compile_options(fovea_warnings INTERFACE -Wno-psabi)
+endif()
+
+add_library(fovea_options INTERFACE)
+if(FOVEA_ASSERTS)
+  target_compile_definitions(fovea_options INTERFACE FOVEA_ENABLE_ASSERTS=1)
+endif()
+
+# Adds the project's warnings and switches to a target of our own (never to imported ones).
+function(fovea_target target)
+  target_link_libraries(${target} PRIVATE fovea_warnings fovea_options)
+endfunction()

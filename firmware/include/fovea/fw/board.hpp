@@ -1,0 +1,54 @@
+// Board definitions: which cameras a board has, how they are mounted, what runs on each. Loaded from JSON data.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/hal/json.hpp"
+
+namespace fovea::fw {
+
+/// Where a camera sits on the robot: position in the WPILib robot frame (X forward, Y left, Z up) in metres and
+/// orientation as WPILib roll, pitch, yaw in degrees (a camera tilted up has a negative pitch).
+struct CameraMount {
+  double x_m = 0, y_m = 0, z_m = 0;
+  double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;
+};
+
+struct BoardCamera {
+  std::string name;      ///< the board's name for it, used in topics and logs
+  std::string backend;   ///< "sim", "replay", "v4l2", "libcamera"
+  std::string identity;  ///< physical identity: a /dev/v4l/by-path name, a libcamera id, "sim:<name>"
+  int width_px = 0;
+  int height_px = 0;
+  double fps = 0;
+  double hfov_deg = 0;      ///< horizontal field of view for an uncalibrated camera (0: use `calibration`)
+  std::string calibration;  ///< calibration file, relative to the board file (empty: derive from hfov_deg)
+  CameraMount mount;
+  std::vector<std::string> pipelines;  ///< "tags", "note", "sfm"
+};
+
+struct Board {
+  std::string name;
+  std::string description;
+  std::string arch;    ///< "any", "arm64", "armhf"
+  std::string layout;  ///< field layout file, or "builtin:<name>"
+  std::string origin;  ///< where it was read from (a path, or "builtin:<name>")
+  std::vector<BoardCamera> cameras;
+};
+
+/// Parses and validates a board document; errors name `origin` and the JSON path of the fault.
+[[nodiscard]] Expected<Board> parseBoard(const hal::json::Json& document, std::string_view origin);
+
+/// Reads a board file.
+[[nodiscard]] Expected<Board> loadBoard(const std::string& path);
+
+/// A board compiled into the binary ("host-sim"), so fovea runs without any files.
+[[nodiscard]] Expected<Board> builtinBoard(std::string_view name);
+
+/// Names of the boards compiled into the binary.
+[[nodiscard]] std::vector<std::string_view> builtinBoardNames();
+
+}  // namespace fovea::fw

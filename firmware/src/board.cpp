@@ -1,0 +1,160 @@
+// Board file parsing and validation: every rejected value is reported with its file and JSON path.
+#include "fovea/fw/board.hpp"
+
+#include <algorithm>
+#include <array>
+#include <set>
+
+#include "embedded_boards.hpp"
+
+namespace fovea::fw {
+namespace {
+
+using hal::json::Where;
+
+constexpr std::array kBackends = {"sim", "replay", "v4l2", "libcamera"};
+constexpr std::array kPipelines = {"tags", "note", "sfm"};
+
+template <class List>
+bool oneOf(const List& list, const std::string& value) {
+  return std::any_of(list.begin(), list.end(), [&](const char* s) { return value == s; });
+}
+
+Expected<CameraMount> parseMount(const Where& where) {
+  CameraMount m;
+  auto x = where.number("x_m");
+  auto y = where.number("y_m");
+  auto z = where.number("z_m");
+  auto roll = where.numberOr("roll_deg", 0);
+  auto pitch = where.numberOr("pitch_deg", 0);
+  auto yaw = where.numberOr("yaw_deg", 0);
+  for (const auto* v : {&x, &y, &z, &roll, &pitch, &yaw}) {
+    if (!*v) return std::unexpected(v->error());
+  }
+  m = {*x, *y, *z, *roll, *pitch, *yaw};
+  if (std::abs(m.pitch_deg) > 90) return std::unexpected(where.errorAt("pitch_deg", "pitch must be within +-90 deg"));
+  return m;
+}
+
+Expected<BoardCamera> parseCamera(const Where& where) {
+  BoardCamera cam;
+  auto name = where.string("name");
+  if (!name) return std::unexpected(name.error());
+  if (name->empty()) return std::unexpected(where.errorAt("name", "camera name must not be empty"));
+  cam.name = *name;
+
+  auto backend = where.string("backend");
+  if (!backend) return std::unexpected(backend.error());
+  if (!oneOf(kBackends, *backend)) {
+    return std::unexpected(where.errorAt("backend", "unknown backend (sim, replay, v4l2, libcamera)"));
+  }
+  cam.backend = *backend;
+
+  auto identity = where.stringOr("identity", "");
+  auto width = where.integer("width_px");
+  auto height = where.integer("height_px");
+  auto fps = where.number("fps");
+  auto hfov = where.numberOr("hfov_deg", 0);
+  auto calibration = where.stringOr("calibration", "");
+  if (!identity) return std::unexpected(identity.error());
+  if (!width) return std::unexpected(width.error());
+  if (!height) return std::unexpected(height.error());
+  if (!fps) return std::unexpected(fps.error());
+  if (!hfov) return std::unexpected(hfov.error());
+  if (!calibration) return std::unexpected(calibration.error());
+  if (*width <= 0 || *width > 16384) return std::unexpected(where.errorAt("width_px", "width must be 1..16384"));
+  if (*height <= 0 || *height > 16384) return std::unexpected(where.errorAt("height_px", "height must be 1..16384"));
+  if (*fps <= 0 || *fps > 1000) return std::unexpected(where.errorAt("fps", "fps must be in (0, 1000]"));
+  if (*hfov < 0 || *hfov >= 180) return std::unexpected(where.errorAt("hfov_deg", "hfov_deg must be in [0, 180)"));
+  if (*hfov == 0 && calibration->empty()) {
+    return std::unexpected(where.error("a camera needs either hfov_deg or a calibration file"));
+  }
+  cam.identity = identity->empty() ? cam.backend + ":" + cam.name : *identity;
+  cam.width_px = static_cast<int>(*width);
+  cam.height_px = static_cast<int>(*height);
+  cam.fps = *fps;
+  cam.hfov_deg = *hfov;
+  cam.calibration = *calibration;
+
+  auto mount = where.object("mount");
+  if (!mount) return std::unexpected(mount.error());
+  auto parsed_mount = parseMount(*mount);
+  if (!parsed_mount) return std::unexpected(parsed_mount.error());
+  cam.mount = *parsed_mount;
+
+  auto pipelines = where.array("pipelines");
+  if (!pipelines) return std::unexpected(pipelines.error());
+  for (std::size_t i = 0; i < pipelines->node().size(); ++i) {
+    const Where p = pipelines->element(i);
+    if (!p.node().is_string() || !oneOf(kPipelines, p.node().get<std::string>())) {
+      return std::unexpected(p.error("unknown pipeline (tags, note, sfm)"));
+    }
+    cam.pipelines.push_back(p.node().get<std::string>());
+  }
+  return cam;
+}
+
+}  // namespace
+
+Expected<Board> parseBoard(const hal::json::Json& document, std::string_view origin) {
+  const Where root(origin, document);
+  if (!document.is_object()) return std::unexpected(root.error("a board file must be a JSON object"));
+  Board board;
+  board.origin = std::string(origin);
+  auto name = root.string("name");
+  auto description = root.stringOr("description", "");
+  auto arch = root.stringOr("arch", "any");
+  auto layout = root.stringOr("layout", "builtin:2024-crescendo");
+  if (!name) return std::unexpected(name.error());
+  if (!description) return std::unexpected(description.error());
+  if (!arch) return std::unexpected(arch.error());
+  if (!layout) return std::unexpected(layout.error());
+  if (*arch != "any" && *arch != "arm64" && *arch != "armhf") {
+    return std::unexpected(root.errorAt("arch", "arch must be any, arm64 or armhf"));
+  }
+  board.name = *name;
+  board.description = *description;
+  board.arch = *arch;
+  board.layout = *layout;
+
+  auto cameras = root.array("cameras");
+  if (!cameras) return std::unexpected(cameras.error());
+  if (cameras->node().empty()) return std::unexpected(cameras->error("a board needs at least one camera"));
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < cameras->node().size(); ++i) {
+    auto cam = parseCamera(cameras->element(i));
+    if (!cam) return std::unexpected(cam.error());
+    if (!names.insert(cam->name).second) {
+      return std::unexpected(cameras->element(i).errorAt("name", "duplicate camera name"));
+    }
+    board.cameras.push_back(std::move(*cam));
+  }
+  return board;
+}
+
+Expected<Board> loadBoard(const std::string& path) {
+  auto document = hal::json::readFile(path);
+  if (!document) return std::unexpected(document.error());
+  return parseBoard(*document, path);
+}
+
+Expected<Board> builtinBoard(std::string_view name) {
+  for (const auto& embedded : embeddedBoards()) {
+    if (embedded.name == name) {
+      const std::string origin = "builtin:" + std::string(name);
+      auto document = hal::json::parse(embedded.json, origin);
+      if (!document) return std::unexpected(document.error());
+      return parseBoard(*document, origin);
+    }
+  }
+  return std::unexpected(makeError(Errc::kNotFound, "no such built-in board", "%.*s", static_cast<int>(name.size()),
+                                   name.data()));
+}
+
+std::vector<std::string_view> builtinBoardNames() {
+  std::vector<std::string_view> names;
+  for (const auto& embedded : embeddedBoards()) names.push_back(embedded.name);
+  return names;
+}
+
+}  // namespace fovea::fw

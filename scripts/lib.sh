@@ -1,0 +1,40 @@
+# Shared helpers for fovea's scripts: paths, logging, the package lists. Sourced, never run.
+# shellcheck shell=bash
+
+FOVEA_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# Expensive artefacts (ARM sysroots, ccache) live outside the checkout so clean clones and CI reuse them.
+FOVEA_CACHE=${FOVEA_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/fovea}
+export FOVEA_ROOT FOVEA_CACHE
+export CCACHE_DIR=${CCACHE_DIR:-$FOVEA_CACHE/ccache}
+
+say()  { printf '[fovea] %s\n' "$*"; }
+die()  { printf '[fovea] error: %s\n' "$*" >&2; exit 1; }
+
+# Runs a command as root: directly when we are root, through sudo otherwise.
+as_root() {
+  if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi
+}
+
+# Debian packages for building and testing on the host.
+FOVEA_HOST_PACKAGES=(
+  build-essential cmake ninja-build ccache pkg-config file python3
+  libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
+  libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libyuv-dev libexif-dev libsystemd-dev
+)
+# Extra host packages for the ARM cross builds and running their tests under qemu-user.
+FOVEA_CROSS_PACKAGES=(crossbuild-essential-arm64 crossbuild-essential-armhf qemu-user mmdebstrap)
+# What goes into each ARM sysroot (extracted, never installed on the host: see docs/CROSS.md).
+FOVEA_SYSROOT_PACKAGES=(
+  libc6-dev libstdc++-12-dev linux-libc-dev
+  libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
+  libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libyuv-dev libexif-dev libsystemd-dev
+)
+
+# Debian architecture name -> GNU triple.
+triple_of() {
+  case "$1" in
+    arm64) echo aarch64-linux-gnu ;;
+    armhf) echo arm-linux-gnueabihf ;;
+    *) die "unknown architecture '$1' (arm64 or armhf)" ;;
+  esac
+}

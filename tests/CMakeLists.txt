@@ -1,0 +1,27 @@
+# fovea's tests: one Catch2 binary per layer, sources found by folder (tests/<layer>/**/*_test.cpp).
+find_package(Catch2 2.13 REQUIRED)
+include(Catch)
+
+# The Catch2 main and the allocation counter, shared by every test binary.
+add_library(fovea_test_main OBJECT main.cpp support/alloc_counter.cpp)
+target_link_libraries(fovea_test_main PUBLIC Catch2::Catch2)
+target_include_directories(fovea_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# The data folder beside the project (../shared/data); $FOVEA_DATA overrides it at run time.
+get_filename_component(FOVEA_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+target_compile_definitions(fovea_test_main PUBLIC FOVEA_DEFAULT_DATA_DIR="${FOVEA_DEFAULT_DATA_DIR}")
+fovea_target(fovea_test_main)
+
+# fovea_add_test_binary(NAME DIR LIBS...): every *_test.cpp under DIR becomes part of the binary NAME.
+function(fovea_add_test_binary name dir)
+  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
+  add_executable(${name} ${sources})
+  target_link_libraries(${name} PRIVATE fovea_test_main ${ARGN})
+  target_compile_definitions(${name} PRIVATE FOVEA_ENABLE_ASSERTS=1)
+  fovea_target(${name})
+  # Tests run from the project root so relative paths in fixtures resolve the same under ctest and by hand.
+  catch_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTIES TIMEOUT 300)
+endfunction()
+
+fovea_add_test_binary(fovea_algo_tests algo fovea_algo)
+fovea_add_test_binary(fovea_hal_tests hal fovea_hal)
+fovea_add_test_binary(fovea_fw_tests fw fovea_fw)
