@@ -23,12 +23,18 @@ include(cmake/FoveaTargets.cmake)
 
 # Dependencies: Debian 12 packages only (scripts/setup installs them; the ARM sysroots carry the same list).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc calib3d features2d)
+# algo/ uses core, imgproc, calib3d, features2d; imgcodecs, videoio and aruco (contrib) only in firmware tools.
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc calib3d features2d imgcodecs videoio aruco)
 find_package(apriltag REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(libcamera IMPORTED_TARGET libcamera)
+pkg_check_modules(turbojpeg REQUIRED IMPORTED_TARGET libturbojpeg)
+pkg_check_modules(libyuv IMPORTED_TARGET libyuv)
+pkg_check_modules(libexif REQUIRED IMPORTED_TARGET libexif)
+pkg_check_modules(libsystemd IMPORTED_TARGET libsystemd)
+find_package(Threads REQUIRED)
 
 add_subdirectory(algo)
 add_subdirectory(hal)

@@ -10,22 +10,20 @@ add_custom_command(
   DEPENDS ${FOVEA_BOARD_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_boards.cmake
   COMMENT "Embedding board definitions")
 
-add_library(fovea_fw STATIC
-  src/board.cpp
-  ${FOVEA_EMBEDDED_BOARDS}
-)
+# Everything under src/ except main.cpp and the CLI (src/cli/) is the library; found by folder.
+file(GLOB_RECURSE FOVEA_FW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER FOVEA_FW_SOURCES EXCLUDE REGEX "/src/(main\\.cpp|cli/)")
+add_library(fovea_fw STATIC ${FOVEA_FW_SOURCES} ${FOVEA_EMBEDDED_BOARDS})
 add_library(fovea::fw ALIAS fovea_fw)
 target_include_directories(fovea_fw PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(fovea_fw PUBLIC fovea_hal fovea_algo)
+target_link_libraries(fovea_fw PUBLIC fovea_hal fovea_algo opencv_imgcodecs opencv_videoio opencv_aruco
+  PkgConfig::turbojpeg PkgConfig::libexif Threads::Threads)
 target_compile_definitions(fovea_fw PUBLIC FOVEA_VERSION="${PROJECT_VERSION}")
 fovea_target(fovea_fw)
 
-# The CLI: one file per subcommand under src/cli/, registered in src/cli/commands.cpp.
-add_executable(fovea
-  src/main.cpp
-  src/cli/commands.cpp
-  src/cli/cmd_board.cpp
-)
+# The CLI: one file per subcommand (src/cli/cmd_<name>.cpp), each registering itself (see commands.hpp).
+file(GLOB FOVEA_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/*.cpp)
+add_executable(fovea src/main.cpp ${FOVEA_CLI_SOURCES})
 target_include_directories(fovea PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(fovea PRIVATE fovea_fw CLI11::CLI11)
 fovea_target(fovea)

@@ -39,8 +39,6 @@ int run(const Options& options) {
   return 0;
 }
 
-}  // namespace
-
 Command addBoardCommand(CLI::App& app) {
   auto options = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand("board", "Validate a board definition and print its cameras");
@@ -49,5 +47,9 @@ Command addBoardCommand(CLI::App& app) {
   sub->add_flag("--list", options->list, "list the built-in boards");
   return {sub, [options] { return run(*options); }};
 }
+
+const Registration kRegistration{"board", &addBoardCommand};
+
+}  // namespace
 
 }  // namespace fovea::fw::cli

@@ -1,4 +1,4 @@
-// The registry of `fovea` subcommands: each lives in its own cmd_<name>.cpp and adds itself here.
+// The registry of `fovea` subcommands: each lives in its own cmd_<name>.cpp and registers itself.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -15,11 +15,19 @@ struct Command {
   std::function<int()> run;
 };
 
-/// Adds every subcommand to `app`.
-std::vector<Command> addCommands(CLI::App& app);
+/// Adds a subcommand to `app` and returns it with its runner.
+using CommandFactory = Command (*)(CLI::App& app);
 
-// One function per subcommand (cmd_<name>.cpp).
-Command addBoardCommand(CLI::App& app);
+/// Registers a subcommand at static-initialisation time. Each cmd_<name>.cpp has one:
+///   const fovea::fw::cli::Registration kRegistration{"board", &addBoardCommand};
+/// The CLI sources are compiled into the executable itself (not a static library), so no registration is
+/// dropped by the linker. Commands appear in --help sorted by name.
+struct Registration {
+  Registration(const char* name, CommandFactory factory);
+};
+
+/// Adds every registered subcommand to `app`.
+std::vector<Command> addCommands(CLI::App& app);
 
 /// Prints an error the way every command does: "fovea <command>: <message> (<context>)" on stderr.
 void printError(const char* command, const Error& error);
