@@ -39,6 +39,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(algo)
 add_subdirectory(hal)
 add_subdirectory(firmware)
+add_subdirectory(bench)
 
 if(FOVEA_BUILD_TESTS)
   enable_testing()
