@@ -7,7 +7,10 @@
 
 #if defined(__SANITIZE_ADDRESS__)
 #define FOVEA_ALLOC_VIA_SANITIZER 1
-#include <sanitizer/allocator_interface.h>
+// From the sanitizers' public allocator interface (sanitizer/allocator_interface.h, which GCC does not ship;
+// libasan exports the function).
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 #else
 #define FOVEA_ALLOC_VIA_SANITIZER 0
 #endif
