@@ -44,7 +44,7 @@ TEST_CASE("A [nomalloc]-style check fails when the code allocates", "[algo][core
   CHECK(allocationsOf([] { int x = 3; (void)x; }) == 0);
 }
 
-TEST_CASE("AllocGuard per thread ignores other threads; all-threads mode sees them", "[algo][core][nomalloc]") {
+TEST_CASE("AllocGuard per thread ignores other threads and all-threads mode sees them", "[algo][core][nomalloc]") {
   std::atomic<bool> go{false};
   std::atomic<bool> done{false};
   std::thread other([&] {
