@@ -19,7 +19,9 @@ function(fovea_add_test_binary name dir)
   target_compile_definitions(${name} PRIVATE FOVEA_ENABLE_ASSERTS=1)
   fovea_target(${name})
   # Tests run from the project root so relative paths in fixtures resolve the same under ctest and by hand.
-  catch_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTIES TIMEOUT 300)
+  # --warn NoTests: a test whose name does not resolve (ctest splits names on ";") fails instead of passing empty.
+  catch_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests
+                       PROPERTIES TIMEOUT 300)
 endfunction()
 
 fovea_add_test_binary(fovea_algo_tests algo fovea_algo)
