@@ -293,10 +293,12 @@ inline constexpr double kPrincipalPointMargin = 0.25;
 /// Checks that `k` is a usable calibration. kInvalidConfig, with the value in the context, for: a size <= 0,
 /// a non-finite value, fx or fy <= 0, a principal point more than kPrincipalPointMargin of the image size
 /// outside the image, non-zero coefficients past the model's count, and distortion that folds inside the
-/// image. The fold test walks 64 rays out from the principal point in undistorted coordinates: while the
-/// distorted point is inside the image, the radial denominator must stay positive, the distorted radius must
-/// grow and the Jacobian determinant must stay positive (a non-monotonic radial function maps two rays'
-/// points onto one pixel, and undistortion is then ambiguous).
+/// image. The fold test walks 64 rays out from the principal point in undistorted coordinates until the
+/// distorted point first leaves the image: on the way, the radial denominator must stay positive, the distorted
+/// radius must grow and the Jacobian determinant must stay positive (a non-monotonic radial function maps two
+/// rays' points onto one pixel, and undistortion is then ambiguous). A model that folds back into the image
+/// only beyond that exit (common in polynomial fits, e.g. PhotonVision's laptop.json) is accepted: no pixel's
+/// undistortion reaches that branch, but projecting points far outside the field of view is then meaningless.
 [[nodiscard]] inline Status validateIntrinsics(const CameraIntrinsics& k) {
   if (k.width_px <= 0 || k.height_px <= 0) {
     return std::unexpected(
@@ -360,6 +362,12 @@ inline constexpr double kPrincipalPointMargin = 0.25;
       if (inside && (!(den > 0) || !(r_px > prev_r_px) || !(J.determinant() > 0))) {
         return std::unexpected(makeError(Errc::kInvalidConfig, "distortion folds inside the image",
                                          "at pixel (%.0f, %.0f), undistorted radius %.3f", px, py, xy.norm()));
+      }
+      // The first exit ends the ray: past it the model may fold back into the image (a branch of
+      // polynomial fits that no real ray reaches, and which undistortion from inside never finds).
+      if (was_inside && !inside) {
+        reached = true;
+        break;
       }
       was_inside = was_inside || inside;
       prev_r_px = r_px;
