@@ -20,6 +20,7 @@ FOVEA_HOST_PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config file python3
   libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libyuv-dev libexif-dev libsystemd-dev
+  libceres-dev  # test-only: the SfM bundle adjuster's reference (tests/ceres/); never in the ARM sysroots
 )
 # Extra host packages for the ARM cross builds and running their tests under qemu-user.
 FOVEA_CROSS_PACKAGES=(crossbuild-essential-arm64 crossbuild-essential-armhf qemu-user mmdebstrap)
