@@ -1,0 +1,223 @@
+// Robust Levenberg-Marquardt PnP on a robot pose over the tag corners of one or several cameras.
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdint>
+#include <span>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/algo/geometry/pose3.hpp"
+
+namespace fovea::tags {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+/// One camera taking part in a solve: its calibration and where it sits on the robot.
+struct SolverCamera {
+  const geo::CameraIntrinsics* intrinsics = nullptr;
+  geo::Pose3d T_camera_robot;  ///< inverse of the board's T_robot_camera
+};
+
+/// One tag corner: where it was seen (pixels, OpenCV convention), where it is on the field, which camera saw
+/// it and which tag observation (group) it belongs to, so whole tags can be dropped as outliers.
+struct CornerPoint {
+  geo::Vec2<double> pixel;
+  geo::Vec3<double> p_field;
+  std::uint16_t camera = 0;
+  std::uint16_t group = 0;
+};
+
+/// Solver settings.
+struct SolverConfig {
+  int max_iterations = 25;
+  double huber_px = 2.0;         ///< Huber loss threshold on a corner's residual norm (pixels)
+  double corner_sigma_px = 1.0;  ///< assumed corner noise (1 sigma) for the covariance; inflated by the fit
+  double outlier_tag_px = 4.0;   ///< a tag whose RMS residual exceeds this (and 3x the median) is dropped
+  int min_tags_for_outliers = 3; ///< with fewer tags nobody can say which one is wrong
+
+  friend bool operator==(const SolverConfig&, const SolverConfig&) = default;
+};
+
+/// The outcome of a refinement.
+struct SolverResult {
+  geo::Pose3d T_field_robot;
+  /// Covariance of the right perturbation T_field_robot * Exp(v, w): translation v (metres) then rotation w
+  /// (radians), both in the robot frame.
+  Mat6 covariance = Mat6::Zero();
+  double rms_px = 0;       ///< RMS corner residual over the points used
+  int points_used = 0;
+  int iterations = 0;
+};
+
+/// T * Exp(delta) with delta = (v, w): t += R v, R = R Exp(w) (the right perturbation the solver uses).
+inline geo::Pose3d boxPlus(const geo::Pose3d& T, const Vec6& delta) {
+  const Eigen::Vector3d w = delta.tail<3>();
+  const double angle = w.norm();
+  Eigen::Matrix3d dR = Eigen::Matrix3d::Identity();
+  if (angle > 1e-15) dR = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+  return geo::Pose3d(T.R * dR, T.t + T.R * delta.head<3>());
+}
+
+namespace detail {
+
+/// Projection of a camera-frame point and its 2x3 Jacobian d(pixel)/d(p_camera): analytic pinhole, the
+/// distortion's 2x2 Jacobian by central differences (OpenCV models are smooth where calibrated).
+inline bool projectWithJacobian(const geo::CameraIntrinsics& k, const geo::Vec3<double>& p, geo::Vec2<double>& px,
+                                Eigen::Matrix<double, 2, 3>& J) {
+  if (!(p.z() > 1e-6)) return false;
+  const double iz = 1.0 / p.z();
+  const geo::Vec2<double> xy(p.x() * iz, p.y() * iz);
+  const geo::Vec2<double> d = geo::distortNormalized<double>(k, xy);
+  px = geo::Vec2<double>(k.fx * d.x() + k.cx, k.fy * d.y() + k.cy);
+  Eigen::Matrix2d Jd = Eigen::Matrix2d::Identity();
+  if (k.model != geo::DistortionModel::kNone) {
+    constexpr double h = 1e-7;
+    for (int c = 0; c < 2; ++c) {
+      geo::Vec2<double> a = xy, b = xy;
+      a(c) += h;
+      b(c) -= h;
+      Jd.col(c) = (geo::distortNormalized<double>(k, a) - geo::distortNormalized<double>(k, b)) / (2 * h);
+    }
+  }
+  Eigen::Matrix<double, 2, 3> Jn;
+  Jn << iz, 0, -xy.x() * iz, 0, iz, -xy.y() * iz;
+  Eigen::Matrix2d F = Eigen::Matrix2d::Zero();
+  F(0, 0) = k.fx;
+  F(1, 1) = k.fy;
+  J = F * Jd * Jn;
+  return true;
+}
+
+inline double huberCost(double e, double k) { return e <= k ? e * e : 2 * k * e - k * k; }
+
+}  // namespace detail
+
+/// Robust cost (sum of Huber costs of corner residual norms) of `T_field_robot` over the active points.
+/// Points behind a camera cost as much as a residual of 1000 px.
+inline double robustCost(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
+                         std::span<const std::uint8_t> group_active, const geo::Pose3d& T_field_robot,
+                         double huber_px) {
+  const geo::Pose3d T_robot_field = T_field_robot.inverse();
+  double cost = 0;
+  for (const CornerPoint& pt : points) {
+    if (group_active[pt.group] == 0) continue;
+    const SolverCamera& cam = cameras[pt.camera];
+    const geo::Vec3<double> p = cam.T_camera_robot * (T_robot_field * pt.p_field);
+    double e = 1000.0;
+    if (p.z() > 1e-6) e = (geo::project<double>(*cam.intrinsics, p) - pt.pixel).norm();
+    cost += detail::huberCost(e, huber_px);
+  }
+  return cost;
+}
+
+/// Levenberg-Marquardt on T_field_robot from `seed`, minimising the Huber-robust reprojection error of every
+/// point whose group is active (Triggs et al., "Bundle Adjustment: A Modern Synthesis", IRLS form of the
+/// robust loss; Marquardt's diagonal damping). A single camera with T_camera_robot = identity solves for
+/// T_field_camera, i.e. ordinary PnP; several cameras make it a generalised PnP on the robot pose. Errors:
+/// kDegenerate when fewer than 4 points are usable. Allocation-free.
+inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
+                                         std::span<const std::uint8_t> group_active, const geo::Pose3d& seed,
+                                         const SolverConfig& config) {
+  SolverResult result;
+  result.T_field_robot = seed;
+  double cost = robustCost(cameras, points, group_active, seed, config.huber_px);
+  double lambda = 1e-4;
+  Mat6 H_last = Mat6::Zero();
+  auto accumulate = [&](const geo::Pose3d& T, Mat6& H, Vec6& g, Mat6& H_unweighted, double& sq, int& used) {
+    H.setZero();
+    g.setZero();
+    H_unweighted.setZero();
+    sq = 0;
+    used = 0;
+    const geo::Pose3d T_robot_field = T.inverse();
+    for (const CornerPoint& pt : points) {
+      if (group_active[pt.group] == 0) continue;
+      const SolverCamera& cam = cameras[pt.camera];
+      const geo::Vec3<double> p_robot = T_robot_field * pt.p_field;
+      const geo::Vec3<double> p_cam = cam.T_camera_robot * p_robot;
+      geo::Vec2<double> px;
+      Eigen::Matrix<double, 2, 3> Jp;
+      if (!detail::projectWithJacobian(*cam.intrinsics, p_cam, px, Jp)) continue;
+      // d p_robot / d(v, w) for T_field_robot * Exp(v, w): p_robot' = p_robot - v + [p_robot]x w.
+      Eigen::Matrix<double, 3, 6> Jr;
+      Jr.leftCols<3>() = -Eigen::Matrix3d::Identity();
+      Eigen::Matrix3d skew;
+      skew << 0, -p_robot.z(), p_robot.y(), p_robot.z(), 0, -p_robot.x(), -p_robot.y(), p_robot.x(), 0;
+      Jr.rightCols<3>() = skew;
+      const Eigen::Matrix<double, 2, 6> Jx = Jp * cam.T_camera_robot.R * Jr;
+      const geo::Vec2<double> r = px - pt.pixel;
+      const double e = r.norm();
+      const double w = e <= config.huber_px ? 1.0 : config.huber_px / e;
+      H.noalias() += w * Jx.transpose() * Jx;
+      g.noalias() += w * Jx.transpose() * r;
+      H_unweighted.noalias() += Jx.transpose() * Jx;
+      sq += r.squaredNorm();
+      ++used;
+    }
+  };
+  Mat6 H, Hu;
+  Vec6 g;
+  double sq = 0;
+  int used = 0;
+  for (int it = 0; it < config.max_iterations; ++it) {
+    accumulate(result.T_field_robot, H, g, Hu, sq, used);
+    if (used < 4) return fail(Errc::kDegenerate, "fewer than 4 tag corners in front of the cameras");
+    result.iterations = it + 1;
+    bool improved = false;
+    for (int tries = 0; tries < 10 && !improved; ++tries) {
+      Mat6 A = H;
+      for (int i = 0; i < 6; ++i) A(i, i) += lambda * std::max(H(i, i), 1e-9);
+      const Vec6 delta = A.ldlt().solve(-g);
+      if (!delta.allFinite()) return fail(Errc::kDegenerate, "pose normal equations are singular");
+      const geo::Pose3d candidate = boxPlus(result.T_field_robot, delta);
+      const double c = robustCost(cameras, points, group_active, candidate, config.huber_px);
+      if (c < cost) {
+        const double gain = cost - c;
+        result.T_field_robot = candidate;
+        cost = c;
+        lambda = std::max(lambda * 0.1, 1e-12);
+        improved = true;
+        if (delta.norm() < 1e-10 || gain < 1e-12 * (1.0 + cost)) it = config.max_iterations;  // converged
+      } else {
+        lambda *= 10.0;
+      }
+    }
+    if (!improved) break;  // no step lowers the cost: at a minimum to numerical precision
+  }
+  accumulate(result.T_field_robot, H, g, Hu, sq, used);
+  H_last = Hu;
+  if (used < 4) return fail(Errc::kDegenerate, "fewer than 4 tag corners in front of the cameras");
+  result.points_used = used;
+  result.rms_px = std::sqrt(sq / used);
+  // Covariance: sigma^2 (J^T J)^-1 with sigma the larger of the configured corner noise and the fit's own
+  // residual estimate (2N residuals, 6 unknowns).
+  const int dof = 2 * used - 6;
+  const double sigma_fit = dof > 0 ? std::sqrt(sq / dof) : config.corner_sigma_px;
+  const double sigma = std::max(config.corner_sigma_px, sigma_fit);
+  const Eigen::LDLT<Mat6> ldlt(H_last);
+  result.covariance = sigma * sigma * ldlt.solve(Mat6::Identity());
+  return result;
+}
+
+/// RMS reprojection error in pixels of one group (tag observation) at `T_field_robot`.
+inline double groupRmsPx(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
+                         std::uint16_t group, const geo::Pose3d& T_field_robot) {
+  const geo::Pose3d T_robot_field = T_field_robot.inverse();
+  double sq = 0;
+  int n = 0;
+  for (const CornerPoint& pt : points) {
+    if (pt.group != group) continue;
+    const SolverCamera& cam = cameras[pt.camera];
+    const geo::Vec3<double> p = cam.T_camera_robot * (T_robot_field * pt.p_field);
+    const double e = p.z() > 1e-6 ? (geo::project<double>(*cam.intrinsics, p) - pt.pixel).norm() : 1000.0;
+    sq += e * e;
+    ++n;
+  }
+  return n > 0 ? std::sqrt(sq / n) : 0.0;
+}
+
+}  // namespace fovea::tags
