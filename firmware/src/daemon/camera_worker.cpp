@@ -1,0 +1,155 @@
+// The camera thread's loop: acquire, process, hand on, release; on a lost device, reopen with backoff.
+#include "fovea/fw/daemon/camera_worker.hpp"
+
+#include <algorithm>
+#include <chrono>
+
+#include "fovea/hal/clock.hpp"
+
+namespace fovea::fw {
+
+CameraWorker::CameraWorker(int camera_index, std::string name, std::unique_ptr<hal::Camera> camera,
+                           std::vector<std::unique_ptr<FramePipeline>> pipelines, const WorkerConfig& config,
+                           FrameSink& sink)
+    : camera_index_(camera_index),
+      name_(std::move(name)),
+      camera_(std::move(camera)),
+      pipelines_(std::move(pipelines)),
+      config_(config),
+      sink_(sink) {
+  health_.camera = name_;
+}
+
+CameraWorker::~CameraWorker() {
+  requestStop();
+  join();
+}
+
+Status CameraWorker::start() {
+  if (pipelines_.size() > static_cast<std::size_t>(FrameRecord::kMaxPipelines)) {
+    return std::unexpected(makeError(Errc::kCapacity, "too many pipelines on one camera", "%s: %zu (max %d)",
+                                     name_.c_str(), pipelines_.size(), FrameRecord::kMaxPipelines));
+  }
+  FOVEA_TRY(camera_->open());
+  FOVEA_TRY(camera_->start());
+  {
+    std::lock_guard lock(mutex_);
+    health_.connected = true;
+    health_.window_start_us = health_.last_progress_us = hal::monotonicUs();
+  }
+  thread_ = std::thread([this] { run(); });
+  return {};
+}
+
+void CameraWorker::join() {
+  if (thread_.joinable()) thread_.join();
+}
+
+WorkerHealth CameraWorker::health() const {
+  std::lock_guard lock(mutex_);
+  WorkerHealth copy = health_;
+  copy.camera_stats = camera_->stats();
+  return copy;
+}
+
+void CameraWorker::resetWindow() {
+  std::lock_guard lock(mutex_);
+  health_.latency.reset();
+  health_.window_frames = 0;
+  health_.window_start_us = hal::monotonicUs();
+}
+
+void CameraWorker::run() {
+  while (!stop_.load(std::memory_order_relaxed)) {
+    if (!step()) break;
+  }
+  camera_->stop();
+  camera_->close();
+  std::lock_guard lock(mutex_);
+  health_.connected = false;
+  health_.busy_since_us = 0;
+}
+
+// One iteration: returns false when the worker is done (frame budget reached or the source ended).
+bool CameraWorker::step() {
+  auto lease = camera_->acquire(config_.acquire_timeout_ms);
+  const std::int64_t acquired_us = hal::monotonicUs();
+  if (!lease) {
+    std::lock_guard lock(mutex_);
+    health_.last_progress_us = acquired_us;
+    switch (lease.error().code) {
+      case Errc::kTimeout: ++health_.timeouts; return true;
+      case Errc::kBadInput: ++health_.bad_frames; return true;
+      case Errc::kNotFound:  // a finite source (a recording) has no more frames
+        health_.finished = true;
+        return false;
+      default: break;
+    }
+    ++health_.disconnects;
+    health_.connected = false;
+    mutex_.unlock();
+    reconnect();
+    mutex_.lock();
+    return true;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    health_.busy_since_us = acquired_us;
+  }
+  FrameRecord record;
+  record.camera_index = camera_index_;
+  record.info = lease->frame().info;
+  record.acquired_us = acquired_us;
+  record.pipeline_count = static_cast<int>(pipelines_.size());
+  int errors = 0;
+  for (std::size_t i = 0; i < pipelines_.size(); ++i) {
+    const std::int64_t t0 = hal::monotonicUs();
+    record.pipeline_ok[i] = pipelines_[i]->process(lease->frame()).has_value();
+    record.pipeline_us[i] = hal::monotonicUs() - t0;
+    if (!record.pipeline_ok[i]) ++errors;
+  }
+  const std::int64_t done_us = hal::monotonicUs();
+  record.latency_us = done_us - acquired_us;
+  sink_.onFrame(record, pipelines_);
+  lease->release();
+
+  std::lock_guard lock(mutex_);
+  ++health_.frames;
+  ++health_.window_frames;
+  health_.pipeline_errors += static_cast<std::uint64_t>(errors);
+  health_.latency.record(record.latency_us);
+  health_.last_progress_us = done_us;
+  health_.busy_since_us = 0;
+  if (config_.max_frames != 0 && health_.frames >= config_.max_frames) {
+    health_.finished = true;
+    return false;
+  }
+  return true;
+}
+
+// Reopens the camera by the same identity, doubling the wait after each failure up to reconnect_max_ms. Other
+// cameras run on their own threads, so waiting here blocks nobody else.
+void CameraWorker::reconnect() {
+  camera_->stop();
+  camera_->close();
+  int wait_ms = config_.reconnect_initial_ms;
+  while (!stop_.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(wait_ms));
+    auto opened = camera_->open();
+    if (opened && camera_->start()) {
+      std::lock_guard lock(mutex_);
+      ++health_.reconnects;
+      health_.connected = true;
+      return;
+    }
+    camera_->close();
+    {
+      std::lock_guard lock(mutex_);
+      ++health_.reconnect_failures;
+      health_.last_progress_us = hal::monotonicUs();
+    }
+    wait_ms = std::min(wait_ms * 2, config_.reconnect_max_ms);
+  }
+}
+
+}  // namespace fovea::fw
