@@ -3,7 +3,14 @@
 file(GLOB_RECURSE FOVEA_HAL_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/decode/*.cpp)
+# The libcamera backend exists only where libcamera is found (Debian ships 0.0.3; see docs/CAMERAS.md).
+if(libcamera_FOUND)
+  file(GLOB_RECURSE FOVEA_HAL_LIBCAMERA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/libcamera/*.cpp)
+  list(APPEND FOVEA_HAL_SOURCES ${FOVEA_HAL_LIBCAMERA_SOURCES})
+endif()
 add_library(fovea_hal STATIC ${FOVEA_HAL_SOURCES})
 add_library(fovea::hal ALIAS fovea_hal)
 target_include_directories(fovea_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -11,3 +18,9 @@ target_include_directories(fovea_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # algorithms. imgcodecs is for the replay/sim backends (image files); hal tests that do not need it still link it.
 target_link_libraries(fovea_hal PUBLIC fovea_algo nlohmann_json::nlohmann_json opencv_imgcodecs Threads::Threads)
 fovea_target(fovea_hal)
+# The V4L2 backend and MJPG decoding: no OpenCV in them (their device test links -static into a VM's initramfs).
+target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg)
+if(libcamera_FOUND)
+  target_link_libraries(fovea_hal PUBLIC PkgConfig::libcamera)
+  target_compile_definitions(fovea_hal PUBLIC FOVEA_HAVE_LIBCAMERA=1)
+endif()
