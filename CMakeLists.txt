@@ -21,6 +21,23 @@ endif()
 
 include(cmake/FoveaTargets.cmake)
 
+# A board's CPU flags (boards/<name>/board.cmake), e.g. -DFOVEA_BOARD=orangepi5 with the aarch64 preset. The
+# toolchain files carry none: the same toolchain serves every board of an architecture.
+set(FOVEA_BOARD "" CACHE STRING "Build with this board's CPU flags (a folder under boards/)")
+if(FOVEA_BOARD)
+  if(NOT EXISTS ${PROJECT_SOURCE_DIR}/boards/${FOVEA_BOARD}/board.cmake)
+    message(FATAL_ERROR "FOVEA_BOARD=${FOVEA_BOARD}: no boards/${FOVEA_BOARD}/board.cmake")
+  endif()
+  include(${PROJECT_SOURCE_DIR}/boards/${FOVEA_BOARD}/board.cmake)
+  if(FOVEA_BOARD_TRIPLE AND NOT CMAKE_CXX_COMPILER MATCHES "${FOVEA_BOARD_TRIPLE}")
+    message(FATAL_ERROR "board ${FOVEA_BOARD} is built with ${FOVEA_BOARD_TRIPLE}; use its toolchain "
+                        "(${FOVEA_BOARD_TOOLCHAIN})")
+  endif()
+  separate_arguments(FOVEA_BOARD_CPU_FLAG_LIST UNIX_COMMAND "${FOVEA_BOARD_CPU_FLAGS}")
+  add_compile_options(${FOVEA_BOARD_CPU_FLAG_LIST})
+  message(STATUS "fovea: board ${FOVEA_BOARD}, CPU flags: ${FOVEA_BOARD_CPU_FLAGS}")
+endif()
+
 # Dependencies: Debian 12 packages only (scripts/setup installs them; the ARM sysroots carry the same list).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 # algo/ uses core, imgproc, calib3d, features2d; imgcodecs, videoio and aruco (contrib) only in firmware tools.
