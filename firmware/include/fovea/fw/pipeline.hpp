@@ -44,6 +44,18 @@ class FramePipeline {
 
   /// The effective configuration, echoed in the results header.
   virtual void configJson(nlohmann::json& out) const = 0;
+
+  // Snapshots carry a frame's result from the camera thread to the publisher and logger threads without
+  // allocating: the daemon reserves snapshotBytes() per pipeline in each queue slot at start-up, the camera
+  // thread copies the result there with snapshot(), and the other threads read it back with snapshotJson()
+  // (or the publisher's typed accessors). A pipeline without snapshot support returns 0.
+
+  /// Bytes of this pipeline's snapshot (constant after construction; the result struct's size).
+  [[nodiscard]] virtual std::size_t snapshotBytes() const { return 0; }
+  /// Copies this frame's result into `dst` (snapshotBytes() bytes, aligned to alignof(std::max_align_t)).
+  virtual void snapshot(void* /*dst*/) const {}
+  /// The JSON of a snapshot taken by snapshot(), as resultJson() would have written it for that frame.
+  virtual void snapshotJson(const void* /*src*/, nlohmann::json& out) const { resultJson(out); }
 };
 
 using PipelineFactory = Expected<std::unique_ptr<FramePipeline>> (*)(const PipelineSetup& setup);
