@@ -34,10 +34,16 @@ Expected<JpegHeader> MjpegDecoder::header(std::span<const std::uint8_t> jpeg) {
   int colorspace = 0;
   // TurboJPEG 2.1 takes a non-const buffer pointer but only reads it.
   auto* data = const_cast<unsigned char*>(jpeg.data());
-  if (jpeg.size() < 4 || tjDecompressHeader3(handle_, data, static_cast<unsigned long>(jpeg.size()), &header.width_px,
-                                             &header.height_px, &header.subsampling, &colorspace) != 0) {
-    return std::unexpected(makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: %s",
-                                     jpeg.size(), jpeg.size() < 4 ? "too short" : tjGetErrorStr2(handle_)));
+  if (jpeg.size() < 4) {
+    return std::unexpected(makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: too short",
+                                     jpeg.size()));
+  }
+  if (tjDecompressHeader3(handle_, data, static_cast<unsigned long>(jpeg.size()), &header.width_px, &header.height_px,
+                          &header.subsampling, &colorspace) != 0) {
+    auto error = makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: %s", jpeg.size(),
+                           tjGetErrorStr2(handle_));
+    reset();
+    return std::unexpected(error);
   }
   return header;
 }
@@ -56,10 +62,21 @@ Status MjpegDecoder::decode(std::span<const std::uint8_t> jpeg, std::uint8_t* ou
   auto* data = const_cast<unsigned char*>(jpeg.data());
   if (tjDecompress2(handle_, data, static_cast<unsigned long>(jpeg.size()), out, width, static_cast<int>(stride),
                     height, pixel_format, flags) != 0) {
-    return std::unexpected(makeError(Errc::kBadInput, "corrupt or truncated JPEG frame", "%zu bytes: %s",
-                                     jpeg.size(), tjGetErrorStr2(handle_)));
+    auto error = makeError(Errc::kBadInput, "corrupt or truncated JPEG frame", "%zu bytes: %s", jpeg.size(),
+                           tjGetErrorStr2(handle_));
+    reset();
+    return std::unexpected(error);
   }
   return {};
+}
+
+void MjpegDecoder::reset() {
+  // libjpeg-turbo 2.1 leaves a decompressor that failed inside a header (e.g. "Bogus Huffman table definition")
+  // unable to read the next, good frame; a fresh one costs an allocation, on the error path only.
+  tjhandle fresh = tjInitDecompress();
+  if (fresh == nullptr) return;  // keep the old handle: later frames fail loudly instead of crashing here
+  tjDestroy(handle_);
+  handle_ = fresh;
 }
 
 Status MjpegDecoder::decodeGray(std::span<const std::uint8_t> jpeg, MutableGrayView out) {

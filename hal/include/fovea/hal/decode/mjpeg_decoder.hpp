@@ -43,6 +43,7 @@ class MjpegDecoder {
   explicit MjpegDecoder(void* handle) : handle_(handle) {}
   Status decode(std::span<const std::uint8_t> jpeg, std::uint8_t* out, int width, int height,
                 std::ptrdiff_t stride, int pixel_format);
+  void reset();
   void* handle_ = nullptr;  // tjhandle
 };
 

@@ -23,18 +23,18 @@ enum class FrameOutput : std::uint8_t {
 };
 
 struct V4l2Config {
-  std::string name;                 ///< the board's name for the camera ("front")
-  std::string identity;             ///< /dev/videoN, /dev/v4l/by-path/..., /dev/v4l/by-id/... or their last part
+  std::string name{};               ///< the board's name for the camera ("front")
+  std::string identity{};           ///< /dev/videoN, /dev/v4l/by-path/..., /dev/v4l/by-id/... or their last part
   std::string pixel_format = "MJPG";  ///< fourcc name: MJPG, YUYV, GREY, NV12, ...
   int width_px = 1280;
   int height_px = 720;
   double fps = 30;
   int buffer_count = 4;  ///< mmap buffers; one is always with the driver, the rest can be leased or queued
   FrameOutput output = FrameOutput::kNative;
-  std::vector<ControlSetting> controls;  ///< applied after the format, in order, each read back
+  std::vector<ControlSetting> controls{};  ///< applied after the format, in order, each read back
   /// The model ("driver: card") this camera must be; empty: whatever is found at the first open. A later
   /// open() refuses another model (or another port) with both identities in the message.
-  std::string expected_model;
+  std::string expected_model{};
 };
 
 /// The mode the driver chose (VIDIOC_G_FMT / G_PARM after setting), which may differ from the request.
