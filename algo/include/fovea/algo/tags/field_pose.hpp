@@ -43,8 +43,8 @@ struct PosePrior {
 enum class PoseChoice : std::uint8_t {
   kMultiTag,    ///< two or more tags: no choice needed
   kBestError,   ///< one tag, not ambiguous: the lower reprojection error
-  kGyroYaw,     ///< one ambiguous tag: the solution whose robot yaw is nearer the gyro's
-  kLastPose,    ///< one ambiguous tag: the solution nearer the last pose
+  kGyroYaw,     ///< one ambiguous tag: floor prior plus the gyro's yaw (and the last pose when known)
+  kLastPose,    ///< one ambiguous tag: floor prior plus the last pose
   kFloor,       ///< one ambiguous tag: the solution that puts the robot level on the floor
 };
 
@@ -203,24 +203,21 @@ class FieldSolver {
       out.choice = PoseChoice::kBestError;
       bool take_alt = false;
       if (o.ambiguity > config.ambiguity_threshold) {
-        if (prior.has_gyro_yaw) {
-          out.choice = PoseChoice::kGyroYaw;
-          take_alt = std::abs(geo::wrapAngleRad(geo::toPose2(alt).theta_rad - prior.gyro_yaw_rad)) <
-                     std::abs(geo::wrapAngleRad(geo::toPose2(best).theta_rad - prior.gyro_yaw_rad));
-        } else if (prior.has_last) {
-          out.choice = PoseChoice::kLastPose;
-          auto dist = [&](const Pose3d& T) {
-            return (T.t - prior.last_T_field_robot.t).norm() + 0.5 * geo::rotationDistanceRad(T, prior.last_T_field_robot);
-          };
-          take_alt = dist(alt) < dist(best);
-        } else {
-          out.choice = PoseChoice::kFloor;
-          auto offFloor = [](const Pose3d& T) {
-            const Vec3<double> rpy = geo::rpyFromRotation<double>(T.R);
-            return std::abs(T.t.z()) + 0.5 * (std::abs(rpy.x()) + std::abs(rpy.y()));
-          };
-          take_alt = offFloor(alt) < offFloor(best);
-        }
+        // The two IPPE flips mirror the tag about an axis across the line of sight: a flip about a horizontal
+        // axis moves the camera up or down and tilts the robot (the floor sees it), a flip about a vertical
+        // axis swings the robot's heading (the gyro sees it). So the priors add up: floor always, then the
+        // gyro's yaw and the last pose where known. Units: metres + radians (0.5 m per radian for tilts).
+        auto score = [&](const Pose3d& T) {
+          const Vec3<double> rpy = geo::rpyFromRotation<double>(T.R);
+          double cost = std::abs(T.t.z()) + 0.5 * (std::abs(rpy.x()) + std::abs(rpy.y()));
+          if (prior.has_gyro_yaw) cost += std::abs(geo::wrapAngleRad(rpy.z() - prior.gyro_yaw_rad));
+          if (prior.has_last) {
+            cost += (T.t - prior.last_T_field_robot.t).norm() + 0.5 * geo::rotationDistanceRad(T, prior.last_T_field_robot);
+          }
+          return cost;
+        };
+        out.choice = prior.has_gyro_yaw ? PoseChoice::kGyroYaw : prior.has_last ? PoseChoice::kLastPose : PoseChoice::kFloor;
+        take_alt = score(alt) < score(best);
       }
       seed = take_alt ? alt : best;
       out.T_field_robot_alt = take_alt ? best : alt;

@@ -1,0 +1,341 @@
+// Tests for fovea/algo/tags/field_pose.hpp, pose_solver.hpp and aiming.hpp on simulated cameras: projected
+// layout corners with noise, so the truth is exact.
+#include "fovea/algo/tags/field_pose.hpp"
+
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <random>
+#include <vector>
+
+#include "algo/tags/tag_render.hpp"
+#include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/algo/tags/aiming.hpp"
+#include "support/alloc_counter.hpp"
+
+using namespace fovea;
+using fovea::geo::Pose3d;
+using fovea::geo::Vec2;
+using fovea::geo::Vec3;
+
+namespace {
+
+constexpr double kSize = 0.1651;
+constexpr double kDeg = M_PI / 180;
+
+/// Tags 1-6 on the wall x = 0 facing +X, tags 7-8 on the side wall y = 8 facing -Y.
+geo::FieldLayout testLayout() {
+  geo::FieldLayout layout;
+  layout.tag_size_m = kSize;
+  int id = 1;
+  for (double y : {3.0, 4.2, 5.5}) {
+    for (double z : {0.6, 1.4}) layout.tags.push_back({id++, Pose3d(Eigen::Matrix3d::Identity(), Vec3<double>(0, y, z))});
+  }
+  for (double x : {2.0, 3.5}) {
+    layout.tags.push_back({id++, Pose3d(geo::rotationFromRpy(0.0, 0.0, -M_PI / 2), Vec3<double>(x, 8.0, 1.0))});
+  }
+  return layout;
+}
+
+geo::CameraIntrinsics camera720() {
+  geo::CameraIntrinsics k = geo::intrinsicsFromHfov(1280, 720, 70 * kDeg);
+  k.model = geo::DistortionModel::kRadTan5;
+  k.dist = {0.1, -0.2, 0.0005, -0.0003, 0.05};
+  return k;
+}
+
+/// What one camera sees: detections of every layout tag fully in the frame and in front, with corner noise.
+std::vector<tags::TagDetection> observe(const geo::CameraIntrinsics& k, const Pose3d& T_field_camera,
+                                        const geo::FieldLayout& layout, double noise_px, std::mt19937& rng) {
+  std::normal_distribution<double> noise(0, noise_px);
+  std::vector<tags::TagDetection> out;
+  const Pose3d T_camera_field = T_field_camera.inverse();
+  for (const auto& tag : layout.tags) {
+    const Pose3d T_camera_tag = T_camera_field * tag.T_field_tag;
+    // Facing the camera: the tag's +X has a component toward the camera.
+    if ((T_camera_tag.R * Vec3<double>::UnitX()).dot(T_camera_tag.t) > -0.15 * T_camera_tag.t.norm()) continue;
+    tags::TagDetection d;
+    d.id = tag.id;
+    bool inside = true;
+    for (int i = 0; i < 4; ++i) {
+      const Vec3<double> p = T_camera_tag * tags::tagCorner(i, kSize);
+      if (p.z() < 0.2) inside = false;
+      if (!inside) break;
+      const Vec2<double> px = geo::project<double>(k, p);
+      inside = inside && px.x() > 5 && px.y() > 5 && px.x() < k.width_px - 6 && px.y() < k.height_px - 6;
+      d.corners_px[std::size_t(i)] = px + Vec2<double>(noise(rng), noise(rng));
+    }
+    if (inside) out.push_back(d);
+  }
+  return out;
+}
+
+const Pose3d kRobotCamera = geo::T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -15 * kDeg, 0.0);
+
+/// A robot 1.5..5 m in front of the x = 0 wall, roughly facing it.
+Pose3d randomRobot(std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  return Pose3d(geo::rotationFromRpy(0.0, 0.0, M_PI + 0.35 * u(rng)),
+                Vec3<double>(3.25 + 1.75 * u(rng), 4.2 + 1.5 * u(rng), 0.0));
+}
+
+struct Solve {
+  FixedVector<tags::TagObservation> obs{32};
+  tags::FieldSolver solver{32, 4};
+};
+
+tags::FieldPose solveOne(Solve& s, const geo::CameraIntrinsics& k, const std::vector<tags::TagDetection>& dets,
+                         const geo::FieldLayout& layout, const tags::PosePrior& prior = {}) {
+  tags::solveTagPoses(k, dets, &layout, kSize, s.obs);
+  const tags::CameraTags view{&k, kRobotCamera, 0, s.obs.span()};
+  return s.solver.solve(std::span<const tags::CameraTags>(&view, 1), tags::EstimatorConfig{}, prior);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+}  // namespace
+
+TEST_CASE("The solver's projection Jacobian matches finite differences", "[algo][tags]") {
+  const auto k = camera720();
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 50; ++i) {
+    const Vec3<double> p(0.8 * u(rng), 0.5 * u(rng), 2 + u(rng));
+    Vec2<double> px;
+    Eigen::Matrix<double, 2, 3> J;
+    REQUIRE(tags::detail::projectWithJacobian(k, p, px, J));
+    for (int c = 0; c < 3; ++c) {
+      Vec3<double> a = p, b = p;
+      a(c) += 1e-6;
+      b(c) -= 1e-6;
+      const Vec2<double> num = (geo::project<double>(k, a) - geo::project<double>(k, b)) / 2e-6;
+      CHECK((num - J.col(c)).norm() < 1e-3 * (1 + num.norm()));
+    }
+  }
+}
+
+TEST_CASE("Multi-tag field pose is exact without noise and accurate with it", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(21);
+  Solve s;
+  std::vector<double> err_m, err_deg;
+  int multi = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    const Pose3d T_field_robot = randomRobot(rng);
+    const Pose3d T_field_camera = T_field_robot * kRobotCamera;
+    const double noise = trial < 20 ? 0.0 : 0.5;
+    const auto dets = observe(k, T_field_camera, layout, noise, rng);
+    if (dets.size() < 2) continue;
+    const auto pose = solveOne(s, k, dets, layout);
+    REQUIRE(pose.valid);
+    CHECK(pose.choice == tags::PoseChoice::kMultiTag);
+    CHECK(pose.tags_used == int(dets.size()));
+    if (noise == 0.0) {
+      CHECK((pose.T_field_robot.t - T_field_robot.t).norm() < 1e-6);
+      CHECK(geo::rotationDistanceRad(pose.T_field_robot, T_field_robot) < 1e-6);
+      CHECK((pose.T_field_camera.t - T_field_camera.t).norm() < 1e-6);
+      continue;
+    }
+    ++multi;
+    err_m.push_back((pose.T_field_robot.t - T_field_robot.t).norm());
+    err_deg.push_back(geo::rotationDistanceRad(pose.T_field_robot, T_field_robot) / kDeg);
+  }
+  INFO("multi-tag (0.5 px noise, 1280x720, 1.5-5 m): " << multi << " solves, median error " << median(err_m) * 100
+                                                       << " cm, " << median(err_deg) << " deg");
+  CHECK(multi > 60);
+  CHECK(median(err_m) <= 0.03);
+  CHECK(median(err_deg) <= 1.0);
+}
+
+TEST_CASE("A single tag gives both solutions and a prior picks one", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(5);
+  Solve s;
+  std::vector<double> rel_err;
+  int ambiguous = 0, floor_right = 0, gyro_right = 0, best_error_right = 0;
+  geo::FieldLayout lone = layout;
+  lone.tags = {layout.tags[2]};  // tag 3 at (0, 4.2, 0.6)
+  for (int trial = 0; trial < 150; ++trial) {
+    const Pose3d T_field_robot = randomRobot(rng);
+    const auto dets = observe(k, T_field_robot * kRobotCamera, lone, 0.5, rng);
+    if (dets.size() != 1) continue;
+    const auto pose = solveOne(s, k, dets, lone);
+    REQUIRE(pose.valid);
+    CHECK(pose.has_alternative);
+    const double distance = (lone.tags[0].T_field_tag.t - (T_field_robot * kRobotCamera).t).norm();
+    rel_err.push_back((s.obs[0].T_camera_tag.t - ((T_field_robot * kRobotCamera).inverse() * lone.tags[0].T_field_tag).t).norm() /
+                      distance);
+    if (pose.ambiguity > 0.2) {
+      ++ambiguous;
+      CHECK(pose.choice == tags::PoseChoice::kFloor);
+      // "Right" = the chosen flip is the nearer of the two to the truth (both may be off under noise).
+      auto right = [&](const Pose3d& chosen, const Pose3d& other) {
+        return geo::rotationDistanceRad(chosen, T_field_robot) <= geo::rotationDistanceRad(other, T_field_robot);
+      };
+      floor_right += right(pose.T_field_robot, pose.T_field_robot_alt) ? 1 : 0;
+      // The raw best-error choice, for comparison.
+      const Pose3d best_raw = lone.tags[0].T_field_tag * s.obs[0].T_camera_tag.inverse() * kRobotCamera.inverse();
+      const Pose3d alt_raw = lone.tags[0].T_field_tag * s.obs[0].T_camera_tag_alt.inverse() * kRobotCamera.inverse();
+      best_error_right += right(best_raw, alt_raw) ? 1 : 0;
+      tags::PosePrior gyro;
+      gyro.has_gyro_yaw = true;
+      gyro.gyro_yaw_rad = geo::toPose2(T_field_robot).theta_rad;
+      const auto with_gyro = solveOne(s, k, dets, lone, gyro);
+      CHECK(with_gyro.choice == tags::PoseChoice::kGyroYaw);
+      gyro_right += right(with_gyro.T_field_robot, with_gyro.T_field_robot_alt) ? 1 : 0;
+    }
+  }
+  INFO("single tag: " << rel_err.size() << " solves, median translation error " << median(rel_err) * 100
+                      << " % of distance; ambiguous " << ambiguous << ", right flip: floor prior " << floor_right
+                      << ", gyro prior " << gyro_right << ", best error alone " << best_error_right);
+  CHECK(rel_err.size() > 50);
+  CHECK(median(rel_err) <= 0.02);
+  CHECK(ambiguous > 5);  // frontal single tags are flagged
+  CHECK(floor_right >= best_error_right);
+  CHECK(floor_right > best_error_right);
+  CHECK(gyro_right >= floor_right);
+  CHECK(gyro_right >= ambiguous * 9 / 10);
+}
+
+TEST_CASE("An outlier tag is dropped and the solve repeated", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(9);
+  Solve s;
+  int checked = 0;
+  for (int trial = 0; trial < 40 && checked < 10; ++trial) {
+    const Pose3d T_field_robot = randomRobot(rng);
+    auto dets = observe(k, T_field_robot * kRobotCamera, layout, 0.3, rng);
+    if (dets.size() < 4) continue;
+    for (auto& c : dets[1].corners_px) c += Vec2<double>(25.0, -12.0);  // a wrongly placed tag
+    const auto pose = solveOne(s, k, dets, layout);
+    REQUIRE(pose.valid);
+    CHECK(pose.tags_dropped == 1);
+    CHECK_FALSE(s.obs[1].used);
+    CHECK(pose.tags_used == int(dets.size()) - 1);
+    // The same as a solve that never saw the bad tag.
+    auto clean = dets;
+    clean.erase(clean.begin() + 1);
+    Solve s2;
+    const auto reference = solveOne(s2, k, clean, layout);
+    REQUIRE(reference.valid);
+    CHECK((pose.T_field_robot.t - reference.T_field_robot.t).norm() < 1e-3);
+    ++checked;
+  }
+  CHECK(checked >= 5);
+}
+
+TEST_CASE("Std-devs grow with distance and shrink with more tags", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(4);
+  Solve s;
+  auto sigmaAt = [&](double x_m, const geo::FieldLayout& l) {
+    const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI), Vec3<double>(x_m, 4.2, 0));
+    const auto pose = solveOne(s, k, observe(k, robot * kRobotCamera, l, 0.0, rng), l);
+    REQUIRE(pose.valid);
+    return std::hypot(pose.std_devs.x_m, pose.std_devs.y_m);
+  };
+  geo::FieldLayout two = layout;
+  two.tags = {layout.tags[2], layout.tags[3]};
+  CHECK(sigmaAt(2.0, two) < sigmaAt(4.0, two));
+  CHECK(sigmaAt(3.0, layout) < sigmaAt(3.0, two));
+  geo::FieldLayout one = layout;
+  one.tags = {layout.tags[2]};
+  CHECK(sigmaAt(3.0, two) < sigmaAt(3.0, one));
+}
+
+TEST_CASE("The multi-camera solve is at least as accurate as the best single camera", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(17);
+  const Pose3d mounts[3] = {geo::T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -15 * kDeg, 0.0),
+                            geo::T_robot_cameraFromMount(0.0, 0.3, 0.5, 0.0, -15 * kDeg, 40 * kDeg),
+                            geo::T_robot_cameraFromMount(0.0, -0.3, 0.5, 0.0, -15 * kDeg, -40 * kDeg)};
+  FixedVector<tags::TagObservation> obs[3] = {FixedVector<tags::TagObservation>(16), FixedVector<tags::TagObservation>(16),
+                                              FixedVector<tags::TagObservation>(16)};
+  tags::FieldSolver solver(48, 3);
+  std::vector<double> multi_err, single_err[3];
+  for (int trial = 0; trial < 120; ++trial) {
+    std::uniform_real_distribution<double> u(-1, 1);
+    const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI * 0.85 + 0.3 * u(rng)),
+                       Vec3<double>(4.0 + 0.8 * u(rng), 5.0 + 1.5 * u(rng), 0.0));
+    tags::CameraTags views[3];
+    bool all_see = true;
+    for (int c = 0; c < 3; ++c) {
+      const auto dets = observe(k, robot * mounts[c], layout, 0.7, rng);
+      all_see = all_see && dets.size() >= 1;
+      tags::solveTagPoses(k, dets, &layout, kSize, obs[c]);
+      views[c] = {&k, mounts[c], 1000 * c, obs[c].span()};
+    }
+    if (!all_see) continue;
+    const auto multi = solver.solve(views, {}, {}, 5000);
+    REQUIRE(multi.valid);
+    CHECK(multi.cameras_used == 3);
+    multi_err.push_back((multi.T_field_robot.t - robot.t).norm());
+    for (int c = 0; c < 3; ++c) {
+      const auto single = solver.solve(std::span<const tags::CameraTags>(&views[c], 1), {}, {});
+      REQUIRE(single.valid);
+      single_err[c].push_back((single.T_field_robot.t - robot.t).norm());
+    }
+    // A camera outside the time window is left out.
+    const auto windowed = solver.solve(views, {}, {}, 1500);
+    CHECK(windowed.cameras_used == 2);
+  }
+  const double best_single = std::min({median(single_err[0]), median(single_err[1]), median(single_err[2])});
+  INFO("multi-camera: " << multi_err.size() << " frames, median " << median(multi_err) * 100 << " cm; single cameras "
+                        << median(single_err[0]) * 100 << ", " << median(single_err[1]) * 100 << ", "
+                        << median(single_err[2]) * 100 << " cm");
+  CHECK(multi_err.size() > 20);
+  CHECK(median(multi_err) <= best_single);
+}
+
+TEST_CASE("Aiming from the field pose and from one tag agree", "[algo][tags]") {
+  const auto layout = testLayout();
+  tags::AimTarget target;
+  target.name = "test";
+  target.p_field = Vec3<double>(0.25, 4.2, 2.0);
+  target.tag_ids = {3, 4, -1, -1};
+  // Robot 3 m out, facing the wall: target straight ahead.
+  const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI), Vec3<double>(3.25, 4.2, 0));
+  const auto a = tags::aimFromFieldPose(robot, target);
+  CHECK(a.yaw_error_rad == Approx(0).margin(1e-12));
+  CHECK(a.distance_m == Approx(3.0));
+  CHECK(a.height_m == Approx(2.0));
+  // Turned 10 degrees to the right (clockwise): the target is 10 degrees to the left (positive).
+  const Pose3d turned(geo::rotationFromRpy(0.0, 0.0, M_PI - 10 * kDeg), robot.t);
+  CHECK(tags::aimFromFieldPose(turned, target).yaw_error_rad == Approx(10 * kDeg));
+  const auto& tag = *layout.find(3);
+  const Pose3d T_camera_tag = (turned * kRobotCamera).inverse() * tag.T_field_tag;
+  const auto b = tags::aimFromTag(kRobotCamera, T_camera_tag, tag, target);
+  CHECK(b.source == tags::AimSource::kTagRelative);
+  CHECK(b.yaw_error_rad == Approx(10 * kDeg));
+  CHECK(b.distance_m == Approx(3.0));
+  CHECK(tags::targetHasTag(target, 4));
+  CHECK_FALSE(tags::targetHasTag(target, 5));
+  const auto blue = tags::speaker2024(false);
+  CHECK(blue.p_field.z() == Approx(2.045));
+}
+
+TEST_CASE("Per-tag poses and the field solve do not allocate", "[algo][tags][nomalloc]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(1);
+  const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI + 0.1), Vec3<double>(3.0, 4.0, 0));
+  const auto dets = observe(k, robot * kRobotCamera, layout, 0.5, rng);
+  REQUIRE(dets.size() >= 3);
+  Solve s;
+  double sum = 0;
+  test::AllocGuard guard;
+  for (int frame = 0; frame < 1000; ++frame) {
+    tags::solveTagPoses(k, dets, &layout, kSize, s.obs);
+    const tags::CameraTags view{&k, kRobotCamera, 0, s.obs.span()};
+    sum += s.solver.solve(std::span<const tags::CameraTags>(&view, 1), {}, {}).T_field_robot.t.x();
+  }
+  CHECK(guard.counts().allocations == 0);
+  CHECK(sum / 1000 == Approx(3.0).margin(0.05));
+}
