@@ -270,6 +270,7 @@ Status Client::start() {
   m.reconnect_timer.emplace(m.io);
   m.wake_stream.emplace(m.io, m.wake_fd);
   m.running = true;
+  m.wake_pending = false;  // wake-ups before start went nowhere; the first connection pumps anyway
   m.thread = std::thread([&m] {
     m.connect();
     m.armWake();

@@ -1,6 +1,8 @@
 // NT4 MessagePack encoding into fixed buffers and bounded decoding of received binary frames.
 #include "fovea/fw/nt4/codec.hpp"
 
+#include <array>
+#include <bit>
 #include <cstring>
 #include <exception>
 #include <limits>
@@ -27,6 +29,24 @@ struct SpanStream {
 
 using Packer = msgpack::packer<SpanStream>;
 
+/// float 64 (0xcb) and float 32 (0xca), big-endian. msgpack-cxx's pack_double/pack_float write integral
+/// values as integers, but NT4's double and float types are the float families on the wire.
+void packFloat64(SpanStream& out, double v) {
+  const auto bits = std::bit_cast<std::uint64_t>(v);
+  std::array<char, 9> b{};
+  b[0] = static_cast<char>(0xCB);
+  for (int i = 0; i < 8; ++i) b[static_cast<std::size_t>(1 + i)] = static_cast<char>((bits >> (56 - 8 * i)) & 0xFF);
+  out.write(b.data(), b.size());
+}
+
+void packFloat32(SpanStream& out, float v) {
+  const auto bits = std::bit_cast<std::uint32_t>(v);
+  std::array<char, 5> b{};
+  b[0] = static_cast<char>(0xCA);
+  for (int i = 0; i < 4; ++i) b[static_cast<std::size_t>(1 + i)] = static_cast<char>((bits >> (24 - 8 * i)) & 0xFF);
+  out.write(b.data(), b.size());
+}
+
 /// The smallest signed MessagePack integer for `v`: positive/negative fixint, then int8/16/32/64 (0xd0-0xd3).
 void packSigned(Packer& pk, std::int64_t v) {
   if (v >= -32 && v <= 127) {
@@ -42,15 +62,15 @@ void packSigned(Packer& pk, std::int64_t v) {
   }
 }
 
-void packValue(Packer& pk, const ValueRef& value) {
+void packValue(Packer& pk, SpanStream& stream, const ValueRef& value) {
   pk.pack_uint8(static_cast<std::uint8_t>(value.type));
   switch (value.type) {
     case ValueType::kBoolean:
       if (value.boolean) pk.pack_true(); else pk.pack_false();
       break;
-    case ValueType::kDouble: pk.pack_double(value.number); break;
+    case ValueType::kDouble: packFloat64(stream, value.number); break;
     case ValueType::kInt: pk.pack_int64(value.integer); break;
-    case ValueType::kFloat: pk.pack_float(value.single); break;
+    case ValueType::kFloat: packFloat32(stream, value.single); break;
     case ValueType::kString:
       pk.pack_str(static_cast<std::uint32_t>(value.text.size()));
       pk.pack_str_body(value.text.data(), static_cast<std::uint32_t>(value.text.size()));
@@ -67,7 +87,7 @@ void packValue(Packer& pk, const ValueRef& value) {
       break;
     case ValueType::kDoubleArray:
       pk.pack_array(static_cast<std::uint32_t>(value.doubles.size()));
-      for (double d : value.doubles) pk.pack_double(d);
+      for (double d : value.doubles) packFloat64(stream, d);
       break;
     case ValueType::kIntArray:
       pk.pack_array(static_cast<std::uint32_t>(value.integers.size()));
@@ -75,7 +95,7 @@ void packValue(Packer& pk, const ValueRef& value) {
       break;
     case ValueType::kFloatArray:
       pk.pack_array(static_cast<std::uint32_t>(value.singles.size()));
-      for (float f : value.singles) pk.pack_float(f);
+      for (float f : value.singles) packFloat32(stream, f);
       break;
     case ValueType::kStringArray:
       pk.pack_array(static_cast<std::uint32_t>(value.texts.size()));
@@ -196,7 +216,7 @@ bool MessageWriter::append(std::int64_t id, std::int64_t timestamp_us, const Val
   pk.pack_array(4);
   packSigned(pk, id);
   packSigned(pk, timestamp_us);
-  packValue(pk, value);
+  packValue(pk, stream, value);
   if (stream.overflow) return false;
   size_ += stream.size;
   return true;
@@ -218,7 +238,7 @@ bool MessageWriter::appendEncoded(std::int64_t id, std::int64_t timestamp_us,
 std::size_t encodeTypeAndValue(const ValueRef& value, std::span<std::uint8_t> out) {
   SpanStream stream{out};
   Packer pk(stream);
-  packValue(pk, value);
+  packValue(pk, stream, value);
   return stream.overflow ? 0 : stream.size;
 }
 

@@ -315,8 +315,6 @@ void Publisher::encode(ClientCore& core, CameraState& c, const CameraSnapshot& s
     meta.publish_us = sync.toServer(now_us).value_or(0);
     // PhotonLib warns when this exceeds 5 s; fovea's "pong" is the NT4 RTT reply (see docs/NT4.md).
     meta.since_last_pong_us = now_us - sync.lastReplyLocalUs().value_or(now_us);
-    const std::size_t n = packPhotonResult(s, meta, c.photon_scratch);
-    set(c.p_raw, ValueRef::ofRaw(std::span<const std::uint8_t>(c.photon_scratch).first(n)), ts);
     set(c.p_heartbeat, ValueRef::ofInt(c.heartbeat), ts);
     set(c.p_latency, ValueRef::ofDouble(latency_ms), ts);
     const int primary = primaryTag(s);
@@ -332,6 +330,9 @@ void Publisher::encode(ClientCore& core, CameraState& c, const CameraSnapshot& s
       tp = {b.x_m, b.y_m, b.z_m, b.qw, b.qx, b.qy, b.qz};
     }
     set(c.p_pose, ValueRef::ofDoubles(pt != nullptr ? std::span<const double>(tp) : std::span<const double>()), ts);
+    // The packed result last, after the scalars of the same frame (the interop server cross-checks them).
+    const std::size_t n = packPhotonResult(s, meta, c.photon_scratch);
+    set(c.p_raw, ValueRef::ofRaw(std::span<const std::uint8_t>(c.photon_scratch).first(n)), ts);
   }
 }
 

@@ -73,11 +73,14 @@ class Publisher {
   [[nodiscard]] ClientStatus status() const { return client_->status(); }
   Client& client() { return *client_; }
 
+  /// Moves each camera's newest snapshot into `core`'s topics (only once `core` is synced). The network thread
+  /// calls it; tests call it on a core they drive by hand. Allocates nothing.
+  void pump(ClientCore& core, std::int64_t now_us);
+
  private:
   struct CameraState;
   explicit Publisher(PublisherOptions options);
   void registerTopics();
-  void pump(ClientCore& core, std::int64_t now_us);
   void encode(ClientCore& core, CameraState& cam, const CameraSnapshot& s, std::int64_t enqueue_us,
               std::int64_t now_us);
 
