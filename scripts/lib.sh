@@ -24,7 +24,8 @@ FOVEA_HOST_PACKAGES=(
   libmsgpack-cxx-dev python3-websockets python3-msgpack  # NT4 (python3-*: the tests/nt4 interop server)
 )
 # Extra host packages for the ARM cross builds and running their tests under qemu-user.
-FOVEA_CROSS_PACKAGES=(crossbuild-essential-arm64 crossbuild-essential-armhf qemu-user mmdebstrap)
+FOVEA_CROSS_PACKAGES=(crossbuild-essential-arm64 crossbuild-essential-armhf qemu-user mmdebstrap
+  qemu-system-arm cpio)  # the last two: the device-test VM (scripts/devices), booting Debian's arm64 kernel
 # What goes into each ARM sysroot (extracted, never installed on the host: see docs/CROSS.md).
 FOVEA_SYSROOT_PACKAGES=(
   libc6-dev libstdc++-12-dev linux-libc-dev

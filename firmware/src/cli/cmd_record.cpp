@@ -1,0 +1,196 @@
+// `fovea record`: captures N frames from a board's live camera into a recording directory (docs/RECORDING.md).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "cli/commands.hpp"
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/fw/board.hpp"
+#include "fovea/hal/calibration_io.hpp"
+#include "fovea/hal/recording.hpp"
+#include "fovea/hal/v4l2/v4l2_camera.hpp"
+
+namespace fovea::fw::cli {
+namespace {
+
+struct Options {
+  std::string board = "host-sim";
+  std::string camera;
+  int frames = 100;
+  std::string out;
+  std::string pixel_format = "MJPG";
+  bool gray = false;
+  int buffers = 4;
+  int timeout_ms = 2000;
+  std::vector<std::string> controls;
+  std::string image_format = "jpg";
+  int jpeg_quality = 95;
+};
+
+Expected<hal::v4l2::ControlSetting> parseControl(const std::string& text) {
+  const auto eq = text.find('=');
+  char* end = nullptr;
+  const long long value = eq == std::string::npos ? 0 : std::strtoll(text.c_str() + eq + 1, &end, 10);
+  if (eq == std::string::npos || eq == 0 || end == text.c_str() + eq + 1 || *end != '\0') {
+    return std::unexpected(
+        makeError(Errc::kInvalidArgument, "--control: expected name=integer", "'%s'", text.c_str()));
+  }
+  return hal::v4l2::ControlSetting{text.substr(0, eq), value};
+}
+
+int run(const Options& options) {
+  const bool is_file = options.board.find('/') != std::string::npos || options.board.ends_with(".json");
+  auto board = is_file ? loadBoard(options.board) : builtinBoard(options.board);
+  if (!board) {
+    printError("record", board.error());
+    return 2;
+  }
+  const BoardCamera* cam = nullptr;
+  for (const auto& c : board->cameras) {
+    if (c.name == options.camera) cam = &c;
+  }
+  if (cam == nullptr) {
+    printError("record", makeError(Errc::kNotFound, "no camera of that name on the board", "'%s' on %s",
+                                   options.camera.c_str(), board->name.c_str()));
+    return 2;
+  }
+  if (cam->backend != "v4l2") {
+    printError("record", makeError(Errc::kUnsupported, "fovea record reads v4l2 cameras (use `fovea sim` for "
+                                   "simulated ones)", "camera '%s' has backend %s", cam->name.c_str(),
+                                   cam->backend.c_str()));
+    return 2;
+  }
+
+  hal::v4l2::V4l2Config config;
+  config.name = cam->name;
+  config.identity = cam->identity;
+  config.pixel_format = options.pixel_format;
+  config.width_px = cam->width_px;
+  config.height_px = cam->height_px;
+  config.fps = cam->fps;
+  config.buffer_count = options.buffers;
+  config.output = options.gray ? hal::v4l2::FrameOutput::kGray : hal::v4l2::FrameOutput::kBgr;
+  for (const auto& text : options.controls) {
+    auto control = parseControl(text);
+    if (!control) {
+      printError("record", control.error());
+      return 2;
+    }
+    config.controls.push_back(*control);
+  }
+
+  hal::RecordingCamera meta;
+  meta.name = cam->name;
+  meta.fps = cam->fps;
+  meta.pixel_format = options.gray ? PixelFormat::kGray8 : PixelFormat::kBgr8;
+  if (!cam->calibration.empty()) {
+    const auto base = std::filesystem::path(board->origin).parent_path();
+    auto calibration = hal::loadCalibration((base / cam->calibration).string());
+    if (!calibration) {
+      printError("record", calibration.error());
+      return 2;
+    }
+    meta.intrinsics = calibration->intrinsics;
+  } else {
+    meta.intrinsics = geo::intrinsicsFromHfov(cam->width_px, cam->height_px, cam->hfov_deg * std::numbers::pi / 180);
+  }
+  constexpr double kDeg = std::numbers::pi / 180;
+  const auto& m = cam->mount;
+  meta.T_robot_camera =
+      geo::T_robot_cameraFromMount(m.x_m, m.y_m, m.z_m, m.roll_deg * kDeg, m.pitch_deg * kDeg, m.yaw_deg * kDeg);
+  meta.has_mounting = true;
+  meta.has_mount_rpy = true;
+  const double mount[6] = {m.x_m, m.y_m, m.z_m, m.roll_deg, m.pitch_deg, m.yaw_deg};
+  std::copy(std::begin(mount), std::end(mount), meta.mount);
+
+  hal::v4l2::V4l2Camera camera(config);
+  if (auto opened = camera.open(); !opened) {
+    printError("record", opened.error());
+    return 1;
+  }
+  for (const auto& line : camera.log()) std::fprintf(stderr, "fovea record: %s: %s\n", cam->name.c_str(), line.c_str());
+  if (camera.mode().width_px != cam->width_px || camera.mode().height_px != cam->height_px) {
+    printError("record", makeError(Errc::kUnsupported, "the camera runs another size than the board says",
+                                   "%dx%d", camera.mode().width_px, camera.mode().height_px));
+    return 1;
+  }
+  hal::RecordingWriter writer;
+  const auto format =
+      options.image_format == "png" ? hal::RecordingWriter::ImageFormat::kPng : hal::RecordingWriter::ImageFormat::kJpeg;
+  if (auto opened = writer.open(options.out, meta, format, options.jpeg_quality); !opened) {
+    printError("record", opened.error());
+    return 1;
+  }
+  if (auto started = camera.start(); !started) {
+    printError("record", started.error());
+    return 1;
+  }
+  std::int64_t first_sequence = -1;
+  int written = 0;
+  int corrupt = 0;
+  while (written < options.frames) {
+    auto lease = camera.acquire(options.timeout_ms);
+    if (!lease) {
+      if (lease.error().code == Errc::kBadInput && ++corrupt < 100) continue;  // a corrupt frame: dropped, counted
+      printError("record", lease.error());
+      break;
+    }
+    const auto& frame = lease->frame();
+    if (first_sequence < 0) first_sequence = static_cast<std::int64_t>(frame.info.sequence);
+    // Index = driver sequence since the first frame: frames the driver dropped show as gaps (docs/RECORDING.md).
+    const std::int64_t index = static_cast<std::int64_t>(frame.info.sequence) - first_sequence;
+    Status saved = options.gray ? writer.writeImage(index, frame.planes.planes[0])
+                                : writer.writeImage(index, BgrView(reinterpret_cast<const Bgr8*>(frame.planes.planes[0].data()),
+                                                                   frame.planes.width_px, frame.planes.height_px,
+                                                                   frame.planes.planes[0].strideBytes()));
+    if (!saved) {
+      printError("record", saved.error());
+      break;
+    }
+    writer.addFrame({.index = index, .capture_us = frame.info.capture_us, .file = writer.frameFile(index),
+                     .exposure_us = frame.info.exposure_us, .gain = frame.info.gain});
+    ++written;
+  }
+  camera.stop();
+  if (auto closed = writer.close(); !closed) {
+    printError("record", closed.error());
+    return 1;
+  }
+  const auto stats = camera.stats();
+  std::printf("recorded %d frames of '%s' into %s (driver drops %llu, corrupt %llu, timeouts %llu)\n", written,
+              cam->name.c_str(), options.out.c_str(), static_cast<unsigned long long>(stats.driver_drops),
+              static_cast<unsigned long long>(stats.corrupt_frames), static_cast<unsigned long long>(stats.timeouts));
+  return written == options.frames ? 0 : 1;
+}
+
+Command addRecordCommand(CLI::App& app) {
+  auto options = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand("record", "Record frames from a board's V4L2 camera into a recording directory");
+  sub->add_option("--board", options->board, "board file (board.json) or built-in board name")->capture_default_str();
+  sub->add_option("--camera", options->camera, "the board's name for the camera")->required();
+  sub->add_option("--frames", options->frames, "frames to record")->capture_default_str()->check(CLI::Range(1, 1000000));
+  sub->add_option("--out", options->out, "recording directory to create")->required();
+  sub->add_option("--format", options->pixel_format, "camera pixel format (MJPG, YUYV, GREY, NV12)")
+      ->capture_default_str();
+  sub->add_flag("--gray", options->gray, "record the luma plane only (gray8) instead of BGR");
+  sub->add_option("--buffers", options->buffers, "V4L2 mmap buffers")->capture_default_str()->check(CLI::Range(2, 16));
+  sub->add_option("--timeout-ms", options->timeout_ms, "wait per frame before giving up")->capture_default_str();
+  sub->add_option("--control", options->controls, "camera control name=value, applied after the format (repeatable)");
+  sub->add_option("--image-format", options->image_format, "jpg or png")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"jpg", "png"}));
+  sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality of the written frames")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  return {sub, [options] { return run(*options); }};
+}
+
+const Registration kRegistration{"record", &addRecordCommand};
+
+}  // namespace
+}  // namespace fovea::fw::cli
