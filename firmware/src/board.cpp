@@ -82,6 +82,31 @@ Expected<BoardCamera> parseCamera(const Where& where) {
   if (!parsed_mount) return std::unexpected(parsed_mount.error());
   cam.mount = *parsed_mount;
 
+  auto pixel_format = where.stringOr("pixel_format", "MJPG");
+  auto buffers = where.integerOr("buffers", 4);
+  auto source = where.stringOr("source", "");
+  if (!pixel_format) return std::unexpected(pixel_format.error());
+  if (!buffers) return std::unexpected(buffers.error());
+  if (!source) return std::unexpected(source.error());
+  if (pixel_format->empty() || pixel_format->size() > 4) {
+    return std::unexpected(where.errorAt("pixel_format", "pixel_format must be a fourcc name (MJPG, YUYV, GREY, ...)"));
+  }
+  if (*buffers < 2 || *buffers > 16) return std::unexpected(where.errorAt("buffers", "buffers must be 2..16"));
+  if (cam.backend == "replay" && source->empty()) {
+    return std::unexpected(where.error("a replay camera needs a source (recording or image folder)"));
+  }
+  cam.pixel_format = *pixel_format;
+  cam.buffers = static_cast<int>(*buffers);
+  cam.source = *source;
+  if (where.has("controls")) {
+    auto controls = where.object("controls");
+    if (!controls) return std::unexpected(controls.error());
+    for (const auto& [key, value] : controls->node().items()) {
+      if (!value.is_number_integer()) return std::unexpected(controls->errorAt(key, "control values are integers"));
+      cam.controls.emplace_back(key, value.get<long long>());
+    }
+  }
+
   auto pipelines = where.array("pipelines");
   if (!pipelines) return std::unexpected(pipelines.error());
   for (std::size_t i = 0; i < pipelines->node().size(); ++i) {

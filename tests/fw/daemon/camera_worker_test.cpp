@@ -75,15 +75,16 @@ TEST_CASE("A lost camera is reopened with backoff and frames resume", "[fw][daem
 TEST_CASE("The worker's frame loop allocates nothing", "[fw][daemon][nomalloc]") {
   CountingSink sink;
   fovea::fw::WorkerConfig config;
-  config.max_frames = 1200;
+  config.max_frames = 0;  // until stopped
   auto [worker, pipeline] = makeWorker(std::make_unique<fovea::test::FakeCamera>(), config, sink);
   REQUIRE(worker->start().has_value());  // start-up may allocate: the thread, the camera's buffer
   while (pipeline->frames < 100) std::this_thread::yield();
   fovea::test::AllocGuard guard(fovea::test::AllocScope::kAllThreads);
   const int before = pipeline->frames;
-  while (pipeline->frames < 1100) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  while (pipeline->frames < before + 1000) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   const auto counts = guard.counts();
   const int during = pipeline->frames - before;
+  worker->requestStop();
   worker->join();
   CHECK(during >= 1000);
   CHECK(counts.allocations == 0);

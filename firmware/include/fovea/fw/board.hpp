@@ -28,6 +28,11 @@ struct BoardCamera {
   std::string calibration;  ///< calibration file, relative to the board file (empty: derive from hfov_deg)
   CameraMount mount;
   std::vector<std::string> pipelines;  ///< "tags", "note", "sfm"
+  // Capture settings of real cameras (v4l2, libcamera); ignored by sim and replay.
+  std::string pixel_format = "MJPG";  ///< fourcc name (MJPG, YUYV, GREY, NV12, ...)
+  int buffers = 4;                    ///< driver buffers: one filling, one processing, two spare
+  std::vector<std::pair<std::string, long long>> controls;  ///< applied in order after the format is set
+  std::string source;  ///< replay: the recording or image folder to play (relative to the board file)
 };
 
 struct Board {

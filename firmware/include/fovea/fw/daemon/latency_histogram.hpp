@@ -36,6 +36,7 @@ class LatencyHistogram {
     for (int b = 0; b < kBuckets; ++b) {
       seen += counts_[static_cast<std::size_t>(b)];
       if (seen >= rank && seen > 0) {
+        if (b == kBuckets - 1) return max_us_;  // the overflow bucket has no upper edge
         const auto edge = static_cast<std::int64_t>(std::ceil(upperEdgeUs(b)));
         return edge < max_us_ ? edge : max_us_;
       }

@@ -1,0 +1,100 @@
+// The daemon: a board's cameras, one worker thread each, a logger thread, health, watchdog and reload.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "fovea/algo/core/slot_queue.hpp"
+#include "fovea/algo/geometry/field_layout.hpp"
+#include "fovea/fw/board.hpp"
+#include "fovea/fw/daemon/camera_worker.hpp"
+#include "fovea/fw/daemon/rotating_log.hpp"
+#include "fovea/fw/daemon/signals.hpp"
+
+namespace fovea::fw {
+
+struct RunOptions {
+  std::uint64_t frames = 0;       ///< stop after this many frames per camera (0: run until stopped)
+  double duration_s = 0;          ///< stop after this long (0: no limit)
+  std::string log_dir;            ///< results.jsonl and poses.csv go here (empty: no logs)
+  std::uint64_t log_max_bytes = 64ull << 20;  ///< per log file before rotation (64 MiB: hours of results)
+  int log_keep = 4;               ///< rotated files kept per log
+  double health_period_s = 5;     ///< how often the health line is printed (0: never)
+  std::size_t queue_slots = 32;   ///< results queued per camera for the logger (~1 s at 30 fps)
+  double stuck_periods = 10;      ///< a pipeline busy longer than this many frame periods is reported stuck
+  bool quiet = false;             ///< no health lines (the final summary is still printed)
+};
+
+/// Builds a camera for a board entry (the composition root decides which backend class that is).
+using CameraFactory =
+    std::function<Expected<std::unique_ptr<hal::Camera>>(const BoardCamera& camera, const geo::CameraIntrinsics&)>;
+
+/// One camera's health as the daemon reports it.
+struct CameraHealthLine {
+  std::string camera;
+  double fps = 0;
+  std::int64_t p50_us = 0, p99_us = 0;
+  std::uint64_t frames = 0, queue_drops = 0, driver_drops = 0, bad_frames = 0, pipeline_errors = 0;
+  std::uint64_t disconnects = 0, reconnects = 0, stuck_reports = 0;
+  bool connected = false;
+};
+
+class Daemon {
+ public:
+  /// Resolves the board into cameras and pipelines (allocating everything the frame path will need) and
+  /// prints the footprint. Errors name the camera and the problem.
+  [[nodiscard]] static Expected<std::unique_ptr<Daemon>> create(const Board& board, const RunOptions& options,
+                                                                CameraFactory factory);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Starts the cameras, their threads and the logger.
+  [[nodiscard]] Status start();
+
+  /// Runs until a stop signal, the frame budget or the duration; SIGHUP calls `reload`, and a board it
+  /// returns replaces the running one (an error keeps the old board and is reported). Returns the exit code.
+  int run(const SignalWatch* signals, const std::function<Expected<Board>()>& reload);
+
+  /// Stops the cameras and the logger, flushing the logs. Within ~1 s (one acquire timeout plus a frame).
+  void stop();
+
+  [[nodiscard]] std::vector<CameraHealthLine> healthLines();
+  [[nodiscard]] const Board& board() const { return board_; }
+  [[nodiscard]] std::uint64_t reloads() const { return reloads_; }
+  [[nodiscard]] std::uint64_t failedReloads() const { return failed_reloads_; }
+
+ private:
+  struct CameraRuntime;
+  class Sink;
+
+  Daemon(const Board& board, const RunOptions& options, CameraFactory factory);
+  Status build();
+  void loggerLoop();
+  void drainOnce();
+  void printHealth(bool final_summary);
+  void checkStuck();
+
+  Board board_;
+  RunOptions options_;
+  CameraFactory factory_;
+  geo::FieldLayout layout_;
+  std::vector<std::unique_ptr<CameraRuntime>> cameras_;
+  std::unique_ptr<Sink> sink_;
+  RotatingLog results_log_;
+  RotatingLog pose_log_;
+  std::thread logger_;
+  std::atomic<bool> logger_stop_{false};
+  std::uint64_t reloads_ = 0;
+  std::uint64_t failed_reloads_ = 0;
+  double last_cpu_s_ = 0;
+  std::int64_t last_health_us_ = 0;
+  bool running_ = false;
+};
+
+}  // namespace fovea::fw
