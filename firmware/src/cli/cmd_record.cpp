@@ -1,4 +1,7 @@
 // `fovea record`: captures N frames from a board's live camera into a recording directory (docs/RECORDING.md).
+// The recording writer (hal/include/fovea/hal/recording.hpp, helper "sim") is built alongside; until it is in the
+// tree this file compiles to nothing and `fovea record` does not exist.
+#if __has_include("fovea/hal/recording.hpp")
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -194,3 +197,5 @@ const Registration kRegistration{"record", &addRecordCommand};
 
 }  // namespace
 }  // namespace fovea::fw::cli
+
+#endif  // __has_include("fovea/hal/recording.hpp")
