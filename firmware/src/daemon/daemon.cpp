@@ -94,14 +94,14 @@ class Daemon::Sink final : public FrameSink {
   Daemon& daemon_;
 };
 
-Daemon::Daemon(const Board& board, const RunOptions& options, CameraFactory factory)
-    : board_(board), options_(options), factory_(std::move(factory)) {}
+Daemon::Daemon(const Board& board, const RunOptions& options, CameraFactory factory, PipelineMaker pipelines)
+    : board_(board), options_(options), factory_(std::move(factory)), pipeline_maker_(std::move(pipelines)) {}
 
 Daemon::~Daemon() { stop(); }
 
 Expected<std::unique_ptr<Daemon>> Daemon::create(const Board& board, const RunOptions& options,
-                                                 CameraFactory factory) {
-  std::unique_ptr<Daemon> daemon(new Daemon(board, options, std::move(factory)));
+                                                 CameraFactory factory, PipelineMaker pipelines) {
+  std::unique_ptr<Daemon> daemon(new Daemon(board, options, std::move(factory), std::move(pipelines)));
   FOVEA_TRY(daemon->build());
   return daemon;
 }
@@ -137,7 +137,7 @@ Status Daemon::build() {
     std::vector<std::unique_ptr<FramePipeline>> pipelines;
     std::size_t slot_bytes = alignUp(sizeof(FrameRecord));
     for (const auto& name : cfg.pipelines) {
-      auto pipeline = makePipeline(name, setup);
+      auto pipeline = pipeline_maker_(name, setup);
       if (!pipeline) {
         Error e = pipeline.error();
         std::fprintf(stderr, "fovea run: camera %s: pipeline %s: %s (%s)\n", cfg.name.c_str(), name.c_str(),
@@ -302,7 +302,7 @@ void Daemon::printHealth(bool final_summary) {
   for (const auto& l : lines) {
     std::printf("fovea %s: %-10s %s %6.1f fps  latency p50 %6.2f ms p99 %6.2f ms  frames %llu  drops queue %llu "
                 "driver %llu  bad %llu  errors %llu  disconnects %llu reconnects %llu  stuck %llu\n",
-                tag, l.camera.c_str(), l.connected ? "up  " : "DOWN", l.fps, static_cast<double>(l.p50_us) / 1000.0,
+                tag, l.camera.c_str(), final_summary ? "done" : (l.connected ? "up  " : "DOWN"), l.fps, static_cast<double>(l.p50_us) / 1000.0,
                 static_cast<double>(l.p99_us) / 1000.0, static_cast<unsigned long long>(l.frames),
                 static_cast<unsigned long long>(l.queue_drops), static_cast<unsigned long long>(l.driver_drops),
                 static_cast<unsigned long long>(l.bad_frames), static_cast<unsigned long long>(l.pipeline_errors),

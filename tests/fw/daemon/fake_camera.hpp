@@ -3,6 +3,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstring>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -64,14 +66,32 @@ class FakeCamera final : public hal::Camera {
   hal::CameraStats stats_{};
 };
 
-/// Counts frames; sleeps `stall_ms` on frame `stall_at` (a stuck pipeline for the watchdog).
+/// Counts frames; sleeps `stall_ms` on frame `stall_at` (a stuck pipeline for the watchdog). Its snapshot is
+/// the frame count and a made-up robot pose that moves with it, written as a `tags`-style field pose.
 class CountingPipeline final : public fw::FramePipeline {
  public:
+  explicit CountingPipeline(std::string name = "count") : name_(std::move(name)) {}
   std::atomic<int> frames{0};
   int stall_at = -1;
   int stall_ms = 0;
 
-  [[nodiscard]] std::string_view name() const override { return "count"; }
+  struct Snapshot {
+    int frames;
+    double x_m;
+  };
+
+  [[nodiscard]] std::string_view name() const override { return name_; }
+  [[nodiscard]] std::size_t snapshotBytes() const override { return sizeof(Snapshot); }
+  void snapshot(void* dst) const override {
+    const Snapshot s{frames.load(), 0.01 * frames.load()};
+    std::memcpy(dst, &s, sizeof s);
+  }
+  void snapshotJson(const void* src, nlohmann::json& out) const override {
+    Snapshot s{};
+    std::memcpy(&s, src, sizeof s);
+    out = {{"frames", s.frames},
+           {"field_pose", {{"T_field_robot", {{"t", {s.x_m, 2.0, 0.0}}, {"q", {1.0, 0.0, 0.0, 0.0}}}}}}};
+  }
   [[nodiscard]] Status process(const hal::Frame& frame) override {
     if (frame.planes.luma().empty()) return fail(Errc::kBadInput, "no luma");
     if (frames.load() == stall_at) std::this_thread::sleep_for(std::chrono::milliseconds(stall_ms));
@@ -80,6 +100,9 @@ class CountingPipeline final : public fw::FramePipeline {
   }
   void resultJson(nlohmann::json& out) const override { out["frames"] = frames.load(); }
   void configJson(nlohmann::json& out) const override { out["stall_at"] = stall_at; }
+
+ private:
+  std::string name_;
 };
 
 }  // namespace fovea::test

@@ -34,6 +34,10 @@ struct RunOptions {
 using CameraFactory =
     std::function<Expected<std::unique_ptr<hal::Camera>>(const BoardCamera& camera, const geo::CameraIntrinsics&)>;
 
+/// Builds a pipeline by name for a camera (default: the build's registry, fw::makePipeline).
+using PipelineMaker = std::function<Expected<std::unique_ptr<FramePipeline>>(std::string_view name,
+                                                                             const PipelineSetup& setup)>;
+
 /// One camera's health as the daemon reports it.
 struct CameraHealthLine {
   std::string camera;
@@ -49,7 +53,8 @@ class Daemon {
   /// Resolves the board into cameras and pipelines (allocating everything the frame path will need) and
   /// prints the footprint. Errors name the camera and the problem.
   [[nodiscard]] static Expected<std::unique_ptr<Daemon>> create(const Board& board, const RunOptions& options,
-                                                                CameraFactory factory);
+                                                                CameraFactory factory,
+                                                                PipelineMaker pipelines = makePipeline);
   ~Daemon();
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
@@ -73,7 +78,7 @@ class Daemon {
   struct CameraRuntime;
   class Sink;
 
-  Daemon(const Board& board, const RunOptions& options, CameraFactory factory);
+  Daemon(const Board& board, const RunOptions& options, CameraFactory factory, PipelineMaker pipelines);
   Status build();
   void loggerLoop();
   void drainOnce();
@@ -83,6 +88,7 @@ class Daemon {
   Board board_;
   RunOptions options_;
   CameraFactory factory_;
+  PipelineMaker pipeline_maker_;
   geo::FieldLayout layout_;
   std::vector<std::unique_ptr<CameraRuntime>> cameras_;
   std::unique_ptr<Sink> sink_;
