@@ -103,6 +103,7 @@ void ClientCore::onConnected(Protocol protocol, std::int64_t now_us) {
   phase_ = Phase::kSyncing;
   sync_.reset();
   probe_outstanding_ = false;
+  initial_replies_ = 0;
   connected_at_us_ = now_us;
   last_probe_us_ = 0;
   last_ping_us_ = now_us;
@@ -298,7 +299,8 @@ void ClientCore::onBinary(std::span<const std::uint8_t> frame, std::int64_t now_
       if (probe && m.value.type == ValueType::kInt) {
         probe_outstanding_ = false;
         sync_.onReply(m.timestamp_us, m.value.integer, now_us);
-        if (phase_ == Phase::kSyncing && sync_.synced()) {
+        if (phase_ == Phase::kSyncing) ++initial_replies_;
+        if (phase_ == Phase::kSyncing && sync_.synced() && initial_replies_ >= options_.initial_probes) {
           phase_ = Phase::kControl;
           queueControlMessages();
         }

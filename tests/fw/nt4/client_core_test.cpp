@@ -46,13 +46,21 @@ std::vector<BinaryMessage> decode(const std::vector<std::uint8_t>& frame) {
 std::vector<json> connectAndSync(ClientCore& core, Frames& f, std::int64_t t0, std::int64_t rtt, std::int64_t server,
                                  Protocol protocol = Protocol::kV41) {
   core.onConnected(protocol, t0);
-  REQUIRE(core.nextFrame(t0, f.text, f.binary) == ClientCore::FrameKind::kBinary);
-  const auto probe = f.binary;
-  core.onFrameWritten(t0);
-  // Nothing else goes out before the reply: not even control messages.
-  CHECK(core.nextFrame(t0 + 1, f.text, f.binary) == ClientCore::FrameKind::kNone);
-  core.onBinary(rttReply(probe, server), t0 + rtt);
+  // The initial probes go one after another; nothing else goes out before the last reply, not even control
+  // messages. The fake server's clock runs at server + (local - t0), each reply arriving rtt after its probe.
+  std::int64_t now = t0;
+  for (int probe = 0; probe < CoreOptions{}.initial_probes; ++probe) {
+    REQUIRE(core.nextFrame(now, f.text, f.binary) == ClientCore::FrameKind::kBinary);
+    const auto sent = f.binary;
+    core.onFrameWritten(now);
+    CHECK(core.nextFrame(now + 1, f.text, f.binary) == ClientCore::FrameKind::kNone);
+    CHECK_FALSE(core.ready());
+    core.onBinary(rttReply(sent, server + (now - t0) + rtt / 2), now + rtt);
+    now += rtt;
+  }
   REQUIRE(core.timeSync().synced());
+  REQUIRE(core.ready());
+  rtt = now - t0;  // the control frames below go out at local t0 + all the probes' time
   std::vector<json> control;
   f.values_after_sync.clear();
   for (;;) {
@@ -90,9 +98,10 @@ TEST_CASE("Time sync uses the lowest RTT sample and converts capture times", "[f
   ClientCore core;
   const int fps = core.addTopic({"/fovea/front/fps", "double", json::object(), 16});
   Frames f;
-  // Probe at local 1000 us, reply 400 us later stamped server 5'000'000: server(now) = 5'000'200 at local 1400.
+  // Probes 400 us round trip; the fake server's clock reads 5'000'000 at local 1000 and replies stamped at the
+  // middle of each round trip, so the offset is exactly 5'000'000 - 1'000.
   connectAndSync(core, f, 1'000, 400, 5'000'000);
-  CHECK(core.timeSync().offsetUs() == 5'000'200 - 1'400);
+  CHECK(core.timeSync().offsetUs() == 5'000'000 - 1'000);
   CHECK(core.timeSync().bestRttUs() == 400);
   // A worse sample does not replace it; a better one does.
   TimeSync sync = core.timeSync();
@@ -233,9 +242,9 @@ TEST_CASE("4.0 never pings and uses RTT probes as keep-alive", "[fw][nt4]") {
   connectAndSync(core, f, 0, 100, 1'000'000, Protocol::kV40);
   CHECK_FALSE(core.pingDue(5'000'000));
   // A probe goes out each second; without a reply for 3 s the connection is dead.
-  REQUIRE(core.nextFrame(1'000'100, f.text, f.binary) == ClientCore::FrameKind::kBinary);
+  REQUIRE(core.nextFrame(1'000'400, f.text, f.binary) == ClientCore::FrameKind::kBinary);
   CHECK(decode(f.binary)[0].id == -1);
-  core.onFrameWritten(1'000'100);
+  core.onFrameWritten(1'000'400);
   CHECK_FALSE(core.timedOut(3'000'000));
   CHECK(core.timedOut(4'100'000));
   core.onBinary(rttReply(f.binary, 2'000'000), 4'000'000);

@@ -39,12 +39,15 @@ void syncCore(ClientCore& core) {
   std::string text;
   std::vector<std::uint8_t> binary;
   core.onConnected(Protocol::kV41, 100);
-  REQUIRE(core.nextFrame(100, text, binary) == ClientCore::FrameKind::kBinary);
-  std::vector<std::uint8_t> reply(64);
-  MessageWriter w(reply);
-  w.append(kRttId, 1'000'000'100, ValueRef::ofInt(100));
-  reply.resize(w.size());
-  core.onBinary(reply, 100);  // zero RTT: offset exactly 1e9
+  for (int probe = 0; probe < CoreOptions{}.initial_probes; ++probe) {
+    REQUIRE(core.nextFrame(100, text, binary) == ClientCore::FrameKind::kBinary);
+    std::vector<std::uint8_t> reply(64);
+    MessageWriter w(reply);
+    w.append(kRttId, 1'000'000'100, ValueRef::ofInt(100));
+    reply.resize(w.size());
+    core.onBinary(reply, 100);  // zero RTT: offset exactly 1e9
+  }
+  REQUIRE(core.ready());
 }
 
 /// Every value message the core sends now, by topic name.

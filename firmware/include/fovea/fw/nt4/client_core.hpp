@@ -45,6 +45,9 @@ struct CoreOptions {
   std::int64_t rtt_interval_us = 1'000'000;  ///< 4.0: RTT probes double as keep-alive (spec: 1 s)
   std::int64_t rtt_timeout_us = 3'000'000;   ///< 4.0: no RTT reply for this long: disconnect (spec: 3 s)
   std::int64_t resync_interval_us = 2'000'000;  ///< 4.1: periodic RTT probes for the time sync
+  /// Probes exchanged one after another right after connecting, before any control message: the lowest RTT of
+  /// these sets the first offset (one probe alone may catch a busy server and be off by half its RTT).
+  int initial_probes = 4;
 };
 
 /// A latency histogram in 10 us bins up to 100 ms (larger samples land in the last bin).
@@ -148,7 +151,7 @@ class ClientCore {
 
   [[nodiscard]] const TimeSync& timeSync() const { return sync_; }
   /// Values are only sent once this is true (spec: nothing but timestamp-0 values before the clock is synced).
-  [[nodiscard]] bool ready() const { return connected_ && sync_.synced(); }
+  [[nodiscard]] bool ready() const { return connected_ && sync_.synced() && phase_ != Phase::kSyncing; }
   [[nodiscard]] const CoreStats& stats() const { return stats_; }
   [[nodiscard]] const LatencyHistogram& latency() const { return latency_; }
   void clearLatency() { latency_.clear(); }
@@ -202,6 +205,7 @@ class ClientCore {
   Phase phase_ = Phase::kSyncing;
   bool connected_ = false;
   bool probe_outstanding_ = false;
+  int initial_replies_ = 0;
   std::int64_t connected_at_us_ = 0;
   std::int64_t last_probe_us_ = 0;
   std::int64_t last_ping_us_ = 0;
