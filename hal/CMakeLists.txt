@@ -17,6 +17,9 @@ target_include_directories(fovea_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # hal shares only the plain data types of algo/ (ImageView, PlaneSet, Error, CameraIntrinsics), never its
 # algorithms. imgcodecs is for the replay/sim backends (image files); hal tests that do not need it still link it.
 target_link_libraries(fovea_hal PUBLIC fovea_algo nlohmann_json::nlohmann_json opencv_imgcodecs Threads::Threads)
+# The simulator draws tags with libapriltag's apriltag_to_image, whose image_u8 helpers live in apriltag-utils;
+# replay decodes video files with videoio.
+target_link_libraries(fovea_hal PRIVATE apriltag::apriltag-utils opencv_videoio)
 fovea_target(fovea_hal)
 # The V4L2 backend and MJPG decoding: no OpenCV in them (their device test links -static into a VM's initramfs).
 target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg)
