@@ -222,20 +222,22 @@ class Server:
             if topic.value is None or ts >= topic.value[0]:
                 topic.value = (ts, code, value)
             for other in self.clients.values():
-                if other is not client and self.subscribed(other, topic.name):
-                    forward.setdefault(other["id"], []).append([topic.id, ts, code, value])
-        for cid, messages in forward.items():
+                if other is not client and self.subscribed_cached(other, topic.name):
+                    forward.setdefault(other["id"], []).append((topic, [topic.id, ts, code, value]))
+        for cid, items in forward.items():
             other = self.clients.get(cid)
             if other is not None:
-                for m in messages:
-                    await self.announce_to(other, self.topics_by_id(m[0]))
-                await self.send_binary(other, messages)
+                for topic, _ in items:
+                    if topic.id not in other["announced"]:
+                        await self.announce_to(other, topic)
+                await self.send_binary(other, [m for _, m in items])
 
-    def topics_by_id(self, tid):
-        for t in self.topics.values():
-            if t.id == tid:
-                return t
-        return None
+    def subscribed_cached(self, client, name):
+        cache = client.setdefault("match_cache", {})
+        key = (name, len(client["subs"]))
+        if key not in cache:
+            cache[key] = self.subscribed(client, name)
+        return cache[key]
 
     # --- checks ---
     def check_value(self, client, topic, ts, code, value):
@@ -250,9 +252,10 @@ class Server:
         if topic.name.endswith("/capture_local_us"):
             err = ts - (value + self.offset)
             self.stats["sync_errors_us"].append(err)
-            del self.stats["sync_errors_us"][:-2000]
-            worst = max(abs(e) for e in self.stats["sync_errors_us"])
-            self.stats["sync_error_max_us"] = worst
+            del self.stats["sync_errors_us"][:-200]
+            self.stats["sync_error_samples_total"] = self.stats.get("sync_error_samples_total", 0) + 1
+            worst = self.stats["sync_error_max_us"]
+            self.stats["sync_error_max_us"] = abs(err) if worst is None else max(worst, abs(err))
         if topic.name.startswith("/.schema/photonstruct:"):
             uuid = topic.name.rsplit(":", 1)[1]
             self.stats["schemas"][topic.name] = hashlib.md5(bytes(value)).hexdigest() == uuid
@@ -292,7 +295,7 @@ class Server:
         with open(tmp, "w") as f:
             out = dict(self.stats)
             out["sync_errors_us"] = self.stats["sync_errors_us"][-50:]
-            out["sync_error_samples"] = len(self.stats["sync_errors_us"])
+            out["sync_error_samples"] = self.stats.get("sync_error_samples_total", 0)
             json.dump(out, f, indent=1)
         os.replace(tmp, self.args.stats)
 
@@ -326,9 +329,11 @@ class Server:
         while True:
             await asyncio.sleep(0.2)
             try:
-                await ws.ping()
+                pong = await ws.ping()
             except websockets.ConnectionClosed:
                 return
+            # Nobody waits for the pong; retrieve its outcome so a closed connection logs nothing.
+            pong.add_done_callback(lambda f: f.cancelled() or f.exception())
 
     async def stats_loop(self):
         while True:

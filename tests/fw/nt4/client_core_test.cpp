@@ -242,9 +242,9 @@ TEST_CASE("4.0 never pings and uses RTT probes as keep-alive", "[fw][nt4]") {
   connectAndSync(core, f, 0, 100, 1'000'000, Protocol::kV40);
   CHECK_FALSE(core.pingDue(5'000'000));
   // A probe goes out each second; without a reply for 3 s the connection is dead.
-  REQUIRE(core.nextFrame(1'000'400, f.text, f.binary) == ClientCore::FrameKind::kBinary);
+  REQUIRE(core.nextFrame(1'000'800, f.text, f.binary) == ClientCore::FrameKind::kBinary);
   CHECK(decode(f.binary)[0].id == -1);
-  core.onFrameWritten(1'000'400);
+  core.onFrameWritten(1'000'800);
   CHECK_FALSE(core.timedOut(3'000'000));
   CHECK(core.timedOut(4'100'000));
   core.onBinary(rttReply(f.binary, 2'000'000), 4'000'000);

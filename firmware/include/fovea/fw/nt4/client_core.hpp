@@ -44,10 +44,10 @@ struct CoreOptions {
   std::int64_t ping_timeout_us = 1'000'000;  ///< 4.1: no PONG for this long: disconnect (spec: 1 s)
   std::int64_t rtt_interval_us = 1'000'000;  ///< 4.0: RTT probes double as keep-alive (spec: 1 s)
   std::int64_t rtt_timeout_us = 3'000'000;   ///< 4.0: no RTT reply for this long: disconnect (spec: 3 s)
-  std::int64_t resync_interval_us = 2'000'000;  ///< 4.1: periodic RTT probes for the time sync
+  std::int64_t resync_interval_us = 1'000'000;  ///< 4.1: periodic RTT probes for the time sync
   /// Probes exchanged one after another right after connecting, before any control message: the lowest RTT of
   /// these sets the first offset (one probe alone may catch a busy server and be off by half its RTT).
-  int initial_probes = 4;
+  int initial_probes = 8;
 };
 
 /// A latency histogram in 10 us bins up to 100 ms (larger samples land in the last bin).

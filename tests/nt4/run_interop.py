@@ -1,0 +1,221 @@
+#!/usr/bin/python3
+"""fovea's NT4 interop test (scripts/test --only nt4), on loopback, bounded in time.
+
+  run_interop.py --tests BUILD/tests/fovea_fw_tests --node-modules DIR [--seconds 12]
+
+1. Starts tests/nt4/nt4_server.py (clock = CLOCK_MONOTONIC + 123456789 us), fovea's interop publisher (the
+   hidden Catch test "[.nt4interop]": one camera, every topic set, 50 results/s) and ntcore-ts-client@3.1.3
+   (tests/nt4/ts_client.js), which the server puts on 4.0 and which subscribes through the server.
+2. Kills the server (SIGKILL) mid-stream and restarts it with another clock (one that reads 1 s at the
+   restart, like a freshly booted roboRIO).
+3. Checks: subprotocols; every expected topic with its type and no wrongly typed value; fovea's timestamps
+   against the server's clock within 1 ms before and after the restart; fovea's values flowing again within
+   2 s of the restart; the PhotonVision packed results and schema UUIDs; what the third-party client saw
+   (names, types, values consistent with each other, timestamps against the server clock); the robot input
+   fovea read from the third-party client. Prints one line per check and "N passed, M failed".
+"""
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+CAM = "front"
+# Topic -> type string fovea must announce (docs/NT4.md).
+EXPECTED = {
+    **{f"/fovea/{CAM}/{n}": t for n, t in [
+        ("has_pose", "boolean"), ("robot_pose", "double[]"), ("robot_pose2d", "double[]"), ("std_devs", "double[]"),
+        ("tag_count", "int"), ("tag_ids", "int[]"), ("tags", "double[]"), ("note_count", "int"),
+        ("notes", "double[]"), ("note_best", "double[]"), ("sfm_state", "int"), ("sfm_map_points", "int"),
+        ("fps", "double"), ("latency_ms", "double"), ("heartbeat", "int"), ("capture_local_us", "int"),
+        ("rx", "double"), ("ry", "double"), ("theta", "double"), ("ntags", "int"), ("time", "double")]},
+    **{f"/limelight-{CAM}/{n}": t for n, t in [
+        ("tv", "double"), ("tx", "double"), ("ty", "double"), ("txnc", "double"), ("tync", "double"),
+        ("ta", "double"), ("tid", "double"), ("tl", "double"), ("cl", "double"), ("hb", "double"),
+        ("botpose", "double[]"), ("botpose_wpiblue", "double[]"), ("botpose_wpired", "double[]"),
+        ("targetpose_cameraspace", "double[]"), ("camerapose_targetspace", "double[]"),
+        ("rawfiducials", "double[]")]},
+    **{f"/photonvision/{CAM}/{n}": t for n, t in [
+        ("rawBytes", "photonstruct:PhotonPipelineResult:4b2ff16a964b5e2bf04be0c1454d91c4"), ("heartbeat", "int"),
+        ("latencyMillis", "double"), ("hasTarget", "boolean"), ("targetYaw", "double"), ("targetPitch", "double"),
+        ("targetArea", "double"), ("targetSkew", "double"), ("targetPose", "double[]")]},
+    "/photonvision/version": "string",
+}
+
+results = []
+
+
+def check(name, ok, detail=""):
+    results.append(ok)
+    print(("PASS " if ok else "FAIL ") + name + (": " + detail if detail else ""), flush=True)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(port, offset_us, stats, seconds):
+    p = subprocess.Popen([sys.executable, os.path.join(HERE, "nt4_server.py"), "--port", str(port), "--offset-us",
+                          str(offset_us), "--stats", stats, "--v40-prefix", "ntcore-ts-", "--seconds", str(seconds)],
+                         stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline()  # {"event": "listening"}
+    if "listening" not in line:
+        raise SystemExit("test server did not start: " + line)
+    return p, time.monotonic()
+
+
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return {}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tests", required=True, help="the fovea_fw_tests binary")
+    ap.add_argument("--node-modules", required=True, help="node_modules holding ntcore-ts-client@3.1.3")
+    ap.add_argument("--seconds", type=float, default=12.0)
+    ap.add_argument("--workdir", default="/tmp/fovea-nt4-interop")
+    args = ap.parse_args()
+    os.makedirs(args.workdir, exist_ok=True)
+    w = lambda n: os.path.join(args.workdir, n)
+    for n in ("s1.json", "s2.json", "pub.json", "ts.json"):
+        if os.path.exists(w(n)):
+            os.remove(w(n))
+    total = args.seconds
+    kill_at = total * 0.45
+    port = free_port()
+    offset1 = 123_456_789
+    t0 = time.monotonic()
+    server, _ = start_server(port, offset1, w("s1.json"), total + 5)
+    env = dict(os.environ, FOVEA_NT4_PORT=str(port), FOVEA_NT4_SECONDS=str(total), FOVEA_NT4_OUT=w("pub.json"))
+    publisher = subprocess.Popen([args.tests, "[.nt4interop]"], env=env, stdout=subprocess.DEVNULL)
+    ts_env = dict(os.environ, NODE_PATH=args.node_modules)
+    ts_client = subprocess.Popen(["node", os.path.join(HERE, "ts_client.js"), "--port", str(port), "--seconds",
+                                  str(total - 0.5), "--out", w("ts.json")], env=ts_env, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+    time.sleep(max(0.0, kill_at - (time.monotonic() - t0)))
+    server.send_signal(signal.SIGKILL)
+    server.wait()
+    kill_local_us = time.monotonic_ns() // 1000
+    time.sleep(0.5)
+    # The new server's clock reads 1 s now, the way a rebooted roboRIO's would.
+    offset2 = 1_000_000 - time.monotonic_ns() // 1000
+    server2, restart_t = start_server(port, offset2, w("s2.json"), total + 5)
+    restart_local_us = time.monotonic_ns() // 1000
+    publisher.wait(timeout=total + 30)
+    ts_client.wait(timeout=total + 30)
+    time.sleep(0.4)  # the server's last stats write
+    server2.send_signal(signal.SIGTERM)
+    server2.wait(timeout=10)
+
+    s1, s2, pub, ts = load(w("s1.json")), load(w("s2.json")), load(w("pub.json")), load(w("ts.json"))
+    clients1 = s1.get("clients", {})
+    check("fovea negotiated 4.1", clients1.get("fovea-interop", {}).get("subprotocol") == "v4.1.networktables.first.wpi.edu")
+    ts_names = [n for n in clients1 if n.startswith("ntcore-ts-")]
+    check("ntcore-ts-client got 4.0", bool(ts_names) and clients1[ts_names[0]]["subprotocol"] == "networktables.first.wpi.edu")
+    topics = s1.get("topics", {})
+    missing = [n for n in EXPECTED if n not in topics]
+    wrong = [n for n in EXPECTED if n in topics and topics[n]["type"] != EXPECTED[n]]
+    check("every expected topic announced with its type", not missing and not wrong,
+          "missing %s wrong %s" % (missing[:5], wrong[:5]) if missing or wrong else "%d topics" % len(EXPECTED))
+    bad = [n for n, t in topics.items() if t["bad_type"]]
+    silent = [n for n in EXPECTED if n in topics and topics[n]["count"] == 0]
+    check("every value has its topic's wire type and every topic has values", not bad and not silent,
+          "bad %s silent %s" % (bad[:5], silent[:5]))
+    e1, e2 = s1.get("sync_error_max_us"), s2.get("sync_error_max_us")
+    check("timestamps in the server's time base within 1 ms (first server)", e1 is not None and e1 <= 1000,
+          "max |error| %s us over %s values" % (e1, s1.get("sync_error_samples")))
+    check("timestamps within 1 ms after the restart with a new clock", e2 is not None and e2 <= 1000,
+          "max |error| %s us over %s values, clock offset changed by %.1f s" % (
+              e2, s2.get("sync_error_samples"), (offset2 - offset1) / 1e6))
+    first = s2.get("first_fovea_value_s")
+    check("values flow again within 2 s of the restart", first is not None and first <= 2.0,
+          "first fovea value %.3f s after the new server listened" % first if first is not None else "none")
+    schemas = s1.get("schemas", {})
+    check("PhotonVision schema topics: MD5 of each text is its UUID", len(schemas) == 10 and all(schemas.values()),
+          "%d schemas" % len(schemas))
+    ph = s1.get("photon", {})
+    check("rawBytes decode as PhotonPipelineResult and match the scalar topics",
+          ph.get("decoded", 0) > 0 and not ph.get("errors") and not ph.get("mismatch") and ph.get("checks", 0) > 0,
+          "decoded %s, cross-checked %s, errors %s, mismatches %s, last %s" % (
+              ph.get("decoded"), ph.get("checks"), ph.get("errors"), ph.get("mismatch"), ph.get("last")))
+
+    # What the third-party client saw.
+    seen = ts.get("topics", {})
+    ts_expected = [n for n in EXPECTED if n.startswith(("/fovea/", "/limelight-"))] + [
+        f"/photonvision/{CAM}/{n}" for n in ("heartbeat", "latencyMillis", "hasTarget", "targetYaw", "targetPitch",
+                                             "targetPose")] + ["/photonvision/version"]
+    ts_missing = [n for n in ts_expected if n not in seen]
+    ts_wrong = [n for n in ts_expected if n in seen and seen[n]["type"] != EXPECTED[n]]
+    check("ntcore-ts-client saw fovea's topics with the right types", not ts_missing and not ts_wrong and
+          not ts.get("errors"), "missing %s wrong %s errors %s" % (ts_missing[:5], ts_wrong[:5], ts.get("errors")))
+
+    def samples(name):
+        return seen.get(name, {}).get("samples", [])
+
+    # Values agree across sets for the same frame (same timestamp): rx == robot_pose[0] == robot_pose2d[0].
+    pose = {s["ts"]: s["value"] for s in samples(f"/fovea/{CAM}/robot_pose")}
+    agree = 0
+    disagree = []
+    for s in samples(f"/fovea/{CAM}/rx"):
+        p = pose.get(s["ts"])
+        if p is not None:
+            if abs(p[0] - s["value"]) < 1e-9:
+                agree += 1
+            else:
+                disagree.append((s["value"], p[0]))
+    # Limelight values are stamped when the result was ready (capture + 5 ms), x from the same frame.
+    bp = {s["ts"] - 5000: s["value"] for s in samples(f"/limelight-{CAM}/botpose_wpiblue")}
+    for s in samples(f"/fovea/{CAM}/rx"):
+        b = bp.get(s["ts"])
+        if b is not None:
+            if abs(b[0] - s["value"]) < 1e-9 and len(b) == 11 + 7 * 2 and b[7] == 2:
+                agree += 1
+            else:
+                disagree.append(("botpose", b[:8], s["value"]))
+    check("values consistent across fovea, seed and Limelight topics", agree > 20 and not disagree,
+          "%d frames agree, %s" % (agree, disagree[:3]))
+    # Timestamps as the third-party client received them. capture_local_us carries the capture time in fovea's
+    # CLOCK_MONOTONIC, so its NT timestamp must be exactly that plus the server's clock offset (within 1 ms);
+    # the phase (first or restarted server) is the offset that fits.
+    errs = []
+    for s in samples(f"/fovea/{CAM}/capture_local_us"):
+        if s["ts"]:
+            errs.append(min((s["ts"] - (s["value"] + o) for o in (offset1, offset2)), key=abs))
+    worst = max((abs(e) for e in errs), default=None)
+    check("ntcore-ts-client sees capture times in the server's time base within 1 ms", worst is not None and worst <= 1000,
+          "max |error| %s us over %d values" % (worst, len(errs)))
+    # And never from the future: arrival (in server time) minus timestamp is >= 0; the median is reported.
+    ages = []
+    for s in samples(f"/fovea/{CAM}/heartbeat"):
+        if s["ts"]:
+            ages.append(min((s["local_us"] + o - s["ts"] for o in (offset1, offset2)), key=abs))
+    ages.sort()
+    check("ntcore-ts-client timestamps are never ahead of the server clock", bool(ages) and ages[0] >= 0,
+          "arrival - timestamp: min %.1f ms, median %.1f ms over %d values (5 ms processing + two hops + Node)" % (
+              ages[0] / 1e3, ages[len(ages) // 2] / 1e3, len(ages)) if ages else "no samples")
+    after = [s for s in samples(f"/fovea/{CAM}/heartbeat") if s["local_us"] > restart_local_us]
+    check("ntcore-ts-client receives fovea's values after the server restart", len(after) > 10,
+          "%d heartbeats after the restart, first %.2f s after it" % (
+              len(after), (after[0]["local_us"] - restart_local_us) / 1e6) if after else "none")
+    check("fovea read robot_orientation_set published by ntcore-ts-client",
+          pub.get("orientation_valid") and pub.get("orientation", [None])[0] == 90.0, "orientation %s" % pub.get("orientation"))
+    check("fovea reconnected once and kept publishing", pub.get("connections") == 2 and pub.get("values_sent", 0) > 0,
+          "connections %s, values sent %s, frames %s, p99 enqueue-to-wire %s us" % (
+              pub.get("connections"), pub.get("values_sent"), pub.get("frames_sent"), pub.get("latency_p99_us")))
+    passed = sum(results)
+    print("%d passed, %d failed" % (passed, len(results) - passed))
+    return 0 if passed == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
