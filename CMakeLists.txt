@@ -57,6 +57,7 @@ add_subdirectory(algo)
 add_subdirectory(hal)
 add_subdirectory(firmware)
 add_subdirectory(bench)
+add_subdirectory(packaging)
 
 if(FOVEA_BUILD_TESTS)
   enable_testing()

@@ -2,6 +2,11 @@
 
 add_library(fovea_warnings INTERFACE)
 target_compile_options(fovea_warnings INTERFACE -Wall -Wextra -Wpedantic -Werror)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports -Wrestrict inside libstdc++'s own std::string operator+ when optimising (GCC bug 105329, a
+  # false positive fixed in 13); the warning stays on for every other compiler.
+  target_compile_options(fovea_warnings INTERFACE -Wno-restrict)
+endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^arm" AND NOT CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
   # GCC notes an ABI change of parameter passing on 32-bit ARM that does not concern a self-contained binary.
   target_compile_options(fovea_warnings INTERFACE -Wno-psabi)
