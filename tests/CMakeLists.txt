@@ -27,3 +27,11 @@ endfunction()
 fovea_add_test_binary(fovea_algo_tests algo fovea_algo)
 fovea_add_test_binary(fovea_hal_tests hal fovea_hal)
 fovea_add_test_binary(fovea_fw_tests fw fovea_fw)
+
+# Optional, host only: fovea's bundle adjuster checked against Ceres (libceres-dev is a test-only dependency,
+# absent from the ARM sysroots, where this builds nothing and the algo tests say so).
+find_package(Ceres QUIET)
+if(Ceres_FOUND)
+  fovea_add_test_binary(fovea_sfm_ceres_tests ceres fovea_algo Ceres::ceres)
+  target_compile_definitions(fovea_algo_tests PRIVATE FOVEA_CERES_TESTS_BUILT=1)
+endif()
