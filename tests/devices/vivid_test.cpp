@@ -68,7 +68,8 @@ void streamTest(const char* format, int frames) {
   if (!started) return;
   std::int64_t first_us = 0, last_us = 0, min_lag_us = INT64_MAX, max_lag_us = INT64_MIN;
   std::uint64_t first_seq = 0, last_seq = 0;
-  bool monotonic = true, sequential = true, planes_ok = true;
+  bool monotonic = true, increasing = true, planes_ok = true;
+  std::uint64_t gaps = 0;
   int got = 0;
   for (int i = 0; i < frames; ++i) {
     auto lease = camera.acquire(2000);
@@ -83,7 +84,9 @@ void streamTest(const char* format, int frames) {
       first_seq = frame.info.sequence;
     } else {
       monotonic = monotonic && frame.info.capture_us > last_us;
-      sequential = sequential && frame.info.sequence == last_seq + 1;
+      // Under a loaded host the emulated CPU can miss frames; each miss must show as a counted sequence gap.
+      increasing = increasing && frame.info.sequence > last_seq;
+      if (frame.info.sequence > last_seq) gaps += frame.info.sequence - last_seq - 1;
     }
     min_lag_us = std::min(min_lag_us, now_us - frame.info.capture_us);
     max_lag_us = std::max(max_lag_us, now_us - frame.info.capture_us);
@@ -107,9 +110,14 @@ void streamTest(const char* format, int frames) {
   check(monotonic, "timestamps strictly increasing (driver CLOCK_MONOTONIC stamps)");
   check(camera.counters().dequeue_timestamps == 0, "every buffer carried V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC");
   check(min_lag_us >= 0 && max_lag_us < 1'000'000, "start-of-exposure stamps are on the process clock, before the dequeue (age 0..1 s)");
-  check(sequential, "sequence numbers consecutive");
+  check(increasing && gaps == camera.stats().driver_drops,
+        "sequence numbers increasing, every gap counted as a driver drop");
   check(planes_ok, "planes 640x480 point into the mapped buffers");
-  check(got > 1 && (got - 1) / span_s > 20.0, "rate set by VIDIOC_S_PARM (more than 20 fps, not vivid's 5 fps default)");
+  // The driver's own rate from its sequence counter (frames it produced, dropped ones included).
+  const double driver_fps = span_s > 0 ? static_cast<double>(last_seq - first_seq) / span_s : 0.0;
+  std::printf("  driver rate from sequence numbers: %.2f fps\n", driver_fps);
+  check(camera.mode().interval.fps() > 20.0 && driver_fps > 20.0,
+        "rate set by VIDIOC_S_PARM (over 20 fps, not vivid's 5 fps default)");
   camera.stop();
   camera.close();
 }

@@ -26,9 +26,9 @@ struct Options {
   std::string camera;
   int frames = 100;
   std::string out;
-  std::string pixel_format = "MJPG";
+  std::string pixel_format;  // empty: the board's
   bool gray = false;
-  int buffers = 4;
+  int buffers = 0;  // 0: the board's
   int timeout_ms = 2000;
   std::vector<std::string> controls;
   std::string image_format = "jpg";
@@ -72,11 +72,12 @@ int run(const Options& options) {
   hal::v4l2::V4l2Config config;
   config.name = cam->name;
   config.identity = cam->identity;
-  config.pixel_format = options.pixel_format;
+  config.pixel_format = options.pixel_format.empty() ? cam->pixel_format : options.pixel_format;
   config.width_px = cam->width_px;
   config.height_px = cam->height_px;
   config.fps = cam->fps;
-  config.buffer_count = options.buffers;
+  config.buffer_count = options.buffers > 0 ? options.buffers : cam->buffers;
+  for (const auto& [name, value] : cam->controls) config.controls.push_back({name, static_cast<std::int64_t>(value)});
   config.output = options.gray ? hal::v4l2::FrameOutput::kGray : hal::v4l2::FrameOutput::kBgr;
   for (const auto& text : options.controls) {
     auto control = parseControl(text);
@@ -178,12 +179,14 @@ Command addRecordCommand(CLI::App& app) {
   sub->add_option("--camera", options->camera, "the board's name for the camera")->required();
   sub->add_option("--frames", options->frames, "frames to record")->capture_default_str()->check(CLI::Range(1, 1000000));
   sub->add_option("--out", options->out, "recording directory to create")->required();
-  sub->add_option("--format", options->pixel_format, "camera pixel format (MJPG, YUYV, GREY, NV12)")
-      ->capture_default_str();
+  sub->add_option("--format", options->pixel_format,
+                  "camera pixel format (MJPG, YUYV, GREY, NV12); default: the board's pixel_format");
   sub->add_flag("--gray", options->gray, "record the luma plane only (gray8) instead of BGR");
-  sub->add_option("--buffers", options->buffers, "V4L2 mmap buffers")->capture_default_str()->check(CLI::Range(2, 16));
+  sub->add_option("--buffers", options->buffers, "V4L2 mmap buffers; default: the board's buffers")
+      ->check(CLI::Range(2, 16));
   sub->add_option("--timeout-ms", options->timeout_ms, "wait per frame before giving up")->capture_default_str();
-  sub->add_option("--control", options->controls, "camera control name=value, applied after the format (repeatable)");
+  sub->add_option("--control", options->controls,
+                  "camera control name=value, applied after the board's controls (repeatable)");
   sub->add_option("--image-format", options->image_format, "jpg or png")
       ->capture_default_str()
       ->check(CLI::IsMember({"jpg", "png"}));
