@@ -6,6 +6,10 @@ FOVEA_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 FOVEA_CACHE=${FOVEA_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/fovea}
 export FOVEA_ROOT FOVEA_CACHE
 export CCACHE_DIR=${CCACHE_DIR:-$FOVEA_CACHE/ccache}
+# Paths relative to the checkout and no working-directory hash: a fresh clone elsewhere (CI) hits the same cache.
+export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$FOVEA_ROOT}
+export CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
+export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-8G}
 
 say()  { printf '[fovea] %s\n' "$*"; }
 die()  { printf '[fovea] error: %s\n' "$*" >&2; exit 1; }
