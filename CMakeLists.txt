@@ -12,6 +12,7 @@ endif()
 
 option(FOVEA_BUILD_TESTS "Build the Catch2 test executables" ON)
 option(FOVEA_ASSERTS "Enable FOVEA_ASSERT invariant checks" OFF)
+option(FOVEA_FUZZ "Build only the libFuzzer targets in fuzz/ (clang-14: preset host-fuzz)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
@@ -52,6 +53,12 @@ pkg_check_modules(libyuv IMPORTED_TARGET libyuv)
 pkg_check_modules(libexif REQUIRED IMPORTED_TARGET libexif)
 pkg_check_modules(libsystemd IMPORTED_TARGET libsystemd)
 find_package(Threads REQUIRED)
+
+if(FOVEA_FUZZ)
+  # The fuzz build compiles only what each target exercises (see fuzz/CMakeLists.txt).
+  add_subdirectory(fuzz)
+  return()
+endif()
 
 add_subdirectory(algo)
 add_subdirectory(hal)

@@ -5,7 +5,12 @@
 #include <cstdarg>
 #include <cstdint>
 #include <cstdio>
+#include <version>
+#if defined(__cpp_lib_expected)
 #include <expected>
+#else
+#include "fovea/algo/core/expected_polyfill.hpp"  // clang 14 + libstdc++ 12: the libFuzzer build
+#endif
 #include <string_view>
 
 namespace fovea {

@@ -1,0 +1,28 @@
+# libFuzzer targets (clang-14, preset host-fuzz): one per parser of outside input. Each target compiles only the
+# sources it exercises, so the fuzz build does not depend on the whole tree building with clang.
+# scripts/fuzz TARGET --time S runs one; scripts/test --only fuzz runs each for a bounded time.
+set(FOVEA_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+
+# fovea_fuzz_target(NAME SOURCES... [LIBS libs...])
+function(fovea_fuzz_target name)
+  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  add_executable(${name}_fuzz ${name}_fuzz.cpp ${ARG_UNPARSED_ARGUMENTS})
+  target_include_directories(${name}_fuzz PRIVATE
+    ${PROJECT_SOURCE_DIR}/algo/include ${PROJECT_SOURCE_DIR}/hal/include ${PROJECT_SOURCE_DIR}/firmware/include
+    ${PROJECT_SOURCE_DIR}/firmware/src ${CMAKE_CURRENT_BINARY_DIR})
+  target_compile_options(${name}_fuzz PRIVATE ${FOVEA_FUZZ_FLAGS} -Wall -Wextra -Werror)
+  target_link_options(${name}_fuzz PRIVATE ${FOVEA_FUZZ_FLAGS})
+  target_link_libraries(${name}_fuzz PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json ${ARG_LIBS})
+endfunction()
+
+# The board parser needs the embedded boards (generated as in firmware/).
+set(FOVEA_FUZZ_BOARDS ${CMAKE_CURRENT_BINARY_DIR}/embedded_boards.cpp)
+file(GLOB FOVEA_BOARD_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/boards/*/board.json)
+add_custom_command(OUTPUT ${FOVEA_FUZZ_BOARDS}
+  COMMAND ${CMAKE_COMMAND} -DBOARDS_DIR=${PROJECT_SOURCE_DIR}/boards -DOUT=${FOVEA_FUZZ_BOARDS}
+          -P ${PROJECT_SOURCE_DIR}/firmware/embed_boards.cmake
+  DEPENDS ${FOVEA_BOARD_FILES} ${PROJECT_SOURCE_DIR}/firmware/embed_boards.cmake)
+
+set(HAL ${PROJECT_SOURCE_DIR}/hal)
+fovea_fuzz_target(board ${PROJECT_SOURCE_DIR}/firmware/src/board.cpp ${HAL}/src/json.cpp ${FOVEA_FUZZ_BOARDS})
+fovea_fuzz_target(layout ${HAL}/src/field_layout_io.cpp ${HAL}/src/json.cpp)
