@@ -21,6 +21,7 @@ as_root() {
 
 # Debian packages for building and testing on the host.
 FOVEA_HOST_PACKAGES=(
+  clang-14 libclang-rt-14-dev
   build-essential cmake ninja-build ccache pkg-config file python3
   libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libyuv-dev libexif-dev libsystemd-dev
