@@ -2,7 +2,16 @@
 #include "fovea/fw/daemon/camera_factory.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <numbers>
 
+#include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/replay/replay_camera.hpp"
+#include "fovea/hal/sim/simulate.hpp"
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
 
 namespace fovea::fw {
@@ -26,11 +35,89 @@ Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
   return std::make_unique<hal::v4l2::V4l2Camera>(std::move(config));
 }
 
+std::string boardRelative(const Board& board, const std::string& path) {
+  if (path.empty() || std::filesystem::path(path).is_absolute() || board.origin.starts_with("builtin:")) return path;
+  return (std::filesystem::path(board.origin).parent_path() / path).string();
+}
+
+// A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped.
+Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera) {
+  auto source = hal::openReplaySource(path);
+  if (!source) return std::unexpected(source.error());
+  hal::ReplayOptions options;
+  options.realtime = true;
+  options.loop = true;
+  options.pixel_format = needsColour(camera) ? PixelFormat::kBgr8 : PixelFormat::kGray8;
+  auto replay = hal::ReplayCamera::create(std::move(*source), options);
+  if (!replay) return std::unexpected(replay.error());
+  return std::unique_ptr<hal::Camera>(std::move(*replay));
+}
+
+// Frames a simulated camera renders once and then replays in a loop (3 s of a drive-by at the camera's rate):
+// rendering is far slower than real time, and the daemon measures pipelines, not the renderer.
+constexpr double kSimSeconds = 3.0;
+
+// A sim camera: the drive-by rendered once per camera configuration into the cache, then replayed.
+Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCamera& camera,
+                                               const geo::CameraIntrinsics& intrinsics) {
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  hal::sim::SimConfig config;
+  config.frames = std::max(1, static_cast<int>(camera.fps * kSimSeconds));
+  config.camera.name = camera.name;
+  config.camera.intrinsics = intrinsics;
+  config.camera.fps = camera.fps;
+  config.camera.T_robot_camera = geo::T_robot_cameraFromMount(camera.mount.x_m, camera.mount.y_m, camera.mount.z_m,
+                                                              camera.mount.roll_deg * kDeg,
+                                                              camera.mount.pitch_deg * kDeg, camera.mount.yaw_deg * kDeg);
+  config.camera.has_mounting = true;
+  config.camera.has_mount_rpy = true;
+  const double mount[6] = {camera.mount.x_m, camera.mount.y_m, camera.mount.z_m,
+                           camera.mount.roll_deg, camera.mount.pitch_deg, camera.mount.yaw_deg};
+  std::copy(std::begin(mount), std::end(mount), config.camera.mount);
+  config.layout_name = board.layout;
+  auto layout = hal::loadFieldLayout(boardRelative(board, board.layout));
+  if (!layout) return std::unexpected(layout.error());
+  config.layout = std::move(*layout);
+  config.seed = std::hash<std::string>{}(camera.name);
+
+  // The cache key is everything that changes the frames.
+  char key[256];
+  std::snprintf(key, sizeof key, "%s-%s-%dx%d-%.2f-%.4f-%.4f-%.4f-%.2f-%.2f-%.2f-%.1f-%.1f-%.1f-%d", board.name.c_str(),
+                camera.name.c_str(), camera.width_px, camera.height_px, camera.fps, intrinsics.fx, intrinsics.cx,
+                intrinsics.cy, camera.mount.x_m, camera.mount.y_m, camera.mount.z_m, camera.mount.roll_deg,
+                camera.mount.pitch_deg, camera.mount.yaw_deg, config.frames);
+  const char* cache_env = std::getenv("FOVEA_CACHE");
+  const char* home = std::getenv("HOME");
+  const std::filesystem::path cache = cache_env != nullptr && *cache_env != '\0' ? std::filesystem::path(cache_env)
+                                      : home != nullptr ? std::filesystem::path(home) / ".cache/fovea"
+                                                        : std::filesystem::path("/tmp/fovea-cache");
+  const std::filesystem::path dir = cache / "sim" / std::to_string(std::hash<std::string>{}(key));
+  std::error_code ec;
+  if (!std::filesystem::exists(dir / "frames.csv", ec)) {
+    std::printf("fovea run: camera %s: rendering %d simulated frames once into %s\n", camera.name.c_str(),
+                config.frames, dir.c_str());
+    std::fflush(stdout);
+    const std::filesystem::path partial = dir.string() + ".partial";
+    std::filesystem::remove_all(partial, ec);
+    auto rendered = hal::sim::simulateRecording(config, partial.string());
+    if (!rendered) return std::unexpected(rendered.error());
+    std::filesystem::remove_all(dir, ec);
+    std::filesystem::rename(partial, dir, ec);
+    if (ec) {
+      return std::unexpected(makeError(Errc::kIo, "cannot store the rendered frames", "%s: %s", dir.c_str(),
+                                       ec.message().c_str()));
+    }
+  }
+  return makeReplay(dir.string(), camera);
+}
+
 }  // namespace
 
-Expected<std::unique_ptr<hal::Camera>> makeBoardCamera(const Board& /*board*/, const BoardCamera& camera,
-                                                       const geo::CameraIntrinsics& /*intrinsics*/) {
+Expected<std::unique_ptr<hal::Camera>> makeBoardCamera(const Board& board, const BoardCamera& camera,
+                                                       const geo::CameraIntrinsics& intrinsics) {
   if (camera.backend == "v4l2") return makeV4l2(camera);
+  if (camera.backend == "replay") return makeReplay(boardRelative(board, camera.source), camera);
+  if (camera.backend == "sim") return makeSim(board, camera, intrinsics);
   return std::unexpected(makeError(Errc::kUnsupported, "camera backend not available in this build yet",
                                    "camera %s: backend %s", camera.name.c_str(), camera.backend.c_str()));
 }
