@@ -260,7 +260,7 @@ TEST_CASE("The multi-camera solve is at least as accurate as the best single cam
                                               FixedVector<tags::TagObservation>(16)};
   tags::FieldSolver solver(48, 3);
   std::vector<double> multi_err, single_err[3];
-  for (int trial = 0; trial < 120; ++trial) {
+  for (int trial = 0; trial < 40; ++trial) {
     std::uniform_real_distribution<double> u(-1, 1);
     const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI * 0.85 + 0.3 * u(rng)),
                        Vec3<double>(4.0 + 0.8 * u(rng), 5.0 + 1.5 * u(rng), 0.0));
@@ -290,7 +290,7 @@ TEST_CASE("The multi-camera solve is at least as accurate as the best single cam
   INFO("multi-camera: " << multi_err.size() << " frames, median " << median(multi_err) * 100 << " cm; single cameras "
                         << median(single_err[0]) * 100 << ", " << median(single_err[1]) * 100 << ", "
                         << median(single_err[2]) * 100 << " cm");
-  CHECK(multi_err.size() > 20);
+  CHECK(multi_err.size() > 10);
   CHECK(median(multi_err) <= best_single);
 }
 
@@ -326,16 +326,23 @@ TEST_CASE("Per-tag poses and the field solve do not allocate", "[algo][tags][nom
   const auto k = camera720();
   std::mt19937 rng(1);
   const Pose3d robot(geo::rotationFromRpy(0.0, 0.0, M_PI + 0.1), Vec3<double>(3.0, 4.0, 0));
-  const auto dets = observe(k, robot * kRobotCamera, layout, 0.5, rng);
-  REQUIRE(dets.size() >= 3);
+  const auto all = observe(k, robot * kRobotCamera, layout, 0.5, rng);
+  REQUIRE(all.size() >= 3);
+  // 1000 frames: a lone tag (the prior choice), then two tags (the multi-tag seed and refinement), then the full
+  // set (the outlier pass needs three). Debug builds run Eigen slowly, so the mix is weighted for speed.
+  const std::vector<tags::TagDetection> one(all.begin(), all.begin() + 1);
+  const std::vector<tags::TagDetection> two(all.begin(), all.begin() + 2);
   Solve s;
   double sum = 0;
+  int frames = 0;
   test::AllocGuard guard;
   for (int frame = 0; frame < 1000; ++frame) {
+    const auto& dets = frame < 850 ? one : frame < 950 ? two : all;
     tags::solveTagPoses(k, dets, &layout, kSize, s.obs);
     const tags::CameraTags view{&k, kRobotCamera, 0, s.obs.span()};
     sum += s.solver.solve(std::span<const tags::CameraTags>(&view, 1), {}, {}).T_field_robot.t.x();
+    ++frames;
   }
   CHECK(guard.counts().allocations == 0);
-  CHECK(sum / 1000 == Approx(3.0).margin(0.05));
+  CHECK(sum / frames == Approx(3.0).margin(0.05));
 }

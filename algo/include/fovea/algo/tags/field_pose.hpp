@@ -148,7 +148,7 @@ class FieldSolver {
   /// The robot's pose from every layout tag of every camera in `views` whose capture time is within
   /// `window_us` of the newest (all of them when window_us < 0). One tag: both IPPE solutions, chosen with
   /// `prior`, then refined. Several: every tag's IPPE solutions seed, the best (robust cost over all corners)
-  /// is refined with Levenberg-Marquardt, and a tag whose RMS residual is an outlier is dropped and the solve
+  /// is refined with Levenberg-Marquardt (the alternative flip of a tag seeds only when that tag is ambiguous), and a tag whose RMS residual is an outlier is dropped and the solve
   /// repeated. Marks `used` on the observations. Returns an invalid FieldPose when no layout tag was seen or
   /// the solve failed. Allocation-free.
   FieldPose solve(std::span<const CameraTags> views, const EstimatorConfig& config, const PosePrior& prior,
@@ -283,9 +283,12 @@ class FieldSolver {
     double best_cost = INFINITY;
     for (std::size_t g = 0; g < group_obs_.size(); ++g) {
       if (active_[g] == 0) continue;
-      for (int s = 0; s < 2; ++s) {
+      // The alternative flip only where it is plausible: a clear best solution is seldom the wrong one, and
+      // a wrong seed is still caught because every tag gets a say.
+      const int solutions = group_obs_[g].obs->ambiguity > config.ambiguity_threshold ? 2 : 1;
+      for (int s = 0; s < solutions; ++s) {
         const Pose3d T = candidate(g, s);
-        const double c = robustCost(cams, pts, active_.span(), T, config.solver.huber_px);
+        const double c = robustCost(cams, pts, active_.span(), T, config.solver.huber_px, best_cost);
         if (c < best_cost) {
           best_cost = c;
           best = T;

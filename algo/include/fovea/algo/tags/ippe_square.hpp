@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/LU>
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -63,24 +64,29 @@ struct SquarePose {
 };
 
 /// Homography taking the canonical square's corners (+-1, libapriltag order) to four image points (any plane
-/// coordinates), with H(2,2) = 1: the 8x8 direct linear system of the four correspondences.
+/// coordinates), with H(2,2) = 1. Closed form of the unit-square-to-quad projective map (Heckbert, "Fundamentals
+/// of Texture Mapping and Image Warping", 1989, sec. 2.2.3), composed with the map from +-1 to the unit square.
+/// kDegenerate when three corners are collinear.
 inline Expected<Mat3<double>> squareHomography(const std::array<Vec2<double>, 4>& image) {
-  Eigen::Matrix<double, 8, 8> A;
-  Eigen::Matrix<double, 8, 1> b;
-  for (int i = 0; i < 4; ++i) {
-    const Vec3<double> c = squareCorner(i, 2.0);
-    const double X = c.x(), Y = c.y();
-    const double u = image[static_cast<std::size_t>(i)].x(), v = image[static_cast<std::size_t>(i)].y();
-    A.row(2 * i) << X, Y, 1, 0, 0, 0, -u * X, -u * Y;
-    A.row(2 * i + 1) << 0, 0, 0, X, Y, 1, -v * X, -v * Y;
-    b(2 * i) = u;
-    b(2 * i + 1) = v;
-  }
-  const Eigen::FullPivLU<Eigen::Matrix<double, 8, 8>> lu(A);
-  if (lu.rank() < 8) return fail(Errc::kDegenerate, "tag corners are degenerate (collinear or repeated)");
-  const Eigen::Matrix<double, 8, 1> h = lu.solve(b);
-  Mat3<double> H;
-  H << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), 1.0;
+  // Unit square (0,0), (1,0), (1,1), (0,1) -> corners 0, 1, 2, 3 (canonical (-1,-1), (1,-1), (1,1), (-1,1)).
+  const double x0 = image[0].x(), y0 = image[0].y(), x1 = image[1].x(), y1 = image[1].y();
+  const double x2 = image[2].x(), y2 = image[2].y(), x3 = image[3].x(), y3 = image[3].y();
+  const double sx = x0 - x1 + x2 - x3, sy = y0 - y1 + y2 - y3;
+  const double dx1 = x1 - x2, dx2 = x3 - x2, dy1 = y1 - y2, dy2 = y3 - y2;
+  const double den = dx1 * dy2 - dx2 * dy1;
+  const double scale = std::abs(dx1) + std::abs(dx2) + std::abs(dy1) + std::abs(dy2);
+  if (!(std::abs(den) > 1e-12 * scale * scale)) return fail(Errc::kDegenerate, "tag corners are collinear");
+  const double g = (sx * dy2 - dx2 * sy) / den;
+  const double h = (dx1 * sy - sx * dy1) / den;
+  Mat3<double> M;
+  M << x1 - x0 + g * x1, x3 - x0 + h * x3, x0,  //
+      y1 - y0 + g * y1, y3 - y0 + h * y3, y0,   //
+      g, h, 1.0;
+  Mat3<double> S;  // (X, Y) in [-1, 1] -> (u, v) in [0, 1]
+  S << 0.5, 0, 0.5, 0, 0.5, 0.5, 0, 0, 1;
+  Mat3<double> H = M * S;
+  if (!(std::abs(H(2, 2)) > 1e-15)) return fail(Errc::kDegenerate, "tag homography is singular");
+  H /= H(2, 2);
   if (!H.allFinite()) return fail(Errc::kDegenerate, "tag homography is not finite");
   return H;
 }
@@ -100,7 +106,7 @@ inline Vec3<double> translationForRotation(const Mat3<double>& R, const std::arr
     AtA += a1 * a1.transpose() + a2 * a2.transpose();
     Atb += a1 * (u * q.z() - q.x()) + a2 * (v * q.z() - q.y());
   }
-  return AtA.ldlt().solve(Atb);
+  return AtA.inverse() * Atb;  // 3x3 cofactor inverse; AtA is well conditioned (identity-like)
 }
 
 }  // namespace detail

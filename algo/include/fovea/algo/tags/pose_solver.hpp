@@ -64,6 +64,14 @@ inline geo::Pose3d boxPlus(const geo::Pose3d& T, const Vec6& delta) {
 
 namespace detail {
 
+/// T * p in scalars (the solvers' hot path; Eigen's expression templates cost 10x more in debug test builds).
+inline geo::Vec3<double> apply(const geo::Pose3d& T, const geo::Vec3<double>& p) {
+  const double* R = T.R.data();  // column-major
+  const double x = p.x(), y = p.y(), z = p.z();
+  return {R[0] * x + R[3] * y + R[6] * z + T.t.x(), R[1] * x + R[4] * y + R[7] * z + T.t.y(),
+          R[2] * x + R[5] * y + R[8] * z + T.t.z()};
+}
+
 /// Projection of a camera-frame point and its 2x3 Jacobian d(pixel)/d(p_camera): analytic pinhole, the
 /// distortion's 2x2 Jacobian by central differences (OpenCV models are smooth where calibrated).
 inline bool projectWithJacobian(const geo::CameraIntrinsics& k, const geo::Vec3<double>& p, geo::Vec2<double>& px,
@@ -97,19 +105,21 @@ inline double huberCost(double e, double k) { return e <= k ? e * e : 2 * k * e 
 }  // namespace detail
 
 /// Robust cost (sum of Huber costs of corner residual norms) of `T_field_robot` over the active points.
-/// Points behind a camera cost as much as a residual of 1000 px.
+/// Points behind a camera cost as much as a residual of 1000 px. Summing stops once the cost passes `bound`
+/// (a candidate already worse than the best one needs no exact figure).
 inline double robustCost(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
                          std::span<const std::uint8_t> group_active, const geo::Pose3d& T_field_robot,
-                         double huber_px) {
+                         double huber_px, double bound = INFINITY) {
   const geo::Pose3d T_robot_field = T_field_robot.inverse();
   double cost = 0;
   for (const CornerPoint& pt : points) {
     if (group_active[pt.group] == 0) continue;
     const SolverCamera& cam = cameras[pt.camera];
-    const geo::Vec3<double> p = cam.T_camera_robot * (T_robot_field * pt.p_field);
+    const geo::Vec3<double> p = detail::apply(cam.T_camera_robot, detail::apply(T_robot_field, pt.p_field));
     double e = 1000.0;
     if (p.z() > 1e-6) e = (geo::project<double>(*cam.intrinsics, p) - pt.pixel).norm();
     cost += detail::huberCost(e, huber_px);
+    if (cost > bound) return cost;
   }
   return cost;
 }
@@ -137,26 +147,46 @@ inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, 
     for (const CornerPoint& pt : points) {
       if (group_active[pt.group] == 0) continue;
       const SolverCamera& cam = cameras[pt.camera];
-      const geo::Vec3<double> p_robot = T_robot_field * pt.p_field;
-      const geo::Vec3<double> p_cam = cam.T_camera_robot * p_robot;
+      const geo::Vec3<double> p_robot = detail::apply(T_robot_field, pt.p_field);
+      const geo::Vec3<double> p_cam = detail::apply(cam.T_camera_robot, p_robot);
       geo::Vec2<double> px;
       Eigen::Matrix<double, 2, 3> Jp;
       if (!detail::projectWithJacobian(*cam.intrinsics, p_cam, px, Jp)) continue;
-      // d p_robot / d(v, w) for T_field_robot * Exp(v, w): p_robot' = p_robot - v + [p_robot]x w.
-      Eigen::Matrix<double, 3, 6> Jr;
-      Jr.leftCols<3>() = -Eigen::Matrix3d::Identity();
-      Eigen::Matrix3d skew;
-      skew << 0, -p_robot.z(), p_robot.y(), p_robot.z(), 0, -p_robot.x(), -p_robot.y(), p_robot.x(), 0;
-      Jr.rightCols<3>() = skew;
-      const Eigen::Matrix<double, 2, 6> Jx = Jp * cam.T_camera_robot.R * Jr;
+      // d p_robot / d(v, w) for T_field_robot * Exp(v, w): p_robot' = p_robot - v + [p_robot]x w, so with
+      // A = d(pixel)/d(p_camera) * R_camera_robot (2x3): J = [-A | A [p_robot]x]. Written out in scalars: this
+      // is the solver's inner loop, and Eigen's small products are slow in unoptimised test builds.
+      const Eigen::Matrix<double, 2, 3> A = Jp * cam.T_camera_robot.R;
+      const double px_ = p_robot.x(), py_ = p_robot.y(), pz_ = p_robot.z();
+      double Jx[2][6];
+      for (int row = 0; row < 2; ++row) {
+        const double a0 = A(row, 0), a1 = A(row, 1), a2 = A(row, 2);
+        Jx[row][0] = -a0;
+        Jx[row][1] = -a1;
+        Jx[row][2] = -a2;
+        // A * skew(p): columns of skew(p) are (0, pz, -py), (-pz, 0, px), (py, -px, 0).
+        Jx[row][3] = a1 * pz_ - a2 * py_;
+        Jx[row][4] = -a0 * pz_ + a2 * px_;
+        Jx[row][5] = a0 * py_ - a1 * px_;
+      }
       const geo::Vec2<double> r = px - pt.pixel;
       const double e = r.norm();
       const double w = e <= config.huber_px ? 1.0 : config.huber_px / e;
-      H.noalias() += w * Jx.transpose() * Jx;
-      g.noalias() += w * Jx.transpose() * r;
-      H_unweighted.noalias() += Jx.transpose() * Jx;
+      for (int i = 0; i < 6; ++i) {
+        g(i) += w * (Jx[0][i] * r.x() + Jx[1][i] * r.y());
+        for (int j = i; j < 6; ++j) {
+          const double jj = Jx[0][i] * Jx[0][j] + Jx[1][i] * Jx[1][j];
+          H(i, j) += w * jj;
+          H_unweighted(i, j) += jj;
+        }
+      }
       sq += r.squaredNorm();
       ++used;
+    }
+    for (int i = 0; i < 6; ++i) {
+      for (int j = 0; j < i; ++j) {
+        H(i, j) = H(j, i);
+        H_unweighted(i, j) = H_unweighted(j, i);
+      }
     }
   };
   Mat6 H, Hu;
@@ -168,25 +198,30 @@ inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, 
     if (used < 4) return fail(Errc::kDegenerate, "fewer than 4 tag corners in front of the cameras");
     result.iterations = it + 1;
     bool improved = false;
-    for (int tries = 0; tries < 10 && !improved; ++tries) {
+    bool converged = false;
+    while (!improved && lambda < 1e8) {
       Mat6 A = H;
       for (int i = 0; i < 6; ++i) A(i, i) += lambda * std::max(H(i, i), 1e-9);
       const Vec6 delta = A.ldlt().solve(-g);
       if (!delta.allFinite()) return fail(Errc::kDegenerate, "pose normal equations are singular");
+      // Steps below a micrometre and a microradian change nothing a robot can use.
+      if (delta.norm() < 1e-9) {
+        converged = true;
+        break;
+      }
       const geo::Pose3d candidate = boxPlus(result.T_field_robot, delta);
       const double c = robustCost(cameras, points, group_active, candidate, config.huber_px);
       if (c < cost) {
-        const double gain = cost - c;
+        converged = cost - c < 1e-10 * (1.0 + cost) || delta.norm() < 1e-7;
         result.T_field_robot = candidate;
         cost = c;
         lambda = std::max(lambda * 0.1, 1e-12);
         improved = true;
-        if (delta.norm() < 1e-10 || gain < 1e-12 * (1.0 + cost)) it = config.max_iterations;  // converged
       } else {
         lambda *= 10.0;
       }
     }
-    if (!improved) break;  // no step lowers the cost: at a minimum to numerical precision
+    if (!improved || converged) break;  // no step lowers the cost, or the last one was negligible
   }
   accumulate(result.T_field_robot, H, g, Hu, sq, used);
   H_last = Hu;
@@ -212,7 +247,7 @@ inline double groupRmsPx(std::span<const SolverCamera> cameras, std::span<const 
   for (const CornerPoint& pt : points) {
     if (pt.group != group) continue;
     const SolverCamera& cam = cameras[pt.camera];
-    const geo::Vec3<double> p = cam.T_camera_robot * (T_robot_field * pt.p_field);
+    const geo::Vec3<double> p = detail::apply(cam.T_camera_robot, detail::apply(T_robot_field, pt.p_field));
     const double e = p.z() > 1e-6 ? (geo::project<double>(*cam.intrinsics, p) - pt.pixel).norm() : 1000.0;
     sq += e * e;
     ++n;
