@@ -36,6 +36,7 @@ inline std::unexpected<Error> ioctlError(const char* call, const char* where, in
       return std::unexpected(makeError(Errc::kIo, "permission denied (is the user in the 'video' group?)",
                                        "%s on %s", call, where));
     case ENOTTY:
+    case ENOSYS:  // qemu-user answers every VIDIOC_* so: no V4L2 here
     case EINVAL:
       return std::unexpected(makeError(Errc::kUnsupported, "the driver does not support this request", "%s on %s: %s",
                                        call, where, std::strerror(err)));
