@@ -107,7 +107,7 @@ Expected<std::optional<SourceImage>> FolderSource::next() {
   // imread returns an empty Mat for unreadable files; a throwing codec is caught here, at the edge.
   try {
     image.gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception& e) {
+  } catch (const cv::Exception&) {
     image.gray = cv::Mat();
   }
   if (image.gray.empty()) image.error = "unreadable image (not a decodable image file)";
