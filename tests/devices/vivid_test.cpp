@@ -17,6 +17,23 @@
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
 #include "fovea/hal/v4l2/v4l2_device.hpp"
 
+// Counts operator new in this static binary: the frame loop (acquire, the lease's release) must not allocate.
+// (malloc calls from inside libc are not seen; the backend's own code allocates only through new.)
+namespace {
+std::uint64_t g_news = 0;
+}  // namespace
+void* operator new(std::size_t n) {
+  ++g_news;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  std::abort();
+}
+// GCC flags free() in a replacement operator delete as a mismatch; it is the matching half of the new above.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
 namespace {
 
 using fovea::Errc;
@@ -71,6 +88,7 @@ void streamTest(const char* format, int frames) {
   bool monotonic = true, increasing = true, planes_ok = true;
   std::uint64_t gaps = 0;
   int got = 0;
+  const std::uint64_t news_before = g_news;
   for (int i = 0; i < frames; ++i) {
     auto lease = camera.acquire(2000);
     if (!lease) {
@@ -96,6 +114,7 @@ void streamTest(const char* format, int frames) {
     last_seq = frame.info.sequence;
     ++got;
   }
+  const std::uint64_t loop_news = g_news - news_before;
   const double span_s = static_cast<double>(last_us - first_us) * 1e-6;
   std::printf("  %s: %d frames, sequence %llu..%llu, capture_us %lld..%lld (%.3f s, %.2f fps), age at dequeue "
               "%.2f..%.2f ms, driver drops %llu, dequeue-time stamps %llu, end-of-frame stamps moved back %llu\n",
@@ -107,6 +126,8 @@ void streamTest(const char* format, int frames) {
               static_cast<unsigned long long>(camera.counters().dequeue_timestamps),
               static_cast<unsigned long long>(camera.counters().end_of_frame_timestamps));
   check(got == frames, (std::string(format) + ": all frames arrived").c_str());
+  std::printf("  allocations in the %d-frame acquire/release loop: %llu\n", got, static_cast<unsigned long long>(loop_news));
+  check(loop_news == 0, "no allocation in the frame loop (nomalloc)");
   check(monotonic, "timestamps strictly increasing (driver CLOCK_MONOTONIC stamps)");
   check(camera.counters().dequeue_timestamps == 0, "every buffer carried V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC");
   check(min_lag_us >= 0 && max_lag_us < 1'000'000, "start-of-exposure stamps are on the process clock, before the dequeue (age 0..1 s)");
@@ -253,12 +274,16 @@ void identityTest() {
 void grayOutputTest() {
   V4l2Camera camera(vividConfig("YUYV", fovea::hal::v4l2::FrameOutput::kGray));
   bool ok = camera.open().has_value() && camera.start().has_value();
-  if (ok) {
+  std::uint64_t news = 0;
+  for (int i = 0; ok && i < 10; ++i) {
+    const std::uint64_t before = g_news;
     auto lease = camera.acquire(2000);
     ok = lease.has_value() && lease->frame().planes.format == fovea::PixelFormat::kGray8 &&
          lease->frame().planes.planes[0].width() == 640 && lease->frame().planes.planes[0].strideBytes() == 640;
+    news += g_news - before;
   }
-  check(ok, "YUYV camera with gray output hands out a packed 640x480 luma plane");
+  check(ok, "YUYV camera with gray output hands out packed 640x480 luma planes (10 frames)");
+  check(news == 0, "no allocation converting YUYV to grey in the frame loop (nomalloc)");
 }
 
 }  // namespace
