@@ -6,7 +6,8 @@
 namespace fovea::fw {
 
 // Factories, defined in <name>_pipeline.cpp. Add yours here and to kPipelines below.
-// Expected<std::unique_ptr<FramePipeline>> makeNotePipeline(const PipelineSetup&);
+Expected<std::unique_ptr<FramePipeline>> makeNotePipeline(const PipelineSetup&);
+Expected<std::unique_ptr<FramePipeline>> makeTagPipeline(const PipelineSetup&);
 
 namespace {
 
@@ -15,9 +16,10 @@ struct Entry {
   PipelineFactory factory;
 };
 
-const std::array<Entry, 0> kPipelines = {{
-    // {"note", &makeNotePipeline},
-}};
+const std::array kPipelines = {
+    Entry{"note", &makeNotePipeline},
+    Entry{"tags", &makeTagPipeline},
+};
 
 }  // namespace
 
