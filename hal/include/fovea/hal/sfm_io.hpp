@@ -1,0 +1,95 @@
+// Files of structure from motion: the COLMAP text model (cameras.txt, images.txt, points3D.txt), TUM
+// trajectories, PLY point clouds with colours, and the ground truth of the Middlebury and Strecha sets.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/geometry/pose3.hpp"
+
+namespace fovea::hal {
+
+/// A COLMAP camera: model name and parameters as COLMAP orders them (PINHOLE: fx fy cx cy; SIMPLE_PINHOLE:
+/// f cx cy; SIMPLE_RADIAL: f cx cy k; OPENCV: fx fy cx cy k1 k2 p1 p2; ...).
+struct SfmCamera {
+  std::uint32_t id = 1;
+  std::string model = "PINHOLE";
+  int width_px = 0, height_px = 0;
+  std::vector<double> params;
+};
+
+/// A registered image: its pose T_camera_world (world -> camera, COLMAP's convention), and its keypoints with
+/// the 3D point each one observes (-1: none).
+struct SfmImage {
+  std::uint32_t id = 1;
+  std::uint32_t camera_id = 1;
+  std::string name;  ///< as in the input folder (relative path)
+  geo::Pose3d T_camera_world;
+  std::vector<Eigen::Vector2d> points2d_px;
+  std::vector<std::int64_t> point3d_ids;
+};
+
+struct SfmTrackElement {
+  std::uint32_t image_id = 0;
+  std::uint32_t point2d_index = 0;
+};
+
+struct SfmPoint {
+  std::uint64_t id = 1;
+  Eigen::Vector3d p_world = Eigen::Vector3d::Zero();
+  std::array<std::uint8_t, 3> rgb{128, 128, 128};
+  double error_px = 0;  ///< mean reprojection error over the track (COLMAP's ERROR column)
+  std::vector<SfmTrackElement> track;
+};
+
+/// A sparse reconstruction as COLMAP's text model holds it. Host-side data (the offline tools and scoring);
+/// the coprocessor's map lives in fixed pools and is converted to this only when written.
+struct SfmModel {
+  std::vector<SfmCamera> cameras;
+  std::vector<SfmImage> images;
+  std::vector<SfmPoint> points;
+};
+
+/// Writes DIR/cameras.txt, DIR/images.txt and DIR/points3D.txt (creating DIR). kIo naming the file on failure.
+[[nodiscard]] Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir);
+/// Reads the three files from DIR. kNotFound for a missing file; kBadInput naming the file and line for a
+/// malformed one (wrong field count, non-number, unknown camera of an image, NaN).
+[[nodiscard]] Expected<SfmModel> readColmapText(const std::filesystem::path& dir);
+
+/// One pose of a TUM trajectory: "timestamp tx ty tz qx qy qz qw", the camera's pose in the world
+/// (T_world_camera: camera -> world, the TUM RGB-D benchmark's convention).
+struct TumPose {
+  double timestamp_s = 0;
+  geo::Pose3d T_world_camera;
+};
+[[nodiscard]] Status writeTum(const std::filesystem::path& path, const std::vector<TumPose>& poses);
+/// Reads a TUM file ('#' comments and blank lines skipped); kBadInput naming the line for malformed rows.
+[[nodiscard]] Expected<std::vector<TumPose>> readTum(const std::filesystem::path& path);
+
+/// Writes the model's points as an ASCII PLY (x y z as double, red green blue as uchar).
+[[nodiscard]] Status writePly(const std::filesystem::path& path, const SfmModel& model);
+
+/// A ground-truth camera: image name, pinhole intrinsics (pixels) and pose T_camera_world.
+struct TruthCamera {
+  std::string name;
+  double fx_px = 0, fy_px = 0, cx_px = 0, cy_px = 0;
+  int width_px = 0, height_px = 0;  ///< 0 when the source does not state them
+  geo::Pose3d T_camera_world;
+};
+
+/// Middlebury multi-view `*_par.txt` (Seitz et al. 2006): a count, then per image
+/// "name k11..k33 r11..r33 t1 t2 t3" with P = K [R | t] (world -> camera). kBadInput naming the line for a
+/// malformed row, a count that disagrees with the rows, or a rotation that is not orthonormal (1e-4).
+[[nodiscard]] Expected<std::vector<TruthCamera>> loadMiddleburyTruth(const std::filesystem::path& par_file);
+
+/// Strecha et al. (2008) `*.camera` files in a folder (the name is the file name without ".camera", e.g.
+/// "0000.jpg"): 3 rows K, a distortion row, 3 rows R (camera -> world), the centre C, "width height"; the
+/// projection is K R^T (X - C). Sorted by name. kNotFound for an empty folder; kBadInput naming the file.
+[[nodiscard]] Expected<std::vector<TruthCamera>> loadStrechaTruth(const std::filesystem::path& camera_dir);
+
+}  // namespace fovea::hal
