@@ -4,7 +4,10 @@
 #include "fovea/hal/sim/renderer.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
@@ -660,6 +663,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     }
   }
 
+  const auto prof0 = std::chrono::steady_clock::now();
   const M3 R = request.T_field_camera.R.cast<float>();
   const V3 o = request.T_field_camera.t.cast<float>();
   const int tag_ss = options_.tag_supersample, note_ss = options_.note_supersample;
@@ -719,6 +723,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     }
   }
 
+  const auto prof1 = std::chrono::steady_clock::now();
   // Motion blur: each pixel averages the sharp image along its own image motion over the exposure (the scene
   // is static, so the motion comes from the camera's and follows from the pixel's depth).
   const float* sharp = buffers.radiance_.data();
@@ -729,6 +734,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     const geo::Pose3f T_open_field = request.T_field_camera_open.inverse().cast<float>();
     const geo::Pose3f T_close_field = request.T_field_camera_close.inverse().cast<float>();
     float* blurred = buffers.blurred_.data();
+    const float fxf = static_cast<float>(m.k.fx), fyf = static_cast<float>(m.k.fy);
     auto sample = [&](float sx, float sy, float* acc) {
       sx = std::clamp(sx, 0.0F, static_cast<float>(m.width - 1));
       sy = std::clamp(sy, 0.0F, static_cast<float>(m.height - 1));
@@ -757,12 +763,13 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
         const V3 P = o + t * (R * V3(r[0], r[1], r[2]));
         const V3 a3 = T_open_field * P, b3 = T_close_field * P;
         if (a3.z() < 1e-3F || b3.z() < 1e-3F) continue;
-        const geo::Vec2<float> pa = geo::project<float>(m.k, a3), pb = geo::project<float>(m.k, b3);
-        const float ax = pa.x() - static_cast<float>(x), ay = pa.y() - static_cast<float>(y);
-        const float bx = pb.x() - static_cast<float>(x), by = pb.y() - static_cast<float>(y);
+        // Pinhole flow (the distortion changes a flow of a few pixels by a few percent): image motion of the
+        // point between the shutter's opening and closing, relative to the undistorted pixel position.
+        const float ax = fxf * (a3.x() / a3.z() - r[0]), ay = fyf * (a3.y() / a3.z() - r[1]);
+        const float bx = fxf * (b3.x() / b3.z() - r[0]), by = fyf * (b3.y() / b3.z() - r[1]);
         const float len = std::hypot(bx - ax, by - ay);
         if (!(len >= 0.5F) || !std::isfinite(len)) continue;
-        const int steps = std::min(24, static_cast<int>(std::ceil(len)) + 1);
+        const int steps = std::min(16, static_cast<int>(std::ceil(len)) + 1);
         float acc[3] = {0, 0, 0};
         for (int s = 0; s < steps; ++s) {
           const float f = (static_cast<float>(s) + 0.5F) / static_cast<float>(steps);
@@ -777,6 +784,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     image = blurred;
   }
 
+  const auto prof2 = std::chrono::steady_clock::now();
   // The sensor: exposure and gain scale the signal, then read and shot noise, then 8-bit quantisation.
   const float scale = static_cast<float>(request.exposure_us) * request.gain /
                       static_cast<float>(std::max(1, options_.reference_exposure_us));
@@ -796,6 +804,12 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
       }
       row[x] = Bgr8{v[0], v[1], v[2]};
     }
+  }
+  if (std::getenv("FOVEA_SIM_PROFILE") != nullptr) {
+    const auto prof3 = std::chrono::steady_clock::now();
+    auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    std::fprintf(stderr, "render: trace %.1f ms, blur %.1f ms, sensor %.1f ms\n", ms(prof0, prof1), ms(prof1, prof2),
+                 ms(prof2, prof3));
   }
   return {};
 }

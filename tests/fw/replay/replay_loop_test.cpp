@@ -1,0 +1,167 @@
+// Tests of the replay frame loop: a small simulated recording replayed into results.jsonl, the header's
+// overrides, the contract fields, missing pipelines, faults as skip lines, and bad input.
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "fovea/fw/pipeline.hpp"
+#include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/sim/simulate.hpp"
+// firmware/src is private to fovea_fw; the loop's header is reached by path.
+#include "../../../firmware/src/replay/replay_loop.hpp"
+
+using namespace fovea;
+using Json = nlohmann::json;
+
+namespace {
+
+// A 4-frame 160x120 drive-by recording (PNG, no noise) in a fresh temporary directory.
+std::filesystem::path smallRecording(const char* name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   (std::string("fovea-fw-replay-") + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  hal::sim::SimConfig config;
+  auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
+  REQUIRE(layout.has_value());
+  config.layout = *layout;
+  config.frames = 4;
+  config.camera.intrinsics = geo::intrinsicsFromHfov(160, 120, 70 * std::numbers::pi / 180);
+  config.render.noise = false;
+  config.render.tag_supersample = 2;
+  config.format = hal::RecordingWriter::ImageFormat::kPng;
+  config.threads = 1;
+  auto summary = hal::sim::simulateRecording(config, dir.string());
+  REQUIRE(summary.has_value());
+  CHECK(summary->frames == 4);
+  return dir;
+}
+
+std::vector<Json> readLines(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::vector<Json> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(Json::parse(line));
+  return lines;
+}
+
+}  // namespace
+
+TEST_CASE("Replay writes a header with the overrides, one line per frame and a summary", "[fw][replay]") {
+  const auto dir = smallRecording("basic");
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  request.pipelines = {"sfm-not-a-pipeline"};
+  request.mount = std::array<double, 6>{0.3, 0.0, 0.45, 0.0, 5.0, 0.0};
+  request.tag_size_m = 0.1651;
+  auto summary = fw::runReplay(request, nullptr);
+  REQUIRE(summary.has_value());
+  CHECK(summary->frames == 4);
+  REQUIRE(summary->missing.size() == 1);
+  CHECK(summary->missing[0] == "sfm-not-a-pipeline");
+
+  const auto lines = readLines(dir / "results.jsonl");
+  REQUIRE(lines.size() == 6);
+  const Json& header = lines.front();
+  CHECK(header["type"] == "header");
+  CHECK_FALSE(header.contains("frame"));
+  CHECK(header["schema"] == "fovea-results");
+  CHECK(header["version"] == 1);
+  CHECK(header["overrides"]["mount"][4] == 5.0);
+  CHECK(header["overrides"]["tag_size_m"] == 0.1651);
+  CHECK(header["overrides"]["calibration"].is_null());
+  CHECK(header["pipelines_missing"][0] == "sfm-not-a-pipeline");
+  CHECK(header["camera"]["width"] == 160);
+  for (int i = 1; i <= 4; ++i) {
+    const Json& line = lines[static_cast<std::size_t>(i)];
+    CHECK(line["type"] == "frame");
+    CHECK(line["frame"] == i - 1);
+    CHECK(line["source"] == "frames/00000" + std::to_string(i - 1) + ".png");
+    CHECK(line["camera"] == "front");
+    CHECK(line["capture_us"].is_number_integer());
+    CHECK(line["latency_us"].is_number_integer());
+  }
+  CHECK(lines.back()["type"] == "summary");
+  CHECK(lines.back()["frames"] == 4);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Replay runs every pipeline of this build and stores results under their keys", "[fw][replay]") {
+  const auto dir = smallRecording("pipelines");
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  for (auto name : fw::pipelineNames()) request.pipelines.emplace_back(name);
+  auto summary = fw::runReplay(request, nullptr);
+  REQUIRE(summary.has_value());
+  const auto lines = readLines(dir / "results.jsonl");
+  REQUIRE(lines.size() >= 3);
+  for (const auto& name : summary->pipelines) {
+    CAPTURE(name);
+    CHECK(lines[1].contains(fw::resultKey(name)));
+    CHECK(lines[1]["timing_us"].contains(fw::resultKey(name)));
+  }
+  CHECK(fw::resultKey("note") == "notes");
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Replay with faults writes skip lines and counts them", "[fw][replay]") {
+  const auto dir = smallRecording("faults");
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  request.pipelines = {"none-here"};
+  request.faults = {"corrupt:2", "disconnect:1:20"};
+  auto summary = fw::runReplay(request, nullptr);
+  REQUIRE(summary.has_value());
+  CHECK(summary->frames == 2);
+  CHECK(summary->skipped == 2);
+  CHECK(summary->disconnects == 1);
+  CHECK(summary->reconnects == 1);
+  const auto lines = readLines(dir / "results.jsonl");
+  int skips = 0;
+  for (const auto& l : lines) skips += l["type"] == "skip" ? 1 : 0;
+  CHECK(skips == 2);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Replay refuses bad input with a message", "[fw][replay]") {
+  fw::ReplayRequest request;
+  request.source = "/nonexistent/recording";
+  auto r = fw::runReplay(request, nullptr);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(r.error().code == Errc::kNotFound);
+
+  const auto dir = smallRecording("bad");
+  request.source = dir.string();
+  request.pipelines = {"note"};
+  request.sets = {"note.hsv_low"};
+  r = fw::runReplay(request, nullptr);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(std::string(r.error().message).find("pipeline.key=value") != std::string::npos);
+  request.sets = {"tags.x=1"};
+  r = fw::runReplay(request, nullptr);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(std::string(r.error().message).find("not requested") != std::string::npos);
+  request.sets.clear();
+  request.faults = {"explode:3"};
+  CHECK_FALSE(fw::runReplay(request, nullptr).has_value());
+  request.faults.clear();
+  request.layout = "/nonexistent/layout.json";
+  CHECK_FALSE(fw::runReplay(request, nullptr).has_value());
+  request.layout.clear();
+  // A calibration for another image size.
+  const auto calibration = dir / "other.json";
+  std::ofstream(calibration) << R"({"width": 640, "height": 480, "fx": 500, "fy": 500, "cx": 320, "cy": 240,
+                                   "model": "none", "distortion": []})";
+  request.calibration_file = calibration.string();
+  r = fw::runReplay(request, nullptr);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(std::string(r.error().message).find("another image size") != std::string::npos);
+  std::filesystem::remove_all(dir);
+}

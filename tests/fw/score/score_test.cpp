@@ -1,0 +1,148 @@
+// Tests of fovea score: exact results score perfectly, perturbed ones by the perturbation, missing pipelines
+// are reported as not scored with a reason, malformed results name the line.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "fovea/hal/recording.hpp"
+#include "fovea/hal/recording_truth.hpp"
+// firmware/src is private to fovea_fw; the scorer's header is reached by path.
+#include "../../../firmware/src/score/score.hpp"
+
+using namespace fovea;
+using Json = nlohmann::json;
+namespace score = fovea::fw::score;
+
+namespace {
+
+// Two frames, each with one fully visible tag and one note 2 m ahead.
+hal::Truth makeTruth() {
+  hal::Truth truth;
+  for (int i = 0; i < 2; ++i) {
+    hal::FrameTruth f;
+    f.frame = i;
+    f.T_field_robot = geo::Pose3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1.0 + i, 2.0, 0));
+    f.T_field_camera = f.T_field_robot;
+    hal::TruthTag tag;
+    tag.id = 7;
+    tag.corners_px = {geo::Vec2<double>(100, 120), geo::Vec2<double>(120, 120), geo::Vec2<double>(120, 100),
+                      geo::Vec2<double>(100, 100)};
+    tag.T_camera_tag = geo::Pose3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.1, 0.0, 2.0));
+    tag.distance_m = tag.T_camera_tag.t.norm();
+    tag.in_image = true;
+    f.tags.push_back(tag);
+    hal::TruthNote note;
+    note.id = 0;
+    note.x_m = 2.0;
+    note.y_m = 0.1 * i;
+    note.distance_m = std::hypot(note.x_m, note.y_m);
+    note.in_image = true;
+    f.notes.push_back(note);
+    truth.frames.push_back(f);
+  }
+  return truth;
+}
+
+// A results frame line with the tag `dx` px off, the note `dn` m off, and a field pose `dt` m off.
+Json resultLine(const hal::FrameTruth& f, double dx, double dn, double dt) {
+  Json corners = Json::array();
+  for (const auto& c : f.tags[0].corners_px) corners.push_back({c.x() + dx, c.y()});
+  geo::Pose3d tag = f.tags[0].T_camera_tag;
+  tag.t.x() += dt;
+  geo::Pose3d robot = f.T_field_robot;
+  robot.t.x() += dt;
+  return {{"type", "frame"},
+          {"frame", f.frame},
+          {"tags",
+           {{"detections", {{{"id", 7}, {"hamming", 0}, {"corners_px", corners}, {"T_camera_tag", hal::poseToJson(tag)},
+                             {"ambiguity", 0.1}}}},
+            {"field_pose", {{"T_field_robot", hal::poseToJson(robot)}, {"T_field_camera", hal::poseToJson(robot)},
+                            {"tags_used", {7}}}}}},
+          {"notes", {{"notes", {{{"x_m", f.notes[0].x_m + dn}, {"y_m", f.notes[0].y_m}, {"distance_m", 2.0},
+                                 {"bearing_rad", 0.0}}}},
+                     {"best", 0}}}};
+}
+
+}  // namespace
+
+TEST_CASE("Score of exact results is perfect and perturbations show up as errors", "[fw][score]") {
+  const hal::Truth truth = makeTruth();
+  score::Results exact;
+  score::Results off;
+  for (const auto& f : truth.frames) {
+    exact.frames.push_back(resultLine(f, 0, 0, 0));
+    off.frames.push_back(resultLine(f, 0.5, 0.05, 0.02));
+  }
+  const Json a = score::scoreAll(exact, truth, {}, "r", "t");
+  CHECK(a["frames"]["matched"] == 2);
+  const Json& tags = a["pipelines"]["tags"];
+  REQUIRE(tags["scored"] == true);
+  CHECK(tags["metrics"]["recall"] == 1.0);
+  CHECK(tags["metrics"]["false_positives"] == 0);
+  CHECK(tags["metrics"]["corner_error_px"]["max"] == 0.0);
+  CHECK(tags["metrics"]["field_pose"]["median_translation_m"] == 0.0);
+  const Json& notes = a["pipelines"]["notes"];
+  REQUIRE(notes["scored"] == true);
+  CHECK(notes["metrics"]["recall"] == 1.0);
+  CHECK(notes["metrics"]["precision"] == 1.0);
+  CHECK(notes["metrics"]["position_error"]["median_m"] == 0.0);
+  CHECK(a["pipelines"]["sfm"]["scored"] == false);
+  CHECK(a["pipelines"]["sfm"]["reason"].get<std::string>().find("no frame line has an sfm object") != std::string::npos);
+  CHECK_FALSE(a["not_scored"].empty());
+
+  const Json b = score::scoreAll(off, truth, {}, "r", "t");
+  CHECK(b["pipelines"]["tags"]["metrics"]["corner_error_px"]["median"].get<double>() == Approx(0.5));
+  CHECK(b["pipelines"]["tags"]["metrics"]["single_tag_translation_error"]["median_m"].get<double>() == Approx(0.02));
+  CHECK(b["pipelines"]["tags"]["metrics"]["field_pose"]["median_translation_m"].get<double>() == Approx(0.02));
+  CHECK(b["pipelines"]["notes"]["metrics"]["position_error"]["median_m"].get<double>() == Approx(0.05));
+}
+
+TEST_CASE("Score counts false positives and unmatched frames", "[fw][score]") {
+  const hal::Truth truth = makeTruth();
+  score::Results results;
+  Json line = resultLine(truth.frames[0], 0, 0, 0);
+  line["tags"]["detections"].push_back({{"id", 99}, {"hamming", 1}});
+  line["notes"]["notes"].push_back({{"x_m", 0.5}, {"y_m", 1.5}});
+  results.frames.push_back(line);
+  Json stray = line;
+  stray["frame"] = 42;  // not in truth
+  results.frames.push_back(stray);
+  const Json s = score::scoreAll(results, truth, {}, "r", "t");
+  CHECK(s["frames"]["results_only"] == 1);
+  CHECK(s["frames"]["truth_only"] == 1);
+  CHECK(s["pipelines"]["tags"]["metrics"]["false_positives"] == 1);
+  CHECK(s["pipelines"]["notes"]["metrics"]["false_positives"] == 1);
+  CHECK(s["pipelines"]["notes"]["metrics"]["frames_with_false_positive"] == 1);
+  CHECK(s["pipelines"]["notes"]["metrics"]["precision"].get<double>() == Approx(0.5));
+}
+
+TEST_CASE("Score says why nothing was scored when no pipeline ran", "[fw][score]") {
+  const hal::Truth truth = makeTruth();
+  score::Results results;
+  results.frames.push_back({{"type", "frame"}, {"frame", 0}});
+  const Json s = score::scoreAll(results, truth, {}, "r", "t");
+  for (const char* p : {"tags", "notes", "sfm"}) {
+    CAPTURE(p);
+    CHECK(s["pipelines"][p]["scored"] == false);
+    CHECK_FALSE(s["pipelines"][p]["reason"].get<std::string>().empty());
+  }
+  CHECK(s["not_scored"].size() >= 3);
+  score::Results none;
+  const Json t = score::scoreAll(none, truth, {}, "r", "t");
+  CHECK(t["pipelines"]["tags"]["reason"] == "no results frame matches a truth frame");
+}
+
+TEST_CASE("Malformed results lines are errors naming the line", "[fw][score]") {
+  auto r = score::parseResults("{\"type\": \"header\"}\n{\"type\": \"frame\", \"frame\": 0}\nnot json\n", "res.jsonl");
+  REQUIRE_FALSE(r.has_value());
+  CHECK(std::string(r.error().contextView()) == "res.jsonl:3");
+  r = score::parseResults("{\"type\": \"frame\", \"frame\": \"x\"}\n", "res.jsonl");
+  REQUIRE_FALSE(r.has_value());
+  auto ok = score::parseResults("{\"type\": \"header\"}\n\n{\"type\": \"skip\"}\n{\"type\": \"frame\", \"frame\": 3}\n",
+                                "res.jsonl");
+  REQUIRE(ok.has_value());
+  CHECK(ok->frames.size() == 1);
+  CHECK(ok->skips == 1);
+  CHECK(ok->header["type"] == "header");
+}
