@@ -107,8 +107,10 @@ struct Client::Impl {
     }));
     c->ws.read_message_max(1U << 20);  // bounds what one received message can make us hold
     c->ws.auto_fragment(false);
-    c->ws.control_callback([this, c](websocket::frame_type kind, beast::string_view) {
-      if (kind == websocket::frame_type::pong && !c->dead) core.onPong(hal::monotonicUs());
+    // A raw pointer: the callback lives inside c->ws, so holding c here would keep c alive for ever.
+    Connection* raw = c.get();
+    c->ws.control_callback([this, raw](websocket::frame_type kind, beast::string_view) {
+      if (kind == websocket::frame_type::pong && !raw->dead) core.onPong(hal::monotonicUs());
     });
     const std::string host = options.host + ":" + std::to_string(options.port);
     c->ws.async_handshake(c->response, host, "/nt/" + options.client_name, [this, c](beast::error_code ec) {
