@@ -204,17 +204,17 @@ TEST_CASE("Rendering is deterministic for a seed and differs across seeds", "[ha
 }
 
 TEST_CASE("Note truth: robot-frame position, bearing and an ellipse around the rendered orange", "[hal][sim]") {
-  // A note 1.2 m ahead and 0.2 m to the left of the robot.
-  const Rig rig = makeRig(oneTagLayout("36h11", 1), false, {{5, 3.2, 4.2}});
+  // A note 1.2 m ahead and 0.45 m to the right of the robot (clear of the tag's post at x 3.0..3.25, y 3.8..4.2).
+  const Rig rig = makeRig(oneTagLayout("36h11", 1), false, {{5, 3.2, 3.55}});
   const geo::Pose3d mount = geo::T_robot_cameraFromMount(0.0, 0.0, 0.5, 0.0, 20 * kDeg, 0.0);
   const FrameTruth truth = rig.renderer->truth(kRobot, mount, rig.layout);
   REQUIRE(truth.notes.size() == 1);
   const TruthNote& note = truth.notes[0];
   CHECK(note.id == 5);
   CHECK(note.x_m == Approx(1.2).margin(1e-9));
-  CHECK(note.y_m == Approx(0.2).margin(1e-9));
-  CHECK(note.distance_m == Approx(std::hypot(1.2, 0.2)));
-  CHECK(note.bearing_rad == Approx(std::atan2(0.2, 1.2)));
+  CHECK(note.y_m == Approx(-0.45).margin(1e-9));
+  CHECK(note.distance_m == Approx(std::hypot(1.2, 0.45)));
+  CHECK(note.bearing_rad == Approx(std::atan2(-0.45, 1.2)));
   CHECK(note.in_image);
   CHECK(note.occluded_fraction == 0);
   CHECK(note.ellipse_outer.major_px > note.ellipse_center.major_px);
@@ -223,7 +223,7 @@ TEST_CASE("Note truth: robot-frame position, bearing and an ellipse around the r
   // axis' end) and not at the hole's centre.
   RenderOptions options;
   options.noise = false;
-  const Rig noiseless = makeRig(oneTagLayout("36h11", 1), false, {{5, 3.2, 4.2}}, options);
+  const Rig noiseless = makeRig(oneTagLayout("36h11", 1), false, {{5, 3.2, 3.55}}, options);
   const auto pixels = renderFrame(noiseless, still(truth.T_field_camera));
   const auto& k = noiseless.renderer->intrinsics();
   auto at = [&](double x, double y) { return pixels[static_cast<std::size_t>(std::lround(y) * k.width_px + std::lround(x))]; };
@@ -244,7 +244,8 @@ TEST_CASE("Truth marks a tag hidden behind a box as occluded", "[hal][sim]") {
   REQUIRE(scene.has_value());
   SceneBox wall;
   wall.T_field_box = geo::Pose3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(2.5, 4.0, 0.5));
-  wall.half_extents_m = Eigen::Vector3d(0.02, 0.05, 0.5);  // a narrow post right in front of the tag's centre
+  // A narrow post halfway to the tag: it hides the tag's centre (+-4 cm at the tag) but none of its corners.
+  wall.half_extents_m = Eigen::Vector3d(0.02, 0.02, 0.5);
   scene->boxes.push_back(wall);
   auto renderer = Renderer::create(smallCamera(false), std::make_shared<const Scene>(std::move(*scene)), {});
   REQUIRE(renderer.has_value());
