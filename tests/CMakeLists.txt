@@ -27,6 +27,8 @@ endfunction()
 fovea_add_test_binary(fovea_algo_tests algo fovea_algo)
 fovea_add_test_binary(fovea_hal_tests hal fovea_hal)
 fovea_add_test_binary(fovea_fw_tests fw fovea_fw)
+# Firmware tests also reach the private headers of the composition root (pipelines, calib, cli helpers).
+target_include_directories(fovea_fw_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/src)
 
 # Optional, host only: fovea's bundle adjuster checked against Ceres (libceres-dev is a test-only dependency,
 # absent from the ARM sysroots, where this builds nothing and the algo tests say so).

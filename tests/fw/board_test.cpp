@@ -29,7 +29,7 @@ TEST_CASE("Every embedded board parses", "[fw][board]") {
   auto sim = fovea::fw::builtinBoard("host-sim");
   REQUIRE(sim.has_value());
   CHECK(sim->cameras[0].backend == "sim");
-  CHECK(sim->cameras[0].mount.pitch_deg == -15);
+  CHECK(sim->cameras[0].mount.pitch_deg == 10);  // tilted down toward the floor, where the notes are
 }
 
 TEST_CASE("Board errors name the file and JSON path", "[fw][board]") {
