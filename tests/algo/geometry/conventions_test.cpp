@@ -36,7 +36,7 @@ TEST_CASE("WPILib roll-pitch-yaw is extrinsic X, then Y, then Z", "[algo][geomet
   }
 }
 
-TEST_CASE("A mount tilted up looks up; a mount yawed 90 degrees looks left", "[algo][geometry]") {
+TEST_CASE("A mount tilted up looks up and a mount yawed 90 degrees looks left", "[algo][geometry]") {
   const Pose3d up = T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -20 * kDeg, 0.0);
   const Vec3<double> axis = up.R * Vec3<double>(0, 0, 1);
   CHECK(near(axis, Vec3<double>(std::cos(20 * kDeg), 0, std::sin(20 * kDeg))));
