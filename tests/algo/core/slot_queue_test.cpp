@@ -51,10 +51,11 @@ TEST_CASE("SlotQueue between two threads delivers whole slots in order", "[algo]
   std::atomic<bool> done{false};
   std::thread consumer([&] {
     for (;;) {
-      const int slot = queue.next();
+      int slot = queue.next();
       if (slot < 0) {
-        if (done) break;
-        continue;
+        if (!done) continue;
+        slot = queue.next();  // everything was published before `done`: drain what is left, then stop
+        if (slot < 0) break;
       }
       std::uint64_t v = 0;
       if (!uniform(queue.bytes(slot), v)) torn = true;
