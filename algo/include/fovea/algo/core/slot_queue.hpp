@@ -7,25 +7,32 @@
 #include <new>
 #include <span>
 
-#include "fovea/algo/core/result_queue.hpp"
+#include "fovea/algo/core/assert.hpp"
+#include <atomic>
+#include <mutex>
 
 namespace fovea {
 
 /// `capacity` slots of `slot_bytes` bytes each, allocated once. A producer fills a free slot and publishes it;
-/// the consumer reads the oldest published slot and frees it. Ownership of a slot moves with its index through
-/// two ResultQueues (free and published), so the two threads never touch one slot at the same time and a slot's
-/// bytes need no atomicity. When no slot is free the producer takes back the oldest published one (the result
-/// the robot no longer needs) and counts a drop. Used where the result's size is known only at start-up (the
-/// sum of a camera's pipelines' snapshot sizes), which a typed queue cannot express.
+/// the consumer reads the oldest published slot and frees it. Ownership of a slot moves with its index, so the two
+/// threads never touch one slot's bytes at the same time and the bytes need no atomicity. When no slot is free the
+/// producer takes back the oldest published one (the result the robot no longer needs) and counts a drop. Used
+/// where the result's size is known only at start-up (the sum of a camera's pipelines' snapshot sizes).
+///
+/// The index bookkeeping is under a mutex held for a few loads and stores (never while bytes are copied), so a
+/// push never waits longer than the other side's bookkeeping. An earlier lock-free version moved indices through
+/// two Vyukov queues and could lose an index when a push met a cell still being dequeued; this one is simple
+/// enough to be obviously right.
 class SlotQueue {
  public:
   SlotQueue(std::size_t capacity, std::size_t slot_bytes)
       : capacity_(capacity < 1 ? 1 : capacity),
         slot_bytes_(roundUp(slot_bytes < 1 ? 1 : slot_bytes)),
         storage_(new (std::align_val_t{alignof(std::max_align_t)}) std::byte[capacity_ * slot_bytes_]),
-        free_(capacity_),
-        published_(capacity_) {
-    for (std::uint32_t i = 0; i < capacity_; ++i) free_.push(i);
+        free_(std::make_unique<std::uint32_t[]>(capacity_)),
+        published_(std::make_unique<std::uint32_t[]>(capacity_)) {
+    for (std::uint32_t i = 0; i < capacity_; ++i) free_[i] = i;
+    free_count_ = capacity_;
   }
   ~SlotQueue() { ::operator delete[](storage_, std::align_val_t{alignof(std::max_align_t)}); }
   SlotQueue(const SlotQueue&) = delete;
@@ -38,25 +45,31 @@ class SlotQueue {
   /// Producer: a slot to fill, taking back the oldest published one when none is free (a counted drop).
   /// Returns -1 only when the consumer holds every slot (then the new result is the one dropped, counted).
   [[nodiscard]] int acquire() {
-    std::uint32_t index = 0;
-    if (free_.pop(index)) return static_cast<int>(index);
-    if (published_.pop(index)) {
-      dropped_.fetch_add(1, std::memory_order_relaxed);
-      return static_cast<int>(index);
-    }
+    std::lock_guard lock(mutex_);
+    if (free_count_ > 0) return static_cast<int>(free_[--free_count_]);
     dropped_.fetch_add(1, std::memory_order_relaxed);
+    if (published_count_ > 0) return static_cast<int>(popPublished());
     return -1;
   }
   /// Producer: hands a filled slot to the consumer.
-  void publish(int slot) { published_.push(static_cast<std::uint32_t>(slot)); }
+  void publish(int slot) {
+    std::lock_guard lock(mutex_);
+    FOVEA_ASSERT(published_count_ < capacity_, "SlotQueue published more slots than it has");
+    published_[(published_head_ + published_count_) % capacity_] = static_cast<std::uint32_t>(slot);
+    ++published_count_;
+  }
 
   /// Consumer: the oldest published slot, or -1 when none.
   [[nodiscard]] int next() {
-    std::uint32_t index = 0;
-    return published_.pop(index) ? static_cast<int>(index) : -1;
+    std::lock_guard lock(mutex_);
+    return published_count_ > 0 ? static_cast<int>(popPublished()) : -1;
   }
   /// Consumer: gives a read slot back.
-  void recycle(int slot) { free_.push(static_cast<std::uint32_t>(slot)); }
+  void recycle(int slot) {
+    std::lock_guard lock(mutex_);
+    FOVEA_ASSERT(free_count_ < capacity_, "SlotQueue freed more slots than it has");
+    free_[free_count_++] = static_cast<std::uint32_t>(slot);
+  }
 
   [[nodiscard]] std::span<std::byte> bytes(int slot) {
     return {storage_ + static_cast<std::size_t>(slot) * slot_bytes_, slot_bytes_};
@@ -67,13 +80,22 @@ class SlotQueue {
     constexpr std::size_t a = alignof(std::max_align_t);
     return (n + a - 1) / a * a;
   }
+  std::uint32_t popPublished() {
+    const std::uint32_t index = published_[published_head_];
+    published_head_ = (published_head_ + 1) % capacity_;
+    --published_count_;
+    return index;
+  }
 
   std::size_t capacity_;
   std::size_t slot_bytes_;
   std::byte* storage_;
-  // Each holds at most capacity_ indices, so a push never has to drop (ResultQueue rounds up to a power of 2).
-  ResultQueue<std::uint32_t> free_;
-  ResultQueue<std::uint32_t> published_;
+  std::mutex mutex_;
+  std::unique_ptr<std::uint32_t[]> free_;       // stack of free indices
+  std::size_t free_count_ = 0;
+  std::unique_ptr<std::uint32_t[]> published_;  // ring of published indices, oldest at published_head_
+  std::size_t published_head_ = 0;
+  std::size_t published_count_ = 0;
   std::atomic<std::uint64_t> dropped_{0};
 };
 
