@@ -51,6 +51,10 @@ Expected<Json> parse(std::string_view text, std::string_view origin) {
     return std::unexpected(makeError(Errc::kBadInput, "malformed JSON", "%.*s:%d:%d%s",
                                      static_cast<int>(origin.size()), origin.data(), line, column,
                                      detail != nullptr ? detail : ""));
+  } catch (const Json::exception& e) {
+    // Not a syntax error but a value the parser cannot hold (found by fuzzing: "number overflow parsing '7E777'").
+    return std::unexpected(makeError(Errc::kBadInput, "malformed JSON", "%.*s: %s", static_cast<int>(origin.size()),
+                                     origin.data(), e.what()));
   }
 }
 

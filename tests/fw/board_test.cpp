@@ -51,6 +51,13 @@ TEST_CASE("Malformed JSON is reported with line and column", "[fw][board]") {
   CHECK(e.rfind("malformed JSON | test.json:3:3", 0) == 0);
 }
 
+TEST_CASE("A number too large for a double is malformed JSON and not an exception", "[fw][board]") {
+  // Found by the layout and board fuzz targets: nlohmann throws out_of_range, not parse_error, for this.
+  const std::string e = errorOf(R"({"t":7E77775777})");
+  CHECK(e.rfind("malformed JSON | test.json: ", 0) == 0);
+  CHECK(e.find("number overflow") != std::string::npos);
+}
+
 TEST_CASE("A missing board file is a clear error", "[fw][board]") {
   auto board = fovea::fw::loadBoard("/nonexistent/board.json");
   REQUIRE_FALSE(board.has_value());
