@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <array>
+#include <filesystem>
 #include <set>
 
 #include "embedded_boards.hpp"
@@ -155,6 +156,12 @@ Expected<Board> parseBoard(const hal::json::Json& document, std::string_view ori
     board.cameras.push_back(std::move(*cam));
   }
   return board;
+}
+
+std::string resolveBoardPath(const Board& board, const std::string& path) {
+  if (path.empty() || path.starts_with("builtin:") || std::filesystem::path(path).is_absolute()) return path;
+  if (board.origin.starts_with("builtin:")) return path;
+  return (std::filesystem::path(board.origin).parent_path() / path).string();
 }
 
 Expected<Board> loadBoard(const std::string& path) {

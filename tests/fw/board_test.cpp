@@ -64,3 +64,14 @@ TEST_CASE("A missing board file is a clear error", "[fw][board]") {
   CHECK(board.error().code == fovea::Errc::kNotFound);
   CHECK(std::string(board.error().contextView()).find("/nonexistent/board.json") != std::string::npos);
 }
+
+TEST_CASE("Paths in a board file resolve against the board file's folder", "[fw][board]") {
+  fovea::fw::Board file_board;
+  file_board.origin = "boards/x/board.json";
+  CHECK(fovea::fw::resolveBoardPath(file_board, "calib/front.json") == "boards/x/calib/front.json");
+  CHECK(fovea::fw::resolveBoardPath(file_board, "/etc/fovea/front.json") == "/etc/fovea/front.json");
+  CHECK(fovea::fw::resolveBoardPath(file_board, "builtin:2024-crescendo") == "builtin:2024-crescendo");
+  fovea::fw::Board builtin;
+  builtin.origin = "builtin:host-sim";
+  CHECK(fovea::fw::resolveBoardPath(builtin, "rec") == "rec");
+}

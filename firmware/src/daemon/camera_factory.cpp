@@ -35,11 +35,6 @@ Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
   return std::make_unique<hal::v4l2::V4l2Camera>(std::move(config));
 }
 
-std::string boardRelative(const Board& board, const std::string& path) {
-  if (path.empty() || std::filesystem::path(path).is_absolute() || board.origin.starts_with("builtin:")) return path;
-  return (std::filesystem::path(board.origin).parent_path() / path).string();
-}
-
 // A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped.
 Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera) {
   auto source = hal::openReplaySource(path);
@@ -75,7 +70,7 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
                            camera.mount.roll_deg, camera.mount.pitch_deg, camera.mount.yaw_deg};
   std::copy(std::begin(mount), std::end(mount), config.camera.mount);
   config.layout_name = board.layout;
-  auto layout = hal::loadFieldLayout(boardRelative(board, board.layout));
+  auto layout = hal::loadFieldLayout(resolveBoardPath(board, board.layout));
   if (!layout) return std::unexpected(layout.error());
   config.layout = std::move(*layout);
   config.seed = std::hash<std::string>{}(camera.name);
@@ -116,7 +111,7 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
 Expected<std::unique_ptr<hal::Camera>> makeBoardCamera(const Board& board, const BoardCamera& camera,
                                                        const geo::CameraIntrinsics& intrinsics) {
   if (camera.backend == "v4l2") return makeV4l2(camera);
-  if (camera.backend == "replay") return makeReplay(boardRelative(board, camera.source), camera);
+  if (camera.backend == "replay") return makeReplay(resolveBoardPath(board, camera.source), camera);
   if (camera.backend == "sim") return makeSim(board, camera, intrinsics);
   return std::unexpected(makeError(Errc::kUnsupported, "camera backend not available in this build yet",
                                    "camera %s: backend %s", camera.name.c_str(), camera.backend.c_str()));

@@ -75,21 +75,21 @@ bool CameraWorker::step() {
   auto lease = camera_->acquire(config_.acquire_timeout_ms);
   const std::int64_t acquired_us = hal::monotonicUs();
   if (!lease) {
-    std::lock_guard lock(mutex_);
-    health_.last_progress_us = acquired_us;
-    switch (lease.error().code) {
-      case Errc::kTimeout: ++health_.timeouts; return true;
-      case Errc::kBadInput: ++health_.bad_frames; return true;
-      case Errc::kNotFound:  // a finite source (a recording) has no more frames
-        health_.finished = true;
-        return false;
-      default: break;
+    {
+      std::lock_guard lock(mutex_);
+      health_.last_progress_us = acquired_us;
+      switch (lease.error().code) {
+        case Errc::kTimeout: ++health_.timeouts; return true;
+        case Errc::kBadInput: ++health_.bad_frames; return true;
+        case Errc::kNotFound:  // a finite source (a recording) has no more frames
+          health_.finished = true;
+          return false;
+        default: break;
+      }
+      ++health_.disconnects;
+      health_.connected = false;
     }
-    ++health_.disconnects;
-    health_.connected = false;
-    mutex_.unlock();
-    reconnect();
-    mutex_.lock();
+    reconnect();  // without the lock: it sleeps, and health() must stay readable meanwhile
     return true;
   }
   {

@@ -22,13 +22,6 @@ constexpr std::size_t kAlign = alignof(std::max_align_t);
 
 std::size_t alignUp(std::size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
 
-// A path in the board file is relative to the board file's folder (built-in boards: to the working directory).
-std::string resolveBoardPath(const Board& board, const std::string& path) {
-  if (path.empty() || path.starts_with("builtin:") || std::filesystem::path(path).is_absolute()) return path;
-  if (board.origin.starts_with("builtin:")) return path;
-  return (std::filesystem::path(board.origin).parent_path() / path).string();
-}
-
 // The key a pipeline's result is stored under in results.jsonl (docs/RESULTS.md).
 std::string resultKey(std::string_view pipeline) { return pipeline == "note" ? "notes" : std::string(pipeline); }
 

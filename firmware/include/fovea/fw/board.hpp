@@ -47,6 +47,10 @@ struct Board {
 /// Parses and validates a board document; errors name `origin` and the JSON path of the fault.
 [[nodiscard]] Expected<Board> parseBoard(const hal::json::Json& document, std::string_view origin);
 
+/// A path from a board file (calibration, layout, replay source) resolved against the board file's folder.
+/// Absolute paths, "builtin:" names and paths of built-in boards (relative to the working directory) stay as they are.
+[[nodiscard]] std::string resolveBoardPath(const Board& board, const std::string& path);
+
 /// Reads a board file.
 [[nodiscard]] Expected<Board> loadBoard(const std::string& path);
 
