@@ -12,6 +12,7 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/field_layout.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/fw/nt4/snapshot.hpp"
 #include "fovea/hal/camera.hpp"
 
 namespace fovea::fw {
@@ -56,6 +57,11 @@ class FramePipeline {
   virtual void snapshot(void* /*dst*/) const {}
   /// The JSON of a snapshot taken by snapshot(), as resultJson() would have written it for that frame.
   virtual void snapshotJson(const void* /*src*/, nlohmann::json& out) const { resultJson(out); }
+
+  /// Writes this frame's result into the camera's publisher record (its own fields only: the tag pipeline
+  /// the pose and tags, the note pipeline the notes; the daemon fills sequence, times and fps). Called on the
+  /// camera thread right after process(); allocates nothing. A pipeline with nothing to publish leaves it.
+  virtual void fillPublished(nt4::CameraSnapshot& /*out*/) const {}
 };
 
 using PipelineFactory = Expected<std::unique_ptr<FramePipeline>> (*)(const PipelineSetup& setup);
