@@ -4,7 +4,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <new>
 #include <string>
+#include <type_traits>
 
 namespace fovea::fw {
 namespace {
@@ -52,6 +54,12 @@ nlohmann::json positionJson(const note::FloorPosition& p) {
   return {{"x_m", p.x_m}, {"y_m", p.y_m}, {"distance_m", p.distance_m}, {"bearing_rad", p.bearing_rad}};
 }
 
+// The snapshot is the NoteResult itself: fixed-size, no pointers, so a byte copy carries the whole frame's result.
+static_assert(std::is_trivially_copyable_v<note::NoteResult>);
+static_assert(std::is_trivially_destructible_v<note::NoteResult>);
+static_assert(alignof(note::NoteResult) <= alignof(std::max_align_t));
+static_assert(note::kMaxNotes <= nt4::CameraSnapshot::kMaxNotes);
+
 class NotePipeline final : public FramePipeline {
  public:
   NotePipeline(note::NoteDetector detector, bool calibrated)
@@ -79,6 +87,13 @@ class NotePipeline final : public FramePipeline {
   }
 
   void resultJson(nlohmann::json& out) const override { noteResultJson(result_, out); }
+
+  [[nodiscard]] std::size_t snapshotBytes() const override { return sizeof(note::NoteResult); }
+  void snapshot(void* dst) const override { ::new (dst) note::NoteResult(result_); }
+  void snapshotJson(const void* src, nlohmann::json& out) const override {
+    noteResultJson(*std::launder(static_cast<const note::NoteResult*>(src)), out);
+  }
+  void fillPublished(nt4::CameraSnapshot& out) const override { notePublished(result_, out); }
 
   void configJson(nlohmann::json& out) const override {
     noteConfigJson(detector_.config(), out);
@@ -213,6 +228,23 @@ void noteResultJson(const note::NoteResult& r, nlohmann::json& out) {
   out["rejected"] = {{"border", x.border}, {"area", x.area},   {"fit", x.fit},           {"axis_ratio", x.axis_ratio},
                      {"tilt", x.tilt},     {"inliers", x.inliers}, {"coverage", x.coverage}, {"fill", x.fill},
                      {"runs", x.runs},     {"ring", x.ring},   {"range", x.range},       {"size", x.size}};
+}
+
+void notePublished(const note::NoteResult& r, nt4::CameraSnapshot& out) {
+  // Only placed notes go out: a robot cannot drive to a note without a floor position (no calibration).
+  std::uint8_t n = 0;
+  for (int i = 0; i < r.count && n < nt4::CameraSnapshot::kMaxNotes; ++i) {
+    const note::Note& note = r.notes[i];
+    if (!note.position.valid) continue;
+    nt4::NoteObservation& o = out.notes[n++];
+    o.x_m = note.position.x_m;
+    o.y_m = note.position.y_m;
+    o.distance_m = note.position.distance_m;
+    o.bearing_rad = note.position.bearing_rad;
+    o.score = note.score;
+  }
+  for (std::size_t i = n; i < out.notes.size(); ++i) out.notes[i] = {};
+  out.note_count = n;
 }
 
 void noteConfigJson(const note::Config& c, nlohmann::json& out) {

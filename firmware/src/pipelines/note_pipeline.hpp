@@ -20,6 +20,10 @@ namespace fovea::fw {
 /// The result object of one frame (docs/RESULTS.md, section notes).
 void noteResultJson(const note::NoteResult& result, nlohmann::json& out);
 
+/// This frame's notes into the NT4 publisher's record: those with a floor position (robot frame, x forward,
+/// y left), best first, and note_count; the unused entries are zeroed. Allocates nothing.
+void notePublished(const note::NoteResult& result, nt4::CameraSnapshot& out);
+
 /// The note config as JSON (the results header's echo).
 void noteConfigJson(const note::Config& config, nlohmann::json& out);
 
