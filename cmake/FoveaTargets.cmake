@@ -6,6 +6,12 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   # GCC 12 reports -Wrestrict inside libstdc++'s own std::string operator+ when optimising (GCC bug 105329, a
   # false positive fixed in 13); the warning stays on for every other compiler.
   target_compile_options(fovea_warnings INTERFACE -Wno-restrict)
+  # GCC 12 at -O2/-O3 reports -Wmaybe-uninitialized inside Eigen's vectorised fixed-size expressions (a 2x3
+  # Jacobian filled by comma-initialiser, a 2x2 block) on x86-64, aarch64 and armhf alike: false positives of
+  # its SRA/inlining analysis (GCC bugs 105562, 107919). They break -Werror release and cross builds only, so the
+  # warning goes for GCC < 13; Debug builds see no difference (the analysis needs optimisation), and ASan/UBSan
+  # plus valgrind runs cover real uninitialised reads.
+  target_compile_options(fovea_warnings INTERFACE -Wno-maybe-uninitialized)
 endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^arm" AND NOT CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
   # GCC notes an ABI change of parameter passing on 32-bit ARM that does not concern a self-contained binary.

@@ -4,7 +4,7 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/boards/ DESTINATION ${CMAKE_INSTALL_DATA
         FILES_MATCHING PATTERN "board.json")
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
-install(FILES fovea.service DESTINATION lib/systemd/system)
+install(FILES fovea.service DESTINATION lib/systemd/system)  # under the /usr prefix: /usr/lib/systemd/system
 # The board the service runs: the package's default is the board it was built for (FOVEA_BOARD), else host-sim.
 if(FOVEA_BOARD)
   set(FOVEA_PACKAGE_BOARD ${FOVEA_BOARD})

@@ -142,7 +142,9 @@ Expected<ReplaySource> openReplaySource(const std::string& path, const std::stri
   cv::VideoCapture capture;
   bool opened = false;
   try {
-    opened = capture.open(path);
+    // FFmpeg only: letting OpenCV try every backend (GStreamer, gPhoto2, image sequences) on an arbitrary file
+    // prints their errors and leaks inside them (libusb device lists), and FFmpeg is what reads the videos.
+    opened = capture.open(path, cv::CAP_FFMPEG);
   } catch (const cv::Exception&) {
     opened = false;
   }
@@ -205,7 +207,7 @@ Status ReplayCamera::open() {
   if (source_.kind == ReplaySourceKind::kVideo) {
     bool ok = false;
     try {
-      ok = codec_->video.open(source_.path);
+      ok = codec_->video.open(source_.path, cv::CAP_FFMPEG);
     } catch (const cv::Exception&) {
       ok = false;
     }
