@@ -4,7 +4,11 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
+#include <cstring>
+#include <type_traits>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 #include <string>
 
@@ -48,6 +52,67 @@ bool parseBool(const std::string& text, bool& out) {
 constexpr int kMaxUncalibratedWidth = 1920;
 constexpr int kMaxUncalibratedHeight = 1200;
 
+// The flat, trivially copyable copy of one frame's result (snapshot()): a header, then `capacity` detection
+// records, then one aim record per configured target. The logger thread turns it into the same JSON
+// resultJson() writes (resultJson() itself goes through it), so the two cannot drift apart.
+struct SnapPose {
+  double t[3];
+  double q[4];  // w, x, y, z (w >= 0, as Pose3::quaternionWxyz)
+};
+
+SnapPose snapPose(const geo::Pose3d& T) {
+  const auto q = T.quaternionWxyz();
+  return {{T.t.x(), T.t.y(), T.t.z()}, {q[0], q[1], q[2], q[3]}};
+}
+
+nt4::Transform3 transform3(const geo::Pose3d& T) {
+  const auto q = T.quaternionWxyz();
+  return {T.t.x(), T.t.y(), T.t.z(), q[0], q[1], q[2], q[3]};
+}
+
+constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
+
+nlohmann::json poseJson(const SnapPose& p) {
+  return {{"t", {p.t[0], p.t[1], p.t[2]}}, {"q", {p.q[0], p.q[1], p.q[2], p.q[3]}}};
+}
+
+struct SnapDetection {
+  std::int32_t id;
+  std::int32_t hamming;
+  float decision_margin;
+  bool has_pose;   // an observation with a valid IPPE pose exists for this detection
+  bool in_layout;
+  bool used;
+  double corners_px[4][2];
+  SnapPose T_camera_tag;
+  SnapPose T_camera_tag_alt;
+  double ambiguity;
+  double reprojection_px[2];
+};
+
+struct SnapHeader {
+  std::int32_t detection_count;
+  std::int32_t aim_count;
+  tags::DetectionCounts counts;
+  bool field_valid;
+  bool field_has_alternative;
+  tags::PoseChoice field_choice;
+  std::int32_t field_tags_used;
+  std::int32_t field_tags_dropped;
+  SnapPose T_field_camera;
+  SnapPose T_field_robot;
+  SnapPose T_field_robot_alt;
+  double robot_2d[3];  // x, y, yaw
+  double rms_px;
+  double std_devs[6];  // x, y, z, roll, pitch, yaw
+  double field_ambiguity;
+};
+
+static_assert(std::is_trivially_copyable_v<SnapHeader> && std::is_trivially_copyable_v<SnapDetection> &&
+              std::is_trivially_copyable_v<tags::AimSolution>);
+static_assert(alignof(SnapHeader) <= alignof(std::max_align_t) && sizeof(SnapHeader) % alignof(SnapDetection) == 0 &&
+              sizeof(SnapDetection) % alignof(tags::AimSolution) == 0);
+
 class TagPipeline final : public FramePipeline {
  public:
   TagPipeline(const PipelineSetup& setup, TagPipelineConfig config, tags::TagDetector detector)
@@ -78,6 +143,8 @@ class TagPipeline final : public FramePipeline {
     counts_ = {};
     auto gray = grayOf(frame.planes);
     if (!gray) return std::unexpected(gray.error());
+    frame_width_px_ = gray->width();
+    frame_height_px_ = gray->height();
     if (calibrated_ && (gray->width() != intrinsics_.width_px || gray->height() != intrinsics_.height_px)) {
       return std::unexpected(makeError(Errc::kBadInput,
                                        "frame size differs from the camera calibration's resolution (recalibrate "
@@ -126,22 +193,96 @@ class TagPipeline final : public FramePipeline {
   }
 
   void resultJson(nlohmann::json& out) const override {
-    out = nlohmann::json::object();
-    nlohmann::json dets = nlohmann::json::array();
+    // Through the snapshot, so the logger's JSON (snapshotJson) and this one are the same code.
+    std::vector<std::max_align_t> buffer((snapshotBytes() + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t));
+    snapshot(buffer.data());
+    snapshotJson(buffer.data(), out);
+  }
+
+  [[nodiscard]] std::size_t snapshotBytes() const override {
+    return sizeof(SnapHeader) + detections_.capacity() * sizeof(SnapDetection) +
+           config_.aim_targets.size() * sizeof(tags::AimSolution);
+  }
+
+  void snapshot(void* dst) const override {
+    auto* bytes = static_cast<std::byte*>(dst);
+    SnapHeader h{};
+    h.detection_count = static_cast<std::int32_t>(detections_.size());
+    h.aim_count = static_cast<std::int32_t>(aims_.size());
+    h.counts = counts_;
+    h.field_valid = field_.valid;
+    if (field_.valid) {
+      h.field_has_alternative = field_.has_alternative;
+      h.field_choice = field_.choice;
+      h.field_tags_used = field_.tags_used;
+      h.field_tags_dropped = field_.tags_dropped;
+      h.T_field_camera = snapPose(field_.T_field_camera);
+      h.T_field_robot = snapPose(field_.T_field_robot);
+      h.T_field_robot_alt = snapPose(field_.T_field_robot_alt);
+      h.robot_2d[0] = field_.robot_2d.x_m;
+      h.robot_2d[1] = field_.robot_2d.y_m;
+      h.robot_2d[2] = field_.robot_2d.theta_rad;
+      h.rms_px = field_.rms_px;
+      const auto& sd = field_.std_devs;
+      const double std_devs[6] = {sd.x_m, sd.y_m, sd.z_m, sd.roll_rad, sd.pitch_rad, sd.yaw_rad};
+      std::memcpy(h.std_devs, std_devs, sizeof std_devs);
+      h.field_ambiguity = field_.ambiguity;
+    }
+    std::memcpy(bytes, &h, sizeof h);
+    std::byte* det_bytes = bytes + sizeof(SnapHeader);
     for (std::size_t i = 0; i < detections_.size(); ++i) {
       const tags::TagDetection& d = detections_[i];
-      nlohmann::json j = {{"id", d.id}, {"hamming", d.hamming}, {"decision_margin", d.decision_margin}};
-      nlohmann::json corners = nlohmann::json::array();
-      for (const auto& c : d.corners_px) corners.push_back({c.x(), c.y()});
-      j["corners_px"] = corners;
+      SnapDetection s{};
+      s.id = d.id;
+      s.hamming = d.hamming;
+      s.decision_margin = d.decision_margin;
+      for (std::size_t c = 0; c < 4; ++c) {
+        s.corners_px[c][0] = d.corners_px[c].x();
+        s.corners_px[c][1] = d.corners_px[c].y();
+      }
       const tags::TagObservation* o = i < observations_.size() ? &observations_[i] : nullptr;
       if (o != nullptr && o->pose_valid) {
-        j["T_camera_tag"] = poseJson(o->T_camera_tag);
-        j["T_camera_tag_alt"] = poseJson(o->T_camera_tag_alt);
-        j["ambiguity"] = o->ambiguity;
-        j["reprojection_px"] = {o->ippe.error_px[0], o->ippe.error_px[1]};
-        j["in_layout"] = o->field_tag != nullptr;
-        j["used"] = o->used;
+        s.has_pose = true;
+        s.T_camera_tag = snapPose(o->T_camera_tag);
+        s.T_camera_tag_alt = snapPose(o->T_camera_tag_alt);
+        s.ambiguity = o->ambiguity;
+        s.reprojection_px[0] = o->ippe.error_px[0];
+        s.reprojection_px[1] = o->ippe.error_px[1];
+        s.in_layout = o->field_tag != nullptr;
+        s.used = o->used;
+      }
+      std::memcpy(det_bytes + i * sizeof(SnapDetection), &s, sizeof s);
+    }
+    std::byte* aim_bytes = det_bytes + detections_.capacity() * sizeof(SnapDetection);
+    for (std::size_t i = 0; i < aims_.size(); ++i) {
+      std::memcpy(aim_bytes + i * sizeof(tags::AimSolution), &aims_[i], sizeof(tags::AimSolution));
+    }
+  }
+
+  void snapshotJson(const void* src, nlohmann::json& out) const override {
+    const auto* bytes = static_cast<const std::byte*>(src);
+    SnapHeader h;
+    std::memcpy(&h, bytes, sizeof h);
+    const std::byte* det_bytes = bytes + sizeof(SnapHeader);
+    const std::byte* aim_bytes = det_bytes + detections_.capacity() * sizeof(SnapDetection);
+    out = nlohmann::json::object();
+    nlohmann::json dets = nlohmann::json::array();
+    nlohmann::json used = nlohmann::json::array();
+    for (std::int32_t i = 0; i < h.detection_count; ++i) {
+      SnapDetection d;
+      std::memcpy(&d, det_bytes + static_cast<std::size_t>(i) * sizeof(SnapDetection), sizeof d);
+      nlohmann::json j = {{"id", d.id}, {"hamming", d.hamming}, {"decision_margin", d.decision_margin}};
+      nlohmann::json corners = nlohmann::json::array();
+      for (const auto& c : d.corners_px) corners.push_back({c[0], c[1]});
+      j["corners_px"] = corners;
+      if (d.has_pose) {
+        j["T_camera_tag"] = poseJson(d.T_camera_tag);
+        j["T_camera_tag_alt"] = poseJson(d.T_camera_tag_alt);
+        j["ambiguity"] = d.ambiguity;
+        j["reprojection_px"] = {d.reprojection_px[0], d.reprojection_px[1]};
+        j["in_layout"] = d.in_layout;
+        j["used"] = d.used;
+        if (d.used) used.push_back(d.id);
       } else {
         j["T_camera_tag"] = nullptr;
         j["ambiguity"] = nullptr;
@@ -149,39 +290,36 @@ class TagPipeline final : public FramePipeline {
       dets.push_back(std::move(j));
     }
     out["detections"] = std::move(dets);
-    if (field_.valid) {
+    if (h.field_valid) {
       nlohmann::json f;
-      f["T_field_camera"] = poseJson(field_.T_field_camera);
-      f["T_field_robot"] = poseJson(field_.T_field_robot);
-      nlohmann::json used = nlohmann::json::array();
-      for (const auto& o : observations_) {
-        if (o.used) used.push_back(o.det.id);
-      }
+      f["T_field_camera"] = poseJson(h.T_field_camera);
+      f["T_field_robot"] = poseJson(h.T_field_robot);
       f["tags_used"] = std::move(used);
-      f["tag_count"] = field_.tags_used;
-      f["tags_dropped"] = field_.tags_dropped;
-      f["robot_2d"] = {{"x_m", field_.robot_2d.x_m}, {"y_m", field_.robot_2d.y_m}, {"yaw_rad", field_.robot_2d.theta_rad}};
-      f["rms_px"] = field_.rms_px;
-      f["std_devs"] = {{"x_m", field_.std_devs.x_m},         {"y_m", field_.std_devs.y_m},
-                       {"z_m", field_.std_devs.z_m},         {"roll_rad", field_.std_devs.roll_rad},
-                       {"pitch_rad", field_.std_devs.pitch_rad}, {"yaw_rad", field_.std_devs.yaw_rad}};
-      f["choice"] = tags::poseChoiceName(field_.choice);
-      if (field_.has_alternative) {
-        f["ambiguity"] = field_.ambiguity;
-        f["T_field_robot_alt"] = poseJson(field_.T_field_robot_alt);
+      f["tag_count"] = h.field_tags_used;
+      f["tags_dropped"] = h.field_tags_dropped;
+      f["robot_2d"] = {{"x_m", h.robot_2d[0]}, {"y_m", h.robot_2d[1]}, {"yaw_rad", h.robot_2d[2]}};
+      f["rms_px"] = h.rms_px;
+      f["std_devs"] = {{"x_m", h.std_devs[0]},        {"y_m", h.std_devs[1]},         {"z_m", h.std_devs[2]},
+                       {"roll_rad", h.std_devs[3]}, {"pitch_rad", h.std_devs[4]}, {"yaw_rad", h.std_devs[5]}};
+      f["choice"] = tags::poseChoiceName(h.field_choice);
+      if (h.field_has_alternative) {
+        f["ambiguity"] = h.field_ambiguity;
+        f["T_field_robot_alt"] = poseJson(h.T_field_robot_alt);
       }
       out["field_pose"] = std::move(f);
     } else {
       out["field_pose"] = nullptr;
     }
     nlohmann::json aims = nlohmann::json::array();
-    for (std::size_t i = 0; i < aims_.size(); ++i) {
-      const tags::AimSolution& a = aims_[i];
+    for (std::int32_t i = 0; i < h.aim_count; ++i) {
+      tags::AimSolution a;
+      std::memcpy(&a, aim_bytes + static_cast<std::size_t>(i) * sizeof(tags::AimSolution), sizeof a);
+      const char* target = config_.aim_targets[static_cast<std::size_t>(i)].name;
       if (a.source == tags::AimSource::kNone) {
-        aims.push_back({{"target", config_.aim_targets[i].name}, {"source", nullptr}});
+        aims.push_back({{"target", target}, {"source", nullptr}});
         continue;
       }
-      nlohmann::json j = {{"target", config_.aim_targets[i].name},
+      nlohmann::json j = {{"target", target},
                           {"source", a.source == tags::AimSource::kFieldPose ? "field_pose" : "tag"},
                           {"yaw_error_rad", a.yaw_error_rad},
                           {"distance_m", a.distance_m},
@@ -190,13 +328,74 @@ class TagPipeline final : public FramePipeline {
       aims.push_back(std::move(j));
     }
     out["aim"] = std::move(aims);
-    out["counts"] = {{"raw", counts_.raw},
-                     {"kept", counts_.kept},
-                     {"rejected_hamming", counts_.rejected_hamming},
-                     {"rejected_margin", counts_.rejected_margin},
-                     {"rejected_edge", counts_.rejected_edge},
-                     {"rejected_unknown_id", counts_.rejected_unknown_id},
-                     {"dropped_capacity", counts_.dropped_capacity}};
+    const tags::DetectionCounts& c = h.counts;
+    out["counts"] = {{"raw", c.raw},
+                     {"kept", c.kept},
+                     {"rejected_hamming", c.rejected_hamming},
+                     {"rejected_margin", c.rejected_margin},
+                     {"rejected_edge", c.rejected_edge},
+                     {"rejected_unknown_id", c.rejected_unknown_id},
+                     {"dropped_capacity", c.dropped_capacity}};
+  }
+
+  void fillPublished(nt4::CameraSnapshot& out) const override {
+    // WPILib camera axes (X forward, Y left, Z up) from OpenCV's (x right, y down, z forward).
+    const geo::Pose3d T_cameraWpi_camera(geo::R_cameraWpi_camera<double>(), geo::Vec3<double>::Zero());
+    const geo::Pose3d T_camera_cameraWpi = T_cameraWpi_camera.inverse();
+    const double image_area_px = static_cast<double>(frame_width_px_) * static_cast<double>(frame_height_px_);
+    const bool multitag = field_.valid && field_.choice == tags::PoseChoice::kMultiTag;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < detections_.size() && n < nt4::CameraSnapshot::kMaxTags; ++i) {
+      const tags::TagDetection& d = detections_[i];
+      nt4::TagObservation& t = out.tags[n++];
+      t = {};
+      t.id = d.id;
+      for (std::size_t c = 0; c < 4; ++c) t.corners_px[c] = {d.corners_px[c].x(), d.corners_px[c].y()};
+      // Shoelace area of the quad (corners counter-clockwise in the image, so take the magnitude).
+      double twice_area = 0;
+      for (std::size_t c = 0; c < 4; ++c) {
+        const auto& p = d.corners_px[c];
+        const auto& q = d.corners_px[(c + 1) % 4];
+        twice_area += p.x() * q.y() - q.x() * p.y();
+      }
+      t.area_percent = image_area_px > 0 ? 100.0 * 0.5 * std::abs(twice_area) / image_area_px : 0.0;
+      // In-image rotation of the tag's bottom edge (corner 0 to 1), counter-clockwise positive as seen.
+      const geo::Vec2<double> edge = d.corners_px[1] - d.corners_px[0];
+      t.skew_deg = std::atan2(-edge.y(), edge.x()) * kRadToDeg;
+      if (calibrated_) {
+        // Azimuth and elevation of the ray through the undistorted centre.
+        if (auto xy = geo::undistortNormalized<double>(intrinsics_, d.center_px); xy) {
+          t.tx_deg = std::atan(xy->x()) * kRadToDeg;
+          t.ty_deg = std::atan2(-xy->y(), std::hypot(1.0, xy->x())) * kRadToDeg;
+        }
+      }
+      const tags::TagObservation* o = i < observations_.size() ? &observations_[i] : nullptr;
+      if (o == nullptr || !o->pose_valid) continue;
+      t.ambiguity = o->ambiguity;
+      t.distance_camera_m = o->T_camera_tag.t.norm();
+      t.distance_robot_m = (T_robot_camera_ * o->T_camera_tag.t).norm();
+      t.T_camera_tag_best = transform3(T_cameraWpi_camera * o->T_camera_tag);
+      t.T_camera_tag_alt = transform3(T_cameraWpi_camera * o->T_camera_tag_alt);
+      t.used_in_pose = multitag && o->used;
+    }
+    out.tag_count = static_cast<std::uint8_t>(n);
+    out.has_pose = field_.valid;
+    out.has_multitag = multitag;
+    if (field_.valid) {
+      out.T_field_robot = transform3(field_.T_field_robot);
+      const auto& sd = field_.std_devs;
+      out.std_devs = {sd.x_m, sd.y_m, sd.z_m, sd.roll_rad, sd.pitch_rad, sd.yaw_rad};
+    } else {
+      out.T_field_robot = {};
+      out.std_devs = {};
+    }
+    if (out.has_multitag) {
+      out.T_field_camera = transform3(field_.T_field_camera * T_camera_cameraWpi);
+      out.multitag_reprojection_px = field_.rms_px;
+    } else {
+      out.T_field_camera = {};
+      out.multitag_reprojection_px = 0;
+    }
   }
 
   void configJson(nlohmann::json& out) const override {
@@ -287,6 +486,8 @@ class TagPipeline final : public FramePipeline {
   bool last_valid_ = false;
   geo::Pose3d last_T_field_robot_;
   std::int64_t last_capture_us_ = 0;
+  int frame_width_px_ = 0;
+  int frame_height_px_ = 0;
 };
 
 }  // namespace
