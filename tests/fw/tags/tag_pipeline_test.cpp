@@ -1,10 +1,14 @@
 // Tests for firmware/src/pipelines/tag_pipeline.cpp: bad options and calibrations refused with clear messages,
-// the result JSON contract, and allocations per frame equal to libapriltag's own.
+// the result JSON contract, and allocations per frame equal to libapriltag's own (1000 frames), flat over 10 000.
 #include "pipelines/tag_pipeline.hpp"
 
 #include <catch2/catch.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
+#include <cstdio>
+
+#include "algo/tags/tag_render.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/data.hpp"
@@ -110,9 +114,13 @@ TEST_CASE("The tags result JSON follows the contract and fovea adds no allocatio
       bare_allocs = guard.counts().allocations;
       tags::TagDetector::release(raw);
     }
-    test::AllocGuard guard;
-    REQUIRE((*p)->process(frame).has_value());
-    pipeline_allocs = guard.counts().allocations;
+    bool ok = false;
+    {
+      test::AllocGuard guard;
+      ok = (*p)->process(frame).has_value();
+      pipeline_allocs = guard.counts().allocations;
+    }
+    REQUIRE(ok);
     if (i == 1) first_pipeline_allocs = pipeline_allocs;
   }
   // The same with the pipeline's own detector, counted around detectRaw alone.
@@ -133,18 +141,138 @@ TEST_CASE("The tags result JSON follows the contract and fovea adds no allocatio
     auto q = fw::makeTagPipeline(u);
     REQUIRE(q.has_value());
     for (int i = 0; i < 3; ++i) {
-      test::AllocGuard guard;
-      REQUIRE((*q)->process(frame).has_value());
-      uncal_allocs = guard.counts().allocations;
+      bool ok = false;
+      {
+        test::AllocGuard guard;
+        ok = (*q)->process(frame).has_value();
+        uncal_allocs = guard.counts().allocations;
+      }
+      REQUIRE(ok);
     }
   }
   INFO("uncalibrated pipeline " << uncal_allocs);
   INFO("per frame: libapriltag " << bare_allocs << " (another detector " << second_bare << "), whole pipeline " << pipeline_allocs);
   CHECK(bare_allocs > 0);
   CHECK(second_bare == bare_allocs);
-  // Open: the pipeline's detection stage shows 3 allocations per frame more than a bare detector (also when
-  // uncalibrated, so not the pose code, whose algo-level [nomalloc] tests count 0). They do not grow.
+  // Every allocation of a frame is libapriltag's. (The 3 per frame this test used to see were Catch2's: a
+  // REQUIRE inside the counting scope allocates; the assertions now sit outside it.)
   CHECK(pipeline_allocs == first_pipeline_allocs);
-  CHECK(uncal_allocs == pipeline_allocs);
-  if (pipeline_allocs != bare_allocs) WARN("tags pipeline: " << pipeline_allocs - bare_allocs << " allocations per frame beyond libapriltag's (open)");
+  CHECK(pipeline_allocs == bare_allocs);
+  CHECK(uncal_allocs == bare_allocs);
+}
+
+namespace {
+
+/// A 640x360 frame with tags 7 and 8 of the 2024 layout seen obliquely from 2.5 m, and the pipeline for it.
+struct SmallScene {
+  geo::FieldLayout layout;
+  fw::PipelineSetup setup;
+  cv::Mat gray;
+
+  SmallScene() {
+    auto l = hal::builtinFieldLayout("2024-crescendo");
+    REQUIRE(l.has_value());
+    layout = *l;
+    setup.camera_name = "front";
+    setup.intrinsics = geo::intrinsicsFromHfov(640, 360, 1.2217);
+    const geo::Vec3<double> mid = 0.5 * (layout.find(7)->T_field_tag.t + layout.find(8)->T_field_tag.t);
+    const geo::Vec3<double> eye = mid + geo::Vec3<double>(2.0, 1.4, 0.0);
+    const geo::Vec3<double> z = (mid - eye).normalized();
+    const geo::Vec3<double> x = z.cross(geo::Vec3<double>(0, 0, 1)).normalized();
+    geo::Mat3<double> R;
+    R.col(0) = x;
+    R.col(1) = z.cross(x);
+    R.col(2) = z;
+    const geo::Pose3d T_field_camera(R, eye);
+    setup.T_robot_camera = geo::T_robot_cameraFromMount(0.2, 0.0, eye.z(), 0.0, 0.0, 0.0);
+    setup.layout = &layout;
+    gray = cv::Mat(360, 640, CV_8UC1, cv::Scalar(90));
+    const test::TagImages images;
+    for (int id : {7, 8}) {
+      const geo::Pose3d T_camera_tag = T_field_camera.inverse() * layout.find(id)->T_field_tag;
+      test::drawTag(gray, images.image(id), images.borderOffset(), test::projectTag(setup.intrinsics, T_camera_tag, 0.1651));
+    }
+  }
+
+  [[nodiscard]] hal::Frame frame(std::int64_t capture_us) const {
+    hal::Frame f;
+    f.planes = grayPlanes(GrayView(gray.ptr<std::uint8_t>(), gray.cols, gray.rows, static_cast<std::ptrdiff_t>(gray.step)));
+    f.info.capture_us = capture_us;
+    return f;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("Over 1000 frames the tags pipeline allocates exactly what bare libapriltag does", "[fw][tags][nomalloc]") {
+  const SmallScene scene;
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  auto bare = tags::TagDetector::create({});
+  REQUIRE(bare.has_value());
+  const hal::Frame warm = scene.frame(0);
+  REQUIRE((*p)->process(warm).has_value());
+  tags::TagDetector::release(bare->detectRaw(warm.planes.luma()));
+  nlohmann::json out;
+  (*p)->resultJson(out);
+  REQUIRE(out["field_pose"].is_object());
+  REQUIRE(out["field_pose"]["tag_count"] == 2);  // the whole path runs: detection, IPPE, the multi-tag solve, aiming
+
+  constexpr int kFrames = 1000;
+  std::uint64_t pipeline_total = 0, bare_total = 0, pipeline_bytes = 0, bare_bytes = 0;
+  int failures = 0;
+  for (int i = 1; i <= kFrames; ++i) {
+    const hal::Frame frame = scene.frame(i * 33'333);
+    {
+      test::AllocGuard guard;
+      zarray_t* raw = bare->detectRaw(frame.planes.luma());
+      bare_total += guard.counts().allocations;
+      bare_bytes += guard.counts().bytes;
+      tags::TagDetector::release(raw);
+    }
+    bool ok = false;
+    {
+      test::AllocGuard guard;
+      ok = (*p)->process(frame).has_value();
+      pipeline_total += guard.counts().allocations;
+      pipeline_bytes += guard.counts().bytes;
+    }
+    if (!ok) ++failures;
+  }
+  CHECK(failures == 0);
+  INFO("libapriltag per frame: " << bare_total / kFrames << " allocations, " << bare_bytes / kFrames << " bytes");
+  CHECK(bare_total > 0);
+  // fovea's own code (conversion, filters, IPPE, field solve, aiming, the prior): zero allocations.
+  CHECK(pipeline_total == bare_total);
+  CHECK(pipeline_bytes == bare_bytes);
+}
+
+TEST_CASE("libapriltag's allocations per frame stay flat over 10000 frames", "[fw][tags][nomalloc]") {
+  const SmallScene scene;
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  REQUIRE((*p)->process(scene.frame(0)).has_value());
+  constexpr int kFrames = 10000;
+  std::uint64_t min_allocs = ~0ULL, max_allocs = 0, min_bytes = ~0ULL, max_bytes = 0;
+  std::uint64_t first_half = 0, second_half = 0;
+  for (int i = 1; i <= kFrames; ++i) {
+    const hal::Frame frame = scene.frame(i * 33'333);
+    test::AllocCounts c;
+    {
+      test::AllocGuard guard;
+      (void)(*p)->process(frame);
+      c = guard.counts();
+    }
+    min_allocs = std::min(min_allocs, c.allocations);
+    max_allocs = std::max(max_allocs, c.allocations);
+    min_bytes = std::min(min_bytes, c.bytes);
+    max_bytes = std::max(max_bytes, c.bytes);
+    (i <= kFrames / 2 ? first_half : second_half) += c.bytes;
+  }
+  std::printf("tags pipeline, 640x360 two-tag frame, %d frames: libapriltag %llu..%llu allocations, %llu..%llu bytes per frame\n",
+              kFrames, static_cast<unsigned long long>(min_allocs), static_cast<unsigned long long>(max_allocs),
+              static_cast<unsigned long long>(min_bytes), static_cast<unsigned long long>(max_bytes));
+  CHECK(min_allocs == max_allocs);
+  CHECK(min_bytes == max_bytes);
+  CHECK(first_half == second_half);
 }
