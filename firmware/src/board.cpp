@@ -117,7 +117,49 @@ Expected<BoardCamera> parseCamera(const Where& where) {
     }
     cam.pipelines.push_back(p.node().get<std::string>());
   }
+  auto sets = nt4::parseTopicSets(where);
+  if (!sets) return std::unexpected(sets.error());
+  cam.nt4 = std::move(*sets);
   return cam;
+}
+
+// `"nt4": {"team": 639 | "server": "10.6.39.2", "port": 5810, "client_name": "...", "protocol": "4.1" | "4.0"}`.
+Expected<BoardNt4> parseNt4(const Where& root, const std::string& board_name) {
+  BoardNt4 nt4;
+  if (!root.has("nt4")) return nt4;
+  auto where = root.object("nt4");
+  if (!where) return std::unexpected(where.error());
+  auto enabled = where->booleanOr("enabled", true);
+  auto server = where->stringOr("server", "");
+  auto team = where->integerOr("team", 0);
+  auto port = where->integerOr("port", 5810);
+  auto client_name = where->stringOr("client_name", "fovea-" + board_name);
+  auto protocol = where->stringOr("protocol", "4.1");
+  if (!enabled) return std::unexpected(enabled.error());
+  if (!server) return std::unexpected(server.error());
+  if (!team) return std::unexpected(team.error());
+  if (!port) return std::unexpected(port.error());
+  if (!client_name) return std::unexpected(client_name.error());
+  if (!protocol) return std::unexpected(protocol.error());
+  if (*team < 0 || *team > 25599) return std::unexpected(where->errorAt("team", "team must be 1..25599"));
+  if (!server->empty() && *team != 0) {
+    return std::unexpected(where->error("give either server or team, not both"));
+  }
+  if (server->empty() && *team == 0 && *enabled) {
+    return std::unexpected(where->error("nt4 needs a server address or a team number"));
+  }
+  if (*port <= 0 || *port > 65535) return std::unexpected(where->errorAt("port", "port must be 1..65535"));
+  if (client_name->empty() || client_name->find('@') != std::string::npos) {
+    return std::unexpected(where->errorAt("client_name", "client_name must be non-empty and without '@'"));
+  }
+  if (*protocol != "4.1" && *protocol != "4.0") return std::unexpected(where->errorAt("protocol", "protocol must be 4.1 or 4.0"));
+  nt4.enabled = *enabled;
+  // FRC's static addressing: team 639 -> 10.6.39.2, team 25 -> 10.0.25.2, team 12345 -> 10.123.45.2.
+  nt4.server = *team != 0 ? "10." + std::to_string(*team / 100) + "." + std::to_string(*team % 100) + ".2" : *server;
+  nt4.port = static_cast<int>(*port);
+  nt4.client_name = *client_name;
+  nt4.offer_v41 = *protocol == "4.1";
+  return nt4;
 }
 
 }  // namespace
@@ -155,6 +197,9 @@ Expected<Board> parseBoard(const hal::json::Json& document, std::string_view ori
     }
     board.cameras.push_back(std::move(*cam));
   }
+  auto nt4 = parseNt4(root, board.name);
+  if (!nt4) return std::unexpected(nt4.error());
+  board.nt4 = std::move(*nt4);
   return board;
 }
 

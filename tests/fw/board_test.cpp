@@ -75,3 +75,64 @@ TEST_CASE("Paths in a board file resolve against the board file's folder", "[fw]
   builtin.origin = "builtin:host-sim";
   CHECK(fovea::fw::resolveBoardPath(builtin, "rec") == "rec");
 }
+
+TEST_CASE("The board's nt4 object: team addresses, overrides and errors", "[fw][board][nt4]") {
+  const std::string cameras = std::string(R"("cameras":[)") + kCamera + "]";
+  auto parse = [&](const std::string& nt4) {
+    auto doc = fovea::hal::json::parse(R"({"name":"bot",)" + nt4 + cameras + "}", "test.json");
+    REQUIRE(doc.has_value());
+    return fovea::fw::parseBoard(*doc, "test.json");
+  };
+  auto none = parse("");
+  REQUIRE(none.has_value());
+  CHECK_FALSE(none->nt4.enabled);
+
+  auto team = parse(R"("nt4":{"team":639},)");
+  REQUIRE(team.has_value());
+  CHECK(team->nt4.enabled);
+  CHECK(team->nt4.server == "10.6.39.2");
+  CHECK(team->nt4.port == 5810);
+  CHECK(team->nt4.client_name == "fovea-bot");
+  CHECK(team->nt4.offer_v41);
+  CHECK(parse(R"("nt4":{"team":25},)")->nt4.server == "10.0.25.2");
+  CHECK(parse(R"("nt4":{"team":12345},)")->nt4.server == "10.123.45.2");
+
+  auto server = parse(R"("nt4":{"server":"roborio-639-frc.local","port":5811,"client_name":"cam","protocol":"4.0"},)");
+  REQUIRE(server.has_value());
+  CHECK(server->nt4.server == "roborio-639-frc.local");
+  CHECK(server->nt4.port == 5811);
+  CHECK(server->nt4.client_name == "cam");
+  CHECK_FALSE(server->nt4.offer_v41);
+  CHECK_FALSE(parse(R"("nt4":{"enabled":false},)")->nt4.enabled);
+
+  CHECK(errorOf(R"({"name":"x","nt4":{},)" + cameras + "}") ==
+        "nt4 needs a server address or a team number | test.json: $.nt4");
+  CHECK(errorOf(R"({"name":"x","nt4":{"team":1,"server":"a"},)" + cameras + "}") ==
+        "give either server or team, not both | test.json: $.nt4");
+  CHECK(errorOf(R"({"name":"x","nt4":{"team":1,"port":70000},)" + cameras + "}") ==
+        "port must be 1..65535 | test.json: $.nt4.port");
+  CHECK(errorOf(R"({"name":"x","nt4":{"team":1,"client_name":"a@b"},)" + cameras + "}") ==
+        "client_name must be non-empty and without '@' | test.json: $.nt4.client_name");
+  CHECK(errorOf(R"({"name":"x","nt4":{"team":1,"protocol":"3"},)" + cameras + "}") ==
+        "protocol must be 4.1 or 4.0 | test.json: $.nt4.protocol");
+  CHECK(errorOf(R"({"name":"x","nt4":{"team":-3},)" + cameras + "}") == "team must be 1..25599 | test.json: $.nt4.team");
+}
+
+TEST_CASE("A camera's nt4 topic sets are read from the board", "[fw][board][nt4]") {
+  std::string cam = kCamera;
+  cam.insert(cam.size() - 1, R"(,"nt4":{"sets":["seed","limelight"],"limelight_name":"ll"})");
+  auto doc = fovea::hal::json::parse(R"({"name":"bot","cameras":[)" + cam + "]}", "test.json");
+  REQUIRE(doc.has_value());
+  auto board = fovea::fw::parseBoard(*doc, "test.json");
+  REQUIRE(board.has_value());
+  const auto& sets = board->cameras[0].nt4;
+  CHECK_FALSE(sets.fovea);
+  CHECK(sets.seed);
+  CHECK(sets.limelight);
+  CHECK_FALSE(sets.photonvision);
+  CHECK(sets.limelight_name == "ll");
+  cam = kCamera;
+  cam.insert(cam.size() - 1, R"(,"nt4":{"sets":["ntcore"]})");
+  CHECK(errorOf(R"({"name":"x","cameras":[)" + cam + "]}") ==
+        "unknown topic set (fovea, seed, limelight, photonvision) | test.json: $.cameras[0].nt4.sets[0]");
+}

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """fovea's NT4 interop test (scripts/test --only nt4), on loopback, bounded in time.
 
-  run_interop.py --tests BUILD/tests/fovea_fw_tests --node-modules DIR [--seconds 12]
+  run_interop.py --tests BUILD/tests/fovea_fw_tests --node-modules DIR [--seconds 12] [--fovea BUILD/firmware/fovea]
 
 1. Starts tests/nt4/nt4_server.py (clock = CLOCK_MONOTONIC + 123456789 us), fovea's interop publisher (the
    hidden Catch test "[.nt4interop]": one camera, every topic set, 50 results/s) and ntcore-ts-client@3.1.3
@@ -12,7 +12,12 @@
    against the server's clock within 1 ms before and after the restart; fovea's values flowing again within
    2 s of the restart; the PhotonVision packed results and schema UUIDs; what the third-party client saw
    (names, types, values consistent with each other, timestamps against the server clock); the robot input
-   fovea read from the third-party client. Prints one line per check and "N passed, M failed".
+   fovea read from the third-party client.
+4. With --fovea: the daemon itself. `fovea run` on the host-sim board (its simulated front camera with every
+   topic set, tags and notes) publishes to a fresh server while ntcore-ts-client subscribes; checks that every
+   topic arrives with its type, that robot poses and tag counts flow, and that the pose each NT4 frame carries
+   is the pose the daemon logged for the same capture time in results.jsonl.
+Prints one line per check and "N passed, M failed".
 """
 import argparse
 import json
@@ -78,12 +83,106 @@ def load(path):
         return {}
 
 
+def daemon_board(path):
+    """host-sim's front camera with every topic set; written next to the logs (the board format: docs/BOARDS.md)."""
+    board = {
+        "name": "nt4-interop", "layout": "builtin:2024-crescendo",
+        "nt4": {"server": "127.0.0.1", "client_name": "fovea-daemon"},
+        "cameras": [{
+            "name": CAM, "backend": "sim", "identity": "sim:front", "width_px": 1280, "height_px": 720, "fps": 30,
+            "hfov_deg": 70, "mount": {"x_m": 0.30, "y_m": 0.0, "z_m": 0.50, "pitch_deg": 10},
+            "pipelines": ["tags", "note"], "nt4": {"sets": ["fovea", "seed", "limelight", "photonvision"]}}],
+    }
+    with open(path, "w") as f:
+        json.dump(board, f)
+
+
+def daemon_phase(args, w):
+    board = w("daemon-board.json")
+    daemon_board(board)
+    # The sim renders its frames once into the cache (tens of seconds on a cold cache): warm it without NT4
+    # first, so the timed phase below measures publishing, not rendering.
+    warm = subprocess.run([args.fovea, "run", "--board", board, "--nt4", "off", "--frames", "1", "--quiet"],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=900)
+    if warm.returncode != 0:
+        check("fovea run starts on the interop board", False, warm.stderr.strip()[-300:])
+        return
+    port = free_port()
+    offset = 555_000_000
+    server, _ = start_server(port, offset, w("s3.json"), args.seconds + 10)
+    ts_env = dict(os.environ, NODE_PATH=args.node_modules)
+    ts_client = subprocess.Popen(["node", os.path.join(HERE, "ts_client.js"), "--port", str(port), "--seconds",
+                                  str(args.seconds), "--out", w("ts3.json")], env=ts_env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)  # the client publishes robot_orientation_set and subscribes first (its quirk)
+    logs = w("daemon-logs")
+    if os.path.isdir(logs):
+        for n in os.listdir(logs):
+            os.remove(os.path.join(logs, n))
+    daemon = subprocess.run([args.fovea, "run", "--board", board, "--nt4", "127.0.0.1:%d" % port, "--duration-s",
+                             str(max(3.0, args.seconds - 3.0)), "--log-dir", logs, "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=args.seconds + 120)
+    ts_client.wait(timeout=args.seconds + 30)
+    time.sleep(0.4)
+    server.send_signal(signal.SIGTERM)
+    server.wait(timeout=10)
+    nt4_line = [l for l in daemon.stdout.splitlines() if "summary: nt4" in l]
+    check("fovea run published over NT4 and exited 0", daemon.returncode == 0 and bool(nt4_line),
+          (nt4_line[0].split("summary: ")[1] if nt4_line else daemon.stdout.strip()[-300:]))
+    s3, ts3 = load(w("s3.json")), load(w("ts3.json"))
+    topics = s3.get("topics", {})
+    missing = [n for n in EXPECTED if n not in topics]
+    wrong = [n for n in EXPECTED if n in topics and topics[n]["type"] != EXPECTED[n]]
+    bad = [n for n, t in topics.items() if t["bad_type"]]
+    check("daemon: every expected topic announced with its type and wire type", not missing and not wrong and not bad,
+          "missing %s wrong %s bad %s" % (missing[:5], wrong[:5], bad[:5]) if missing or wrong or bad
+          else "%d topics" % len(EXPECTED))
+    e3 = s3.get("sync_error_max_us")
+    check("daemon: capture timestamps in the server's time base within 1 ms", e3 is not None and e3 <= 1000,
+          "max |error| %s us over %s values" % (e3, s3.get("sync_error_samples")))
+    seen = ts3.get("topics", {})
+
+    def samples(name):
+        return seen.get(name, {}).get("samples", [])
+
+    poses = [s for s in samples(f"/fovea/{CAM}/robot_pose") if s["ts"]]
+    counts = [s["value"] for s in samples(f"/fovea/{CAM}/tag_count")]
+    check("daemon: ntcore-ts-client receives robot poses and tag counts from the sim camera",
+          len(poses) > 10 and max(counts, default=0) > 0,
+          "%d poses, tag counts up to %s" % (len(poses), max(counts, default=None)))
+    # The pose of each NT4 frame is the pose the daemon logged for that capture: pair robot_pose with
+    # capture_local_us by NT timestamp, then look the local capture time up in results.jsonl.
+    local_of = {s["ts"]: s["value"] for s in samples(f"/fovea/{CAM}/capture_local_us") if s["ts"]}
+    logged = {}
+    try:
+        with open(os.path.join(logs, "results.jsonl")) as f:
+            for line in f:
+                r = json.loads(line)
+                fp = (r.get("tags") or {}).get("field_pose") if r.get("type") == "frame" else None
+                if isinstance(fp, dict):
+                    logged[r["capture_us"]] = fp["T_field_robot"]["t"]
+    except (OSError, ValueError):
+        pass
+    matched, mismatched = 0, []
+    for s in poses:
+        t = logged.get(local_of.get(s["ts"]))
+        if t is not None:
+            if all(abs(a - b) < 1e-4 for a, b in zip(s["value"][:3], t)):
+                matched += 1
+            else:
+                mismatched.append((s["value"][:3], t))
+    check("daemon: NT4 robot poses equal the poses in results.jsonl for the same capture",
+          matched > 10 and not mismatched, "%d matched, %d logged poses, mismatches %s" % (
+              matched, len(logged), mismatched[:2]))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--tests", required=True, help="the fovea_fw_tests binary")
     ap.add_argument("--node-modules", required=True, help="node_modules holding ntcore-ts-client@3.1.3")
     ap.add_argument("--seconds", type=float, default=12.0)
     ap.add_argument("--workdir", default="/tmp/fovea-nt4-interop")
+    ap.add_argument("--fovea", help="the fovea binary: also run the daemon phase (fovea run on host-sim)")
     args = ap.parse_args()
     os.makedirs(args.workdir, exist_ok=True)
     w = lambda n: os.path.join(args.workdir, n)
@@ -212,6 +311,8 @@ def main():
     check("fovea reconnected once and kept publishing", pub.get("connections") == 2 and pub.get("values_sent", 0) > 0,
           "connections %s, values sent %s, frames %s, p99 enqueue-to-wire %s us" % (
               pub.get("connections"), pub.get("values_sent"), pub.get("frames_sent"), pub.get("latency_p99_us")))
+    if args.fovea:
+        daemon_phase(args, w)
     passed = sum(results)
     print("%d passed, %d failed" % (passed, len(results) - passed))
     return 0 if passed == len(results) else 1

@@ -1,5 +1,7 @@
 // `fovea run`: the daemon. Runs a board's cameras and pipelines until stopped (or for N frames / S seconds).
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -13,12 +15,49 @@ namespace {
 
 struct Options {
   std::string board = "host-sim";
+  std::string nt4;  // HOST[:PORT] or "off": replaces the board's "nt4" server (empty: the board's)
   RunOptions run;
 };
 
-Expected<Board> loadAnyBoard(const std::string& spec) {
+// `--nt4 HOST[:PORT]` points the board's publisher elsewhere (a laptop's simulator, the test server); `off`
+// disables it. Applied to every board read, so a SIGHUP reload keeps it.
+Status applyNt4Override(Board& board, const std::string& spec) {
+  if (spec.empty()) return {};
+  if (spec == "off") {
+    board.nt4.enabled = false;
+    return {};
+  }
+  std::string host = spec;
+  int port = board.nt4.port;
+  if (const auto colon = spec.rfind(':'); colon != std::string::npos) {
+    host = spec.substr(0, colon);
+    const std::string digits = spec.substr(colon + 1);
+    char* end = nullptr;
+    const long value = std::strtol(digits.c_str(), &end, 10);
+    if (digits.empty() || *end != '\0' || value <= 0 || value > 65535) {
+      return std::unexpected(makeError(Errc::kBadInput, "--nt4: bad port (expected HOST[:PORT], PORT 1..65535)",
+                                       "'%s'", spec.c_str()));
+    }
+    port = static_cast<int>(value);
+  }
+  if (host.empty()) {
+    return std::unexpected(makeError(Errc::kBadInput, "--nt4: empty host (expected HOST[:PORT] or off)", "'%s'",
+                                     spec.c_str()));
+  }
+  board.nt4.enabled = true;
+  board.nt4.server = host;
+  board.nt4.port = port;
+  if (board.nt4.client_name.empty()) board.nt4.client_name = "fovea-" + board.name;
+  return {};
+}
+
+Expected<Board> loadAnyBoard(const Options& options) {
+  const std::string& spec = options.board;
   const bool is_file = spec.find('/') != std::string::npos || spec.ends_with(".json");
-  return is_file ? loadBoard(spec) : builtinBoard(spec);
+  auto board = is_file ? loadBoard(spec) : builtinBoard(spec);
+  if (!board) return board;
+  FOVEA_TRY(applyNt4Override(*board, options.nt4));
+  return board;
 }
 
 int run(const Options& options) {
@@ -28,7 +67,7 @@ int run(const Options& options) {
     printError("run", signals.error());
     return 1;
   }
-  auto board = loadAnyBoard(options.board);
+  auto board = loadAnyBoard(options);
   if (!board) {
     printError("run", board.error());
     return 2;
@@ -44,7 +83,7 @@ int run(const Options& options) {
     printError("run", started.error());
     return 1;
   }
-  return (*daemon)->run(&*signals, [&]() { return loadAnyBoard(options.board); });
+  return (*daemon)->run(&*signals, [&]() { return loadAnyBoard(options); });
 }
 
 Command addRunCommand(CLI::App& app) {
@@ -56,8 +95,12 @@ Command addRunCommand(CLI::App& app) {
   sub->add_option("--duration-s", options->run.duration_s, "stop after S seconds (0: no limit)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--log-dir", options->run.log_dir, "write results.jsonl and poses.csv here (size-capped, rotated)");
-  sub->add_option("--log-max-mb", options->run.log_max_bytes, "bytes per log file before rotation")
-      ->transform([](std::string s) { return std::to_string(std::stoull(s) << 20); });
+  sub->add_option_function<unsigned>(
+         "--log-max-mb", [options](unsigned mb) { options->run.log_max_bytes = std::uint64_t{mb} << 20; },
+         "MiB per log file before rotation (default 64)")
+      ->check(CLI::Range(1u, 65535u));
+  sub->add_option("--nt4", options->nt4,
+                  "publish over NT4 to HOST[:PORT] instead of the board's \"nt4\" server, or 'off' (docs/NT4.md)");
   sub->add_option("--health-period-s", options->run.health_period_s, "seconds between health lines (0: none)")
       ->capture_default_str();
   sub->add_flag("--quiet", options->run.quiet, "no periodic health lines (the final summary is still printed)");

@@ -65,6 +65,8 @@ struct Daemon::CameraRuntime {
   bool stuck_now = false;
   double logged_fps = 0;              // EMA of the capture rate, for the CSV pose log (logger thread only)
   std::int64_t last_capture_us = 0;   // logger thread only
+  nt4::CameraSnapshot published;      // camera thread only: this frame's record for the NT4 publisher
+  std::int64_t published_capture_us = 0;  // camera thread only: previous frame's capture time, for fps
 };
 
 /// The workers' sink: copies the record and each pipeline's snapshot into the camera's queue.
@@ -81,7 +83,36 @@ class Daemon::Sink final : public FrameSink {
       if (pipelines[i]->snapshotBytes() > 0) pipelines[i]->snapshot(bytes + cam.offsets[i]);
     }
     cam.queue->publish(slot);
+    if (daemon_.publisher_) publish(cam, record, pipelines);
   }
+
+ private:
+  // Fills the camera's preallocated NT4 record from this frame and hands it to the publisher (a triple-buffer
+  // copy: the camera thread never waits on the network).
+  void publish(CameraRuntime& cam, const FrameRecord& record, std::span<const std::unique_ptr<FramePipeline>> pipelines) {
+    nt4::CameraSnapshot& s = cam.published;
+    if (cam.published_capture_us != 0 && record.info.capture_us > cam.published_capture_us) {
+      const double fps = 1e6 / static_cast<double>(record.info.capture_us - cam.published_capture_us);
+      s.fps = s.fps == 0 ? fps : 0.9 * s.fps + 0.1 * fps;
+    }
+    cam.published_capture_us = record.info.capture_us;
+    s.sequence = record.info.sequence;
+    s.capture_us = record.info.capture_us;
+    s.capture_latency_us = 0;  // no camera fovea drives reports sensor-to-buffer latency
+    s.processing_latency_us = record.acquired_us + record.latency_us - record.info.capture_us;
+    s.has_pose = false;
+    s.has_multitag = false;
+    s.tag_count = 0;
+    s.note_count = 0;
+    s.sfm_state = -1;
+    s.sfm_map_points = 0;
+    for (std::size_t i = 0; i < pipelines.size(); ++i) {
+      if (record.pipeline_ok[i]) pipelines[i]->fillPublished(s);
+    }
+    daemon_.publisher_->publish(static_cast<std::size_t>(record.camera_index), s);
+  }
+
+ public:
 
  private:
   Daemon& daemon_;
@@ -159,6 +190,27 @@ Status Daemon::build() {
   }
   std::printf("fovea run: result queues total %zu KiB (camera buffers and pipeline workspaces are reported by them)\n",
               total_bytes / 1024);
+  return buildPublisher();
+}
+
+// The NT4 publisher of the board's `"nt4"` object: every camera with its topic sets.
+Status Daemon::buildPublisher() {
+  publisher_.reset();
+  if (!board_.nt4.enabled) return {};
+  nt4::PublisherOptions options;
+  options.client.host = board_.nt4.server;
+  options.client.port = static_cast<std::uint16_t>(board_.nt4.port);
+  options.client.client_name = board_.nt4.client_name;
+  options.client.offer_v41 = board_.nt4.offer_v41;
+  options.version = std::string("fovea ") + FOVEA_VERSION;
+  for (const auto& cam : cameras_) options.cameras.push_back({cam->config.name, cam->config.nt4});
+  auto publisher = nt4::Publisher::create(std::move(options));
+  if (!publisher) return std::unexpected(publisher.error());
+  publisher_ = std::move(*publisher);
+  std::printf("fovea run: NT4 to %s:%d as /nt/%s (NT %s%s), %zu cameras x %zu B result slots\n",
+              board_.nt4.server.c_str(), board_.nt4.port, board_.nt4.client_name.c_str(),
+              board_.nt4.offer_v41 ? "4.1" : "4.0", board_.nt4.offer_v41 ? ", 4.0 fallback" : "", cameras_.size(),
+              3 * sizeof(nt4::CameraSnapshot));
   return {};
 }
 
@@ -177,6 +229,13 @@ Status Daemon::start() {
       std::fprintf(stderr, "fovea run: camera %s: %s (%s)\n", cam->config.name.c_str(), e.message, e.context.data());
       stop();
       return std::unexpected(e);
+    }
+  }
+  if (publisher_) {
+    auto started = publisher_->start();
+    if (!started) {
+      stop();
+      return std::unexpected(started.error());
     }
   }
   logger_stop_ = false;
@@ -198,6 +257,7 @@ void Daemon::stop() {
     logger_stop_ = true;
     logger_.join();
   }
+  if (publisher_) publisher_->stop();
   drainOnce();  // what the workers handed on before stopping is written, not lost
   results_log_.close();
   pose_log_.close();
@@ -309,6 +369,16 @@ void Daemon::printHealth(bool final_summary) {
               tag, cpu_pct, process.rss_mb, process.peak_rss_mb, temperature,
               static_cast<unsigned long long>(results_log_.stats().write_errors + pose_log_.stats().write_errors),
               static_cast<unsigned long long>(reloads_), static_cast<unsigned long long>(failed_reloads_));
+  if (publisher_) {
+    const nt4::ClientStatus st = publisher_->status();
+    std::printf("fovea %s: nt4 %s %s  offset %lld us rtt %lld us  reconnects %llu  values sent %llu replaced %llu  "
+                "enqueue-to-wire p99 %.2f ms\n",
+                tag, final_summary ? "closed" : (st.connected ? "connected" : "DISCONNECTED"),
+                st.connected ? (st.protocol == nt4::Protocol::kV41 ? "4.1" : "4.0") : "-",
+                static_cast<long long>(st.offset_us), static_cast<long long>(st.rtt_us),
+                static_cast<unsigned long long>(st.reconnects), static_cast<unsigned long long>(st.core.values_sent),
+                static_cast<unsigned long long>(st.core.values_replaced), static_cast<double>(st.latency_p99_us) / 1000.0);
+  }
   std::fflush(stdout);
   if (!final_summary) {
     for (auto& cam : cameras_) cam->worker->resetWindow();

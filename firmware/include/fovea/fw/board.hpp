@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
+#include "fovea/fw/nt4/topic_sets.hpp"
 #include "fovea/hal/json.hpp"
 
 namespace fovea::fw {
@@ -33,6 +34,16 @@ struct BoardCamera {
   int buffers = 4;                    ///< driver buffers: one filling, one processing, two spare
   std::vector<std::pair<std::string, long long>> controls;  ///< applied in order after the format is set
   std::string source;  ///< replay: the recording or image folder to play (relative to the board file)
+  nt4::TopicSets nt4;  ///< which NT4 topic sets this camera publishes (`"nt4": {"sets": [...]}`; default fovea's)
+};
+
+/// Where results go over NetworkTables 4 (board `"nt4"` object; absent: the daemon publishes nothing).
+struct BoardNt4 {
+  bool enabled = false;
+  std::string server;           ///< roboRIO address; from `"team"` it is 10.TE.AM.2
+  int port = 5810;              ///< NT4's unsecure WebSocket port
+  std::string client_name;      ///< resource /nt/<client_name>; default "fovea-<board name>"
+  bool offer_v41 = true;        ///< false: offer NT 4.0 only
 };
 
 struct Board {
@@ -42,6 +53,7 @@ struct Board {
   std::string layout;  ///< field layout file, or "builtin:<name>"
   std::string origin;  ///< where it was read from (a path, or "builtin:<name>")
   std::vector<BoardCamera> cameras;
+  BoardNt4 nt4;
 };
 
 /// Parses and validates a board document; errors name `origin` and the JSON path of the fault.

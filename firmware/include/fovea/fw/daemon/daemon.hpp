@@ -15,6 +15,7 @@
 #include "fovea/fw/daemon/camera_worker.hpp"
 #include "fovea/fw/daemon/rotating_log.hpp"
 #include "fovea/fw/daemon/signals.hpp"
+#include "fovea/fw/nt4/publisher.hpp"
 
 namespace fovea::fw {
 
@@ -73,6 +74,8 @@ class Daemon {
   [[nodiscard]] const Board& board() const { return board_; }
   [[nodiscard]] std::uint64_t reloads() const { return reloads_; }
   [[nodiscard]] std::uint64_t failedReloads() const { return failed_reloads_; }
+  /// The NT4 publisher when the board has `"nt4"` enabled, else null.
+  [[nodiscard]] const nt4::Publisher* publisher() const { return publisher_.get(); }
 
  private:
   struct CameraRuntime;
@@ -80,6 +83,7 @@ class Daemon {
 
   Daemon(const Board& board, const RunOptions& options, CameraFactory factory, PipelineMaker pipelines);
   Status build();
+  Status buildPublisher();
   void loggerLoop();
   void drainOnce();
   void printHealth(bool final_summary);
@@ -92,6 +96,7 @@ class Daemon {
   geo::FieldLayout layout_;
   std::vector<std::unique_ptr<CameraRuntime>> cameras_;
   std::unique_ptr<Sink> sink_;
+  std::unique_ptr<nt4::Publisher> publisher_;
   RotatingLog results_log_;
   RotatingLog pose_log_;
   std::thread logger_;
