@@ -926,6 +926,18 @@ FrameTruth Renderer::truth(const geo::Pose3d& T_field_robot, const geo::Pose3d& 
       centre.emplace_back(static_cast<float>(qm.x()), static_cast<float>(qm.y()));
     }
     if (!any_in || outer.size() < 6) continue;
+    // The torus's silhouette reaches beyond its outer circle (seen from above, the tube's top and its near
+    // underside stick out by up to a tube radius): a note is wholly in view only if its whole surface is.
+    for (int i = 0; i < kCirclePoints && all_in; ++i) {
+      const double a = 2 * std::numbers::pi * i / kCirclePoints;
+      for (int j = 0; j < 8 && all_in; ++j) {
+        const double v = 2 * std::numbers::pi * j / 8;
+        const double rho = kNoteRingRadius_m + kNoteTubeRadius_m * std::cos(v);
+        const geo::Vec3<double> ps = T_camera_field * (c + geo::Vec3<double>(rho * std::cos(a), rho * std::sin(a),
+                                                                            kNoteTubeRadius_m * std::sin(v)));
+        all_in = ps.z() > 1e-3 && inside(geo::project<double>(intrinsics_, ps));
+      }
+    }
     n.in_image = all_in;
     n.ellipse_outer = fitEllipse(outer);
     n.ellipse_center = fitEllipse(centre);

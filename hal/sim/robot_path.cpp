@@ -62,7 +62,7 @@ geo::Pose3d RobotPath::sample(double time_s) const {
   return geo::Pose3d(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()).toRotationMatrix(), Eigen::Vector3d(x, y, 0));
 }
 
-std::vector<std::string_view> pathPresetNames() { return {"drive-by", "orbit", "static-grid", "spin"}; }
+std::vector<std::string_view> pathPresetNames() { return {"drive-by", "orbit", "static-grid", "spin", "note-grid"}; }
 
 Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
   if (!(duration_s > 0)) return fail(Errc::kInvalidArgument, "path duration must be positive");
@@ -85,9 +85,9 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
     }
     return path;
   }
-  if (name == "static-grid") {
+  if (name == "static-grid" || name == "note-grid") {
     RobotPath path;
-    path.name = "static-grid";
+    path.name = std::string(name);
     constexpr int kKeys = 17;
     for (int i = 0; i < kKeys; ++i) {
       const double a = 2 * std::numbers::pi * i / (kKeys - 1);
@@ -104,7 +104,7 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
     }
     return path;
   }
-  return std::unexpected(makeError(Errc::kNotFound, "unknown path preset (drive-by, orbit, static-grid, spin)", "'%.*s'",
+  return std::unexpected(makeError(Errc::kNotFound, "unknown path preset (drive-by, orbit, static-grid, spin, note-grid)", "'%.*s'",
                                    static_cast<int>(name.size()), name.data()));
 }
 
@@ -118,6 +118,25 @@ std::vector<SceneNote> presetNotes(std::string_view name) {
       for (int k = -1; k <= 1; ++k) {
         const double lateral = 0.7 * k + ((row % 2) != 0 ? 0.35 : 0.0);
         if (std::abs(std::atan2(lateral, d)) > 28 * kDeg) continue;
+        notes.push_back({id++, x0 + d, y0 + lateral});
+      }
+    }
+    return notes;
+  }
+  if (name == "note-grid") {
+    // Every note apart from every other in the image, from any of the usual note-camera mounts (0.3-0.75 m up,
+    // 8-25 deg down) through the +-8 deg sway: 2.1 m between notes of a row, each row shifted 0.7 m more, so a
+    // note's nearest neighbours are 0.7 m aside and 0.5 m behind, 1.4 m aside and 1.0 m behind, or 1.5 m behind.
+    // (From 0.3 m up, a note 1 m behind another at 3.5 m touches it in the image; the static grid's 0.35 m shift
+    // makes neighbours touch beyond 2.5 m from any height.)
+    std::vector<SceneNote> notes;
+    const double x0 = 5.5, y0 = 2.4;
+    int id = 0;
+    for (int row = 0; row < 10; ++row) {
+      const double d = 0.5 + 0.5 * row;
+      for (int k = -3; k <= 3; ++k) {
+        const double lateral = 2.1 * k + 0.7 * (row % 3);
+        if (std::abs(std::atan2(lateral, d)) > 30 * kDeg) continue;
         notes.push_back({id++, x0 + d, y0 + lateral});
       }
     }

@@ -58,7 +58,6 @@ nlohmann::json positionJson(const note::FloorPosition& p) {
 static_assert(std::is_trivially_copyable_v<note::NoteResult>);
 static_assert(std::is_trivially_destructible_v<note::NoteResult>);
 static_assert(alignof(note::NoteResult) <= alignof(std::max_align_t));
-static_assert(note::kMaxNotes <= nt4::CameraSnapshot::kMaxNotes);
 
 class NotePipeline final : public FramePipeline {
  public:
@@ -134,7 +133,8 @@ Status applyNoteOptions(const std::vector<std::pair<std::string, std::string>>& 
     } else if (key == "blur") {
       if (value == "none") c.blur = note::BlurMode::kNone;
       else if (value == "majority") c.blur = note::BlurMode::kMajority;
-      else return badValue(key, value, "none or majority");
+      else if (value == "clean") c.blur = note::BlurMode::kClean;
+      else return badValue(key, value, "none, majority or clean");
     } else if (key == "ring_correction" || key == "reject_border") {
       bool& field = key == "ring_correction" ? c.ring_correction : c.reject_border;
       if (value == "true" || value == "1") field = true;
@@ -183,6 +183,7 @@ Status applyNoteOptions(const std::vector<std::pair<std::string, std::string>>& 
     } else if (key == "min_fill") { FOVEA_TRY(one_real(c.min_fill));
     } else if (key == "max_fill") { FOVEA_TRY(one_real(c.max_fill));
     } else if (key == "max_size_ratio") { FOVEA_TRY(one_real(c.max_size_ratio));
+    } else if (key == "split_min_explained") { FOVEA_TRY(one_real(c.split_min_explained));
     } else if (key == "note_outer_diameter_m") { FOVEA_TRY(one_real(c.note_outer_diameter_m));
     } else if (key == "note_center_height_m") { FOVEA_TRY(one_real(c.note_center_height_m));
     } else {
@@ -227,7 +228,8 @@ void noteResultJson(const note::NoteResult& r, nlohmann::json& out) {
   const auto& x = r.rejected;
   out["rejected"] = {{"border", x.border}, {"area", x.area},   {"fit", x.fit},           {"axis_ratio", x.axis_ratio},
                      {"tilt", x.tilt},     {"inliers", x.inliers}, {"coverage", x.coverage}, {"fill", x.fill},
-                     {"runs", x.runs},     {"ring", x.ring},   {"range", x.range},       {"size", x.size}};
+                     {"runs", x.runs},     {"ring", x.ring},   {"range", x.range},       {"size", x.size},
+                     {"split", x.split}};
 }
 
 void notePublished(const note::NoteResult& r, nt4::CameraSnapshot& out) {
@@ -254,7 +256,7 @@ void noteConfigJson(const note::Config& c, nlohmann::json& out) {
   out["hsv_low"] = {c.hsv.h_low, c.hsv.s_low, c.hsv.v_low};
   out["hsv_high"] = {c.hsv.h_high, c.hsv.s_high, c.hsv.v_high};
   out["downsample"] = c.downsample;
-  out["blur"] = c.blur == note::BlurMode::kMajority ? "majority" : "none";
+  out["blur"] = c.blur == note::BlurMode::kMajority ? "majority" : c.blur == note::BlurMode::kClean ? "clean" : "none";
   out["blur_radius_px"] = c.blur_radius_px;
   out["open_iterations"] = c.open_iterations;
   out["close_iterations"] = c.close_iterations;
@@ -288,6 +290,7 @@ void noteConfigJson(const note::Config& c, nlohmann::json& out) {
   out["note_outer_diameter_m"] = c.note_outer_diameter_m;
   out["note_center_height_m"] = c.note_center_height_m;
   out["max_size_ratio"] = c.max_size_ratio;
+  out["split_min_explained"] = c.split_min_explained;
 }
 
 Expected<std::unique_ptr<FramePipeline>> makeNotePipeline(const PipelineSetup& setup) {

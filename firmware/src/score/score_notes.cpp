@@ -10,6 +10,7 @@ PipelineScore scoreNotes(const ScoreInput& input) {
   int frames = 0, frames_with_fp = 0;
   std::int64_t expected = 0, matched = 0, detections = 0, false_positives = 0;
   std::vector<double> error_m, error_pct;
+  std::vector<double> ray_pct, seed_pct;  // per placement method, of the matched notes that carry it
   for (const auto& f : input.frames) {
     const Json& r = *f.result;
     if (!r.contains("notes") || !r["notes"].is_object() || r["notes"].contains("error")) continue;
@@ -49,6 +50,13 @@ PipelineScore scoreNotes(const ScoreInput& input) {
       if (t.in_image && t.occluded_fraction == 0 && t.distance_m <= input.options.notes_max_distance_m) ++matched;
       error_m.push_back(best_d);
       error_pct.push_back(100 * best_d / std::max(1e-9, t.distance_m));
+      const auto method_pct = [&](const char* key, std::vector<double>& into) {
+        if (!n.contains(key) || !n[key].is_object() || !n[key].contains("x_m") || !n[key]["x_m"].is_number()) return;
+        const double e = std::hypot(n[key]["x_m"].get<double>() - t.x_m, n[key]["y_m"].get<double>() - t.y_m);
+        into.push_back(100 * e / std::max(1e-9, t.distance_m));
+      };
+      method_pct("ray", ray_pct);
+      method_pct("seed", seed_pct);
     }
     false_positives += fp_here;
     if (fp_here > 0) ++frames_with_fp;
@@ -73,8 +81,17 @@ PipelineScore scoreNotes(const ScoreInput& input) {
   const Json pct = summaryStats(error_pct);
   s.metrics["position_error"] = {{"median_m", e["median"]}, {"mean_m", e["mean"]}, {"p95_m", e["p95"]},
                                  {"median_pct_of_distance", pct["median"]}, {"n", e["n"]}};
+  // The note pipeline reports both placements: (b) "ray", the calibrated ray to the Note's plane, and (a)
+  // "seed", the seed team's field-of-view method; each scored on the notes matched above.
+  const Json ray = summaryStats(ray_pct);
+  const Json seed = summaryStats(seed_pct);
+  s.metrics["position_error_by_method"] = {
+      {"ray", {{"median_pct_of_distance", ray["median"]}, {"p95_pct_of_distance", ray["p95"]}, {"n", ray["n"]}}},
+      {"seed", {{"median_pct_of_distance", seed["median"]}, {"p95_pct_of_distance", seed["p95"]}, {"n", seed["n"]}}}};
   if (expected == 0) s.not_scored.push_back("recall: no truth note was fully in view within max_distance_m");
-  s.not_scored.push_back("per-method floor error (a/b): the note pipeline's per-method fields are not read yet");
+  if (ray_pct.empty() && seed_pct.empty() && !error_m.empty()) {
+    s.not_scored.push_back("per-method floor error: no matched note carries ray or seed placements");
+  }
   return s;
 }
 

@@ -198,7 +198,7 @@ TEST_CASE("Bad frames and bad configs give clear errors", "[algo][note]") {
   CHECK(refuse([](note::Config& c) { c.blur_radius_px = -1; }));
   CHECK(refuse([](note::Config& c) { c.width_px = -640; }));
   CHECK(refuse([](note::Config& c) { c.blob_capacity = -1; }));
-  CHECK(refuse([](note::Config& c) { c.max_notes = 9; }));
+  CHECK(refuse([](note::Config& c) { c.max_notes = note::kMaxNotes + 1; }));
   CHECK(refuse([](note::Config& c) { c.downsample = 3; }));
   CHECK(refuse([](note::Config& c) { c.exclusion_count = 1; }));  // a region with no vertices
   CHECK(refuse([](note::Config& c) { c.min_axis_ratio = 0.9; c.max_axis_ratio = 0.5; }));

@@ -133,7 +133,7 @@ TEST_CASE("Note options parse with clear errors for bad values", "[fw][note]") {
   CHECK(message("hsv_low", "3,90").find("three integers") != std::string::npos);
   CHECK(message("hsv_low", "3,90,x").find("note.hsv_low=3,90,x") != std::string::npos);
   CHECK(message("min_area_px", "12.5").find("an integer") != std::string::npos);
-  CHECK(message("blur", "gauss").find("none or majority") != std::string::npos);
+  CHECK(message("blur", "gauss").find("none, majority or clean") != std::string::npos);
   CHECK(message("exclude_rect", "0,0,-5,10").find("width and height") != std::string::npos);
   CHECK(message("exclude_poly", "0,0,1,1").find("vertices") != std::string::npos);
   CHECK(message("no_such_key", "1").find("unknown note option") != std::string::npos);

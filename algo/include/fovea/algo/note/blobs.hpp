@@ -168,6 +168,19 @@ class BlobLabeler {
   [[nodiscard]] FixedVector<Blob>& blobs() { return blobs_; }
   [[nodiscard]] const FixedVector<Blob>& blobs() const { return blobs_; }
   [[nodiscard]] const MaskRun& run(std::int32_t index) const { return runs_[index]; }
+  /// Index in blobs() of the blob holding mask pixel (x, y) of the last label() call; -1 when the pixel is
+  /// clear or its component is not in the table (too small, dropped).
+  [[nodiscard]] std::int32_t blobAt(int x, int y) const {
+    if (y < 0 || y + 1 >= static_cast<int>(row_start_.size())) return -1;
+    for (std::int32_t i = row_start_[y]; i < row_start_[y + 1]; ++i) {
+      if (runs_[i].x0 > x) break;
+      if (x < runs_[i].x1) {
+        const std::int32_t b = root_blob_[runs_[i].parent];  // label() left every run pointing at its root
+        return b >= 0 ? b : -1;
+      }
+    }
+    return -1;
+  }
   [[nodiscard]] std::size_t blobCapacity() const { return blobs_.capacity(); }
 
  private:

@@ -126,8 +126,11 @@ inline void thresholdBgr(BgrView bgr, const HsvClassifier& classifier, int downs
 /// (2 radius + 1)^2 window around (x, y) are set. It is the median filter of a binary image, computed with
 /// running column counts in O(1) per pixel whatever the radius (a median of the colour image followed by a
 /// threshold is what the seed did; thresholding first and taking the binary median is the cheap equivalent,
-/// measured against it in docs/NOTES.md). `column_counts` holds one entry per column (mask width).
-inline void majorityFilter(GrayView in, int radius, std::span<std::uint16_t> column_counts, MutableGrayView out) {
+/// measured against it in docs/NOTES.md). `column_counts` holds one entry per column (mask width). With
+/// `clear_only` the filter only removes pixels (out = in AND majority): specks and ragged edges go, but a gap
+/// narrower than the radius between two blobs stays open, so neighbouring Notes are not welded together.
+inline void majorityFilter(GrayView in, int radius, std::span<std::uint16_t> column_counts, MutableGrayView out,
+                           bool clear_only = false) {
   const int w = in.width(), h = in.height();
   FOVEA_ASSERT(static_cast<int>(column_counts.size()) >= w, "column count buffer too small");
   FOVEA_ASSERT(out.width() == w && out.height() == h, "majority filter sizes differ");
@@ -149,13 +152,15 @@ inline void majorityFilter(GrayView in, int radius, std::span<std::uint16_t> col
     }
     const int rows_in = std::min(h - 1, y + radius) - std::max(0, y - radius) + 1;
     std::uint8_t* o = out.row(y);
+    const std::uint8_t* self = in.row(y);
     int sum = 0;
     for (int x = 0; x < std::min(radius, w); ++x) sum += column_counts[x];
     for (int x = 0; x < w; ++x) {
       if (x + radius < w) sum += column_counts[x + radius];
       if (x - radius - 1 >= 0) sum -= column_counts[x - radius - 1];
       const int cols_in = std::min(w - 1, x + radius) - std::max(0, x - radius) + 1;
-      o[x] = 2 * sum > rows_in * cols_in ? 0xFF : 0;
+      const bool may_set = !clear_only || (self[x] & 1) != 0;  // clear_only: never sets a pixel that was clear
+      o[x] = may_set && 2 * sum > rows_in * cols_in ? 0xFF : 0;
     }
   }
 }

@@ -22,8 +22,9 @@
 
 namespace fovea::note {
 
-/// Capacity of a result: PhotonVision returns up to 5 targets; 8 leaves room for a wider setting.
-inline constexpr int kMaxNotes = 8;
+/// Capacity of a result: PhotonVision returns up to 5 targets (the default max_notes); 32 lets a log or a test
+/// see every note of a crowded view (the NT4 record carries the best 8).
+inline constexpr int kMaxNotes = 32;
 /// Exclusion regions per camera: a bumper, an intake and a few mounting bars.
 inline constexpr int kMaxExclusions = 8;
 
@@ -31,6 +32,7 @@ inline constexpr int kMaxExclusions = 8;
 enum class BlurMode : std::uint8_t {
   kNone,      ///< the raw threshold
   kMajority,  ///< binary median (majority) of the thresholded mask: the cheap equivalent of the seed's blur
+  kClean,     ///< the majority filter ANDed with the mask: only clears pixels, never bridges a gap between blobs
 };
 
 /// Which placement a note's reported x, y, distance and bearing come from.
@@ -70,6 +72,11 @@ struct Config {
   double min_fill = 0.3;          ///< blob area over outer-ellipse area (a ring face-on fills 1 - (10/14)^2 = 0.49)
   double max_fill = 1.1;
   bool reject_border = true;      ///< drop blobs touching the frame edge (their ellipse is a guess)
+  /// The split pass: a blob the filters turn down is looked at again in the unblurred mask (threshold AND blur),
+  /// where the blur cannot weld neighbours together; its pieces replace it when they pass every filter and cover
+  /// at least this share of its area (two touching Notes: ~1; a Note-sized patch of a roof: a few percent).
+  /// 0 turns the pass off; it needs a blur.
+  double split_min_explained = 0.5;
   int blob_capacity = 128;        ///< components of at least min_area_px per frame; more are dropped and counted
   int boundary_capacity = 512;    ///< boundary points per blob for the fit (subsampled evenly above it)
   int max_notes = 5;              ///< PhotonVision's default target count
@@ -133,6 +140,9 @@ struct Config {
       !(c.min_coverage >= 0 && c.min_coverage <= 1) || !(c.inlier_tolerance > 0) || !(c.max_tilt_rad >= 0)) {
     return fail(Errc::kInvalidConfig, "shape filter bounds out of range");
   }
+  if (!(c.split_min_explained >= 0 && c.split_min_explained <= 1)) {
+    return fail(Errc::kInvalidConfig, "split_min_explained must be in [0, 1]");
+  }
   if (!(c.note_outer_diameter_m > 0) || !(c.note_center_height_m >= 0)) {
     return fail(Errc::kInvalidConfig, "note dimensions must be positive");
   }
@@ -173,6 +183,23 @@ struct Note {
 struct RejectCounts {
   std::int32_t border = 0, area = 0, fit = 0, axis_ratio = 0, tilt = 0, inliers = 0, coverage = 0, fill = 0,
                runs = 0, ring = 0, range = 0, size = 0;
+  std::int32_t split = 0;  ///< turned-down blobs replaced by their accepted pieces (not a rejection of a Note)
+};
+
+/// Why one blob was turned down (or kAccepted), in the order the filters run.
+enum class Verdict : std::uint8_t {
+  kAccepted, kBorder, kArea, kFit, kAxisRatio, kTilt, kInliers, kCoverage, kFill, kRuns, kRing, kRange, kSize,
+  kSplit,  ///< a blob the blur had welded from Notes: its pieces in the unblurred mask were accepted instead
+};
+
+/// The verdict on one blob of the last frame, for logs and tuning (NoteDetector::lastVerdicts()).
+struct BlobVerdict {
+  Verdict verdict = Verdict::kAccepted;
+  std::int32_t area_px = 0;                           ///< full-resolution pixels
+  std::int32_t x_min = 0, y_min = 0, x_max = 0, y_max = 0;  ///< full-resolution bounds, inclusive
+  Ellipse ellipse{};                                  ///< full resolution (zero when not fitted)
+  ShapeEvidence shape{};
+  bool piece = false;  ///< a component of the unblurred mask inside a blob the filters turned down (the split pass)
 };
 
 /// One frame's answer. `count == 0` is the explicit "no note" (never zeros that look like a note).
@@ -181,6 +208,7 @@ struct NoteResult {
   int count = 0;
   int best = -1;                ///< index of the best note (notes are sorted, so 0), -1 when none
   BlobStats blobs{};
+  BlobStats split_blobs{};      ///< the split pass's labelling of the unblurred mask (all zero when it did not run)
   RejectCounts rejected{};
   std::int32_t candidates = 0;  ///< blobs that passed every filter (more than max_notes are cut)
   std::int32_t dropped_notes = 0;
@@ -200,6 +228,11 @@ class Workspace {
                                          : nullptr),
         column_counts_(static_cast<std::size_t>(mask_w_)),
         labeler_(mask_w_, mask_h_, static_cast<std::size_t>(config.blob_capacity)),
+        split_mask_(config.split_min_explained > 0
+                        ? std::make_unique<std::uint8_t[]>(static_cast<std::size_t>(mask_w_) * mask_h_)
+                        : nullptr),
+        split_labeler_(config.split_min_explained > 0 ? BlobLabeler(mask_w_, mask_h_, static_cast<std::size_t>(config.blob_capacity))
+                                                      : BlobLabeler()),
         row_lo_(static_cast<std::size_t>(mask_h_)),
         row_hi_(static_cast<std::size_t>(mask_h_)),
         col_lo_(static_cast<std::size_t>(mask_w_)),
@@ -209,7 +242,10 @@ class Workspace {
         hull_(static_cast<std::size_t>(config.boundary_capacity) + 9),
         near_hull_(static_cast<std::size_t>(config.boundary_capacity) + 8),
         fit_points_(static_cast<std::size_t>(config.boundary_capacity) + 8),
-        candidates_(static_cast<std::size_t>(config.blob_capacity)) {
+        candidates_(static_cast<std::size_t>(config.blob_capacity)),
+        verdicts_(static_cast<std::size_t>(config.blob_capacity) * (config.split_min_explained > 0 ? 2 : 1)),
+        split_notes_(config.split_min_explained > 0 ? static_cast<std::size_t>(config.blob_capacity) : 0),
+        split_verdicts_(config.split_min_explained > 0 ? static_cast<std::size_t>(config.blob_capacity) : 0) {
     for (std::size_t i = 0; i < column_counts_.capacity(); ++i) column_counts_.push_back(0);
     for (std::size_t i = 0; i < row_lo_.capacity(); ++i) {
       row_lo_.push_back(0);
@@ -237,9 +273,14 @@ class Workspace {
   std::unique_ptr<std::uint8_t[]> mask_, scratch_, keep_;
   FixedVector<std::uint16_t> column_counts_;
   BlobLabeler labeler_;
+  std::unique_ptr<std::uint8_t[]> split_mask_;
+  BlobLabeler split_labeler_;
   FixedVector<std::int32_t> row_lo_, row_hi_, col_lo_, col_hi_;
   FixedVector<Point2d> points_, sorted_, hull_, near_hull_, fit_points_;
   FixedVector<Note> candidates_;
+  FixedVector<BlobVerdict> verdicts_;
+  FixedVector<Note> split_notes_;          // pieces of one turned-down blob that passed
+  FixedVector<BlobVerdict> split_verdicts_;
   GrayView final_mask_{};
 };
 
@@ -262,6 +303,8 @@ class NoteDetector {
   [[nodiscard]] const Workspace& workspace() const { return ws_; }
   /// Every candidate of the last frame that passed the filters, best first (before the cut to max_notes).
   [[nodiscard]] std::span<const Note> lastCandidates() const { return ws_.candidates_.span(); }
+  /// The verdict on every blob of the last frame that entered the blob table, in table order.
+  [[nodiscard]] std::span<const BlobVerdict> lastVerdicts() const { return ws_.verdicts_.span(); }
 
   /// Finds Notes in a BGR frame of the configured size. kBadInput for an empty view or a frame whose size
   /// differs from the configuration (the mask, exclusions included, is built for that size). Nothing found is a
@@ -273,6 +316,7 @@ class NoteDetector {
     out.dropped_notes = 0;
     out.rejected = {};
     out.blobs = {};
+    out.split_blobs = {};
     if (bgr.empty()) return fail(Errc::kBadInput, "note pipeline got an empty image");
     if (bgr.width() != config_.width_px || bgr.height() != config_.height_px) {
       return std::unexpected(makeError(Errc::kBadInput, "frame size differs from the note pipeline's configured size",
@@ -282,9 +326,10 @@ class NoteDetector {
     const int ds = config_.downsample;
     MutableGrayView a = ws_.maskView(), b = ws_.scratchView();
     thresholdBgr(bgr, classifier_, ds, ws_.keepView(), a);
+    const GrayView threshold = a;
     const int radius = (config_.blur_radius_px + ds / 2) / ds;
-    if (config_.blur == BlurMode::kMajority && radius > 0) {
-      majorityFilter(a, radius, ws_.column_counts_.span(), b);
+    if (config_.blur != BlurMode::kNone && radius > 0) {
+      majorityFilter(a, radius, ws_.column_counts_.span(), b, config_.blur == BlurMode::kClean);
       std::swap(a, b);
     }
     for (int i = 0; i < config_.open_iterations; ++i) { morph3x3(a, false, b); std::swap(a, b); }
@@ -292,18 +337,49 @@ class NoteDetector {
     for (int i = 0; i < config_.close_iterations; ++i) { morph3x3(a, true, b); std::swap(a, b); }
     for (int i = 0; i < config_.close_iterations; ++i) { morph3x3(a, false, b); std::swap(a, b); }
     ws_.final_mask_ = a;
+    // The split pass reads the threshold; the morphology passes above may have written over its buffer.
+    const bool threshold_intact = config_.open_iterations == 0 && config_.close_iterations == 0;
 
     const auto min_area_mask = static_cast<std::int32_t>(std::ceil(config_.min_area_px / double(ds * ds)));
     out.blobs = ws_.labeler_.label(a, std::max<std::int32_t>(1, min_area_mask));
 
     ws_.candidates_.clear();
+    ws_.verdicts_.clear();
     const double max_area = config_.max_area_fraction * ws_.mask_w_ * ws_.mask_h_;
-    for (const Blob& blob : ws_.labeler_.blobs()) {
-      if (config_.reject_border && blob.touches_border) { ++out.rejected.border; continue; }
-      if (blob.area_px > max_area) { ++out.rejected.area; continue; }
+    const bool split = ws_.split_mask_ != nullptr && threshold_intact && a.data() != threshold.data();
+    bool split_labelled = false;
+    const auto& blobs = ws_.labeler_.blobs();
+    for (std::size_t i = 0; i < blobs.size(); ++i) {
+      const Blob& blob = blobs[i];
       Note note;
-      if (!evaluate(a, blob, note, out.rejected)) continue;
-      ws_.candidates_.push_back(note);
+      Verdict v = Verdict::kAccepted;
+      if (blob.area_px > max_area) v = Verdict::kArea;
+      else if (config_.reject_border && blob.touches_border) v = Verdict::kBorder;
+      else v = evaluate(a, ws_.labeler_, blob, note);
+      if (split && v != Verdict::kAccepted && v != Verdict::kArea) {
+        if (!split_labelled) {
+          // The unblurred mask: the threshold AND the cleaned mask (specks stay removed, no gap is bridged).
+          const MutableGrayView c{ws_.split_mask_.get(), ws_.mask_w_, ws_.mask_h_};
+          for (int y = 0; y < c.height(); ++y) {
+            const std::uint8_t* t = threshold.row(y);
+            const std::uint8_t* m = a.row(y);
+            std::uint8_t* o = c.row(y);
+            for (int x = 0; x < c.width(); ++x) o[x] = t[x] & m[x];
+          }
+          out.split_blobs = ws_.split_labeler_.label(c, std::max<std::int32_t>(1, min_area_mask));
+          split_labelled = true;
+        }
+        if (splitBlob(static_cast<std::int32_t>(i), blob)) {
+          v = Verdict::kSplit;
+          for (const Note& piece : ws_.split_notes_) ws_.candidates_.push_back(piece);
+        }
+      }
+      count(v, out.rejected);
+      ws_.verdicts_.push_back(verdictOf(v, blob, note, false));
+      if (v == Verdict::kSplit) {
+        for (const BlobVerdict& pv : ws_.split_verdicts_) ws_.verdicts_.push_back(pv);
+      }
+      if (v == Verdict::kAccepted) ws_.candidates_.push_back(note);
     }
     out.candidates = static_cast<std::int32_t>(ws_.candidates_.size());
     std::sort(ws_.candidates_.begin(), ws_.candidates_.end(),
@@ -324,7 +400,7 @@ class NoteDetector {
 
   /// Boundary points of `blob` (mask pixels, pixel-edge positions): the extreme pixel edges of every row and
   /// every column, evenly subsampled to the capacity.
-  void boundaryPoints(const Blob& blob) {
+  void boundaryPoints(const BlobLabeler& labeler, const Blob& blob) {
     auto& lo_r = ws_.row_lo_;
     auto& hi_r = ws_.row_hi_;
     auto& lo_c = ws_.col_lo_;
@@ -332,8 +408,8 @@ class NoteDetector {
     const int h = blob.height(), w = blob.width();
     for (int i = 0; i < h; ++i) { lo_r[i] = INT32_MAX; hi_r[i] = INT32_MIN; }
     for (int i = 0; i < w; ++i) { lo_c[i] = INT32_MAX; hi_c[i] = INT32_MIN; }
-    for (std::int32_t r = blob.first_run; r >= 0; r = ws_.labeler_.run(r).next) {
-      const MaskRun& run = ws_.labeler_.run(r);
+    for (std::int32_t r = blob.first_run; r >= 0; r = labeler.run(r).next) {
+      const MaskRun& run = labeler.run(r);
       const int yi = run.y - blob.y_min;
       lo_r[yi] = std::min(lo_r[yi], run.x0);
       hi_r[yi] = std::max(hi_r[yi], run.x1 - 1);
@@ -405,9 +481,70 @@ class NoteDetector {
     return std::sqrt(best2);
   }
 
-  /// Fits, measures and filters one blob; fills `note` and returns true when it is a Note.
-  bool evaluate(GrayView mask, const Blob& blob, Note& note, RejectCounts& rejected) {
-    boundaryPoints(blob);
+  [[nodiscard]] BlobVerdict verdictOf(Verdict v, const Blob& blob, const Note& note, bool piece) const {
+    const int ds = config_.downsample;
+    BlobVerdict bv;
+    bv.verdict = v;
+    bv.area_px = blob.area_px * ds * ds;
+    bv.x_min = blob.x_min * ds;
+    bv.y_min = blob.y_min * ds;
+    bv.x_max = blob.x_max * ds + ds - 1;
+    bv.y_max = blob.y_max * ds + ds - 1;
+    bv.ellipse = note.ellipse;
+    bv.shape = note.shape;
+    bv.piece = piece;
+    return bv;
+  }
+
+  /// The split pass for blob `index` of the blurred mask: evaluates the components of the unblurred mask that
+  /// lie in it; true (pieces in ws_.split_notes_, their verdicts in ws_.split_verdicts_) when the accepted ones
+  /// cover at least split_min_explained of its area; the blob's own verdict stands otherwise.
+  bool splitBlob(std::int32_t index, const Blob& blob) {
+    ws_.split_notes_.clear();
+    ws_.split_verdicts_.clear();
+    const GrayView c{ws_.split_mask_.get(), ws_.mask_w_, ws_.mask_h_};
+    std::int64_t accepted_area = 0;
+    for (const Blob& piece : ws_.split_labeler_.blobs()) {
+      if (piece.x_min < blob.x_min || piece.x_max > blob.x_max || piece.y_min < blob.y_min || piece.y_max > blob.y_max) {
+        continue;
+      }
+      const MaskRun& first = ws_.split_labeler_.run(piece.first_run);
+      if (ws_.labeler_.blobAt(first.x0, first.y) != index) continue;  // a piece of a neighbouring blob
+      Note note;
+      const Verdict v = piece.touches_border && config_.reject_border ? Verdict::kBorder
+                                                                       : evaluate(c, ws_.split_labeler_, piece, note);
+      ws_.split_verdicts_.push_back(verdictOf(v, piece, note, true));
+      if (v != Verdict::kAccepted) continue;
+      accepted_area += piece.area_px;
+      ws_.split_notes_.push_back(note);
+    }
+    return !ws_.split_notes_.empty() &&
+           static_cast<double>(accepted_area) >= config_.split_min_explained * blob.area_px;
+  }
+
+  static void count(Verdict v, RejectCounts& r) {
+    switch (v) {
+      case Verdict::kAccepted: break;
+      case Verdict::kBorder: ++r.border; break;
+      case Verdict::kArea: ++r.area; break;
+      case Verdict::kFit: ++r.fit; break;
+      case Verdict::kAxisRatio: ++r.axis_ratio; break;
+      case Verdict::kTilt: ++r.tilt; break;
+      case Verdict::kInliers: ++r.inliers; break;
+      case Verdict::kCoverage: ++r.coverage; break;
+      case Verdict::kFill: ++r.fill; break;
+      case Verdict::kRuns: ++r.runs; break;
+      case Verdict::kRing: ++r.ring; break;
+      case Verdict::kRange: ++r.range; break;
+      case Verdict::kSize: ++r.size; break;
+      case Verdict::kSplit: ++r.split; break;
+    }
+  }
+
+  /// Fits, measures and filters one blob; fills `note` (its ellipse and evidence as far as they were measured)
+  /// and returns kAccepted when it is a Note, else the first filter it failed.
+  Verdict evaluate(GrayView mask, const BlobLabeler& labeler, const Blob& blob, Note& note) {
+    boundaryPoints(labeler, blob);
     convexHull();
     // Points on (or within a pixel of) the convex hull: the outer silhouette. An occluder cutting a ring (a tag
     // in front, the frame of a rack) leaves a concave or straight cut whose points are off the ellipse; the
@@ -460,7 +597,7 @@ class NoteDetector {
       note.shape.coverage = double(__builtin_popcount(bins)) / kBins;
     } else {
       auto m = ellipseFromMoments(blob.area_px, blob.sum_x, blob.sum_y, blob.sum_xx, blob.sum_xy, blob.sum_yy);
-      if (!m) { ++rejected.fit; return false; }
+      if (!m) return Verdict::kFit;
       e = m;
     }
     note.shape.fitted = fitted;
@@ -470,7 +607,7 @@ class NoteDetector {
     note.shape.tilt_rad = std::abs(el.angle_rad);
     note.shape.fill = blob.area_px / std::max(el.area(), 1e-9);
     int run_count = 0;
-    for (std::int32_t r = blob.first_run; r >= 0; r = ws_.labeler_.run(r).next) ++run_count;
+    for (std::int32_t r = blob.first_run; r >= 0; r = labeler.run(r).next) ++run_count;
     note.shape.runs_per_row = double(run_count) / blob.height();
     note.shape.ring_match = ringMatch(mask, el);
 
@@ -482,19 +619,20 @@ class NoteDetector {
     el.b *= ds;
     note.area_px = blob.area_px * ds * ds;
 
-    if (!fitted) { ++rejected.fit; return false; }
+    note.ellipse = el;
+    if (!fitted) return Verdict::kFit;
     if (note.shape.axis_ratio < config_.min_axis_ratio || note.shape.axis_ratio > config_.max_axis_ratio) {
-      ++rejected.axis_ratio; return false;
+      return Verdict::kAxisRatio;
     }
-    if (note.shape.tilt_rad > config_.max_tilt_rad) { ++rejected.tilt; return false; }
-    if (inlier_fraction < config_.min_inlier_fraction) { ++rejected.inliers; return false; }
-    if (note.shape.coverage < config_.min_coverage) { ++rejected.coverage; return false; }
-    if (note.shape.fill < config_.min_fill || note.shape.fill > config_.max_fill) { ++rejected.fill; return false; }
-    if (note.shape.runs_per_row > config_.max_runs_per_row) { ++rejected.runs; return false; }
-    if (note.shape.ring_match < config_.min_ring_match) { ++rejected.ring; return false; }
+    if (note.shape.tilt_rad > config_.max_tilt_rad) return Verdict::kTilt;
+    if (inlier_fraction < config_.min_inlier_fraction) return Verdict::kInliers;
+    if (note.shape.coverage < config_.min_coverage) return Verdict::kCoverage;
+    if (note.shape.fill < config_.min_fill || note.shape.fill > config_.max_fill) return Verdict::kFill;
+    if (note.shape.runs_per_row > config_.max_runs_per_row) return Verdict::kRuns;
+    if (note.shape.ring_match < config_.min_ring_match) return Verdict::kRing;
     if (camera_.intrinsics.fx > 0 && config_.max_range_m > 0) {
       const double range = camera_.intrinsics.fx * 0.5 * config_.note_outer_diameter_m / el.a;  // el: outer ellipse
-      if (range > config_.max_range_m) { ++rejected.range; return false; }
+      if (range > config_.max_range_m) return Verdict::kRange;
     }
 
     if (config_.ring_correction) {
@@ -511,11 +649,22 @@ class NoteDetector {
       const double outer_a = config_.ring_correction ? el.a * 14.0 / 12.0 : el.a;
       const double predicted = camera_.intrinsics.fx * 0.5 * config_.note_outer_diameter_m / note.ray.range_m;
       const double ratio = outer_a / predicted;
-      if (ratio > config_.max_size_ratio || ratio < 1.0 / config_.max_size_ratio) { ++rejected.size; return false; }
+      if (ratio > config_.max_size_ratio || ratio < 1.0 / config_.max_size_ratio) return Verdict::kSize;
+      // The silhouette's semi-minor axis: the outer circle foreshortened by the depression angle d of the ray,
+      // plus the tube's top and near underside (f r cos d / range each side). Two Notes one behind the other
+      // make a blob of the right width but twice that height.
+      const double rise_m = camera_.T_robot_camera.t.z() - config_.note_center_height_m;
+      const double sin_d = std::clamp(rise_m / note.ray.range_m, 0.0, 1.0);
+      const double cos_d = std::sqrt(1.0 - sin_d * sin_d);
+      const double tube_m = 0.5 * config_.note_outer_diameter_m * (2.0 / 14.0);  // 1 in of a 14 in Note
+      const double predicted_b = camera_.intrinsics.fx / note.ray.range_m *
+                                 (0.5 * config_.note_outer_diameter_m * sin_d + tube_m * cos_d);
+      const double outer_b = config_.ring_correction ? el.b + (outer_a - el.a) : el.b;
+      if (outer_b > config_.max_size_ratio * predicted_b) return Verdict::kSize;
     }
     const double d = note.method == PlacementMethod::kNone ? 1.0 : std::max(note.position.distance_m, 0.1);
     note.score = note.area_px / d;
-    return true;
+    return Verdict::kAccepted;
   }
 
   /// Share of the mask pixels inside the outer ellipse `e` (mask coordinates) that agree with a ring model: set

@@ -38,12 +38,14 @@ struct RobotPath {
 ///  - "drive-by": past the blue stage tags (15, 16), the wing notes, then turning to the blue speaker (7, 8);
 ///  - "orbit": a circle of 1.6 m radius around (3.0, 5.0), facing its centre (textured carpet, notes, walls);
 ///  - "static-grid": standing at (5.5, 2.4) facing +X, swaying +-8 degrees, with a grid of notes ahead;
-///  - "spin": turning once in place at (3.6, 4.8).
+///  - "spin": turning once in place at (3.6, 4.8);
+///  - "note-grid": the static grid's stance and sway with notes spread so no two touch in the image.
 [[nodiscard]] Expected<RobotPath> presetPath(std::string_view name, double duration_s);
 
 /// The notes a preset puts on the carpet (field frame). static-grid: rows every 0.5 m from 0.5 m to 5 m ahead of
 /// the robot, up to three per row 0.7 m apart (odd rows shifted 0.35 m), those within +-28 degrees of the
-/// heading; the others: the published starting notes plus two more near the drive-by.
+/// heading; note-grid: rows every 0.5 m from 0.5 m to 5 m, notes 2.1 m apart (each row shifted 0.7 m more)
+/// within +-30 degrees; the others: the published starting notes plus two more near the drive-by.
 [[nodiscard]] std::vector<SceneNote> presetNotes(std::string_view name);
 
 /// Parses a path file: one key per line, "time_s,x_m,y_m,heading_rad" (commas or spaces), an optional header
