@@ -164,7 +164,7 @@ int run(const Options& options) {
     if (!path) {
       printError("sim", path.error());
       if (path.error().code == Errc::kNotFound) {
-        std::fprintf(stderr, "fovea sim: --path is a preset (drive-by, orbit, static-grid, spin) or a path file\n");
+        std::fprintf(stderr, "fovea sim: --path is a preset (drive-by, orbit, static-grid, spin, note-grid) or a path file\n");
       }
       return 2;
     }
@@ -211,7 +211,7 @@ Command addSimCommand(CLI::App& app) {
       "truth.json, trajectory.tum; docs/RECORDING.md)");
   sub->add_option("--scene", options->scene, "scene (crescendo)")->capture_default_str();
   sub->add_option("--path", options->path,
-                  "robot path: a preset (drive-by, orbit, static-grid, spin) or a path file of "
+                  "robot path: a preset (drive-by, orbit, static-grid, spin, note-grid) or a path file of "
                   "time_s,x_m,y_m,heading_rad lines")
       ->capture_default_str();
   sub->add_option("--camera", options->camera, "camera.json (or fovea calibration JSON) to render with; default: "
