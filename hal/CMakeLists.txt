@@ -21,6 +21,9 @@ target_link_libraries(fovea_hal PUBLIC fovea_algo nlohmann_json::nlohmann_json o
 # replay decodes video files with videoio.
 target_link_libraries(fovea_hal PRIVATE apriltag::apriltag-utils opencv_videoio)
 fovea_target(fovea_hal)
+# The simulator's renderer traces about a million rays per 1280x720 frame: optimised in debug builds too, so
+# debug-build tests that render full-size frames (tests/fw/note) take seconds per frame, not twenty.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/renderer.cpp PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Debug>:-O2>")
 # The V4L2 backend and MJPG decoding: no OpenCV in them (their device test links -static into a VM's initramfs).
 target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg)
 if(libcamera_FOUND)
