@@ -24,28 +24,30 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 struct Tally {
   int expected = 0, matched = 0, false_positives = 0;
+  int frames = 0, frames_with_false_positive = 0;
+  int frames_with_rejected = 0;  // frames where some orange-ish blob was turned down (distractors in view)
   std::vector<double> error_pct;  // method (b), of the truth distance
 };
 
-// Renders `frames` frames of the note-grid sway through `T_robot_camera`, runs the note pipeline on each and
-// matches its notes to the truth as `fovea score` does (nearest within max(0.25 m, 15 % of the distance)); a
-// note is expected when it is wholly in view, unoccluded and within 4 m.
-void runMount(const geo::Pose3d& T_robot_camera, int frames, Tally& tally) {
+// Renders `frames` frames of the preset `preset` (its path and notes) through `T_robot_camera`, runs the note
+// pipeline on each and matches its notes to the truth as `fovea score` does (nearest within max(0.25 m, 15 % of
+// the distance)); a note is expected when it is wholly in view, unoccluded and within 4 m.
+void runMount(const char* preset, bool distractors, const geo::Pose3d& T_robot_camera, int frames, Tally& tally) {
   auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
   REQUIRE(layout.has_value());
   hal::sim::SceneOptions options;
-  options.notes = hal::sim::presetNotes("note-grid");
-  options.distractors = false;
+  options.notes = hal::sim::presetNotes(preset);
+  options.distractors = distractors;
   auto scene = hal::sim::buildCrescendoScene(*layout, options);
   REQUIRE(scene.has_value());
   const geo::CameraIntrinsics k = hal::sim::defaultSimCamera().intrinsics;
   REQUIRE(k.width_px == 1280);
   REQUIRE(k.height_px == 720);
   hal::sim::RenderOptions render;
-  render.motion_blur = false;  // the sway is slow; the sharp image keeps the debug-build test short
+  render.motion_blur = false;  // keeps the debug-build test short (the rendered sets of docs/NOTES.md have it)
   auto renderer = hal::sim::Renderer::create(k, std::make_shared<const hal::sim::Scene>(std::move(*scene)), render);
   REQUIRE(renderer.has_value());
-  auto path = hal::sim::presetPath("note-grid", 1.0);
+  auto path = hal::sim::presetPath(preset, 1.0);
   REQUIRE(path.has_value());
 
   fw::PipelineSetup setup;
@@ -77,6 +79,11 @@ void runMount(const geo::Pose3d& T_robot_camera, int frames, Tally& tally) {
     (*pipeline)->resultJson(result);
 
     std::vector<bool> used(truth.notes.size(), false);
+    ++tally.frames;
+    int rejected = 0;
+    for (const auto& [key, value] : result["rejected"].items()) rejected += key == "split" ? 0 : value.get<int>();
+    if (rejected > 0) ++tally.frames_with_rejected;
+    const int false_before = tally.false_positives;
     for (const auto& n : result["notes"]) {
       REQUIRE(n["x_m"].is_number());
       const double x = n["x_m"].get<double>(), y = n["y_m"].get<double>();
@@ -102,6 +109,7 @@ void runMount(const geo::Pose3d& T_robot_camera, int frames, Tally& tally) {
         tally.error_pct.push_back(100 * e / tn.distance_m);
       }
     }
+    if (tally.false_positives > false_before) ++tally.frames_with_false_positive;
     for (const auto& tn : truth.notes) {
       if (tn.in_image && tn.occluded_fraction == 0 && tn.distance_m <= 4.0) ++tally.expected;
     }
@@ -116,9 +124,9 @@ TEST_CASE("Simulated note grid: recall at least 99 percent within 4 m, median fl
   // 8 deg down, a high one 0.75 m up 25 deg down. A few frames each of the +-8 deg sway (docs/NOTES.md has the
   // figures of the longer rendered sets).
   Tally tally;
-  runMount(geo::T_robot_cameraFromMount<double>(0.3, 0, 0.5, 0, 15 * kDeg, 0), 3, tally);
-  runMount(geo::T_robot_cameraFromMount<double>(0.3, 0, 0.3, 0, 8 * kDeg, 0), 3, tally);
-  runMount(geo::T_robot_cameraFromMount<double>(0.0, 0, 0.75, 0, 25 * kDeg, 0), 3, tally);
+  runMount("note-grid", false, geo::T_robot_cameraFromMount<double>(0.3, 0, 0.5, 0, 15 * kDeg, 0), 3, tally);
+  runMount("note-grid", false, geo::T_robot_cameraFromMount<double>(0.3, 0, 0.3, 0, 8 * kDeg, 0), 3, tally);
+  runMount("note-grid", false, geo::T_robot_cameraFromMount<double>(0.0, 0, 0.75, 0, 25 * kDeg, 0), 3, tally);
   REQUIRE(tally.expected >= 40);
   std::sort(tally.error_pct.begin(), tally.error_pct.end());
   const double median = tally.error_pct.empty() ? 100.0 : tally.error_pct[tally.error_pct.size() / 2];
@@ -130,4 +138,18 @@ TEST_CASE("Simulated note grid: recall at least 99 percent within 4 m, median fl
   CHECK(static_cast<double>(tally.matched) >= 0.99 * tally.expected);
   CHECK(median <= 3.0);
   CHECK(tally.false_positives == 0);
+}
+
+TEST_CASE("Simulated drive-by with distractors: no false positive", "[fw][note][sim]") {
+  // Red and orange-red bumpers, red tape and skin-coloured blobs come into view along the drive-by; the seed's
+  // colour range passes the orange-red bumper and the skin. 10 frames over the path from a camera 0.5 m up,
+  // 15 deg down (docs/NOTES.md: 240 rendered frames, none with a false positive).
+  Tally tally;
+  runMount("drive-by", true, geo::T_robot_cameraFromMount<double>(0.3, 0, 0.5, 0, 15 * kDeg, 0), 10, tally);
+  WARN("drive-by, 10 frames: " << tally.frames_with_false_positive << " with a false positive, "
+                               << tally.frames_with_rejected << " with a blob turned down, notes found "
+                               << tally.matched << " of " << tally.expected);
+  CHECK(tally.frames_with_false_positive == 0);
+  CHECK(tally.frames_with_rejected >= 5);  // the distractors were in view and looked at
+  CHECK(tally.matched >= tally.expected - 1);
 }
