@@ -5,7 +5,8 @@ Implements what the interop test needs of the spec (../shared/notes/networktable
 negotiation (4.1 preferred, 4.0 for clients whose name starts with --v40-prefix), publish/unpublish/subscribe/
 setproperties, announce (with pubuid to the publisher), cached values sent on subscribe, value forwarding,
 RTT replies on topic -1 stamped with this server's clock (CLOCK_MONOTONIC + --offset-us, so the test knows
-exactly what a correct client must convert to), WebSocket pings to 4.1 clients only.
+exactly what a correct client must convert to), WebSocket pings to 4.1 clients only, and PhotonVision's UDP
+TimeSyncServer (TSP v1) on the same port number with the same clock.
 
 It also checks what fovea sends and writes the findings to --stats (JSON, rewritten every 0.25 s):
   * every topic's type string as announced, value count, and whether each value's wire type matches;
@@ -273,8 +274,10 @@ class Server:
             del ph["errors"][:-10]
             return
         ph["decoded"] += 1
-        # The metadata's capture time is the NT timestamp (both the capture time in the server's time base).
-        if r["capture_us"] != ts:
+        # The metadata's capture time and the NT timestamp are both the capture time in the server's time base,
+        # one through the TSP offset, the other through NT4's: equal within 1 ms.
+        ph["capture_vs_nt_max_us"] = max(ph.get("capture_vs_nt_max_us", 0), abs(r["capture_us"] - ts))
+        if abs(r["capture_us"] - ts) > 1000:
             ph["mismatch"].append("capture_us %d != timestamp %d" % (r["capture_us"], ts))
         # Its target yaw must equal the targetYaw topic of the same frame, sent in the same batch before it.
         yaw = self.latest.get(name.replace("rawBytes", "targetYaw"))
@@ -341,6 +344,25 @@ class Server:
             await asyncio.sleep(0.25)
 
 
+class TspProtocol(asyncio.DatagramProtocol):
+    """PhotonVision's TimeSyncServer (TSP v1) on UDP, same port number: pong = ping's client time + server time."""
+
+    def __init__(self, server):
+        self.server = server
+
+    def connection_made(self, transport):
+        self.transport = transport
+
+    def datagram_received(self, data, addr):
+        st = self.server.stats.setdefault("tsp", {"pings": 0, "bad": 0})
+        if len(data) != 10 or data[0] != 1 or data[1] != 1:
+            st["bad"] += 1
+            return
+        st["pings"] += 1
+        client_us = struct.unpack_from("<Q", data, 2)[0]
+        self.transport.sendto(struct.pack("<BBQQ", 1, 2, client_us, now_us(self.server.offset)), addr)
+
+
 def make_protocol(v40_prefixes):
     class NtProtocol(WebSocketServerProtocol):
         def select_subprotocol(self, client_subprotocols, server_subprotocols):
@@ -368,6 +390,8 @@ async def main():
                                 create_protocol=make_protocol(args.v40_prefix), ping_interval=None,
                                 max_size=1 << 20):
         server.started = time.monotonic()
+        await asyncio.get_running_loop().create_datagram_endpoint(lambda: TspProtocol(server),
+                                                                  local_addr=("127.0.0.1", args.port))
         print(json.dumps({"event": "listening", "port": args.port, "offset_us": args.offset_us}), flush=True)
         stats = asyncio.ensure_future(server.stats_loop())
         await asyncio.sleep(args.seconds)

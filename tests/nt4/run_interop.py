@@ -248,6 +248,14 @@ def main():
           "decoded %s, cross-checked %s, errors %s, mismatches %s, last %s" % (
               ph.get("decoded"), ph.get("checks"), ph.get("errors"), ph.get("mismatch"), ph.get("last")))
 
+    tsp1, tsp2 = s1.get("tsp", {}), s2.get("tsp", {})
+    since = ph.get("last", {}).get("since_pong_us")
+    check("fovea's TSP client is answered by the TimeSyncServer and stamps the packed results with it",
+          tsp1.get("pings", 0) >= 5 and tsp2.get("pings", 0) >= 1 and not tsp1.get("bad") and since is not None
+          and 0 <= since <= 1_500_000 and ph.get("capture_vs_nt_max_us", 10**9) <= 1000,
+          "TSP pings %s + %s after the restart, last timeSinceLastPong %s us, packed capture vs NT4 timestamp "
+          "within %s us" % (tsp1.get("pings"), tsp2.get("pings"), since, ph.get("capture_vs_nt_max_us")))
+
     # What the third-party client saw.
     seen = ts.get("topics", {})
     ts_expected = [n for n in EXPECTED if n.startswith(("/fovea/", "/limelight-"))] + [

@@ -173,9 +173,19 @@ void Publisher::registerTopics() {
   }
 }
 
-Status Publisher::start() { return client_->start(); }
+Status Publisher::start() {
+  const bool photon = std::any_of(options_.cameras.begin(), options_.cameras.end(),
+                                  [](const PublisherCamera& c) { return c.sets.photonvision; });
+  if (photon && options_.tsp && !tsp_) {
+    const std::uint16_t port = options_.tsp_port != 0 ? options_.tsp_port : options_.client.port;
+    tsp_ = std::make_unique<tsp::Client>(tsp::ClientOptions{options_.client.host, port});
+    FOVEA_TRY(tsp_->start());
+  }
+  return client_->start();
+}
 
 void Publisher::stop() {
+  if (tsp_) tsp_->stop();
   if (client_) client_->stop();
 }
 
@@ -311,10 +321,19 @@ void Publisher::encode(ClientCore& core, CameraState& c, const CameraSnapshot& s
   if (c.config.sets.photonvision) {
     PhotonMetadata meta;
     meta.sequence = static_cast<std::int64_t>(s.sequence);
-    meta.capture_us = sync.toServer(s.capture_us).value_or(0);
-    meta.publish_us = sync.toServer(now_us).value_or(0);
-    // PhotonLib warns when this exceeds 5 s; fovea's "pong" is the NT4 RTT reply (see docs/NT4.md).
-    meta.since_last_pong_us = now_us - sync.lastReplyLocalUs().value_or(now_us);
+    // PhotonVision stamps its results with the TSP offset and PhotonLib warns when the last TSP pong is more
+    // than 5 s old. With a TSP server answering, fovea does the same; without one (a robot program without
+    // PhotonLib), the NT4 sync stands in for both (docs/NT4.md).
+    const tsp::ClientStatus ts_sync = tsp_ ? tsp_->status() : tsp::ClientStatus{};
+    if (ts_sync.synced) {
+      meta.capture_us = s.capture_us + ts_sync.offset_us;
+      meta.publish_us = now_us + ts_sync.offset_us;
+      meta.since_last_pong_us = now_us - ts_sync.last_pong_local_us;
+    } else {
+      meta.capture_us = sync.toServer(s.capture_us).value_or(0);
+      meta.publish_us = sync.toServer(now_us).value_or(0);
+      meta.since_last_pong_us = now_us - sync.lastReplyLocalUs().value_or(now_us);
+    }
     set(c.p_heartbeat, ValueRef::ofInt(c.heartbeat), ts);
     set(c.p_latency, ValueRef::ofDouble(latency_ms), ts);
     const int primary = primaryTag(s);

@@ -14,6 +14,7 @@
 #include "fovea/fw/nt4/client.hpp"
 #include "fovea/fw/nt4/snapshot.hpp"
 #include "fovea/fw/nt4/topic_sets.hpp"
+#include "fovea/fw/nt4/tsp.hpp"
 
 namespace fovea::fw::nt4 {
 
@@ -47,6 +48,10 @@ struct PublisherOptions {
   std::vector<PublisherCamera> cameras;
   FieldSize field;
   std::string version = "fovea";  ///< published as /photonvision/version when a camera has the PhotonVision set
+  /// PhotonVision's UDP time sync (TSP v1) to the NT4 server's host, run when a camera has the PhotonVision set:
+  /// its offset stamps the packed results and its pongs are their `timeSinceLastPong` (docs/NT4.md).
+  bool tsp = true;
+  std::uint16_t tsp_port = 0;  ///< 0: the NT4 port's number (both 5810 on a robot: TSP is UDP, NT4 TCP)
 };
 
 class Publisher {
@@ -71,6 +76,8 @@ class Publisher {
   /// Results of camera `camera` replaced before the network thread took them.
   [[nodiscard]] std::uint64_t replaced(std::size_t camera) const;
   [[nodiscard]] ClientStatus status() const { return client_->status(); }
+  /// The TSP client's state (all zero when it does not run).
+  [[nodiscard]] tsp::ClientStatus tspStatus() const { return tsp_ ? tsp_->status() : tsp::ClientStatus{}; }
   Client& client() { return *client_; }
 
   /// Moves each camera's newest snapshot into `core`'s topics (only once `core` is synced). The network thread
@@ -86,6 +93,7 @@ class Publisher {
 
   PublisherOptions options_;
   std::unique_ptr<Client> client_;
+  std::unique_ptr<tsp::Client> tsp_;
   std::vector<std::unique_ptr<CameraState>> cameras_;
   std::vector<int> static_topics_;  // schemas and version, set once
 };
