@@ -18,6 +18,7 @@ namespace fovea::test {
 /// at that frame number, after which open() fails `failed_reopens` times before it succeeds.
 class FakeCamera final : public hal::Camera {
  public:
+  int period_us = 0;  ///< > 0: acquire() paces frames like a camera at 1e6 / period_us fps
   explicit FakeCamera(int width = 64, int height = 48) : width_(width), height_(height) {}
 
   std::atomic<int> lose_at{-1};
@@ -44,6 +45,7 @@ class FakeCamera final : public hal::Camera {
       ++stats_.disconnects;
       return fail(Errc::kDeviceLost, "fake device unplugged");
     }
+    if (period_us > 0) std::this_thread::sleep_for(std::chrono::microseconds(period_us));
     hal::Frame frame;
     frame.planes = grayPlanes(GrayView(pixels_.data(), width_, height_));
     frame.info.sequence = sequence_++;
