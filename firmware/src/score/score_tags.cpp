@@ -1,4 +1,5 @@
 // Scoring the tag pipeline: recall, false positives, corner error, single-tag translation, field pose.
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -12,6 +13,10 @@ PipelineScore scoreTags(const ScoreInput& input) {
   std::int64_t expected = 0, detected = 0, false_positives = 0, detections = 0;
   std::vector<double> corner_px, translation_m, translation_pct;
   std::vector<double> field_t_m, field_r_deg;
+  // Multi-tag solves whose tags are all within 5 m, frontal detections (view within 15 deg of the tag's normal)
+  // and their ambiguity, recall within 5 m.
+  std::vector<double> near_t_m, near_r_deg;
+  std::int64_t frontal = 0, frontal_flagged = 0, expected_near = 0, detected_near = 0;
   int frames_with_field_pose = 0, frames_expecting_pose = 0;
   bool any_pose = false;
   for (const auto& f : input.frames) {
@@ -23,7 +28,12 @@ PipelineScore scoreTags(const ScoreInput& input) {
     const Json& dets = tags.contains("detections") && tags["detections"].is_array() ? tags["detections"] : empty;
     std::vector<bool> used(f.truth->tags.size(), false);
     int expected_here = 0;
-    for (const auto& t : f.truth->tags) expected_here += t.in_image && t.occluded_fraction == 0 ? 1 : 0;
+    for (const auto& t : f.truth->tags) {
+      const bool exp = t.in_image && t.occluded_fraction == 0;
+      expected_here += exp ? 1 : 0;
+      expected_near += exp && t.distance_m <= 5.0 ? 1 : 0;
+    }
+    double used_max_distance_m = 0;
     expected += expected_here;
     for (const auto& d : dets) {
       ++detections;
@@ -39,7 +49,18 @@ PipelineScore scoreTags(const ScoreInput& input) {
       }
       used[match] = true;
       const hal::TruthTag& truth = f.truth->tags[match];
-      if (truth.in_image && truth.occluded_fraction == 0) ++detected;
+      if (truth.in_image && truth.occluded_fraction == 0) {
+        ++detected;
+        if (truth.distance_m <= 5.0) ++detected_near;
+      }
+      if (d.contains("used") && d["used"].is_boolean() && d["used"].get<bool>()) {
+        used_max_distance_m = std::max(used_max_distance_m, truth.distance_m);
+      }
+      const double view_rad = std::acos(std::clamp(truth.T_camera_tag.R.col(0).dot(-truth.T_camera_tag.t.normalized()), -1.0, 1.0));
+      if (view_rad < 15 * std::numbers::pi / 180 && d.contains("ambiguity") && d["ambiguity"].is_number()) {
+        ++frontal;
+        if (d["ambiguity"].get<double>() > 0.2) ++frontal_flagged;
+      }
       if (d.contains("corners_px") && d["corners_px"].is_array() && d["corners_px"].size() == 4) {
         for (std::size_t c = 0; c < 4; ++c) {
           const Json& p = d["corners_px"][c];
@@ -62,6 +83,12 @@ PipelineScore scoreTags(const ScoreInput& input) {
         ++frames_with_field_pose;
         field_t_m.push_back((T.t - f.truth->T_field_robot.t).norm());
         field_r_deg.push_back(geo::rotationDistanceRad(T, f.truth->T_field_robot) * 180 / std::numbers::pi);
+        const Json& fp = tags["field_pose"];
+        if (fp.contains("tag_count") && fp["tag_count"].is_number_integer() && fp["tag_count"].get<int>() >= 2 &&
+            used_max_distance_m > 0 && used_max_distance_m <= 5.0) {
+          near_t_m.push_back(field_t_m.back());
+          near_r_deg.push_back(field_r_deg.back());
+        }
       }
     }
   }
@@ -97,6 +124,22 @@ PipelineScore scoreTags(const ScoreInput& input) {
   } else {
     s.not_scored.push_back("field pose: no frame had tags.field_pose with T_field_robot");
   }
+  s.metrics["recall_within_5m"] =
+      expected_near > 0 ? Json(static_cast<double>(detected_near) / static_cast<double>(expected_near)) : Json(nullptr);
+  if (!near_t_m.empty()) {
+    Json t = summaryStats(near_t_m);
+    Json r = summaryStats(near_r_deg);
+    s.metrics["multi_tag_within_5m"] = {{"frames", near_t_m.size()},
+                                        {"median_translation_m", t["median"]},
+                                        {"p95_translation_m", t["p95"]},
+                                        {"median_rotation_deg", r["median"]},
+                                        {"p95_rotation_deg", r["p95"]}};
+  } else {
+    s.not_scored.push_back("multi-tag within 5 m: no frame with a solve over >= 2 tags all within 5 m");
+  }
+  s.metrics["frontal_ambiguity"] = {{"detections", frontal},
+                                    {"flagged", frontal_flagged},
+                                    {"flagged_fraction", frontal > 0 ? Json(static_cast<double>(frontal_flagged) / static_cast<double>(frontal)) : Json(nullptr)}};
   return s;
 }
 
