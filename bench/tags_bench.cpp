@@ -1,5 +1,9 @@
-// Benchmark of the tag stack: fovea's detection + poses + field solve against bare apriltag_detector_detect
-// with the same settings, and against the seed team's way (libapriltag defaults + cv::solvePnP per tag).
+// Benchmark of the tag stack, same frames, same run:
+//  - on a simulated speaker drive-by (1280x720, noise, blur, JPEG; rendered here with hal/sim, or a recording
+//    given with --sim DIR): fovea's `tags` pipeline against bare apriltag_detector_detect with the same
+//    settings, the seed team's way (libapriltag defaults + cv::solvePnP per tag), OpenCV 4.6 aruco
+//    DICT_APRILTAG_36h11 + IPPE-square, and fovea's ROI mode; each with recall and corner error against truth;
+//  - on the 2024 field photos: the pipeline's algorithm against bare libapriltag and the seed's way.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -7,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -14,8 +19,12 @@
 
 #include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/algo/tags/tag_detector.hpp"
+#include "fovea/fw/pipeline.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/recording.hpp"
+#include "fovea/hal/recording_truth.hpp"
+#include "fovea/hal/sim/simulate.hpp"
 
 using namespace fovea;
 
@@ -27,27 +36,309 @@ double peakRssMb() {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / static_cast<double>(v.size());
+}
+
 template <class F>
 double medianMs(int runs, const std::vector<cv::Mat>& frames, F&& f) {
   for (const auto& m : frames) f(m);  // warm-up
   std::vector<double> per_frame;
   for (int r = 0; r < runs; ++r) {
     for (const auto& m : frames) {
-      const auto t0 = std::chrono::steady_clock::now();
+      const auto t0 = Clock::now();
       f(m);
-      per_frame.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      per_frame.push_back(msSince(t0));
     }
   }
-  std::nth_element(per_frame.begin(), per_frame.begin() + static_cast<long>(per_frame.size() / 2), per_frame.end());
-  return per_frame[per_frame.size() / 2];
+  return median(per_frame);
+}
+
+/// Mean time per frame (the ROI mode's cost is uneven: a full scan every N frames, so the mean, for every row
+/// of the simulated set); the first pass is a warm-up.
+template <class F>
+double meanMs(int runs, const std::vector<cv::Mat>& frames, F&& f) {
+  for (const auto& m : frames) f(m);
+  std::vector<double> per_frame;
+  for (int r = 0; r < runs; ++r) {
+    for (const auto& m : frames) {
+      const auto t0 = Clock::now();
+      f(m);
+      per_frame.push_back(msSince(t0));
+    }
+  }
+  double s = 0;
+  for (double x : per_frame) s += x;
+  return per_frame.empty() ? 0 : s / static_cast<double>(per_frame.size());
 }
 
 GrayView viewOf(const cv::Mat& m) { return GrayView(m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step)); }
 
+/// A detection as a method reports it: id and four corners (any order the method uses).
+struct Found {
+  int id;
+  std::array<std::array<double, 2>, 4> corners;
+};
+
+/// Recall and corner error of one method's detections over the frames, against truth. Corner error: the mean
+/// distance over the four corners after the best of the 8 cyclic orders (methods order corners differently).
+struct Accuracy {
+  std::int64_t expected = 0, found = 0, false_positives = 0;
+  std::vector<double> corner_px;
+  void add(const hal::FrameTruth& truth, const std::vector<Found>& found_here) {
+    for (const auto& t : truth.tags) expected += t.in_image && t.occluded_fraction == 0 ? 1 : 0;
+    for (const Found& f : found_here) {
+      const hal::TruthTag* match = nullptr;
+      for (const auto& t : truth.tags) {
+        if (t.id == f.id) match = &t;
+      }
+      if (match == nullptr) {
+        ++false_positives;
+        continue;
+      }
+      if (match->in_image && match->occluded_fraction == 0) ++found;
+      double best = INFINITY;
+      for (int dir : {1, -1}) {
+        for (int shift = 0; shift < 4; ++shift) {
+          double sum = 0;
+          for (int c = 0; c < 4; ++c) {
+            const auto& p = f.corners[static_cast<std::size_t>((shift + dir * c + 8) % 4)];
+            sum += std::hypot(p[0] - match->corners_px[static_cast<std::size_t>(c)].x(),
+                              p[1] - match->corners_px[static_cast<std::size_t>(c)].y());
+          }
+          best = std::min(best, sum / 4);
+        }
+      }
+      corner_px.push_back(best);
+    }
+  }
+  [[nodiscard]] double recall() const { return expected > 0 ? static_cast<double>(found) / static_cast<double>(expected) : 0; }
+};
+
+std::string accuracyJson(const char* prefix, const Accuracy& a) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "\"%srecall\": %.4f, \"%scorner_error_px_median\": %.3f, \"%sfalse_positives\": %lld",
+                prefix, a.recall(), prefix, median(a.corner_px), prefix, static_cast<long long>(a.false_positives));
+  return buf;
+}
+
+std::vector<Found> fromLibapriltag(const zarray_t* dets, double offset_px) {
+  std::vector<Found> out;
+  for (int i = 0; i < zarray_size(dets); ++i) {
+    apriltag_detection_t* d = nullptr;
+    zarray_get(dets, i, &d);
+    if (d->hamming > 0) continue;
+    Found f{d->id, {}};
+    for (int c = 0; c < 4; ++c) f.corners[static_cast<std::size_t>(c)] = {d->p[c][0] - offset_px, d->p[c][1] - offset_px};
+    out.push_back(f);
+  }
+  return out;
+}
+
+std::vector<Found> fromPipeline(const fw::FramePipeline& p) {
+  nlohmann::json j;
+  p.resultJson(j);
+  std::vector<Found> out;
+  for (const auto& d : j["detections"]) {
+    Found f{d["id"].get<int>(), {}};
+    for (std::size_t c = 0; c < 4; ++c) f.corners[c] = {d["corners_px"][c][0].get<double>(), d["corners_px"][c][1].get<double>()};
+    out.push_back(f);
+  }
+  return out;
+}
+
+struct SimSet {
+  std::vector<cv::Mat> frames;
+  hal::Truth truth;
+  hal::RecordingCamera camera;
+  std::string inputs;
+};
+
+/// The speaker drive-by (tests/fw/tags/speaker_driveby.path): rendered into a temporary recording, or read
+/// from `dir` when given.
+bool loadSimSet(const std::string& dir_arg, int frames, SimSet& set) {
+  std::string dir = dir_arg;
+  if (dir.empty()) {
+    dir = (std::filesystem::temp_directory_path() / "fovea_tags_bench_sim").string();
+    std::filesystem::remove_all(dir);
+    hal::sim::SimConfig config;
+    config.path_name = "speaker-drive-by";
+    config.path.name = "speaker-drive-by";
+    config.path.keys = {{0.0, 4.8, 3.0, 2.60}, {2.5, 3.6, 4.0, 2.95}, {5.0, 2.2, 5.0, 3.25}, {7.5, 2.0, 6.2, 3.60}, {10.0, 3.8, 7.0, 3.70}};
+    config.frames = frames;
+    config.camera.fps = frames / 10.0;
+    config.camera.T_robot_camera = geo::T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -20.0 * 3.14159265358979 / 180, 0.0);
+    config.camera.has_mounting = true;
+    auto layout = hal::builtinFieldLayout("2024-crescendo");
+    if (!layout) return false;
+    config.layout = *layout;
+    const auto t0 = Clock::now();
+    auto summary = hal::sim::simulateRecording(config, dir);
+    if (!summary) {
+      std::fprintf(stderr, "tags_bench: simulation failed: %s\n", summary.error().message);
+      return false;
+    }
+    std::fprintf(stderr, "tags_bench: rendered %d frames in %.1f s\n", frames, msSince(t0) / 1000);
+  }
+  auto truth = hal::readTruth(dir + "/truth.json");
+  auto camera = hal::readCameraJson(dir + "/camera.json");
+  if (!truth || !camera) return false;
+  set.truth = std::move(*truth);
+  set.camera = std::move(*camera);
+  for (const auto& f : set.truth.frames) set.frames.push_back(cv::imread(dir + "/" + f.file, cv::IMREAD_GRAYSCALE));
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "simulated speaker drive-by, %zu frames 1280x720 (noise, blur, JPEG 90), %s",
+                set.frames.size(), dir_arg.empty() ? "rendered by the bench" : dir_arg.c_str());
+  set.inputs = buf;
+  return !set.frames.empty() && !set.frames[0].empty();
+}
+
+hal::Frame frameOf(const cv::Mat& m, std::int64_t capture_us) {
+  hal::Frame f;
+  f.planes = grayPlanes(viewOf(m));
+  f.info.capture_us = capture_us;
+  return f;
+}
+
+/// Times `process` over the frames in order (a fresh pipeline per run, so priors and ROI state start clean);
+/// accuracy from the first run.
+double timePipeline(int runs, const SimSet& set, const fw::PipelineSetup& setup, Accuracy& acc) {
+  std::vector<double> per_frame;
+  for (int r = 0; r <= runs; ++r) {  // run 0: warm-up and accuracy
+    auto p = fw::makePipeline("tags", setup);
+    if (!p) return -1;
+    for (std::size_t i = 0; i < set.frames.size(); ++i) {
+      const hal::Frame frame = frameOf(set.frames[i], set.truth.frames[i].capture_us);
+      const auto t0 = Clock::now();
+      if (!(*p)->process(frame)) return -1;
+      if (r > 0) per_frame.push_back(msSince(t0));
+      if (r == 0) acc.add(set.truth.frames[i], fromPipeline(**p));
+    }
+  }
+  return mean(per_frame);
+}
+
+void simRows(bool quick, const std::string& sim_dir) {
+  SimSet set;
+  if (!loadSimSet(sim_dir, quick ? 30 : 150, set)) {
+    std::fprintf(stderr, "tags_bench: no simulated set\n");
+    return;
+  }
+  const int runs = quick ? 1 : 3;
+  const auto& k = set.camera.intrinsics;
+  auto layout = hal::builtinFieldLayout("2024-crescendo");
+  fw::PipelineSetup setup;
+  setup.camera_name = "front";
+  setup.intrinsics = k;
+  setup.T_robot_camera = set.camera.T_robot_camera;
+  setup.layout = &*layout;
+
+  Accuracy fovea_acc, roi_acc, bare_acc, seed_acc, aruco_acc;
+  const double fovea_ms = timePipeline(runs, set, setup, fovea_acc);
+  fw::PipelineSetup roi_setup = setup;
+  roi_setup.options = {{"roi", "true"}};
+  const double roi_ms = timePipeline(runs, set, roi_setup, roi_acc);
+
+  auto detector = tags::TagDetector::create({});
+  std::size_t index = 0;
+  const double bare_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+    image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
+    zarray_t* dets = apriltag_detector_detect(detector->raw(), &im);
+    if (index < set.frames.size()) bare_acc.add(set.truth.frames[index++], fromLibapriltag(dets, 0.0));
+    apriltag_detections_destroy(dets);
+  });
+  // The seed: libapriltag's defaults (decimate 2, 2 bits) via a fresh detector, cv::solvePnP per tag and the
+  // inversion to the camera in the tag's frame; corners as libapriltag gives them.
+  apriltag_family_t* fam = tag36h11_create();
+  apriltag_detector_t* seed_td = apriltag_detector_create();
+  apriltag_detector_add_family_bits(seed_td, fam, 2);
+  const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+  const std::vector<double> dist(k.dist.begin(), k.dist.begin() + geo::coefficientCount(k.model));
+  const double h = 0.1651 / 2;
+  const std::vector<cv::Point3d> object = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
+  index = 0;
+  const double seed_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+    image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
+    zarray_t* dets = apriltag_detector_detect(seed_td, &im);
+    for (int i = 0; i < zarray_size(dets); ++i) {
+      apriltag_detection_t* d = nullptr;
+      zarray_get(dets, i, &d);
+      std::vector<cv::Point2d> image;
+      for (int c = 0; c < 4; ++c) image.emplace_back(d->p[c][0], d->p[c][1]);
+      cv::Mat rvec, tvec, R;
+      cv::solvePnP(object, image, K, dist, rvec, tvec);
+      cv::Rodrigues(rvec, R);
+      const cv::Mat camera_in_tag = -R.t() * tvec;
+      (void)camera_in_tag;
+    }
+    if (index < set.frames.size()) seed_acc.add(set.truth.frames[index++], fromLibapriltag(dets, 0.0));
+    apriltag_detections_destroy(dets);
+  });
+  apriltag_detector_destroy(seed_td);
+  tag36h11_destroy(fam);
+  // OpenCV 4.6 aruco with its AprilTag 36h11 dictionary, sub-pixel corner refinement, IPPE-square per marker.
+  const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
+  const cv::Ptr<cv::aruco::DetectorParameters> params = cv::aruco::DetectorParameters::create();
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  const std::vector<cv::Point3f> square = {{-float(h), float(h), 0}, {float(h), float(h), 0}, {float(h), -float(h), 0}, {-float(h), -float(h), 0}};
+  index = 0;
+  const double aruco_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+    std::vector<std::vector<cv::Point2f>> corners;
+    std::vector<int> ids;
+    cv::aruco::detectMarkers(m, dict, corners, ids, params);
+    std::vector<Found> found;
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      cv::Mat rvec, tvec;
+      cv::solvePnP(square, corners[i], K, dist, rvec, tvec, false, cv::SOLVEPNP_IPPE_SQUARE);
+      Found f{ids[i], {}};
+      for (std::size_t c = 0; c < 4; ++c) f.corners[c] = {corners[i][c].x, corners[i][c].y};
+      found.push_back(f);
+    }
+    if (index < set.frames.size()) aruco_acc.add(set.truth.frames[index++], found);
+  });
+
+  const std::string fovea_a = accuracyJson("fovea_", fovea_acc);
+  std::printf("{\"name\": \"tags.sim1280.vs_bare\", \"fovea_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
+              "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"overhead_pct\": %.1f, %s, %s, \"note\": \"baseline corners in libapriltag's convention (+0.5 px)\", "
+              "\"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
+              fovea_ms, bare_ms, bare_ms / fovea_ms, 100.0 * (fovea_ms - bare_ms) / bare_ms, fovea_a.c_str(),
+              accuracyJson("baseline_", bare_acc).c_str(), peakRssMb(), set.inputs.c_str());
+  std::printf("{\"name\": \"tags.sim1280.vs_seed\", \"fovea_ms\": %.3f, \"baseline\": \"libapriltag defaults + cv::solvePnP per tag\", "
+              "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
+              fovea_ms, seed_ms, seed_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", seed_acc).c_str(),
+              peakRssMb(), set.inputs.c_str());
+  std::printf("{\"name\": \"tags.sim1280.vs_aruco\", \"fovea_ms\": %.3f, \"baseline\": \"OpenCV %s aruco DICT_APRILTAG_36h11 (subpix) + IPPE-square\", "
+              "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
+              fovea_ms, CV_VERSION, aruco_ms, aruco_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", aruco_acc).c_str(),
+              peakRssMb(), set.inputs.c_str());
+  std::printf("{\"name\": \"tags.sim1280.roi\", \"fovea_ms\": %.3f, \"baseline\": \"fovea tags pipeline, full-frame detection\", "
+              "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s; ROI mode defaults (full scan every 10 frames)\"}\n",
+              roi_ms, fovea_ms, fovea_ms / roi_ms, accuracyJson("fovea_", roi_acc).c_str(), accuracyJson("baseline_", fovea_acc).c_str(),
+              peakRssMb(), set.inputs.c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false;
+  std::string sim_dir;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+    if (std::strcmp(argv[i], "--sim") == 0 && i + 1 < argc) sim_dir = argv[++i];
+  }
+  simRows(quick, sim_dir);
+
   const char* env = std::getenv("FOVEA_DATA");
   const std::filesystem::path data = env != nullptr ? std::filesystem::path(env) : std::filesystem::path("../shared/data");
   const std::filesystem::path dir = data / "pv-2024-field";
@@ -81,7 +372,6 @@ int main(int argc, char** argv) {
     image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
     apriltag_detections_destroy(apriltag_detector_detect(detector->raw(), &im));
   });
-  // The seed's way: libapriltag defaults (decimate 2, 2 bits, no filter) and cv::solvePnP per tag.
   const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
   std::vector<double> dist(k.dist.begin(), k.dist.begin() + geo::coefficientCount(k.model));
   const double h = 0.1651 / 2;
