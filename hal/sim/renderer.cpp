@@ -154,8 +154,11 @@ struct Renderer::Impl {
     const float fine = 1.0F / 0.012F, mid = 1.0F / 0.07F, coarse = 1.0F / 0.45F;
     const float f_fine = clamp01(2.0F - 2.0F * fp * fine);
     const float f_mid = clamp01(2.0F - 2.0F * fp * mid);
-    float s = 0.5F * f_fine * noiseAt(u * fine, v * fine) + 0.35F * f_mid * noiseAt(v * mid + 17.3F, u * mid + 3.1F) +
-              0.3F * noiseAt(u * coarse + 91.7F, v * coarse + 40.2F);
+    // An octave faded out to zero adds exactly zero: skip its lookup (most of a frame is far enough for the
+    // fine one, a good part for the middle one too).
+    const float n_fine = f_fine > 0.0F ? 0.5F * f_fine * noiseAt(u * fine, v * fine) : 0.0F;
+    const float n_mid = f_mid > 0.0F ? 0.35F * f_mid * noiseAt(v * mid + 17.3F, u * mid + 3.1F) : 0.0F;
+    float s = n_fine + n_mid + 0.3F * noiseAt(u * coarse + 91.7F, v * coarse + 40.2F);
     return 1.0F + strength * s;
   }
 
@@ -359,7 +362,9 @@ struct Renderer::Impl {
         if (item.kind != Kind::kNote) continue;
         const V3& nc = notes[static_cast<std::size_t>(item.index)].c;
         const float dx = p.x() - nc.x(), dy = p.y() - nc.y();
-        const float dist = std::sqrt(dx * dx + dy * dy);
+        const float dist2 = dx * dx + dy * dy;
+        if (dist2 >= (Ro * 1.35F) * (Ro * 1.35F)) continue;  // outside the shadow: no square root
+        const float dist = std::sqrt(dist2);
         if (dist < Ro * 1.35F) c *= 1.0F - 0.45F * (1.0F - smoothstep(Ro * 0.85F, Ro * 1.35F, dist));
       }
       return c;
@@ -663,6 +668,8 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     }
   }
 
+  // FOVEA_SIM_PROFILE=1 prints the time of each stage of every frame to stderr (docs/RECORDING.md).
+  static const bool profile = std::getenv("FOVEA_SIM_PROFILE") != nullptr;
   const auto prof0 = std::chrono::steady_clock::now();
   const M3 R = request.T_field_camera.R.cast<float>();
   const V3 o = request.T_field_camera.t.cast<float>();
@@ -805,7 +812,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
       row[x] = Bgr8{v[0], v[1], v[2]};
     }
   }
-  if (std::getenv("FOVEA_SIM_PROFILE") != nullptr) {
+  if (profile) {
     const auto prof3 = std::chrono::steady_clock::now();
     auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
     std::fprintf(stderr, "render: trace %.1f ms, blur %.1f ms, sensor %.1f ms\n", ms(prof0, prof1), ms(prof1, prof2),
