@@ -178,11 +178,11 @@ int main(int argc, char** argv) {
         "{\"name\": \"mjpg.%s.1280x720\", \"fovea_ms\": %.3f, \"baseline\": \"cv::imdecode(%s), cv::setNumThreads(1)\", "
         "\"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, \"allocs_per_frame\": %.1f, "
         "\"baseline_allocs_per_frame\": %.1f, \"fovea_min_ms\": %.3f, \"baseline_min_ms\": %.3f, \"runs\": %d, \"frames\": %zu, \"inputs\": \"%d pv-2024-field photos + "
-        "%zu synthetic frames scaled to 1280x720, TurboJPEG 4:2:2 q85 (%.0f kB mean), TurboJPEG %s into a "
+        "%zu synthetic frames scaled to 1280x720, TurboJPEG 4:2:2 q85 (%.0f kB mean), libjpeg %s (arena memory, no allocation) into a "
         "preallocated plane\", \"quick\": %s}\n",
         colour ? "bgr" : "gray", fm, colour ? "IMREAD_COLOR" : "IMREAD_GRAYSCALE", cm, cm / fm, ru.ru_maxrss / 1024.0,
         calls ? double(fovea_allocs) / calls : 0.0, calls ? double(cv_allocs) / calls : 0.0, fmin, cmin, runs, frames.size(), real,
-        frames.size() - real, total_bytes / 1024.0 / frames.size(), colour ? "TJPF_BGR" : "TJPF_GRAY (luma only)",
+        frames.size() - real, total_bytes / 1024.0 / frames.size(), colour ? "JCS_EXT_BGR" : "JCS_GRAYSCALE (luma only)",
         quick ? "true" : "false");
   }
   return 0;

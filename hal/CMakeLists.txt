@@ -25,7 +25,9 @@ fovea_target(fovea_hal)
 # debug-build tests that render full-size frames (tests/fw/note) take seconds per frame, not twenty.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/renderer.cpp PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Debug>:-O2>")
 # The V4L2 backend and MJPG decoding: no OpenCV in them (their device test links -static into a VM's initramfs).
-target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg)
+# MJPG decoding uses the libjpeg API (an arena memory manager: no allocation per frame); TurboJPEG's compressor
+# makes the test and benchmark frames.
+target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg PRIVATE PkgConfig::libjpeg)
 if(libcamera_FOUND)
   target_link_libraries(fovea_hal PUBLIC PkgConfig::libcamera)
   target_compile_definitions(fovea_hal PUBLIC FOVEA_HAVE_LIBCAMERA=1)

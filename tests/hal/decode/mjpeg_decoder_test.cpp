@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "support/alloc_counter.hpp"
@@ -134,29 +135,51 @@ TEST_CASE("Truncated and damaged MJPG frames are errors and never crash", "[hal]
   }
 }
 
-TEST_CASE("MJPG decode allocations per frame are bounded and constant", "[hal][decode]") {
-  constexpr int kW = 320, kH = 240;
+TEST_CASE("MJPG decoding allocates nothing per frame, good or corrupt", "[hal][decode][nomalloc]") {
+  constexpr int kW = 1280, kH = 720;
   const auto jpeg = compress(testCard(kW, kH), kW, kH);
+  auto truncated = jpeg;
+  truncated.resize(jpeg.size() / 2);
   auto decoder = MjpegDecoder::create();
   REQUIRE(decoder);
   std::vector<std::uint8_t> gray(static_cast<std::size_t>(kW) * kH);
-  REQUIRE(decoder->decodeGray(jpeg, fovea::MutableGrayView(gray.data(), kW, kH)));  // warm-up
-  std::uint64_t first = 0;
-  for (int frame = 0; frame < 5; ++frame) {
-    fovea::test::AllocCounts counts;
-    bool decoded = false;
-    {
-      fovea::test::AllocGuard guard;
-      decoded = decoder->decodeGray(jpeg, fovea::MutableGrayView(gray.data(), kW, kH)).has_value();
-      counts = guard.counts();
+  std::vector<fovea::Bgr8> bgr(static_cast<std::size_t>(kW) * kH);
+  const fovea::MutableGrayView gray_view(gray.data(), kW, kH);
+  const fovea::MutableBgrView bgr_view(bgr.data(), kW, kH);
+  // Warm-up: the first frame makes libjpeg's quantisation and Huffman tables (permanent, in the arena).
+  REQUIRE(decoder->decodeGray(jpeg, gray_view));
+  REQUIRE(decoder->decodeBgr(jpeg, bgr_view));
+  int decoded = 0, refused = 0;
+  fovea::test::AllocCounts counts;
+  {
+    fovea::test::AllocGuard guard;
+    for (int frame = 0; frame < 100; ++frame) {
+      decoded += decoder->decodeGray(jpeg, gray_view).has_value() ? 1 : 0;
+      decoded += decoder->decodeBgr(jpeg, bgr_view).has_value() ? 1 : 0;
+      if (frame % 10 == 0) refused += decoder->decodeGray(truncated, gray_view).has_value() ? 0 : 1;
+      (void)decoder->header(jpeg);
     }
-    REQUIRE(decoded);
-    if (frame == 0) first = counts.allocations;
-    // libjpeg-turbo takes its per-image working pools with malloc and frees them at the end of each frame (its
-    // memory manager is not replaceable through TurboJPEG); the image itself goes into our buffer. Bounded:
-    CHECK(counts.allocations == first);
-    CHECK(counts.allocations <= 32);
+    counts = guard.counts();
   }
-  INFO("allocations per 320x240 MJPG decode inside libjpeg-turbo: " << first);
-  CHECK(first <= 32);
+  CHECK(decoded == 200);
+  CHECK(refused == 10);
+  CHECK(counts.allocations == 0);
+  INFO("arena bytes used by a 1280x720 4:2:2 frame: " << decoder->arenaPeakBytes());
+  CHECK(decoder->arenaPeakBytes() > 0);
+  CHECK(decoder->arenaPeakBytes() < MjpegDecoder::kDefaultArenaBytes / 4);
+  WARN("MJPG 1280x720 4:2:2 working memory (arena peak): " << decoder->arenaPeakBytes() << " bytes");
+}
+
+TEST_CASE("A JPEG that needs more working memory than the arena is a clear error, and the decoder recovers", "[hal][decode]") {
+  constexpr int kW = 640, kH = 480;
+  const auto jpeg = compress(testCard(kW, kH), kW, kH);
+  std::vector<std::uint8_t> gray(static_cast<std::size_t>(kW) * kH);
+  auto tiny = MjpegDecoder::create(16 * 1024);
+  REQUIRE(tiny);
+  auto result = tiny->decodeGray(jpeg, fovea::MutableGrayView(gray.data(), kW, kH));
+  REQUIRE_FALSE(result);
+  CHECK(std::string(result.error().contextView()).find("arena") != std::string::npos);
+  auto roomy = MjpegDecoder::create();
+  REQUIRE(roomy);
+  CHECK(roomy->decodeGray(jpeg, fovea::MutableGrayView(gray.data(), kW, kH)));
 }
