@@ -102,6 +102,7 @@ bool CameraWorker::step() {
   record.acquired_us = acquired_us;
   record.pipeline_count = static_cast<int>(pipelines_.size());
   int errors = 0;
+  sink_.beforeFrame(camera_index_, pipelines_);
   for (std::size_t i = 0; i < pipelines_.size(); ++i) {
     const std::int64_t t0 = hal::monotonicUs();
     record.pipeline_ok[i] = pipelines_[i]->process(lease->frame()).has_value();

@@ -86,6 +86,21 @@ class Daemon::Sink final : public FrameSink {
     if (daemon_.publisher_) publish(cam, record, pipelines);
   }
 
+  // The robot's gyro heading from Limelight's robot_orientation_set ([yaw, yaw rate, pitch, ...] in degrees,
+  // WPILib field frame) of this camera, when the robot publishes it.
+  void beforeFrame(int camera_index, std::span<const std::unique_ptr<FramePipeline>> pipelines) override {
+    if (!daemon_.publisher_) return;
+    const auto sample = daemon_.publisher_->robotOrientation(static_cast<std::size_t>(camera_index));
+    RobotInputs inputs;
+    if (sample.valid && sample.count >= 1) {
+      inputs.has_yaw = true;
+      inputs.yaw_rad = sample.values[0] * kDeg;
+      const std::int64_t server_now = daemon_.publisher_->serverOffsetUs() + hal::monotonicUs();
+      inputs.age_us = sample.server_time_us > 0 ? server_now - sample.server_time_us : 0;
+    }
+    for (const auto& p : pipelines) p->setRobotInputs(inputs);
+  }
+
  private:
   // Fills the camera's preallocated NT4 record from this frame and hands it to the publisher (a triple-buffer
   // copy: the camera thread never waits on the network).

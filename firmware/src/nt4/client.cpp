@@ -71,6 +71,7 @@ struct Client::Impl {
   std::atomic<bool> wake_pending{false};
   mutable std::mutex status_mutex;
   ClientStatus status;
+  std::atomic<std::int64_t> offset_us{0};  // server - local, for lock-free readers (capture threads)
   bool clear_latency = false;
 
   void runPump(std::int64_t now) {
@@ -243,6 +244,7 @@ struct Client::Impl {
     status.synced = core.ready();
     status.protocol = core.protocol();
     status.offset_us = core.timeSync().offsetUs();
+    offset_us.store(status.offset_us, std::memory_order_relaxed);
     status.rtt_us = core.timeSync().bestRttUs();
     status.last_pong_local_us = core.timeSync().lastReplyLocalUs().value_or(0);
     status.core = core.stats();
@@ -305,6 +307,8 @@ void Client::wake() {
   const std::uint64_t one = 1;
   [[maybe_unused]] const auto put = ::write(m.wake_fd, &one, sizeof one);
 }
+
+std::int64_t Client::offsetUs() const { return impl_->offset_us.load(std::memory_order_relaxed); }
 
 ClientStatus Client::status() const {
   std::lock_guard lock(impl_->status_mutex);

@@ -93,6 +93,7 @@ struct SnapDetection {
 struct SnapHeader {
   std::int32_t detection_count;
   std::int32_t aim_count;
+  std::int32_t regions;  // ROI mode: regions searched (0: a full scan)
   tags::DetectionCounts counts;
   bool field_valid;
   bool field_has_alternative;
@@ -126,6 +127,7 @@ class TagPipeline final : public FramePipeline {
         detections_(static_cast<std::size_t>(config_.detector.capacity)),
         observations_(static_cast<std::size_t>(config_.detector.capacity)),
         solver_(config_.detector.capacity, 1),
+        regions_(static_cast<std::size_t>(config_.roi.max_regions)),
         aims_(config_.aim_targets.size()) {
     const int w = calibrated_ ? intrinsics_.width_px : kMaxUncalibratedWidth;
     const int h = calibrated_ ? intrinsics_.height_px : kMaxUncalibratedHeight;
@@ -152,10 +154,25 @@ class TagPipeline final : public FramePipeline {
                                        "camera '%s': frame %dx%d, calibration %dx%d", camera_name_.c_str(),
                                        gray->width(), gray->height(), intrinsics_.width_px, intrinsics_.height_px));
     }
-    zarray_t* raw = detector_.detectRaw(*gray);
-    detector_.collect(raw, gray->width(), gray->height(), config_.filter_by_layout ? layout_ : nullptr, detections_,
-                      counts_);
-    tags::TagDetector::release(raw);
+    const geo::FieldLayout* filter = config_.filter_by_layout ? layout_ : nullptr;
+    regions_searched_ = 0;
+    if (roiFrame(frame.info.capture_us, gray->width(), gray->height())) {
+      // Only where the last pose says tags are, at the ROI decimation; the same filters, frame coordinates.
+      for (const PixelRect& r : regions_) {
+        zarray_t* raw = detector_.detectRaw(gray->sub(r), config_.roi.decimate);
+        detector_.collectRegion(raw, r, gray->width(), gray->height(), filter, detections_, counts_);
+        tags::TagDetector::release(raw);
+      }
+      regions_searched_ = static_cast<int>(regions_.size());
+      ++frames_since_full_;
+      if (detections_.empty()) regions_searched_ = 0;  // lost them: scan the whole frame now
+    }
+    if (regions_searched_ == 0) {
+      zarray_t* raw = detector_.detectRaw(*gray);
+      detector_.collect(raw, gray->width(), gray->height(), filter, detections_, counts_);
+      tags::TagDetector::release(raw);
+      frames_since_full_ = 0;
+    }
     if (!calibrated_) return {};
     tags::solveTagPoses(intrinsics_, detections_.span(), layout_, config_.estimator.tag_size_m, observations_);
     if (layout_ != nullptr) {
@@ -163,6 +180,11 @@ class TagPipeline final : public FramePipeline {
       if (last_valid_ && frame.info.capture_us - last_capture_us_ <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
         prior.has_last = true;
         prior.last_T_field_robot = last_T_field_robot_;
+      }
+      // The robot's gyro heading (robot_orientation_set over NT4) picks between a lone tag's two solutions.
+      if (robot_.has_yaw && robot_.age_us <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
+        prior.has_gyro_yaw = true;
+        prior.gyro_yaw_rad = robot_.yaw_rad;
       }
       const tags::CameraTags view{&intrinsics_, T_robot_camera_, frame.info.capture_us, observations_.span()};
       field_ = solver_.solve(std::span<const tags::CameraTags>(&view, 1), config_.estimator, prior);
@@ -210,6 +232,7 @@ class TagPipeline final : public FramePipeline {
     h.detection_count = static_cast<std::int32_t>(detections_.size());
     h.aim_count = static_cast<std::int32_t>(aims_.size());
     h.counts = counts_;
+    h.regions = regions_searched_;
     h.field_valid = field_.valid;
     if (field_.valid) {
       h.field_has_alternative = field_.has_alternative;
@@ -335,8 +358,11 @@ class TagPipeline final : public FramePipeline {
                      {"rejected_margin", c.rejected_margin},
                      {"rejected_edge", c.rejected_edge},
                      {"rejected_unknown_id", c.rejected_unknown_id},
-                     {"dropped_capacity", c.dropped_capacity}};
+                     {"dropped_capacity", c.dropped_capacity},
+                     {"regions", h.regions}};
   }
+
+  void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }
 
   void fillPublished(nt4::CameraSnapshot& out) const override {
     // WPILib camera axes (X forward, Y left, Z up) from OpenCV's (x right, y down, z forward).
@@ -420,6 +446,12 @@ class TagPipeline final : public FramePipeline {
            {"outlier_tag_px", e.solver.outlier_tag_px},
            {"filter_by_layout", config_.filter_by_layout},
            {"prior_max_age_s", config_.prior_max_age_s},
+           {"roi", config_.roi.enabled},
+           {"roi_full_every", config_.roi.full_every},
+           {"roi_margin", config_.roi.margin},
+           {"roi_min_margin_px", config_.roi.min_margin_px},
+           {"roi_decimate", config_.roi.decimate},
+           {"roi_max_regions", config_.roi.max_regions},
            {"calibrated", calibrated_},
            {"layout", layout_ != nullptr ? nlohmann::json(layout_->name) : nlohmann::json(nullptr)}};
     nlohmann::json targets = nlohmann::json::array();
@@ -428,6 +460,22 @@ class TagPipeline final : public FramePipeline {
   }
 
  private:
+  /// ROI mode: true when this frame is searched only in the regions predicted from a recent field pose
+  /// (regions_ filled); false when it gets a full scan (mode off, no recent pose, a full scan due, no region
+  /// or too many).
+  bool roiFrame(std::int64_t capture_us, int width, int height) {
+    const tags::RoiConfig& c = config_.roi;
+    if (!c.enabled || !calibrated_ || layout_ == nullptr || !last_valid_) return false;
+    if (frames_since_full_ + 1 >= c.full_every) return false;
+    if (capture_us - last_capture_us_ > static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) return false;
+    const geo::Pose3d T_field_camera = last_T_field_robot_ * T_robot_camera_;
+    if (!tags::predictTagRegions(intrinsics_, T_field_camera, *layout_, config_.estimator.tag_size_m, width, height, c,
+                                 regions_)) {
+      return false;
+    }
+    return !regions_.empty();
+  }
+
   /// The luma plane, or the frame converted to gray in the preallocated buffer.
   Expected<GrayView> grayOf(const PlaneSet& planes) {
     switch (planes.format) {
@@ -478,12 +526,16 @@ class TagPipeline final : public FramePipeline {
   FixedVector<tags::TagDetection> detections_;
   FixedVector<tags::TagObservation> observations_;
   tags::FieldSolver solver_;
+  FixedVector<PixelRect> regions_;
+  int frames_since_full_ = 0;  // frames searched by regions since the last full scan
+  int regions_searched_ = 0;   // this frame's: 0 for a full scan
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};
   tags::FieldPose field_{};
   std::vector<std::uint8_t> gray_;
   std::size_t gray_capacity_px_ = 0;
   bool last_valid_ = false;
+  RobotInputs robot_;  // from the daemon before each frame (setRobotInputs)
   geo::Pose3d last_T_field_robot_;
   std::int64_t last_capture_us_ = 0;
   int frame_width_px_ = 0;
@@ -573,6 +625,24 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     } else if (key == "prior_max_age_s") {
       if (!parseDouble(value, d) || d < 0) return badValue(key, value, "a number >= 0 (seconds)");
       c.prior_max_age_s = d;
+    } else if (key == "roi") {
+      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      c.roi.enabled = b;
+    } else if (key == "roi_full_every") {
+      if (!parseInt(value, i)) return badValue(key, value, "an integer 1..1000 (frames)");
+      c.roi.full_every = i;
+    } else if (key == "roi_margin") {
+      if (!parseDouble(value, d)) return badValue(key, value, "a number 0..10 (fraction of the tag's size)");
+      c.roi.margin = d;
+    } else if (key == "roi_min_margin_px") {
+      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..1000 (pixels)");
+      c.roi.min_margin_px = i;
+    } else if (key == "roi_decimate") {
+      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 1");
+      c.roi.decimate = static_cast<float>(d);
+    } else if (key == "roi_max_regions") {
+      if (!parseInt(value, i)) return badValue(key, value, "an integer 1..64");
+      c.roi.max_regions = i;
     } else if (key == "aim") {
       c.aim_targets.clear();
       if (value == "none") continue;
@@ -596,6 +666,7 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     }
   }
   if (auto s = tags::validate(c.detector); !s) return std::unexpected(s.error());
+  if (auto s = tags::validate(c.roi); !s) return std::unexpected(s.error());
   if (auto s = tags::validate(c.estimator); !s) {
     Error e = s.error();
     if (!(c.estimator.tag_size_m > 0)) {

@@ -1,6 +1,7 @@
 // The per-camera pipeline interface the frame loop drives (replay and the daemon): one frame in, one result out.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -26,6 +27,13 @@ struct PipelineSetup {
   /// Per-pipeline overrides from the board file or `--set <pipeline>.<key>=<value>`, for this pipeline only,
   /// applied in order on top of the pipeline's defaults. An unknown key is an error naming it.
   std::vector<std::pair<std::string, std::string>> options;
+};
+
+/// What the robot tells the pipelines (over NT4), as of the frame about to be processed.
+struct RobotInputs {
+  bool has_yaw = false;
+  double yaw_rad = 0;          ///< robot heading in the WPILib field frame (CCW positive), from the gyro
+  std::int64_t age_us = 0;     ///< how old the sample is (server clock), for the pipeline to judge
 };
 
 /// One pipeline on one camera. Construction (the factory) allocates and may fail; process() does not allocate.
@@ -62,6 +70,10 @@ class FramePipeline {
   /// the pose and tags, the note pipeline the notes; the daemon fills sequence, times and fps). Called on the
   /// camera thread right after process(); allocates nothing. A pipeline with nothing to publish leaves it.
   virtual void fillPublished(nt4::CameraSnapshot& /*out*/) const {}
+
+  /// The robot's inputs before each frame (camera thread, allocation-free): the tag pipeline uses the gyro
+  /// yaw as its prior for single-tag solves (MegaTag2's idea). Default: ignored.
+  virtual void setRobotInputs(const RobotInputs& /*inputs*/) {}
 };
 
 using PipelineFactory = Expected<std::unique_ptr<FramePipeline>> (*)(const PipelineSetup& setup);

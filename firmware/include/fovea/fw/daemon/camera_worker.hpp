@@ -35,6 +35,8 @@ class FrameSink {
  public:
   virtual ~FrameSink() = default;
   virtual void onFrame(const FrameRecord& record, std::span<const std::unique_ptr<FramePipeline>> pipelines) = 0;
+  /// Before a frame's pipelines run: hand them the robot's newest inputs. Default: nothing.
+  virtual void beforeFrame(int /*camera_index*/, std::span<const std::unique_ptr<FramePipeline>> /*pipelines*/) {}
 };
 
 struct WorkerConfig {

@@ -63,6 +63,8 @@ class Client {
   void wake();
 
   [[nodiscard]] ClientStatus status() const;
+  /// Server time - local time as of the last tick (0 before the first sync). Lock-free: any thread.
+  [[nodiscard]] std::int64_t offsetUs() const;
   /// Resets the enqueue-to-wire histogram (benchmarks, after warm-up).
   void clearLatency();
 

@@ -76,6 +76,8 @@ class Publisher {
   /// Results of camera `camera` replaced before the network thread took them.
   [[nodiscard]] std::uint64_t replaced(std::size_t camera) const;
   [[nodiscard]] ClientStatus status() const { return client_->status(); }
+  /// Server time - local time (lock-free; 0 before the first sync).
+  [[nodiscard]] std::int64_t serverOffsetUs() const { return client_->offsetUs(); }
   /// The TSP client's state (all zero when it does not run).
   [[nodiscard]] tsp::ClientStatus tspStatus() const { return tsp_ ? tsp_->status() : tsp::ClientStatus{}; }
   Client& client() { return *client_; }
