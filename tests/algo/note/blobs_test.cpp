@@ -86,3 +86,47 @@ TEST_CASE("Exclusion polygons cover exactly their pixels", "[algo][note]") {
   bad.vertex_count = 2;
   CHECK_FALSE(validate(bad).has_value());
 }
+
+TEST_CASE("blobAt names the blob holding a pixel", "[algo][note]") {
+  std::vector<std::uint8_t> m(20 * 10, 0);
+  for (int x = 2; x < 6; ++x) m[3 * 20 + x] = 0xFF;   // blob of 4 px, row 3
+  for (int y = 5; y < 9; ++y) m[y * 20 + 12] = 0xFF;  // blob of 4 px, column 12
+  m[0] = 0xFF;                                         // a speck below the minimum
+  note::BlobLabeler labeler(20, 10, 8);
+  const auto stats = labeler.label(GrayView(m.data(), 20, 10), 2);
+  REQUIRE(stats.too_small == 1);
+  REQUIRE(labeler.blobs().size() == 2);
+  const std::int32_t a = labeler.blobAt(3, 3), b = labeler.blobAt(12, 7);
+  REQUIRE(a >= 0);
+  REQUIRE(b >= 0);
+  CHECK(a != b);
+  CHECK(labeler.blobs()[static_cast<std::size_t>(a)].area_px == 4);
+  CHECK(labeler.blobAt(0, 0) == -1);  // too small: not in the table
+  CHECK(labeler.blobAt(7, 3) == -1);  // clear
+  CHECK(labeler.blobAt(3, -1) == -1);
+  CHECK(labeler.blobAt(3, 10) == -1);
+}
+
+TEST_CASE("The clear-only majority filter removes specks but bridges no gap", "[algo][note]") {
+  // Two 10x10 squares 2 px apart and a lone pixel: the majority filter (radius 3) fills the gap and drops the
+  // speck; clear_only drops the speck and keeps the gap.
+  const int w = 40, h = 20;
+  std::vector<std::uint8_t> in(w * h, 0), out(w * h, 0);
+  for (int y = 5; y < 15; ++y) {
+    for (int x = 5; x < 15; ++x) in[y * w + x] = 0xFF;
+    for (int x = 17; x < 27; ++x) in[y * w + x] = 0xFF;
+  }
+  in[2 * w + 35] = 0xFF;
+  std::vector<std::uint16_t> counts(w);
+  note::majorityFilter(GrayView(in.data(), w, h), 3, counts, MutableGrayView(out.data(), w, h));
+  CHECK(out[10 * w + 15] != 0);  // the gap, filled
+  CHECK(out[2 * w + 35] == 0);
+  note::majorityFilter(GrayView(in.data(), w, h), 3, counts, MutableGrayView(out.data(), w, h), true);
+  CHECK(out[10 * w + 15] == 0);
+  CHECK(out[10 * w + 16] == 0);
+  CHECK(out[2 * w + 35] == 0);
+  CHECK(out[10 * w + 10] != 0);  // inside a square, kept
+  for (int i = 0; i < w * h; ++i) {
+    if (out[i] != 0) CHECK(in[i] != 0);  // never sets a clear pixel
+  }
+}

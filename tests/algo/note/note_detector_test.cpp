@@ -270,3 +270,62 @@ TEST_CASE("The note detector allocates nothing over 1000 frames", "[algo][note][
   CHECK(counts.allocations == 0);
   CHECK(found >= 1000);
 }
+
+TEST_CASE("Two Notes the blur welds together are split again in the unblurred mask", "[algo][note]") {
+  // Two rings 4 px apart: the majority filter (radius 3 at half resolution) fills the gap, and the welded blob
+  // fails the shape filters; the split pass finds both rings in the threshold AND blurred mask.
+  BgrImage img(640, 480);
+  fovea::test::drawRing(img, 250, 240, 60, 26, 0.6);
+  fovea::test::drawRing(img, 250 + 124, 240, 60, 26, 0.6);  // outer edges 4 px apart
+  auto cfg = config640();
+  cfg.split_min_explained = 0;
+  auto plain = note::NoteDetector::make(cfg);
+  REQUIRE(plain.has_value());
+  note::NoteResult r;
+  REQUIRE(plain->process(img.view(), r).has_value());
+  CHECK(r.count == 0);  // one welded blob, turned down
+  REQUIRE(r.blobs.components - r.blobs.too_small == 1);
+
+  cfg.split_min_explained = 0.5;
+  auto split = note::NoteDetector::make(cfg);
+  REQUIRE(split.has_value());
+  REQUIRE(split->process(img.view(), r).has_value());
+  REQUIRE(r.count == 2);
+  CHECK(r.rejected.split == 1);
+  const double x0 = std::min(r.notes[0].ellipse.cx, r.notes[1].ellipse.cx);
+  const double x1 = std::max(r.notes[0].ellipse.cx, r.notes[1].ellipse.cx);
+  CHECK(x0 == Approx(250).margin(2));
+  CHECK(x1 == Approx(374).margin(2));
+  // The verdicts: the welded blob marked split, followed by its two accepted pieces.
+  const auto verdicts = split->lastVerdicts();
+  int pieces = 0, split_blobs = 0;
+  for (const auto& v : verdicts) {
+    pieces += v.piece && v.verdict == note::Verdict::kAccepted ? 1 : 0;
+    split_blobs += v.verdict == note::Verdict::kSplit ? 1 : 0;
+  }
+  CHECK(pieces == 2);
+  CHECK(split_blobs == 1);
+}
+
+TEST_CASE("Two Notes one behind the other are turned down by the silhouette height, not placed as one", "[algo][note]") {
+  // From 0.3 m up, a Note 1 m behind another at 2.5 m overlaps it in the image: one blob of a Note's width and
+  // about twice its height. The semi-minor size check refuses it (it would be a Note placed between the two).
+  const geo::CameraIntrinsics k = camera640();
+  const geo::Pose3d T = geo::T_robot_cameraFromMount<double>(0.2, 0.0, 0.3, 0, 6.0 * std::numbers::pi / 180.0, 0);
+  auto det = note::NoteDetector::make(config640(), {k, T});
+  REQUIRE(det.has_value());
+  BgrImage one(640, 480), two(640, 480);
+  REQUIRE(fovea::test::drawNote(one, k, T, 2.5, 0.0));
+  REQUIRE(fovea::test::drawNote(two, k, T, 2.5, 0.0));
+  REQUIRE(fovea::test::drawNote(two, k, T, 3.3, 0.0));
+  note::NoteResult r;
+  REQUIRE(det->process(one.view(), r).has_value());
+  REQUIRE(r.count == 1);  // a single Note passes the same check
+  CHECK(r.notes[0].position.distance_m == Approx(2.5).epsilon(0.03));
+  REQUIRE(det->process(two.view(), r).has_value());
+  for (int i = 0; i < r.count; ++i) {
+    // Whatever is reported must be one of the two Notes, not a blend of them.
+    const double d = r.notes[i].position.distance_m;
+    CHECK((std::abs(d - 2.5) < 0.1 || std::abs(d - 3.3) < 0.12));
+  }
+}

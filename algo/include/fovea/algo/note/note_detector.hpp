@@ -186,7 +186,7 @@ struct RejectCounts {
   std::int32_t split = 0;  ///< turned-down blobs replaced by their accepted pieces (not a rejection of a Note)
 };
 
-/// Why one blob was turned down (or kAccepted), in the order the filters run.
+/// Why one blob was turned down (the first filter it failed), or kAccepted, or kSplit.
 enum class Verdict : std::uint8_t {
   kAccepted, kBorder, kArea, kFit, kAxisRatio, kTilt, kInliers, kCoverage, kFill, kRuns, kRing, kRange, kSize,
   kSplit,  ///< a blob the blur had welded from Notes: its pieces in the unblurred mask were accepted instead
@@ -242,7 +242,8 @@ class Workspace {
         hull_(static_cast<std::size_t>(config.boundary_capacity) + 9),
         near_hull_(static_cast<std::size_t>(config.boundary_capacity) + 8),
         fit_points_(static_cast<std::size_t>(config.boundary_capacity) + 8),
-        candidates_(static_cast<std::size_t>(config.blob_capacity)),
+        // Split pieces come from a second table of the same capacity: room for both.
+        candidates_(static_cast<std::size_t>(config.blob_capacity) * (config.split_min_explained > 0 ? 2 : 1)),
         verdicts_(static_cast<std::size_t>(config.blob_capacity) * (config.split_min_explained > 0 ? 2 : 1)),
         split_notes_(config.split_min_explained > 0 ? static_cast<std::size_t>(config.blob_capacity) : 0),
         split_verdicts_(config.split_min_explained > 0 ? static_cast<std::size_t>(config.blob_capacity) : 0) {
