@@ -4,6 +4,7 @@
 //    settings, the seed team's way (libapriltag defaults + cv::solvePnP per tag), OpenCV 4.6 aruco
 //    DICT_APRILTAG_36h11 + IPPE-square, and fovea's ROI mode; each with recall and corner error against truth;
 //  - on the 2024 field photos: the pipeline's algorithm against bare libapriltag and the seed's way.
+#include <malloc.h>
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -49,38 +50,6 @@ double mean(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;
   return v.empty() ? 0 : s / static_cast<double>(v.size());
-}
-
-template <class F>
-double medianMs(int runs, const std::vector<cv::Mat>& frames, F&& f) {
-  for (const auto& m : frames) f(m);  // warm-up
-  std::vector<double> per_frame;
-  for (int r = 0; r < runs; ++r) {
-    for (const auto& m : frames) {
-      const auto t0 = Clock::now();
-      f(m);
-      per_frame.push_back(msSince(t0));
-    }
-  }
-  return median(per_frame);
-}
-
-/// Mean time per frame (the ROI mode's cost is uneven: a full scan every N frames, so the mean, for every row
-/// of the simulated set); the first pass is a warm-up.
-template <class F>
-double meanMs(int runs, const std::vector<cv::Mat>& frames, F&& f) {
-  for (const auto& m : frames) f(m);
-  std::vector<double> per_frame;
-  for (int r = 0; r < runs; ++r) {
-    for (const auto& m : frames) {
-      const auto t0 = Clock::now();
-      f(m);
-      per_frame.push_back(msSince(t0));
-    }
-  }
-  double s = 0;
-  for (double x : per_frame) s += x;
-  return per_frame.empty() ? 0 : s / static_cast<double>(per_frame.size());
 }
 
 GrayView viewOf(const cv::Mat& m) { return GrayView(m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step)); }
@@ -211,25 +180,7 @@ hal::Frame frameOf(const cv::Mat& m, std::int64_t capture_us) {
   return f;
 }
 
-/// Times `process` over the frames in order (a fresh pipeline per run, so priors and ROI state start clean);
-/// accuracy from the first run.
-double timePipeline(int runs, const SimSet& set, const fw::PipelineSetup& setup, Accuracy& acc) {
-  std::vector<double> per_frame;
-  for (int r = 0; r <= runs; ++r) {  // run 0: warm-up and accuracy
-    auto p = fw::makePipeline("tags", setup);
-    if (!p) return -1;
-    for (std::size_t i = 0; i < set.frames.size(); ++i) {
-      const hal::Frame frame = frameOf(set.frames[i], set.truth.frames[i].capture_us);
-      const auto t0 = Clock::now();
-      if (!(*p)->process(frame)) return -1;
-      if (r > 0) per_frame.push_back(msSince(t0));
-      if (r == 0) acc.add(set.truth.frames[i], fromPipeline(**p));
-    }
-  }
-  return mean(per_frame);
-}
-
-void simRows(bool quick, const std::string& sim_dir) {
+void simRows(bool quick, const std::string& sim_dir, const std::vector<std::pair<std::string, std::string>>& roi_options) {
   SimSet set;
   if (!loadSimSet(sim_dir, quick ? 30 : 150, set)) {
     std::fprintf(stderr, "tags_bench: no simulated set\n");
@@ -245,19 +196,18 @@ void simRows(bool quick, const std::string& sim_dir) {
   setup.layout = &*layout;
 
   Accuracy fovea_acc, roi_acc, bare_acc, seed_acc, aruco_acc;
-  const double fovea_ms = timePipeline(runs, set, setup, fovea_acc);
   fw::PipelineSetup roi_setup = setup;
   roi_setup.options = {{"roi", "true"}};
-  const double roi_ms = timePipeline(runs, set, roi_setup, roi_acc);
+  for (const auto& o : roi_options) roi_setup.options.push_back(o);
 
   auto detector = tags::TagDetector::create({});
-  std::size_t index = 0;
-  const double bare_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+  std::size_t bare_index = 0, seed_index = 0, aruco_index = 0;
+  auto bare_fn = [&](const cv::Mat& m) {
     image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
     zarray_t* dets = apriltag_detector_detect(detector->raw(), &im);
-    if (index < set.frames.size()) bare_acc.add(set.truth.frames[index++], fromLibapriltag(dets, 0.0));
+    if (bare_index < set.frames.size()) bare_acc.add(set.truth.frames[bare_index++], fromLibapriltag(dets, 0.0));
     apriltag_detections_destroy(dets);
-  });
+  };
   // The seed: libapriltag's defaults (decimate 2, 2 bits) via a fresh detector, cv::solvePnP per tag and the
   // inversion to the camera in the tag's frame; corners as libapriltag gives them.
   apriltag_family_t* fam = tag36h11_create();
@@ -267,8 +217,7 @@ void simRows(bool quick, const std::string& sim_dir) {
   const std::vector<double> dist(k.dist.begin(), k.dist.begin() + geo::coefficientCount(k.model));
   const double h = 0.1651 / 2;
   const std::vector<cv::Point3d> object = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
-  index = 0;
-  const double seed_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+  auto seed_fn = [&](const cv::Mat& m) {
     image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
     zarray_t* dets = apriltag_detector_detect(seed_td, &im);
     for (int i = 0; i < zarray_size(dets); ++i) {
@@ -282,18 +231,15 @@ void simRows(bool quick, const std::string& sim_dir) {
       const cv::Mat camera_in_tag = -R.t() * tvec;
       (void)camera_in_tag;
     }
-    if (index < set.frames.size()) seed_acc.add(set.truth.frames[index++], fromLibapriltag(dets, 0.0));
+    if (seed_index < set.frames.size()) seed_acc.add(set.truth.frames[seed_index++], fromLibapriltag(dets, 0.0));
     apriltag_detections_destroy(dets);
-  });
-  apriltag_detector_destroy(seed_td);
-  tag36h11_destroy(fam);
+  };
   // OpenCV 4.6 aruco with its AprilTag 36h11 dictionary, sub-pixel corner refinement, IPPE-square per marker.
   const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
   const cv::Ptr<cv::aruco::DetectorParameters> params = cv::aruco::DetectorParameters::create();
   params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
   const std::vector<cv::Point3f> square = {{-float(h), float(h), 0}, {float(h), float(h), 0}, {float(h), -float(h), 0}, {-float(h), -float(h), 0}};
-  index = 0;
-  const double aruco_ms = meanMs(runs, set.frames, [&](const cv::Mat& m) {
+  auto aruco_fn = [&](const cv::Mat& m) {
     std::vector<std::vector<cv::Point2f>> corners;
     std::vector<int> ids;
     cv::aruco::detectMarkers(m, dict, corners, ids, params);
@@ -305,9 +251,55 @@ void simRows(bool quick, const std::string& sim_dir) {
       for (std::size_t c = 0; c < 4; ++c) f.corners[c] = {corners[i][c].x, corners[i][c].y};
       found.push_back(f);
     }
-    if (index < set.frames.size()) aruco_acc.add(set.truth.frames[index++], found);
-  });
+    if (aruco_index < set.frames.size()) aruco_acc.add(set.truth.frames[aruco_index++], found);
+  };
 
+
+  // Every method on every frame in one interleaved loop, so the machine's load (shared cores) hits them alike.
+  // Run 0 is the warm-up and gives the accuracy; fresh pipelines per run so priors and ROI state start clean.
+  std::vector<double> t_fovea, t_roi, t_bare, t_seed, t_aruco;
+  for (int r = 0; r <= runs; ++r) {
+    auto fovea = fw::makePipeline("tags", setup);
+    auto roi = fw::makePipeline("tags", roi_setup);
+    if (!fovea || !roi) {
+      std::fprintf(stderr, "tags_bench: pipeline: %s\n", (!fovea ? fovea.error() : roi.error()).message);
+      return;
+    }
+    for (std::size_t i = 0; i < set.frames.size(); ++i) {
+      const hal::Frame frame = frameOf(set.frames[i], set.truth.frames[i].capture_us);
+      // The order rotates from frame to frame: whichever method runs right after aruco pays for the memory
+      // aruco handed back to the system (measured: about +10 ms at 1280x720), so each method takes that slot
+      // equally often.
+      double ms[5] = {0, 0, 0, 0, 0};
+      for (std::size_t j = 0; j < 5; ++j) {
+        const std::size_t m = (i + j) % 5;
+        const auto t0 = Clock::now();
+        switch (m) {
+          case 0: (void)(*fovea)->process(frame); break;
+          case 1: (void)(*roi)->process(frame); break;
+          case 2: bare_fn(set.frames[i]); break;
+          case 3: seed_fn(set.frames[i]); break;
+          default: aruco_fn(set.frames[i]); break;
+        }
+        ms[m] = msSince(t0);
+      }
+      const double a_ms = ms[0], b_ms = ms[1], c_ms = ms[2], d_ms = ms[3], e_ms = ms[4];
+      if (r == 0) {
+        fovea_acc.add(set.truth.frames[i], fromPipeline(**fovea));
+        roi_acc.add(set.truth.frames[i], fromPipeline(**roi));
+        continue;
+      }
+      t_fovea.push_back(a_ms);
+      t_roi.push_back(b_ms);
+      t_bare.push_back(c_ms);
+      t_seed.push_back(d_ms);
+      t_aruco.push_back(e_ms);
+    }
+  }
+  apriltag_detector_destroy(seed_td);
+  tag36h11_destroy(fam);
+  const double fovea_ms = mean(t_fovea), roi_ms = mean(t_roi), bare_ms = mean(t_bare), seed_ms = mean(t_seed),
+               aruco_ms = mean(t_aruco);
   const std::string fovea_a = accuracyJson("fovea_", fovea_acc);
   std::printf("{\"name\": \"tags.sim1280.vs_bare\", \"fovea_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"overhead_pct\": %.1f, %s, %s, \"note\": \"baseline corners in libapriltag's convention (+0.5 px)\", "
@@ -318,7 +310,7 @@ void simRows(bool quick, const std::string& sim_dir) {
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
               fovea_ms, seed_ms, seed_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", seed_acc).c_str(),
               peakRssMb(), set.inputs.c_str());
-  std::printf("{\"name\": \"tags.sim1280.vs_aruco\", \"fovea_ms\": %.3f, \"baseline\": \"OpenCV %s aruco DICT_APRILTAG_36h11 (subpix) + IPPE-square\", "
+  std::printf("{\"name\": \"tags.sim1280.vs_aruco\", \"fovea_ms\": %.3f, \"baseline\": \"OpenCV %s aruco DICT_APRILTAG_36h11 (subpix, 1 thread) + IPPE-square\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
               fovea_ms, CV_VERSION, aruco_ms, aruco_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", aruco_acc).c_str(),
               peakRssMb(), set.inputs.c_str());
@@ -333,11 +325,24 @@ void simRows(bool quick, const std::string& sim_dir) {
 int main(int argc, char** argv) {
   bool quick = false;
   std::string sim_dir;
+  std::vector<std::pair<std::string, std::string>> roi_options;  // --roi-set key=value (tags.roi_* options)
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) quick = true;
     if (std::strcmp(argv[i], "--sim") == 0 && i + 1 < argc) sim_dir = argv[++i];
+    if (std::strcmp(argv[i], "--roi-set") == 0 && i + 1 < argc) {
+      const std::string kv = argv[++i];
+      const auto eq = kv.find('=');
+      if (eq != std::string::npos) roi_options.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
+    }
   }
-  simRows(quick, sim_dir);
+  // One thread for every method (libapriltag runs with 1): OpenCV's pool would otherwise run aruco on both
+  // cores and keep spinning into the next method's time.
+  cv::setNumThreads(1);
+  // Freed memory stays in the process (no trimming, no per-buffer mmap): otherwise each method pays page faults
+  // for the buffers the one before it handed back, and the order of the methods shows in their times.
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  simRows(quick, sim_dir, roi_options);
 
   const char* env = std::getenv("FOVEA_DATA");
   const std::filesystem::path data = env != nullptr ? std::filesystem::path(env) : std::filesystem::path("../shared/data");
@@ -362,21 +367,21 @@ int main(int argc, char** argv) {
   tags::FieldSolver solver(32, 1);
   tags::DetectionCounts counts;
   int fovea_tags = 0;
-  const double fovea_ms = medianMs(runs, frames, [&](const cv::Mat& m) {
+  auto fovea_fn = [&](const cv::Mat& m) {
     detector->detect(viewOf(m), &*layout, table, counts);
     tags::solveTagPoses(k, table.span(), &*layout, 0.1651, obs);
     const tags::CameraTags view{&k, geo::Pose3d(), 0, obs.span()};
     fovea_tags += solver.solve(std::span<const tags::CameraTags>(&view, 1), {}, {}).tags_used;
-  });
-  const double bare_ms = medianMs(runs, frames, [&](const cv::Mat& m) {
+  };
+  auto bare_fn = [&](const cv::Mat& m) {
     image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
     apriltag_detections_destroy(apriltag_detector_detect(detector->raw(), &im));
-  });
+  };
   const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
   std::vector<double> dist(k.dist.begin(), k.dist.begin() + geo::coefficientCount(k.model));
   const double h = 0.1651 / 2;
   const std::vector<cv::Point3d> object = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
-  const double seed_ms = medianMs(runs, frames, [&](const cv::Mat& m) {
+  auto seed_fn = [&](const cv::Mat& m) {
     image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
     zarray_t* dets = apriltag_detector_detect(detector->raw(), &im);
     for (int i = 0; i < zarray_size(dets); ++i) {
@@ -388,7 +393,22 @@ int main(int argc, char** argv) {
       cv::solvePnP(object, image, K, dist, rvec, tvec);
     }
     apriltag_detections_destroy(dets);
-  });
+  };
+  // Interleaved per frame, order rotating (as for the simulated set); medians per method, first pass warm-up.
+  std::vector<double> t_fovea, t_bare, t_seed;
+  for (int r = 0; r <= runs; ++r) {
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      for (std::size_t j = 0; j < 3; ++j) {
+        const std::size_t m = (i + j + static_cast<std::size_t>(r)) % 3;
+        const auto t0 = Clock::now();
+        if (m == 0) fovea_fn(frames[i]);
+        if (m == 1) bare_fn(frames[i]);
+        if (m == 2) seed_fn(frames[i]);
+        if (r > 0) (m == 0 ? t_fovea : m == 1 ? t_bare : t_seed).push_back(msSince(t0));
+      }
+    }
+  }
+  const double fovea_ms = median(t_fovea), bare_ms = median(t_bare), seed_ms = median(t_seed);
   const char* inputs = "pv-2024-field: 7 LifeCam 1280x720 photos, tag36h11, decimate 2, 1 thread";
   std::printf("{\"name\": \"tags.1280x720.vs_bare\", \"fovea_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"overhead_pct\": %.1f, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",

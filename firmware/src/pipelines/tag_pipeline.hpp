@@ -10,6 +10,7 @@
 #include "fovea/algo/tags/aiming.hpp"
 #include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/algo/tags/tag_detector.hpp"
+#include "fovea/algo/tags/tag_roi.hpp"
 #include "fovea/fw/pipeline.hpp"
 
 namespace fovea::fw {
@@ -20,6 +21,7 @@ struct TagPipelineConfig {
   tags::EstimatorConfig estimator{};
   bool filter_by_layout = true;        ///< ignore IDs the field layout does not have
   double prior_max_age_s = 1.0;        ///< the last field pose guides a lone tag's flip for this long
+  tags::RoiConfig roi{};               ///< region-of-interest search around tags predicted from the last pose
   std::vector<tags::AimTarget> aim_targets;
 };
 

@@ -276,3 +276,110 @@ TEST_CASE("libapriltag's allocations per frame stay flat over 10000 frames", "[f
   CHECK(min_bytes == max_bytes);
   CHECK(first_half == second_half);
 }
+
+TEST_CASE("ROI mode searches only the predicted regions, finds the same tags, and scans fully every N frames",
+          "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "4"}};
+  auto roi = fw::makeTagPipeline(scene.setup);
+  REQUIRE(roi.has_value());
+  fw::PipelineSetup full_setup = scene.setup;
+  full_setup.options = {};
+  auto full = fw::makeTagPipeline(full_setup);
+  REQUIRE(full.has_value());
+  std::vector<int> regions;
+  for (int i = 0; i < 9; ++i) {
+    const hal::Frame frame = scene.frame(i * 33'333);
+    REQUIRE((*roi)->process(frame).has_value());
+    REQUIRE((*full)->process(frame).has_value());
+    nlohmann::json a, b;
+    (*roi)->resultJson(a);
+    (*full)->resultJson(b);
+    regions.push_back(a["counts"]["regions"].get<int>());
+    REQUIRE(a["detections"].size() == b["detections"].size());
+    for (std::size_t d = 0; d < a["detections"].size(); ++d) {
+      CHECK(a["detections"][d]["id"] == b["detections"][d]["id"]);
+    }
+    REQUIRE(a["field_pose"].is_object());
+    // Full resolution in the regions (decimate 1) vs decimate 2: corners agree to a fraction of a pixel.
+    for (std::size_t d = 0; d < a["detections"].size(); ++d) {
+      for (std::size_t c = 0; c < 4; ++c) {
+        for (std::size_t xy = 0; xy < 2; ++xy) {
+          CHECK(a["detections"][d]["corners_px"][c][xy].get<double>() ==
+                Approx(b["detections"][d]["corners_px"][c][xy].get<double>()).margin(0.5));
+        }
+      }
+    }
+  }
+  // Frame 0: no pose yet, full scan; then regions (both tags merge into one box here, or two), a full scan
+  // every 4th frame.
+  CHECK(regions[0] == 0);
+  for (int i : {1, 2, 3, 5, 6, 7}) CHECK(regions[static_cast<std::size_t>(i)] >= 1);
+  CHECK(regions[4] == 0);
+  CHECK(regions[8] == 0);
+  nlohmann::json config;
+  (*roi)->configJson(config);
+  CHECK(config["roi"] == true);
+  CHECK(config["roi_full_every"] == 4);
+  scene.setup.options = {{"roi_full_every", "0"}};
+  CHECK(errorOf(scene.setup).find("roi_full_every") != std::string::npos);
+  scene.setup.options = {{"roi_decimate", "0.5"}};
+  CHECK(errorOf(scene.setup).find("roi_decimate") != std::string::npos);
+  scene.setup.options = {{"roi", "maybe"}};
+  CHECK(errorOf(scene.setup).find("tags.roi=maybe") != std::string::npos);
+}
+
+TEST_CASE("ROI mode allocates only what libapriltag does on the regions", "[fw][tags][nomalloc]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "1000"}};
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  REQUIRE((*p)->process(scene.frame(0)).has_value());
+  auto bare = tags::TagDetector::create({});
+  REQUIRE(bare.has_value());
+  tags::TagDetector::release(bare->detectRaw(scene.frame(0).planes.luma()));  // its first call sets up a worker pool
+  FixedVector<PixelRect> regions(8);
+  int failures = 0, mismatches = 0, roi_frames = 0;
+  std::uint64_t pipeline_allocs = 0, region_allocs = 0;
+  for (int i = 1; i <= 100; ++i) {
+    // The regions the pipeline will search: predicted from its last pose (its result JSON's).
+    nlohmann::json last;
+    (*p)->resultJson(last);
+    REQUIRE(last["field_pose"].is_object());
+    const auto& Tj = last["field_pose"]["T_field_robot"];
+    const geo::Pose3d T_field_robot = geo::Pose3d::fromQuaternion(
+        Tj["q"][0].get<double>(), Tj["q"][1].get<double>(), Tj["q"][2].get<double>(), Tj["q"][3].get<double>(),
+        geo::Vec3<double>(Tj["t"][0].get<double>(), Tj["t"][1].get<double>(), Tj["t"][2].get<double>()));
+    REQUIRE(tags::predictTagRegions(scene.setup.intrinsics, T_field_robot * scene.setup.T_robot_camera, scene.layout,
+                                    0.1651, 640, 360, tags::RoiConfig{}, regions));
+    const hal::Frame frame = scene.frame(i * 33'333);
+    std::uint64_t expected = 0;
+    for (const PixelRect& r : regions) {
+      test::AllocGuard guard;
+      zarray_t* raw = bare->detectRaw(frame.planes.luma().sub(r), 1.0F);
+      expected += guard.counts().allocations;
+      tags::TagDetector::release(raw);
+    }
+    bool ok = false;
+    std::uint64_t got = 0;
+    {
+      test::AllocGuard guard;
+      ok = (*p)->process(frame).has_value();
+      got = guard.counts().allocations;
+    }
+    if (!ok) ++failures;
+    nlohmann::json out;
+    (*p)->resultJson(out);
+    if (out["counts"]["regions"].get<int>() > 0) ++roi_frames;
+    if (got != expected) ++mismatches;
+    pipeline_allocs += got;
+    region_allocs += expected;
+  }
+  // More than a full decimated scan's 213: libapriltag allocates per segment and quad, and there are more of
+  // them at full resolution; it is libapriltag's count, not fovea's.
+  INFO("ROI frames: " << pipeline_allocs / 100 << " allocations per frame");
+  CHECK(failures == 0);
+  CHECK(roi_frames == 100);
+  CHECK(mismatches == 0);
+  CHECK(pipeline_allocs == region_allocs);
+}

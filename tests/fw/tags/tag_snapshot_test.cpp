@@ -209,7 +209,7 @@ TEST_CASE("snapshotJson of a frame's snapshot equals that frame's resultJson, al
   auto p = scene.pipeline();
   const std::size_t bytes = p->snapshotBytes();
   CHECK(bytes > 0);
-  CHECK(bytes == 7296);  // 32 detections, 2 aim targets (docs/TAGS.md)
+  CHECK(bytes == 7304);  // 32 detections, 2 aim targets (docs/TAGS.md)
   const cv::Mat two = scene.render({{7, scene.T_camera_tag(7)}, {8, scene.T_camera_tag(8)}});
   const cv::Mat one = scene.render({{7, frontalTag({0.3, 0.1, 2.0})}});
   const cv::Mat none = scene.render({});

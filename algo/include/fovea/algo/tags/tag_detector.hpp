@@ -5,6 +5,7 @@
 #include <apriltag/tag16h5.h>
 #include <apriltag/tag36h11.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -146,8 +147,13 @@ class TagDetector {
 
   /// libapriltag's own detection on `gray` (its pixels are read, never written or copied). Allocates inside
   /// libapriltag; the caller hands the array to collect() and then to release().
-  [[nodiscard]] zarray_t* detectRaw(GrayView gray) const {
+  [[nodiscard]] zarray_t* detectRaw(GrayView gray) const { return detectRaw(gray, config_.decimate); }
+
+  /// The same with another quad decimation for this call (ROI mode searches regions at full resolution with
+  /// the same detector, so there is one decode table). libapriltag reads quad_decimate afresh on every call.
+  [[nodiscard]] zarray_t* detectRaw(GrayView gray, float decimate) const {
     FOVEA_ASSERT(td_ != nullptr, "detector not created");
+    td_->quad_decimate = decimate;
     // image_u8_t has a non-const buffer pointer; apriltag_detector_detect only reads it (a blurred or
     // decimated image is always a new buffer).
     image_u8_t im{gray.width(), gray.height(), static_cast<std::int32_t>(gray.strideBytes()),
@@ -162,9 +168,22 @@ class TagDetector {
                FixedVector<TagDetection>& out, DetectionCounts& counts) const {
     out.clear();
     counts = {};
+    collectRegion(raw, PixelRect{0, 0, width, height}, width, height, layout, out, counts);
+  }
+
+  /// collect() for the detections of a sub-view `region` of a `width` x `height` frame, appended to `out`
+  /// (counts added to): corners move by the region's offset into frame coordinates; the edge margin applies to
+  /// the region's edges too (a tag the region cuts is as clipped as one the frame cuts), and a detection whose
+  /// ID is already in `out` (from another region) is not added twice. Never allocates.
+  void collectRegion(const zarray_t* raw, const PixelRect& region, int width, int height,
+                     const geo::FieldLayout* layout, FixedVector<TagDetection>& out, DetectionCounts& counts) const {
     const int n = zarray_size(raw);
-    counts.raw = n;
+    counts.raw += n;
     const double margin = config_.edge_margin_px;
+    const double ox = region.x, oy = region.y;
+    const double lo_x = std::max(0.0, ox) + margin, lo_y = std::max(0.0, oy) + margin;
+    const double hi_x = std::min<double>(width, ox + region.width) - 1 - margin;
+    const double hi_y = std::min<double>(height, oy + region.height) - 1 - margin;
     for (int i = 0; i < n; ++i) {
       apriltag_detection_t* det = nullptr;
       zarray_get(raw, i, &det);
@@ -182,12 +201,12 @@ class TagDetector {
       d.decision_margin = det->decision_margin;
       bool inside = true;
       for (int c = 0; c < 4; ++c) {
-        const double x = det->p[c][0] - kApriltagPixelOffsetPx;
-        const double y = det->p[c][1] - kApriltagPixelOffsetPx;
+        const double x = det->p[c][0] - kApriltagPixelOffsetPx + ox;
+        const double y = det->p[c][1] - kApriltagPixelOffsetPx + oy;
         d.corners_px[static_cast<std::size_t>(c)] = geo::Vec2<double>(x, y);
-        inside = inside && x >= margin && y >= margin && x <= width - 1 - margin && y <= height - 1 - margin;
+        inside = inside && x >= lo_x && y >= lo_y && x <= hi_x && y <= hi_y;
       }
-      d.center_px = geo::Vec2<double>(det->c[0] - kApriltagPixelOffsetPx, det->c[1] - kApriltagPixelOffsetPx);
+      d.center_px = geo::Vec2<double>(det->c[0] - kApriltagPixelOffsetPx + ox, det->c[1] - kApriltagPixelOffsetPx + oy);
       if (!inside) {
         ++counts.rejected_edge;
         continue;
@@ -196,6 +215,11 @@ class TagDetector {
         ++counts.rejected_unknown_id;
         continue;
       }
+      bool duplicate = false;
+      if (region.x != 0 || region.y != 0 || region.width != width || region.height != height) {
+        for (const TagDetection& o : out) duplicate = duplicate || (o.id == d.id && (o.center_px - d.center_px).norm() < 2.0);
+      }
+      if (duplicate) continue;
       if (!out.push_back(d)) ++counts.dropped_capacity;
     }
     counts.kept = static_cast<int>(out.size());

@@ -1,0 +1,125 @@
+// Region-of-interest tag search: the image boxes where the layout's tags should be, predicted from the last
+// field pose, so the detector can search them at full resolution instead of scanning the whole (decimated) frame.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/core/fixed_vector.hpp"
+#include "fovea/algo/core/image_view.hpp"
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/algo/geometry/field_layout.hpp"
+#include "fovea/algo/tags/ippe_square.hpp"
+
+namespace fovea::tags {
+
+/// ROI mode settings (`--set tags.roi=true`, `tags.roi_*`).
+struct RoiConfig {
+  bool enabled = false;
+  int full_every = 10;        ///< a full decimated scan every this many frames (1: every frame, ROI mode off)
+  double margin = 0.6;        ///< each predicted box grows by this fraction of its larger side on every side
+  int min_margin_px = 24;     ///< and by at least this many pixels (motion between frames)
+  float decimate = 1.0F;      ///< libapriltag's quad decimation inside the regions (1: full resolution)
+  int max_regions = 8;        ///< regions searched per frame; more predicted tags than this: a full scan
+
+  friend bool operator==(const RoiConfig&, const RoiConfig&) = default;
+};
+
+[[nodiscard]] inline Status validate(const RoiConfig& c) {
+  if (c.full_every < 1 || c.full_every > 1000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_full_every must be 1..1000", "%d", c.full_every));
+  }
+  if (!(c.margin >= 0 && c.margin <= 10)) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_margin must be 0..10", "%g", c.margin));
+  }
+  if (c.min_margin_px < 0 || c.min_margin_px > 1000) {
+    return std::unexpected(
+        makeError(Errc::kInvalidConfig, "tags.roi_min_margin_px must be 0..1000", "%d", c.min_margin_px));
+  }
+  if (!(c.decimate >= 1.0F) || !std::isfinite(c.decimate)) {
+    return std::unexpected(
+        makeError(Errc::kInvalidConfig, "tags.roi_decimate must be >= 1", "%g", static_cast<double>(c.decimate)));
+  }
+  if (c.max_regions < 1 || c.max_regions > 64) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_max_regions must be 1..64", "%d", c.max_regions));
+  }
+  return {};
+}
+
+/// True when two boxes overlap or touch.
+[[nodiscard]] constexpr bool touches(const PixelRect& a, const PixelRect& b) {
+  return a.x <= b.x + b.width && b.x <= a.x + a.width && a.y <= b.y + b.height && b.y <= a.y + a.height;
+}
+
+[[nodiscard]] constexpr PixelRect unite(const PixelRect& a, const PixelRect& b) {
+  const int x0 = std::min(a.x, b.x), y0 = std::min(a.y, b.y);
+  const int x1 = std::max(a.x + a.width, b.x + b.width), y1 = std::max(a.y + a.height, b.y + b.height);
+  return {x0, y0, x1 - x0, y1 - y0};
+}
+
+/// The boxes of a `width` x `height` frame where the layout's tags project from `T_field_camera` (OpenCV camera
+/// frame): each facing tag in front of the camera with a corner in the image, its corners' bounding box grown by
+/// the margins, clamped to the frame; overlapping boxes merged (so no tag is searched, or found, twice); tags
+/// with a corner well outside the field of view skipped. Returns false when more than `out`'s capacity (or
+/// `config.max_regions`) would be needed, or the regions cover more than a quarter of the frame: the caller
+/// scans the whole frame. Allocation-free.
+inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d& T_field_camera,
+                              const geo::FieldLayout& layout, double tag_size_m, int width, int height,
+                              const RoiConfig& config, FixedVector<PixelRect>& out) {
+  out.clear();
+  const geo::Pose3d T_camera_field = T_field_camera.inverse();
+  // Corners well outside the field of view are skipped before projecting: the distortion polynomial folds
+  // back out there and would put them anywhere in the image.
+  const double max_xn = 1.5 * std::max(k.cx, width - 1 - k.cx) / k.fx;
+  const double max_yn = 1.5 * std::max(k.cy, height - 1 - k.cy) / k.fy;
+  std::int64_t area_px = 0;
+  for (const geo::FieldTag& tag : layout.tags) {
+    // Facing the camera: the tag's +X (out of its face) points toward the camera's side.
+    const geo::Vec3<double> to_camera = T_field_camera.t - tag.T_field_tag.t;
+    if (tag.T_field_tag.R.col(0).dot(to_camera) <= 0) continue;
+    double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    bool behind = false;
+    for (int i = 0; i < 4; ++i) {
+      const geo::Vec3<double> p = T_camera_field * (tag.T_field_tag * tagCorner(i, tag_size_m));
+      if (p.z() < 0.05 || std::abs(p.x() / p.z()) > max_xn || std::abs(p.y() / p.z()) > max_yn) {
+        behind = true;
+        break;
+      }
+      const geo::Vec2<double> px = geo::project<double>(k, p);
+      x0 = std::min(x0, px.x());
+      y0 = std::min(y0, px.y());
+      x1 = std::max(x1, px.x());
+      y1 = std::max(y1, px.y());
+    }
+    if (behind || !std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) continue;
+    const double grow = std::max(config.margin * std::max(x1 - x0, y1 - y0), static_cast<double>(config.min_margin_px));
+    const int bx0 = static_cast<int>(std::floor(std::max(0.0, x0 - grow)));
+    const int by0 = static_cast<int>(std::floor(std::max(0.0, y0 - grow)));
+    const int bx1 = static_cast<int>(std::ceil(std::min(static_cast<double>(width), x1 + grow + 1)));
+    const int by1 = static_cast<int>(std::ceil(std::min(static_cast<double>(height), y1 + grow + 1)));
+    if (bx1 - bx0 < 8 || by1 - by0 < 8) continue;  // outside the frame (or a sliver of it)
+    PixelRect box{bx0, by0, bx1 - bx0, by1 - by0};
+    // Merge with every box it touches, repeatedly (a merged box may reach further ones).
+    bool merged = true;
+    while (merged) {
+      merged = false;
+      for (std::size_t j = 0; j < out.size(); ++j) {
+        if (touches(box, out[j])) {
+          box = unite(box, out[j]);
+          out[j] = out.back();
+          out.pop_back();
+          merged = true;
+          break;
+        }
+      }
+    }
+    if (static_cast<int>(out.size()) >= config.max_regions || !out.push_back(box)) return false;
+  }
+  // Full resolution over more than a quarter of the frame costs more than a decimated full scan.
+  for (const PixelRect& r : out) area_px += static_cast<std::int64_t>(r.width) * r.height;
+  return 4 * area_px <= static_cast<std::int64_t>(width) * height;
+}
+
+}  // namespace fovea::tags
