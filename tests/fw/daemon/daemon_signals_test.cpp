@@ -9,41 +9,15 @@
 #include <fstream>
 #include <thread>
 
+#include "daemon_fixtures.hpp"
 #include "fake_camera.hpp"
 #include "fovea/fw/daemon/daemon.hpp"
 #include "fovea/fw/daemon/signals.hpp"
 
 namespace fs = std::filesystem;
 
-namespace {
-
-fovea::fw::Board boardWith(const char* name, std::initializer_list<const char*> cameras) {
-  fovea::fw::Board board;
-  board.name = name;
-  board.origin = std::string("builtin:") + name;
-  board.layout = "builtin:2024-crescendo";
-  for (const char* cam_name : cameras) {
-    fovea::fw::BoardCamera cam;
-    cam.name = cam_name;
-    cam.backend = "sim";
-    cam.width_px = 64;
-    cam.height_px = 48;
-    cam.fps = 100;
-    cam.hfov_deg = 70;
-    cam.pipelines = {"tags"};
-    board.cameras.push_back(cam);
-  }
-  return board;
-}
-
-std::size_t countLines(const fs::path& p) {
-  std::ifstream in(p);
-  std::size_t n = 0;
-  for (std::string line; std::getline(in, line);) ++n;
-  return n;
-}
-
-}  // namespace
+using fovea::test::countLines;
+using fovea::test::smallBoard;
 
 TEST_CASE("SIGHUP reloads or keeps the board, SIGTERM stops and flushes within 1 s", "[fw][daemon][signals]") {
   // Blocked before any daemon thread exists, so every thread inherits the mask (as in fovea run).
@@ -64,7 +38,7 @@ TEST_CASE("SIGHUP reloads or keeps the board, SIGTERM stops and flushes within 1
       -> fovea::Expected<std::unique_ptr<fovea::fw::FramePipeline>> {
     return std::make_unique<fovea::test::CountingPipeline>(std::string(name));
   };
-  auto daemon = fovea::fw::Daemon::create(boardWith("first", {"a"}), options, cameras, pipelines);
+  auto daemon = fovea::fw::Daemon::create(smallBoard("first", {"a"}), options, cameras, pipelines);
   REQUIRE(daemon.has_value());
   REQUIRE((*daemon)->start().has_value());
 
@@ -74,7 +48,7 @@ TEST_CASE("SIGHUP reloads or keeps the board, SIGTERM stops and flushes within 1
     if (reload_calls == 1) {
       return std::unexpected(fovea::makeError(fovea::Errc::kBadInput, "missing field", "board.json: $.cameras"));
     }
-    return boardWith("second", {"a", "b"});
+    return smallBoard("second", {"a", "b"});
   };
   std::chrono::steady_clock::time_point term_sent;
   std::thread sender([&] {

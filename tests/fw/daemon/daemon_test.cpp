@@ -7,37 +7,16 @@
 #include <fstream>
 #include <unistd.h>
 
+#include "daemon_fixtures.hpp"
 #include "fake_camera.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-fovea::fw::Board threeCameraBoard() {
-  fovea::fw::Board board;
-  board.name = "fault-test";
-  board.origin = "builtin:fault-test";
-  board.layout = "builtin:2024-crescendo";
-  for (const char* name : {"steady", "unplugged", "stuck"}) {
-    fovea::fw::BoardCamera cam;
-    cam.name = name;
-    cam.backend = "sim";
-    cam.width_px = 64;
-    cam.height_px = 48;
-    cam.fps = 100;
-    cam.hfov_deg = 70;
-    cam.pipelines = {"tags"};
-    board.cameras.push_back(cam);
-  }
-  return board;
-}
+fovea::fw::Board threeCameraBoard() { return fovea::test::smallBoard("fault-test", {"steady", "unplugged", "stuck"}); }
 
-std::size_t lines(const fs::path& p) {
-  std::ifstream in(p);
-  std::size_t n = 0;
-  for (std::string line; std::getline(in, line);) ++n;
-  return n;
-}
+using fovea::test::countLines;
 
 }  // namespace
 
@@ -95,8 +74,8 @@ TEST_CASE("The daemon keeps every other camera running through an unplug and a s
 
   // Every frame reached the logs (the queue is drained at stop), unless the queue dropped it: then it says so.
   const std::uint64_t dropped = health[0].queue_drops + health[1].queue_drops + health[2].queue_drops;
-  CHECK(lines(logs / "results.jsonl") + dropped == 900);
-  CHECK(lines(logs / "poses.csv") + dropped == 901);  // with its header line
+  CHECK(countLines(logs / "results.jsonl") + dropped == 900);
+  CHECK(countLines(logs / "poses.csv") + dropped == 901);  // with its header line
   std::ifstream csv(logs / "poses.csv");
   std::string header;
   std::getline(csv, header);
