@@ -258,17 +258,26 @@ TEST_CASE("The note detector allocates nothing over 1000 frames", "[algo][note][
   fovea::test::drawRing(b, 55, 35, 28, 13, 0.6);
   for (int y = 3; y < 20; y += 3)
     for (int x = 3; x < 20; x += 3) b.at(x, y) = fovea::test::kNoteOrange;
+  // A third frame whose blob fails the filters, so the split pass (a second labelling) runs too.
+  BgrImage welded(96, 64);
+  fovea::test::drawRing(welded, 30, 30, 22, 12, 0.6);
+  fovea::test::drawRing(welded, 30 + 46, 30, 22, 12, 0.6);
+  for (int y = 10; y < 50; ++y) welded.at(52, y) = fovea::test::kNoteOrange;
   note::NoteResult r;
   REQUIRE(det->process(a.view(), r).has_value());  // warm-up
-  int found = 0;
+  REQUIRE(det->process(welded.view(), r).has_value());
+  int found = 0, split_passes = 0;
   fovea::test::AllocGuard guard;
   for (int i = 0; i < 1000; ++i) {
-    if (!det->process((i % 2 == 0 ? a : b).view(), r).has_value()) break;
+    const BgrImage& img = i % 3 == 0 ? a : (i % 3 == 1 ? b : welded);
+    if (!det->process(img.view(), r).has_value()) break;
     found += r.count;
+    split_passes += r.split_blobs.runs > 0 ? 1 : 0;
   }
   const auto counts = guard.counts();
   CHECK(counts.allocations == 0);
-  CHECK(found >= 1000);
+  CHECK(found >= 666);
+  CHECK(split_passes >= 333);
 }
 
 TEST_CASE("Two Notes the blur welds together are split again in the unblurred mask", "[algo][note]") {
