@@ -165,7 +165,9 @@ class TagPipeline final : public FramePipeline {
       }
       regions_searched_ = static_cast<int>(regions_.size());
       ++frames_since_full_;
-      if (detections_.empty()) regions_searched_ = 0;  // lost them: scan the whole frame now
+      // Fewer tags than the frame before (one left its region, or the prediction is off): scan the whole
+      // frame now rather than wait for the next full scan.
+      if (detections_.size() < last_detection_count_) regions_searched_ = 0;
     }
     if (regions_searched_ == 0) {
       zarray_t* raw = detector_.detectRaw(*gray);
@@ -173,6 +175,7 @@ class TagPipeline final : public FramePipeline {
       tags::TagDetector::release(raw);
       frames_since_full_ = 0;
     }
+    last_detection_count_ = detections_.size();
     if (!calibrated_) return {};
     tags::solveTagPoses(intrinsics_, detections_.span(), layout_, config_.estimator.tag_size_m, observations_);
     if (layout_ != nullptr) {
@@ -529,6 +532,7 @@ class TagPipeline final : public FramePipeline {
   FixedVector<PixelRect> regions_;
   int frames_since_full_ = 0;  // frames searched by regions since the last full scan
   int regions_searched_ = 0;   // this frame's: 0 for a full scan
+  std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};
   tags::FieldPose field_{};
