@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
 #include <memory>
 #include <numbers>
 #include <opencv2/imgcodecs.hpp>
@@ -15,6 +18,8 @@
 #include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/algo/tags/tag_detector.hpp"
 #include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/recording.hpp"
+#include "fovea/hal/recording_truth.hpp"
 #include "fovea/hal/sim/renderer.hpp"
 #include "fovea/hal/sim/robot_path.hpp"
 #include "fovea/hal/sim/scene.hpp"
@@ -235,5 +240,77 @@ TEST_CASE("Simulated three-camera solve is at least as accurate as the best sing
   INFO("median robot position error: multi-camera " << median(multi_m) * 100 << " cm; single "
                                                     << median(single_m[0]) * 100 << ", " << median(single_m[1]) * 100
                                                     << ", " << median(single_m[2]) * 100 << " cm");
+  CHECK(median(multi_m) <= best_single);
+}
+
+TEST_CASE("Recorded multi-camera drive-by: the joint solve against each camera alone", "[.][fw][tags][sim][multicam]") {
+  // Recordings of the same path and timing from several cameras (`fovea sim ... --mount ...`, docs/TAGS.md),
+  // named in FOVEA_TAGS_SIM_MULTI as DIR1,DIR2,...; skipped without it.
+  const char* env = std::getenv("FOVEA_TAGS_SIM_MULTI");
+  if (env == nullptr) {
+    WARN("FOVEA_TAGS_SIM_MULTI not set: skipped");
+    return;
+  }
+  std::vector<std::string> dirs;
+  for (std::string rest = env; !rest.empty();) {
+    const auto comma = rest.find(',');
+    dirs.push_back(rest.substr(0, comma));
+    rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
+  }
+  std::vector<hal::Truth> truths;
+  std::vector<hal::RecordingCamera> cams;
+  for (const auto& d : dirs) {
+    auto t = hal::readTruth(d + "/truth.json");
+    auto c = hal::readCameraJson(d + "/camera.json");
+    REQUIRE(t.has_value());
+    REQUIRE(c.has_value());
+    truths.push_back(std::move(*t));
+    cams.push_back(std::move(*c));
+  }
+  auto layout = hal::builtinFieldLayout("2024-crescendo");
+  REQUIRE(layout.has_value());
+  auto detector = tags::TagDetector::create({});
+  REQUIRE(detector.has_value());
+  const std::size_t n = dirs.size();
+  tags::FieldSolver single(32, 1), multi(32 * static_cast<int>(n), static_cast<int>(n));
+  const tags::EstimatorConfig config;
+  std::vector<std::vector<double>> single_m(n);
+  std::vector<double> multi_m, best_single_same_frame;
+  for (std::size_t i = 0; i < truths[0].frames.size(); ++i) {
+    std::vector<CameraFrame> f(n);
+    std::vector<tags::CameraTags> views;
+    double best_here = INFINITY;
+    for (std::size_t c = 0; c < n; ++c) {
+      REQUIRE(truths[c].frames.size() == truths[0].frames.size());
+      const hal::FrameTruth& t = truths[c].frames[i];
+      const cv::Mat gray = cv::imread(dirs[c] + "/" + t.file, cv::IMREAD_GRAYSCALE);
+      REQUIRE_FALSE(gray.empty());
+      tags::DetectionCounts counts;
+      detector->detect(viewOf(gray), &*layout, f[c].detections, counts);
+      tags::solveTagPoses(cams[c].intrinsics, f[c].detections.span(), &*layout, config.tag_size_m, f[c].observations);
+      const tags::CameraTags view{&cams[c].intrinsics, cams[c].T_robot_camera, t.capture_us, f[c].observations.span()};
+      const tags::FieldPose pose = single.solve(std::span<const tags::CameraTags>(&view, 1), config, {});
+      if (pose.valid && pose.tags_used >= 2) {
+        const double e = (pose.T_field_robot.t - t.T_field_robot.t).norm();
+        single_m[c].push_back(e);
+        best_here = std::min(best_here, e);
+      }
+      views.push_back(view);
+    }
+    const tags::FieldPose pose = multi.solve(views, config, {}, 5000);
+    if (pose.valid && pose.tags_used >= 2) {
+      multi_m.push_back((pose.T_field_robot.t - truths[0].frames[i].T_field_robot.t).norm());
+      if (std::isfinite(best_here)) best_single_same_frame.push_back(best_here);
+    }
+  }
+  double best_single = INFINITY;
+  std::printf("multi-camera drive-by, %zu frames: joint solve median %.3f cm over %zu frames;", truths[0].frames.size(),
+              100 * median(multi_m), multi_m.size());
+  for (std::size_t c = 0; c < n; ++c) {
+    if (single_m[c].empty()) continue;
+    std::printf(" %s %.3f cm (%zu frames);", dirs[c].c_str(), 100 * median(single_m[c]), single_m[c].size());
+    best_single = std::min(best_single, median(single_m[c]));
+  }
+  std::printf(" per-frame best single camera median %.3f cm\n", 100 * median(best_single_same_frame));
   CHECK(median(multi_m) <= best_single);
 }
