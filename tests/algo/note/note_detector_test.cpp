@@ -32,8 +32,9 @@ note::Config config640() {
 }  // namespace
 
 TEST_CASE("Notes drawn on the floor are found and placed by the calibrated ray within 3 percent", "[algo][note]") {
-  // The synthetic torus check of issue 5 (the simulator's note grid is tests/fw/note/note_sim_test.cpp): Notes 0.8 m to 4 m ahead at
-  // several bearings, one per frame, projected from the known mount; method (b) must land within 3 % of distance.
+  // The synthetic torus check of issue 5 (the simulator's note grid is in tests/fw/note/note_sim_test.cpp):
+  // Notes 0.8 m to 4 m ahead at several bearings, one per frame, projected from the known mount; method (b) must
+  // land within 3 % of distance.
   const auto k = camera640();
   const auto T = mount640();
   auto det = note::NoteDetector::make(config640(), {k, T});

@@ -4,8 +4,8 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <memory>
-#include <numbers>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <vector>
 
 #include "fovea/algo/geometry/conventions.hpp"
@@ -25,7 +25,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 struct Tally {
   int expected = 0, matched = 0, false_positives = 0;
   int frames = 0, frames_with_false_positive = 0;
-  int frames_with_rejected = 0;  // frames where some orange-ish blob was turned down (distractors in view)
+  int frames_with_rejected = 0;   // frames where some orange-ish blob was turned down (distractors in view)
   std::vector<double> error_pct;  // method (b), of the truth distance
 };
 
@@ -63,7 +63,8 @@ void runMount(const char* preset, bool distractors, const geo::Pose3d& T_robot_c
     const double t = (i + 0.5) / frames;
     const geo::Pose3d T_field_robot = path->sample(t);
     hal::sim::FrameRequest request;
-    request.T_field_camera = request.T_field_camera_open = request.T_field_camera_close = T_field_robot * T_robot_camera;
+    request.T_field_camera = request.T_field_camera_open = request.T_field_camera_close =
+        T_field_robot * T_robot_camera;
     request.noise_seed = static_cast<std::uint64_t>(i) + 1;
     REQUIRE((*renderer)->render(request, buffers, MutableBgrView(pixels.data(), k.width_px, k.height_px)).has_value());
     const hal::FrameTruth truth = (*renderer)->truth(T_field_robot, T_robot_camera, *layout);
@@ -73,7 +74,8 @@ void runMount(const char* preset, bool distractors, const geo::Pose3d& T_robot_c
     frame.planes.width_px = k.width_px;
     frame.planes.height_px = k.height_px;
     frame.planes.plane_count = 1;
-    frame.planes.planes[0] = GrayView(reinterpret_cast<const std::uint8_t*>(pixels.data()), 3 * k.width_px, k.height_px);
+    frame.planes.planes[0] =
+        GrayView(reinterpret_cast<const std::uint8_t*>(pixels.data()), 3 * k.width_px, k.height_px);
     REQUIRE((*pipeline)->process(frame).has_value());
     nlohmann::json result;
     (*pipeline)->resultJson(result);
@@ -131,10 +133,10 @@ TEST_CASE("Simulated note grid: recall at least 99 percent within 4 m, median fl
   std::sort(tally.error_pct.begin(), tally.error_pct.end());
   const double median = tally.error_pct.empty() ? 100.0 : tally.error_pct[tally.error_pct.size() / 2];
   WARN("note grid, 3 mounts x 3 frames: expected " << tally.expected << ", matched " << tally.matched
-                                                     << ", false positives " << tally.false_positives
-                                                     << ", median error (b) " << median << " % of distance");
-  INFO("expected " << tally.expected << ", matched " << tally.matched << ", false positives "
-                   << tally.false_positives << ", median error " << median << " % of distance");
+                                                   << ", false positives " << tally.false_positives
+                                                   << ", median error (b) " << median << " % of distance");
+  INFO("expected " << tally.expected << ", matched " << tally.matched << ", false positives " << tally.false_positives
+                   << ", median error " << median << " % of distance");
   CHECK(static_cast<double>(tally.matched) >= 0.99 * tally.expected);
   CHECK(median <= 3.0);
   CHECK(tally.false_positives == 0);

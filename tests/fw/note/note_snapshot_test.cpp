@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstddef>
 #include <memory>
-#include <numbers>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "algo/note/render.hpp"
 #include "fovea/algo/geometry/conventions.hpp"
@@ -37,7 +37,8 @@ hal::Frame bgrFrame(const test::BgrImage& img) {
 
 // Slot memory as the daemon gives it: snapshotBytes() bytes aligned to max_align_t.
 struct Slot {
-  explicit Slot(std::size_t bytes) : storage(std::make_unique<std::max_align_t[]>(bytes / sizeof(std::max_align_t) + 1)) {}
+  explicit Slot(std::size_t bytes)
+      : storage(std::make_unique<std::max_align_t[]>(bytes / sizeof(std::max_align_t) + 1)) {}
   std::unique_ptr<std::max_align_t[]> storage;
   [[nodiscard]] void* data() const { return storage.get(); }
 };
@@ -90,7 +91,7 @@ TEST_CASE("Published notes are the placed notes in the robot frame, best first",
   REQUIRE(j["notes"].size() == 3);
 
   fw::nt4::CameraSnapshot s;
-  s.sequence = 42;       // the daemon's fields stay as they are
+  s.sequence = 42;  // the daemon's fields stay as they are
   s.tag_count = 2;
   s.notes[5].x_m = 9.0;  // stale entries from an earlier frame are cleared
   (*p)->fillPublished(s);
