@@ -1,5 +1,6 @@
 // The running daemon under signals, as systemd drives it: SIGHUP with a broken board keeps the old one and
 // reports it, SIGHUP with a good board swaps to it, SIGTERM stops cameras and flushes logs within 1 s.
+#include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -50,15 +51,19 @@ TEST_CASE("SIGHUP reloads or keeps the board, SIGTERM stops and flushes within 1
     }
     return smallBoard("second", {"a", "b"});
   };
+  // Signals go to this thread (the one waiting on the signalfd), not the process: threads that other test cases
+  // of this binary left running (OpenCV's pool, say) do not block them, and a process-directed SIGHUP could
+  // land there and end the process.
+  const pthread_t waiter = pthread_self();
   std::chrono::steady_clock::time_point term_sent;
   std::thread sender([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    kill(getpid(), SIGHUP);  // a broken board: refused, the first keeps running
+    pthread_kill(waiter, SIGHUP);  // a broken board: refused, the first keeps running
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    kill(getpid(), SIGHUP);  // a good one: swapped in
+    pthread_kill(waiter, SIGHUP);  // a good one: swapped in
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
     term_sent = std::chrono::steady_clock::now();
-    kill(getpid(), SIGTERM);
+    pthread_kill(waiter, SIGTERM);
   });
   const int code = (*daemon)->run(&*signals, reload);
   const auto returned = std::chrono::steady_clock::now();

@@ -1,6 +1,7 @@
 // Tests for SignalWatch (SIGHUP -> reload, SIGTERM -> stop) and the systemd notification datagram.
 #include "fovea/fw/daemon/signals.hpp"
 
+#include <pthread.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -14,9 +15,9 @@ TEST_CASE("SignalWatch turns SIGHUP into reload and SIGTERM into stop", "[fw][da
   auto watch = fovea::fw::SignalWatch::create();
   REQUIRE(watch.has_value());
   CHECK(watch->wait(0) == fovea::fw::SignalEvent::kNone);
-  REQUIRE(kill(getpid(), SIGHUP) == 0);
+  REQUIRE(pthread_kill(pthread_self(), SIGHUP) == 0);  // to this thread: see daemon_signals_test.cpp
   CHECK(watch->wait(1000) == fovea::fw::SignalEvent::kReload);
-  REQUIRE(kill(getpid(), SIGTERM) == 0);
+  REQUIRE(pthread_kill(pthread_self(), SIGTERM) == 0);
   CHECK(watch->wait(1000) == fovea::fw::SignalEvent::kStop);
   CHECK(watch->wait(10) == fovea::fw::SignalEvent::kNone);
 }
