@@ -117,6 +117,36 @@ Expected<BoardCamera> parseCamera(const Where& where) {
     }
     cam.pipelines.push_back(p.node().get<std::string>());
   }
+  if (where.has("options")) {
+    auto options = where.object("options");
+    if (!options) return std::unexpected(options.error());
+    for (const auto& [name, value] : options->node().items()) {
+      const auto dot = name.find('.');
+      const std::string pipeline = dot == std::string::npos ? "" : name.substr(0, dot);
+      if (dot == std::string::npos || dot + 1 == name.size() ||
+          std::find(cam.pipelines.begin(), cam.pipelines.end(), pipeline) == cam.pipelines.end()) {
+        return std::unexpected(options->errorAt(name, "an option is <pipeline>.<key> for a pipeline this camera runs"));
+      }
+      const std::string key = name.substr(dot + 1);
+      if (value.is_string()) {
+        cam.options.push_back({pipeline, key, value.get<std::string>()});
+      } else if (value.is_boolean() || value.is_number()) {
+        cam.options.push_back({pipeline, key, value.dump()});
+      } else if (value.is_array() && !value.empty() &&
+                 std::all_of(value.begin(), value.end(), [](const auto& v) { return v.is_number(); })) {
+        std::string text;  // [3, 90, 111] -> "3,90,111"
+        for (const auto& v : value) text += (text.empty() ? "" : ",") + v.dump();
+        cam.options.push_back({pipeline, key, text});
+      } else if (value.is_array() && !value.empty() &&
+                 std::all_of(value.begin(), value.end(), [](const auto& v) { return v.is_string(); })) {
+        // A repeated option, in order: "note.exclude_rect": ["0,640,1280,80", "0,0,100,100"].
+        for (const auto& v : value) cam.options.push_back({pipeline, key, v.get<std::string>()});
+      } else {
+        return std::unexpected(options->errorAt(
+            name, "option values are strings, numbers, booleans, arrays of numbers or arrays of strings"));
+      }
+    }
+  }
   auto sets = nt4::parseTopicSets(where);
   if (!sets) return std::unexpected(sets.error());
   cam.nt4 = std::move(*sets);
@@ -201,6 +231,14 @@ Expected<Board> parseBoard(const hal::json::Json& document, std::string_view ori
   if (!nt4) return std::unexpected(nt4.error());
   board.nt4 = std::move(*nt4);
   return board;
+}
+
+std::vector<std::pair<std::string, std::string>> BoardCamera::optionsFor(std::string_view pipeline) const {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& o : options) {
+    if (o.pipeline == pipeline) out.emplace_back(o.key, o.value);
+  }
+  return out;
 }
 
 std::string resolveBoardPath(const Board& board, const std::string& path) {

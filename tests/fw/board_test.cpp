@@ -136,3 +136,36 @@ TEST_CASE("A camera's nt4 topic sets are read from the board", "[fw][board][nt4]
   CHECK(errorOf(R"({"name":"x","cameras":[)" + cam + "]}") ==
         "unknown topic set (fovea, seed, limelight, photonvision) | test.json: $.cameras[0].nt4.sets[0]");
 }
+
+TEST_CASE("Per-camera pipeline options are read as text in file order", "[fw][board]") {
+  std::string cam = kCamera;
+  cam.insert(cam.size() - 1, R"(,"options":{"tags.roi":true,"tags.roi_full_every":10,"tags.decimate":1.5,"tags.note":["x","y"]})");
+  auto doc = fovea::hal::json::parse(R"({"name":"bot","cameras":[)" + cam + "]}", "test.json");
+  REQUIRE(doc.has_value());
+  auto board = fovea::fw::parseBoard(*doc, "test.json");
+  REQUIRE(board.has_value());
+  // Keys apply in name order (JSON objects are unordered); a repeated option is an array of strings, in order.
+  using Option = std::pair<std::string, std::string>;
+  const auto tags = board->cameras[0].optionsFor("tags");
+  REQUIRE(tags.size() == 5);
+  CHECK(tags[0] == Option{"decimate", "1.5"});
+  CHECK(tags[1] == Option{"note", "x"});
+  CHECK(tags[2] == Option{"note", "y"});
+  CHECK(tags[3] == Option{"roi", "true"});
+  CHECK(tags[4] == Option{"roi_full_every", "10"});
+  CHECK(board->cameras[0].optionsFor("note").empty());
+
+  auto withOptions = [](const std::string& options) {
+    std::string c = kCamera;
+    c.insert(c.size() - 1, R"(,"options":)" + options);
+    return errorOf(R"({"name":"x","cameras":[)" + c + "]}");
+  };
+  CHECK(withOptions(R"({"note.hsv_low":[3,90,111]})") ==
+        "an option is <pipeline>.<key> for a pipeline this camera runs | test.json: $.cameras[0].options.note.hsv_low");
+  CHECK(withOptions(R"({"roi":true})") ==
+        "an option is <pipeline>.<key> for a pipeline this camera runs | test.json: $.cameras[0].options.roi");
+  CHECK(withOptions(R"({"tags.x":{"a":1}})") ==
+        "option values are strings, numbers, booleans, arrays of numbers or arrays of strings | "
+        "test.json: $.cameras[0].options.tags.x");
+  CHECK(withOptions(R"([1])") == "expected an object | test.json: $.cameras[0].options (found an array)");
+}

@@ -176,6 +176,7 @@ Status Daemon::build() {
     std::vector<std::unique_ptr<FramePipeline>> pipelines;
     std::size_t slot_bytes = alignUp(sizeof(FrameRecord));
     for (const auto& name : cfg.pipelines) {
+      setup.options = cfg.optionsFor(name);
       auto pipeline = pipeline_maker_(name, setup);
       if (!pipeline) {
         Error e = pipeline.error();

@@ -135,6 +135,14 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
     requested = {"tags", "note"};
   }
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> options;
+  // The board camera's options first, so --set overrides them (options apply in order).
+  if (board_camera != nullptr) {
+    for (const auto& o : board_camera->options) {
+      if (std::find(requested.begin(), requested.end(), canonicalPipeline(o.pipeline)) != requested.end()) {
+        options[canonicalPipeline(o.pipeline)].emplace_back(o.key, o.value);
+      }
+    }
+  }
   for (const auto& set : request.sets) {
     const auto dot = set.find('.');
     const auto eq = set.find('=');

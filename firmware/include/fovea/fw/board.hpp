@@ -34,6 +34,14 @@ struct BoardCamera {
   int buffers = 4;                    ///< driver buffers: one filling, one processing, two spare
   std::vector<std::pair<std::string, long long>> controls;  ///< applied in order after the format is set
   std::string source;  ///< replay: the recording or image folder to play (relative to the board file)
+  /// Pipeline options, `"options": {"tags.roi": true, "note.hsv_low": [3, 90, 111]}`: (pipeline, key, value as
+  /// text) in file order, applied on top of the pipeline's defaults (and before `--set`). docs/BOARDS.md.
+  struct PipelineOption {
+    std::string pipeline, key, value;
+  };
+  std::vector<PipelineOption> options;
+  /// The options of one pipeline as PipelineSetup wants them (key, value).
+  [[nodiscard]] std::vector<std::pair<std::string, std::string>> optionsFor(std::string_view pipeline) const;
   nt4::TopicSets nt4;  ///< which NT4 topic sets this camera publishes (`"nt4": {"sets": [...]}`; default fovea's)
 };
 
