@@ -12,6 +12,10 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   # warning goes for GCC < 13; Debug builds see no difference (the analysis needs optimisation), and ASan/UBSan
   # plus valgrind runs cover real uninitialised reads.
   target_compile_options(fovea_warnings INTERFACE -Wno-maybe-uninitialized)
+  # The same family at -O3 (cross builds): -Warray-bounds on code that is guarded (blobAt's row check,
+  # Boost.Beast's inflate tables inlined from a system header) after constant propagation of an unreachable
+  # branch (GCC bugs 104475, 105762). Off for GCC < 13; the ASan build checks real bounds at run time.
+  target_compile_options(fovea_warnings INTERFACE -Wno-array-bounds -Wno-stringop-overflow -Wno-stringop-overread)
 endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^arm" AND NOT CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
   # GCC notes an ABI change of parameter passing on 32-bit ARM that does not concern a self-contained binary.
