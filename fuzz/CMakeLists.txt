@@ -24,5 +24,6 @@ add_custom_command(OUTPUT ${FOVEA_FUZZ_BOARDS}
   DEPENDS ${FOVEA_BOARD_FILES} ${PROJECT_SOURCE_DIR}/firmware/embed_boards.cmake)
 
 set(HAL ${PROJECT_SOURCE_DIR}/hal)
-fovea_fuzz_target(board ${PROJECT_SOURCE_DIR}/firmware/src/board.cpp ${HAL}/src/json.cpp ${FOVEA_FUZZ_BOARDS})
+fovea_fuzz_target(board ${PROJECT_SOURCE_DIR}/firmware/src/board.cpp ${PROJECT_SOURCE_DIR}/firmware/src/nt4/topic_sets.cpp
+  ${HAL}/src/json.cpp ${FOVEA_FUZZ_BOARDS})  # topic_sets: the cameras' "nt4" objects
 fovea_fuzz_target(layout ${HAL}/src/field_layout_io.cpp ${HAL}/src/json.cpp)
