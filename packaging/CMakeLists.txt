@@ -28,7 +28,7 @@ endif()
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
     "libc6 (>= 2.36), libstdc++6 (>= 12), libopencv-core406, libopencv-imgproc406, libopencv-calib3d406, \
 libopencv-features2d406, libopencv-imgcodecs406, libopencv-videoio406, libopencv-contrib406, libapriltag3, \
-libturbojpeg0, libexif12, adduser")
+libjpeg62-turbo, libexif12, adduser")
 # conffiles: dpkg keeps the user's edits of the board file across upgrades.
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_CURRENT_SOURCE_DIR}/postinst;${CMAKE_CURRENT_SOURCE_DIR}/prerm;${CMAKE_CURRENT_SOURCE_DIR}/conffiles")
