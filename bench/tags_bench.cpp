@@ -350,8 +350,10 @@ int main(int argc, char** argv) {
   auto calib = hal::loadCalibration((data / "pv-calibration/reference_calibrations/lifecam_1280_intrinsics_excerpt.json").string());
   auto layout = hal::loadFieldLayout((data / "frc-field-layouts/2024-crescendo.json").string());
   if (!calib || !layout) {
-    std::fprintf(stderr, "tags_bench: data not found under %s (set FOVEA_DATA)\n", data.string().c_str());
-    return 1;
+    // The simulated rows above stand on their own; the field-photo rows are skipped, visibly, without the data.
+    std::fprintf(stderr, "tags_bench: SKIPPED the field-photo rows: data not found under %s (set FOVEA_DATA)\n",
+                 data.string().c_str());
+    return 0;
   }
   std::vector<cv::Mat> frames;
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
