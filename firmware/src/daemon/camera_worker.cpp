@@ -101,6 +101,12 @@ bool CameraWorker::step() {
   record.info = lease->frame().info;
   record.acquired_us = acquired_us;
   record.pipeline_count = static_cast<int>(pipelines_.size());
+  if (last_capture_us_ != 0 && record.info.capture_us > last_capture_us_) {
+    const double fps = 1e6 / static_cast<double>(record.info.capture_us - last_capture_us_);
+    fps_ = fps_ == 0 ? fps : 0.9 * fps_ + 0.1 * fps;
+  }
+  last_capture_us_ = record.info.capture_us;
+  record.fps = fps_;
   int errors = 0;
   sink_.beforeFrame(camera_index_, pipelines_);
   for (std::size_t i = 0; i < pipelines_.size(); ++i) {

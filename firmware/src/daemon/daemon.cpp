@@ -63,10 +63,7 @@ struct Daemon::CameraRuntime {
   double frame_period_us = 0;
   std::uint64_t stuck_reports = 0;
   bool stuck_now = false;
-  double logged_fps = 0;              // EMA of the capture rate, for the CSV pose log (logger thread only)
-  std::int64_t last_capture_us = 0;   // logger thread only
   nt4::CameraSnapshot published;      // camera thread only: this frame's record for the NT4 publisher
-  std::int64_t published_capture_us = 0;  // camera thread only: previous frame's capture time, for fps
 };
 
 /// The workers' sink: copies the record and each pipeline's snapshot into the camera's queue.
@@ -75,14 +72,15 @@ class Daemon::Sink final : public FrameSink {
   explicit Sink(Daemon& daemon) : daemon_(daemon) {}
   void onFrame(const FrameRecord& record, std::span<const std::unique_ptr<FramePipeline>> pipelines) override {
     CameraRuntime& cam = *daemon_.cameras_[static_cast<std::size_t>(record.camera_index)];
-    const int slot = cam.queue->acquire();
-    if (slot < 0) return;  // counted by the queue
-    std::byte* bytes = cam.queue->bytes(slot).data();
-    std::memcpy(bytes, &record, sizeof record);
-    for (std::size_t i = 0; i < pipelines.size(); ++i) {
-      if (pipelines[i]->snapshotBytes() > 0) pipelines[i]->snapshot(bytes + cam.offsets[i]);
+    // A full log queue (counted by the queue) loses the frame for the logs only: the robot still gets it.
+    if (const int slot = cam.queue->acquire(); slot >= 0) {
+      std::byte* bytes = cam.queue->bytes(slot).data();
+      std::memcpy(bytes, &record, sizeof record);
+      for (std::size_t i = 0; i < pipelines.size(); ++i) {
+        if (pipelines[i]->snapshotBytes() > 0) pipelines[i]->snapshot(bytes + cam.offsets[i]);
+      }
+      cam.queue->publish(slot);
     }
-    cam.queue->publish(slot);
     if (daemon_.publisher_) publish(cam, record, pipelines);
   }
 
@@ -103,33 +101,21 @@ class Daemon::Sink final : public FrameSink {
 
  private:
   // Fills the camera's preallocated NT4 record from this frame and hands it to the publisher (a triple-buffer
-  // copy: the camera thread never waits on the network).
+  // copy: the camera thread never waits on the network). The record starts empty every frame, so nothing of
+  // the previous frame (a tag, a note) can leak into this one; each pipeline that succeeded adds its part.
   void publish(CameraRuntime& cam, const FrameRecord& record, std::span<const std::unique_ptr<FramePipeline>> pipelines) {
     nt4::CameraSnapshot& s = cam.published;
-    if (cam.published_capture_us != 0 && record.info.capture_us > cam.published_capture_us) {
-      const double fps = 1e6 / static_cast<double>(record.info.capture_us - cam.published_capture_us);
-      s.fps = s.fps == 0 ? fps : 0.9 * s.fps + 0.1 * fps;
-    }
-    cam.published_capture_us = record.info.capture_us;
+    s = nt4::CameraSnapshot{};
     s.sequence = record.info.sequence;
     s.capture_us = record.info.capture_us;
-    s.capture_latency_us = 0;  // no camera fovea drives reports sensor-to-buffer latency
     s.processing_latency_us = record.acquired_us + record.latency_us - record.info.capture_us;
-    s.has_pose = false;
-    s.has_multitag = false;
-    s.tag_count = 0;
-    s.note_count = 0;
-    s.sfm_state = -1;
-    s.sfm_map_points = 0;
+    s.fps = record.fps;  // capture_latency_us stays 0: no camera fovea drives reports sensor-to-buffer latency
     for (std::size_t i = 0; i < pipelines.size(); ++i) {
       if (record.pipeline_ok[i]) pipelines[i]->fillPublished(s);
     }
     daemon_.publisher_->publish(static_cast<std::size_t>(record.camera_index), s);
   }
 
- public:
-
- private:
   Daemon& daemon_;
 };
 
@@ -297,11 +283,6 @@ void Daemon::drainOnce() {
       const std::byte* bytes = cam.queue->bytes(slot).data();
       FrameRecord record;
       std::memcpy(&record, bytes, sizeof record);
-      if (cam.last_capture_us != 0 && record.info.capture_us > cam.last_capture_us) {
-        const double fps = 1e6 / static_cast<double>(record.info.capture_us - cam.last_capture_us);
-        cam.logged_fps = cam.logged_fps == 0 ? fps : 0.9 * cam.logged_fps + 0.1 * fps;
-      }
-      cam.last_capture_us = record.info.capture_us;
       if (results_log_.isOpen() || pose_log_.isOpen()) {
         nlohmann::json line = {{"type", "frame"},
                                {"camera", cam.config.name},
@@ -326,7 +307,7 @@ void Daemon::drainOnce() {
           const auto& T = (*tags)["field_pose"]["T_field_robot"];
           char csv[160];
           std::snprintf(csv, sizeof csv, "%s,%.4f,%.4f,%.5f,%.1f,%.6f", cam.config.name.c_str(),
-                        T["t"][0].get<double>(), T["t"][1].get<double>(), yawOf(T), cam.logged_fps,
+                        T["t"][0].get<double>(), T["t"][1].get<double>(), yawOf(T), record.fps,
                         static_cast<double>(record.info.capture_us) * 1e-6);
           pose_log_.write(csv);
         }

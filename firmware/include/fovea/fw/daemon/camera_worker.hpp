@@ -24,6 +24,7 @@ struct FrameRecord {
   hal::FrameInfo info;
   std::int64_t acquired_us = 0;  ///< when the camera handed the frame out (monotonic)
   std::int64_t latency_us = 0;   ///< from acquired_us to the last pipeline's result
+  double fps = 0;                ///< capture rate, exponential average over the recent frames
   int pipeline_count = 0;
   bool pipeline_ok[kMaxPipelines] = {};
   std::int64_t pipeline_us[kMaxPipelines] = {};
@@ -100,6 +101,8 @@ class CameraWorker {
   std::vector<std::unique_ptr<FramePipeline>> pipelines_;
   WorkerConfig config_;
   FrameSink& sink_;
+  double fps_ = 0;                     // worker thread only: FrameRecord::fps
+  std::int64_t last_capture_us_ = 0;   // worker thread only: the previous frame's capture time
   std::atomic<bool> stop_{false};
   std::thread thread_;
   mutable std::mutex mutex_;  // guards health_; held for a few stores per frame, never across I/O
