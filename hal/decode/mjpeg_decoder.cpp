@@ -29,11 +29,10 @@ std::size_t alignUp(std::size_t n) { return (n + kAlign - 1) / kAlign * kAlign; 
 }  // namespace
 
 struct MjpegDecoder::State {
-  // The replacement memory manager. `pub` first: libjpeg holds a jpeg_memory_mgr*, the callbacks cast back.
+  // The replacement memory manager, and the original one that made libjpeg's first objects.
   struct Memory {
     jpeg_memory_mgr pub;
     jpeg_memory_mgr* original = nullptr;
-    State* state = nullptr;
   };
 
   jpeg_decompress_struct cinfo{};
@@ -51,12 +50,12 @@ struct MjpegDecoder::State {
     if (created) jpeg_destroy_decompress(&cinfo);  // restores and destroys the original manager (selfDestruct)
   }
 
-  static State& of(j_common_ptr cinfo) { return *reinterpret_cast<Memory*>(cinfo->mem)->state; }
+  static State& of(j_common_ptr cinfo) { return *static_cast<State*>(cinfo->client_data); }
 
   // Errors and warnings leave libjpeg by longjmp; the message is kept for the error value. A warning (a
   // truncated stream, "Premature end of JPEG file") is an error here: the frame would be partly grey.
   static void errorExit(j_common_ptr cinfo) {
-    State& s = *static_cast<State*>(cinfo->client_data);
+    State& s = of(cinfo);
     (*cinfo->err->format_message)(cinfo, s.message);
     std::longjmp(s.jump, 1);
   }
@@ -64,12 +63,12 @@ struct MjpegDecoder::State {
     if (level < 0) errorExit(cinfo);  // warnings; trace messages (level >= 0) are dropped
   }
 
-  void* take(j_common_ptr cinfo, int pool, std::size_t bytes) {
+  void* take(int pool, std::size_t bytes) {
     bytes = alignUp(bytes);
     if (bytes > top - bottom) {
       std::snprintf(message, sizeof message, "JPEG needs more working memory than the decoder's %zu-byte arena",
                     arena.size());
-      std::longjmp(static_cast<State*>(cinfo->client_data)->jump, 1);
+      std::longjmp(jump, 1);
     }
     void* p = nullptr;
     if (pool == JPOOL_PERMANENT) {
@@ -83,29 +82,30 @@ struct MjpegDecoder::State {
     return p;
   }
 
-  static void* allocSmall(j_common_ptr cinfo, int pool, std::size_t bytes) { return of(cinfo).take(cinfo, pool, bytes); }
-  static void* allocLarge(j_common_ptr cinfo, int pool, std::size_t bytes) { return of(cinfo).take(cinfo, pool, bytes); }
+  // Small and large objects alike (libjpeg's distinction is about its pool chunking, which the arena has not).
+  static void* alloc(j_common_ptr cinfo, int pool, std::size_t bytes) { return of(cinfo).take(pool, bytes); }
   static JSAMPARRAY allocSarray(j_common_ptr cinfo, int pool, JDIMENSION samples_per_row, JDIMENSION rows) {
     State& s = of(cinfo);
-    auto* table = static_cast<JSAMPARRAY>(s.take(cinfo, pool, rows * sizeof(JSAMPROW)));
+    auto* table = static_cast<JSAMPARRAY>(s.take(pool, rows * sizeof(JSAMPROW)));
     const std::size_t row_bytes = alignUp(samples_per_row * sizeof(JSAMPLE));
-    auto* block = static_cast<JSAMPLE*>(s.take(cinfo, pool, row_bytes * rows));
+    auto* block = static_cast<JSAMPLE*>(s.take(pool, row_bytes * rows));
     for (JDIMENSION r = 0; r < rows; ++r) table[r] = block + r * row_bytes;
     return table;
   }
   static JBLOCKARRAY allocBarray(j_common_ptr cinfo, int pool, JDIMENSION blocks_per_row, JDIMENSION rows) {
     State& s = of(cinfo);
-    auto* table = static_cast<JBLOCKARRAY>(s.take(cinfo, pool, rows * sizeof(JBLOCKROW)));
+    auto* table = static_cast<JBLOCKARRAY>(s.take(pool, rows * sizeof(JBLOCKROW)));
     const std::size_t row_bytes = alignUp(blocks_per_row * sizeof(JBLOCK));
-    auto* block = static_cast<std::byte*>(s.take(cinfo, pool, row_bytes * rows));
+    auto* block = static_cast<std::byte*>(s.take(pool, row_bytes * rows));
     for (JDIMENSION r = 0; r < rows; ++r) table[r] = reinterpret_cast<JBLOCKROW>(block + r * row_bytes);
     return table;
   }
   // Whole-image (virtual) arrays serve multi-scan streams only, which decode() refuses before they are
   // requested; should libjpeg ask anyway, it is an error, not a silent malloc.
   static void refuseVirtual(j_common_ptr cinfo) {
-    std::snprintf(of(cinfo).message, JMSG_LENGTH_MAX, "multi-scan JPEG (needs whole-image buffers): not supported");
-    std::longjmp(static_cast<State*>(cinfo->client_data)->jump, 1);
+    State& s = of(cinfo);
+    std::snprintf(s.message, sizeof s.message, "multi-scan JPEG (needs whole-image buffers): not supported");
+    std::longjmp(s.jump, 1);
   }
   static jvirt_sarray_ptr requestVirtSarray(j_common_ptr cinfo, int, boolean, JDIMENSION, JDIMENSION, JDIMENSION) {
     refuseVirtual(cinfo);
@@ -144,11 +144,10 @@ Expected<MjpegDecoder> MjpegDecoder::create(std::size_t arena_bytes) {
   s.created = true;
   // From here on every allocation of libjpeg comes from the arena.
   s.memory.original = s.cinfo.mem;
-  s.memory.state = &s;
   jpeg_memory_mgr& m = s.memory.pub;
   m = *s.cinfo.mem;  // max_memory_to_use, max_alloc_chunk
-  m.alloc_small = &State::allocSmall;
-  m.alloc_large = &State::allocLarge;
+  m.alloc_small = &State::alloc;
+  m.alloc_large = &State::alloc;
   m.alloc_sarray = &State::allocSarray;
   m.alloc_barray = &State::allocBarray;
   m.request_virt_sarray = &State::requestVirtSarray;
@@ -185,14 +184,18 @@ int subsamplingOf(const jpeg_decompress_struct& c) {
   return -1;
 }
 
+// SOI + EOI at the least; anything shorter is not worth handing to libjpeg.
+constexpr std::size_t kMinJpegBytes = 4;
+
+Error tooShort(std::size_t bytes) {
+  return makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: too short", bytes);
+}
+
 }  // namespace
 
 Expected<JpegHeader> MjpegDecoder::header(std::span<const std::uint8_t> jpeg) {
   State& s = *state_;
-  if (jpeg.size() < 4) {
-    return std::unexpected(makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: too short",
-                                     jpeg.size()));
-  }
+  if (jpeg.size() < kMinJpegBytes) return std::unexpected(tooShort(jpeg.size()));
   if (setjmp(s.jump) != 0) {
     jpeg_abort_decompress(&s.cinfo);
     return std::unexpected(makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: %s",
@@ -208,10 +211,7 @@ Expected<JpegHeader> MjpegDecoder::header(std::span<const std::uint8_t> jpeg) {
 Status MjpegDecoder::decode(std::span<const std::uint8_t> jpeg, std::uint8_t* out, int width, int height,
                             std::ptrdiff_t stride, bool gray) {
   State& s = *state_;
-  if (jpeg.size() < 4) {
-    return std::unexpected(makeError(Errc::kBadInput, "not a decodable JPEG frame (header)", "%zu bytes: too short",
-                                     jpeg.size()));
-  }
+  if (jpeg.size() < kMinJpegBytes) return std::unexpected(tooShort(jpeg.size()));
   // Nothing with a destructor lives between setjmp and a longjmp out of libjpeg.
   if (setjmp(s.jump) != 0) {
     jpeg_abort_decompress(&s.cinfo);  // back to a clean state for the next frame; frees the image pool
