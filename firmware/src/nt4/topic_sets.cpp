@@ -8,48 +8,17 @@
 #include <cstring>
 #include <numbers>
 
+#include "nt4/le_bytes.hpp"
+
 namespace fovea::fw::nt4 {
 namespace {
 
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
-/// Little-endian writer over a fixed span (photon-serde packs every intrinsic little-endian).
-class LeWriter {
- public:
-  explicit LeWriter(std::span<std::uint8_t> out) : out_(out) {}
-  template <class T>
-  void put(T v) {
-    if (overflow_ || sizeof(T) > out_.size() - size_) {
-      overflow_ = true;
-      return;
-    }
-    if constexpr (std::endian::native == std::endian::big) v = std::byteswap(v);
-    std::memcpy(out_.data() + size_, &v, sizeof(T));
-    size_ += sizeof(T);
-  }
-  void f64(double v) { put(std::bit_cast<std::uint64_t>(v)); }
-  void f32(float v) { put(std::bit_cast<std::uint32_t>(v)); }
-  void i64(std::int64_t v) { put(static_cast<std::uint64_t>(v)); }
-  void i32(std::int32_t v) { put(static_cast<std::uint32_t>(v)); }
-  void i16(std::int16_t v) { put(static_cast<std::uint16_t>(v)); }
-  void i8(std::int8_t v) { put(static_cast<std::uint8_t>(v)); }
-  /// WPILib's Transform3d: Translation3d (x, y, z) then Rotation3d's Quaternion (w, x, y, z), doubles.
-  void transform(const Transform3& t) {
-    f64(t.x_m);
-    f64(t.y_m);
-    f64(t.z_m);
-    f64(t.qw);
-    f64(t.qx);
-    f64(t.qy);
-    f64(t.qz);
-  }
-  [[nodiscard]] std::size_t size() const { return overflow_ ? 0 : size_; }
-
- private:
-  std::span<std::uint8_t> out_;
-  std::size_t size_ = 0;
-  bool overflow_ = false;
-};
+/// WPILib's Transform3d: Translation3d (x, y, z) then Rotation3d's Quaternion (w, x, y, z), doubles.
+void putTransform(LeWriter& w, const Transform3& t) {
+  for (const double v : {t.x_m, t.y_m, t.z_m, t.qw, t.qx, t.qy, t.qz}) w.f64(v);
+}
 
 using Mat3 = std::array<std::array<double, 3>, 3>;
 
@@ -212,8 +181,8 @@ std::size_t packPhotonResult(const CameraSnapshot& s, const PhotonMetadata& meta
     w.i32(t.id);
     w.i32(-1);      // objDetectId: not an object detection
     w.f32(-1.0F);   // objDetectConf
-    w.transform(t.T_camera_tag_best);
-    w.transform(t.T_camera_tag_alt);
+    putTransform(w, t.T_camera_tag_best);
+    putTransform(w, t.T_camera_tag_alt);
     w.f64(t.ambiguity);
     for (int list = 0; list < 2; ++list) {  // minAreaRectCorners, detectedCorners
       w.i8(4);
@@ -225,8 +194,8 @@ std::size_t packPhotonResult(const CameraSnapshot& s, const PhotonMetadata& meta
   }
   w.i8(s.has_multitag ? 1 : 0);  // optional flag (bool, one byte)
   if (s.has_multitag) {
-    w.transform(s.T_field_camera);  // best: field to camera
-    w.transform(s.T_field_camera);  // alt: a multi-tag solve has one solution
+    putTransform(w, s.T_field_camera);  // best: field to camera
+    putTransform(w, s.T_field_camera);  // alt: a multi-tag solve has one solution
     w.f64(s.multitag_reprojection_px);
     w.f64(s.multitag_reprojection_px);
     w.f64(0.0);  // ambiguity of a multi-tag solve

@@ -11,19 +11,10 @@
 #include <cstring>
 
 #include "fovea/hal/clock.hpp"
+#include "nt4/le_bytes.hpp"
 
 namespace fovea::fw::nt4::tsp {
 namespace {
-
-void putU64(std::uint64_t v, std::uint8_t* out) {
-  for (int i = 0; i < 8; ++i) out[i] = static_cast<std::uint8_t>(v >> (8 * i));
-}
-
-std::uint64_t getU64(const std::uint8_t* in) {
-  std::uint64_t v = 0;
-  for (int i = 7; i >= 0; --i) v = (v << 8) | in[i];
-  return v;
-}
 
 // A UDP socket connected to host:port (so only the server's datagrams arrive), or -1.
 int openSocket(const ClientOptions& options) {
@@ -48,14 +39,15 @@ int openSocket(const ClientOptions& options) {
 }  // namespace
 
 void encodePing(std::uint64_t client_local_us, std::span<std::uint8_t, kPingBytes> out) {
-  out[0] = kVersion;
-  out[1] = kPingId;
-  putU64(client_local_us, &out[2]);
+  LeWriter w(out);
+  w.put(kVersion);
+  w.put(kPingId);
+  w.put(client_local_us);
 }
 
 std::optional<Pong> decodePong(std::span<const std::uint8_t> d) {
   if (d.size() != kPongBytes || d[0] != kVersion || d[1] != kPongId) return std::nullopt;
-  return Pong{getU64(&d[2]), getU64(&d[10])};
+  return Pong{readLe<std::uint64_t>(&d[2]), readLe<std::uint64_t>(&d[10])};
 }
 
 bool OffsetEstimator::add(const Pong& pong, std::int64_t now_local_us) {
