@@ -96,4 +96,15 @@ inline std::array<geo::Vec2<double>, 4> projectTag(const geo::CameraIntrinsics& 
   return out;
 }
 
+/// An OpenCV-axes camera at `eye` looking at `target`, level (its x axis horizontal), in the frame both are in.
+inline geo::Pose3d lookingAt(const geo::Vec3<double>& eye, const geo::Vec3<double>& target) {
+  const geo::Vec3<double> z = (target - eye).normalized();
+  const geo::Vec3<double> x = z.cross(geo::Vec3<double>(0, 0, 1)).normalized();
+  geo::Mat3<double> R;
+  R.col(0) = x;
+  R.col(1) = z.cross(x);
+  R.col(2) = z;
+  return geo::Pose3d(R, eye);
+}
+
 }  // namespace fovea::test

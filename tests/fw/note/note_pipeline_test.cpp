@@ -10,20 +10,13 @@
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/pipeline.hpp"
 #include "support/data.hpp"
+#include "support/frames.hpp"
 
 using namespace fovea;
 
 namespace {
 
-hal::Frame bgrFrame(const cv::Mat& m) {
-  hal::Frame f;
-  f.planes.format = PixelFormat::kBgr8;
-  f.planes.width_px = m.cols;
-  f.planes.height_px = m.rows;
-  f.planes.plane_count = 1;
-  f.planes.planes[0] = GrayView(m.data, 3 * m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step));
-  return f;
-}
+hal::Frame bgrFrame(const cv::Mat& m) { return test::bgrFrame(m.data, m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step)); }
 
 // The LifeCam 1280x720 reference calibration (pv-calibration), mounted as pv-2024-field states: 0.756 m up,
 // pitched 20 deg above horizontal.

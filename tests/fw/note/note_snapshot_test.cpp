@@ -11,6 +11,7 @@
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/pipeline.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/frames.hpp"
 
 using namespace fovea;
 
@@ -26,13 +27,7 @@ fw::PipelineSetup calibratedSetup() {
 }
 
 hal::Frame bgrFrame(const test::BgrImage& img) {
-  hal::Frame f;
-  f.planes.format = PixelFormat::kBgr8;
-  f.planes.width_px = img.width;
-  f.planes.height_px = img.height;
-  f.planes.plane_count = 1;
-  f.planes.planes[0] = GrayView(reinterpret_cast<const std::uint8_t*>(img.pixels.data()), 3 * img.width, img.height);
-  return f;
+  return test::bgrFrame(reinterpret_cast<const std::uint8_t*>(img.pixels.data()), img.width, img.height, 3 * img.width);
 }
 
 // Slot memory as the daemon gives it: snapshotBytes() bytes aligned to max_align_t.

@@ -177,13 +177,7 @@ struct SmallScene {
     setup.intrinsics = geo::intrinsicsFromHfov(640, 360, 1.2217);
     const geo::Vec3<double> mid = 0.5 * (layout.find(7)->T_field_tag.t + layout.find(8)->T_field_tag.t);
     const geo::Vec3<double> eye = mid + geo::Vec3<double>(2.0, 1.4, 0.0);
-    const geo::Vec3<double> z = (mid - eye).normalized();
-    const geo::Vec3<double> x = z.cross(geo::Vec3<double>(0, 0, 1)).normalized();
-    geo::Mat3<double> R;
-    R.col(0) = x;
-    R.col(1) = z.cross(x);
-    R.col(2) = z;
-    const geo::Pose3d T_field_camera(R, eye);
+    const geo::Pose3d T_field_camera = test::lookingAt(eye, mid);
     setup.T_robot_camera = geo::T_robot_cameraFromMount(0.2, 0.0, eye.z(), 0.0, 0.0, 0.0);
     setup.layout = &layout;
     gray = cv::Mat(360, 640, CV_8UC1, cv::Scalar(90));

@@ -47,13 +47,7 @@ struct Scene {
 
   /// Moves the camera to `p_field` (same height) looking level at `target_field`.
   void lookAt(const geo::Vec3<double>& p_field, const geo::Vec3<double>& target_field) {
-    const geo::Vec3<double> z = (target_field - p_field).normalized();
-    const geo::Vec3<double> x = z.cross(geo::Vec3<double>(0, 0, 1)).normalized();
-    geo::Mat3<double> R;
-    R.col(0) = x;
-    R.col(1) = z.cross(x);
-    R.col(2) = z;
-    T_field_camera = geo::Pose3d(R, p_field);
+    T_field_camera = test::lookingAt(p_field, target_field);
   }
 
   /// An oblique view of tags 7 and 8 from 2.5 m, 35 deg off their normal.
