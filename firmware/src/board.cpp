@@ -156,6 +156,7 @@ Expected<BoardCamera> parseCamera(const Where& where) {
 // `"nt4": {"team": 639 | "server": "10.6.39.2", "port": 5810, "client_name": "...", "protocol": "4.1" | "4.0"}`.
 Expected<BoardNt4> parseNt4(const Where& root, const std::string& board_name) {
   BoardNt4 nt4;
+  nt4.client_name = "fovea-" + board_name;  // also for `fovea run --nt4` on a board without "nt4"
   if (!root.has("nt4")) return nt4;
   auto where = root.object("nt4");
   if (!where) return std::unexpected(where.error());
@@ -163,7 +164,7 @@ Expected<BoardNt4> parseNt4(const Where& root, const std::string& board_name) {
   auto server = where->stringOr("server", "");
   auto team = where->integerOr("team", 0);
   auto port = where->integerOr("port", 5810);
-  auto client_name = where->stringOr("client_name", "fovea-" + board_name);
+  auto client_name = where->stringOr("client_name", nt4.client_name);
   auto protocol = where->stringOr("protocol", "4.1");
   if (!enabled) return std::unexpected(enabled.error());
   if (!server) return std::unexpected(server.error());

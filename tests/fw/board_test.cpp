@@ -86,6 +86,7 @@ TEST_CASE("The board's nt4 object: team addresses, overrides and errors", "[fw][
   auto none = parse("");
   REQUIRE(none.has_value());
   CHECK_FALSE(none->nt4.enabled);
+  CHECK(none->nt4.client_name == "fovea-bot");  // what `fovea run --nt4 HOST` uses on such a board
 
   auto team = parse(R"("nt4":{"team":639},)");
   REQUIRE(team.has_value());

@@ -47,7 +47,6 @@ Status applyNt4Override(Board& board, const std::string& spec) {
   board.nt4.enabled = true;
   board.nt4.server = host;
   board.nt4.port = port;
-  if (board.nt4.client_name.empty()) board.nt4.client_name = "fovea-" + board.name;
   return {};
 }
 

@@ -50,7 +50,7 @@ struct BoardNt4 {
   bool enabled = false;
   std::string server;           ///< roboRIO address; from `"team"` it is 10.TE.AM.2
   int port = 5810;              ///< NT4's unsecure WebSocket port
-  std::string client_name;      ///< resource /nt/<client_name>; default "fovea-<board name>"
+  std::string client_name;      ///< resource /nt/<client_name>; default "fovea-<board name>" (set with or without "nt4")
   bool offer_v41 = true;        ///< false: offer NT 4.0 only
 };
 
