@@ -27,3 +27,17 @@ set(HAL ${PROJECT_SOURCE_DIR}/hal)
 fovea_fuzz_target(board ${PROJECT_SOURCE_DIR}/firmware/src/board.cpp ${PROJECT_SOURCE_DIR}/firmware/src/nt4/topic_sets.cpp
   ${HAL}/src/json.cpp ${FOVEA_FUZZ_BOARDS})  # topic_sets: the cameras' "nt4" objects
 fovea_fuzz_target(layout ${HAL}/src/field_layout_io.cpp ${HAL}/src/json.cpp)
+# Calibration importers: fovea's and PhotonVision's JSON, OpenCV's FileStorage YAML/XML (calibration_io.cpp
+# includes OpenCV for the last).
+fovea_fuzz_target(calibration ${HAL}/src/calibration_io.cpp ${HAL}/src/json.cpp LIBS opencv_core)
+fovea_fuzz_target(opencv_calibration ${HAL}/src/calibration_io.cpp ${HAL}/src/json.cpp LIBS opencv_core)
+# The recording's readers (recording.cpp also holds the writer, which links imgcodecs).
+fovea_fuzz_target(camera_json ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)
+fovea_fuzz_target(frames_csv ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)
+# The MJPG decode path of the V4L2 and replay cameras (libjpeg with fovea's arena memory manager).
+fovea_fuzz_target(mjpeg ${HAL}/decode/mjpeg_decoder.cpp LIBS PkgConfig::libjpeg)
+# NT4: the server's text (JSON) and binary (MessagePack) frames, through the parsers and the client core.
+set(FW_NT4 ${PROJECT_SOURCE_DIR}/firmware/src/nt4)
+set(FOVEA_FUZZ_NT4_SOURCES ${FW_NT4}/client_core.cpp ${FW_NT4}/codec.cpp ${FW_NT4}/messages.cpp ${FW_NT4}/value.cpp)
+fovea_fuzz_target(nt4_text ${FOVEA_FUZZ_NT4_SOURCES})
+fovea_fuzz_target(nt4_binary ${FOVEA_FUZZ_NT4_SOURCES})
