@@ -260,6 +260,18 @@ Expected<Calibration> parsePhotonVisionCalibration(const Json& document, std::st
   return c;
 }
 
+// Whether a FileStorage matrix node declares a size of at most `max_elements`, checked before `>>` hands the
+// node to OpenCV, which allocates rows x cols first and validates afterwards: a malformed `rows`/`cols` (found
+// by fuzz/opencv_calibration_fuzz: "cols:$1" read as a huge count) asked for 80 GB. Nodes that are not an
+// opencv-matrix map pass: `>>` makes an empty Mat of them and the size checks below refuse it.
+bool matrixSizeSane(const cv::FileNode& node, int max_elements) {
+  if (!node.isMap()) return true;
+  const cv::FileNode rows = node["rows"], cols = node["cols"];
+  if (!rows.isInt() || !cols.isInt()) return false;
+  const long long r = static_cast<int>(rows), c = static_cast<int>(cols);
+  return r >= 0 && c >= 0 && r * c <= max_elements;
+}
+
 Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
   {
     std::ifstream probe(path);
@@ -285,6 +297,10 @@ Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
     k.width_px = static_cast<int>(w);
     k.height_px = static_cast<int>(h);
     cv::Mat K, D;
+    if (!matrixSizeSane(fs["camera_matrix"], 9)) return missing("camera_matrix (expected a 3x3 matrix)");
+    if (!matrixSizeSane(fs["distortion_coefficients"], 14)) {
+      return missing("distortion_coefficients (expected 0 to 14 coefficients)");
+    }
     fs["camera_matrix"] >> K;
     if (K.rows != 3 || K.cols != 3) return missing("camera_matrix (expected a 3x3 matrix)");
     K.convertTo(K, CV_64F);

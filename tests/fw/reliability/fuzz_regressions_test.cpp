@@ -1,0 +1,40 @@
+// Inputs the fuzz targets (fuzz/) found crashing or misbehaving, kept as tests so the fixes stay fixed. Each case
+// names its target; the input is inline (small) and the outcome is a clean error value.
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "fovea/hal/calibration_io.hpp"
+
+namespace fs = std::filesystem;
+
+TEST_CASE("opencv_calibration fuzz: a malformed matrix size is refused before OpenCV allocates it",
+          "[reliability][fuzz][calibration]") {
+  // "cols:$1" made cv::FileStorage read a column count that asked cv::Mat::create for 80 GB (ASan: out of
+  // memory); without ASan a smaller bogus count could still reserve hundreds of MB on a 4 GB board.
+  const fs::path path = fs::temp_directory_path() / ("fovea-fuzz-regression-" + std::to_string(getpid()) + ".yaml");
+  for (const char* cols : {"$1", "2147483647", "-1", "\"x\""}) {
+    INFO("cols: " << cols);
+    std::ofstream(path) << "%YAML:1.0\n---\nimage_width: 1280\nimage_height: 720\n"
+                           "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                           "   data: [ 1000.5, 0., 640.25, 0., 1001.75, 360.125, 0., 0., 1. ]\n"
+                           "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols:"
+                        << cols << "\n   dt: d\n   data: [ 0.1, -0.2, 1.0e-03, 2.0e-03, 0.03 ]\n";
+    auto calibration = fovea::hal::loadOpenCvCalibration(path.string());
+    REQUIRE_FALSE(calibration.has_value());
+    CHECK(calibration.error().code == fovea::Errc::kBadInput);
+  }
+  // The same file with a sane size still imports.
+  std::ofstream(path) << "%YAML:1.0\n---\nimage_width: 1280\nimage_height: 720\n"
+                         "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                         "   data: [ 1000.5, 0., 640.25, 0., 1001.75, 360.125, 0., 0., 1. ]\n"
+                         "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n"
+                         "   data: [ 0.1, -0.2, 1.0e-03, 2.0e-03, 0.03 ]\n";
+  auto good = fovea::hal::loadOpenCvCalibration(path.string());
+  REQUIRE(good.has_value());
+  CHECK(good->intrinsics.fx == 1000.5);
+  fs::remove(path);
+}
