@@ -11,6 +11,14 @@ get_filename_component(FOVEA_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/d
 target_compile_definitions(fovea_test_main PUBLIC FOVEA_DEFAULT_DATA_DIR="${FOVEA_DEFAULT_DATA_DIR}")
 fovea_target(fovea_test_main)
 
+# Per-test time limit. Under qemu-user (the ARM presets) everything runs 10-30x slower: the simulator tests that
+# take ~15 s natively in a debug build need minutes there, so emulated runs get more headroom.
+if(CMAKE_CROSSCOMPILING)
+  set(FOVEA_TEST_TIMEOUT_S 900)
+else()
+  set(FOVEA_TEST_TIMEOUT_S 300)
+endif()
+
 # fovea_add_test_binary(NAME DIR LIBS...): every *_test.cpp under DIR becomes part of the binary NAME.
 function(fovea_add_test_binary name dir)
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
@@ -21,7 +29,7 @@ function(fovea_add_test_binary name dir)
   # Tests run from the project root so relative paths in fixtures resolve the same under ctest and by hand.
   # --warn NoTests: a test whose name does not resolve (ctest splits names on ";") fails instead of passing empty.
   catch_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests
-                       PROPERTIES TIMEOUT 300)
+                       PROPERTIES TIMEOUT ${FOVEA_TEST_TIMEOUT_S})
 endfunction()
 
 fovea_add_test_binary(fovea_algo_tests algo fovea_algo)

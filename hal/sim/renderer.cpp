@@ -22,6 +22,7 @@ constexpr int kTile = 32;
 constexpr int kMaxItemsPerTile = 96;  // tags, posts, boxes, notes, blobs in one 32x32 tile; beyond: test all
 constexpr int kNoiseSize = 256;       // procedural texture tile, texels per side (periodic)
 constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr std::size_t kRadianceChannels = 4;  // B, G, R and a pad, so a pixel is one SIMD register
 
 enum class Kind : std::uint8_t { kTag, kBox, kNote, kBlob };
 
@@ -111,6 +112,13 @@ struct Hit {
   int face = 0;   // room face (0 -x, 1 +x, 2 -y, 3 +y, 4 floor, 5 ceiling) or box face (axis * 2 + positive)
   int cell = 0;   // tag cell value
 };
+
+// What a ray hit, as one number: the item (or the room) with its face or tag cell colour. Neighbouring pixels
+// with different keys straddle an edge.
+inline std::uint32_t hitKey(const Hit& hit) {
+  const auto item = static_cast<std::uint32_t>(hit.item + 1);
+  return (item << 4) | (static_cast<std::uint32_t>(hit.face) & 7U) | (hit.cell != 0 ? 8U : 0U);
+}
 
 }  // namespace
 
@@ -602,10 +610,12 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
   }
   const std::size_t pixels = static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height);
   const std::size_t tiles = static_cast<std::size_t>(m.tiles_x) * static_cast<std::size_t>(m.tiles_y);
-  if (buffers.radiance_.size() != pixels * 3) {  // first use of these buffers: size them once
-    buffers.radiance_.assign(pixels * 3, 0.0F);
-    buffers.blurred_.assign(pixels * 3, 0.0F);
+  if (buffers.radiance_.size() != pixels * kRadianceChannels) {  // first use of these buffers: size them once
+    buffers.radiance_.assign(pixels * kRadianceChannels, 0.0F);
+    buffers.blurred_.assign(pixels * kRadianceChannels, 0.0F);
     buffers.depth_.assign(pixels, 0.0F);
+    buffers.hit_keys_.assign(pixels, 0);
+    buffers.supersample_.assign(pixels, 1);
     buffers.tile_items_.assign(tiles * kMaxItemsPerTile, 0);
     buffers.tile_counts_.assign(tiles, 0);
   }
@@ -674,59 +684,104 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
   const M3 R = request.T_field_camera.R.cast<float>();
   const V3 o = request.T_field_camera.t.cast<float>();
   const int tag_ss = options_.tag_supersample, note_ss = options_.note_supersample;
+  // The tile list of a pixel (null: the tile overflowed, trace every item).
+  auto tileList = [&](int x, int y, int& n) -> const std::uint16_t* {
+    const std::size_t tile = static_cast<std::size_t>(y / kTile) * static_cast<std::size_t>(m.tiles_x) +
+                             static_cast<std::size_t>(x / kTile);
+    const std::uint16_t count = buffers.tile_counts_[tile];
+    n = count == kOverflow ? 0 : count;
+    return count == kOverflow ? nullptr : &buffers.tile_items_[tile * kMaxItemsPerTile];
+  };
+  // Pass 1: one ray through each pixel centre. Pixels inside a tag's or a note's footprint remember how finely
+  // they would be supersampled, and every pixel what it hit (item and tag cell, or face).
   for (int ty = 0; ty < m.tiles_y; ++ty) {
     for (int tx = 0; tx < m.tiles_x; ++tx) {
-      const std::size_t tile = static_cast<std::size_t>(ty) * static_cast<std::size_t>(m.tiles_x) + static_cast<std::size_t>(tx);
-      const std::uint16_t count = buffers.tile_counts_[tile];
-      const std::uint16_t* list = count == kOverflow ? nullptr : &buffers.tile_items_[tile * kMaxItemsPerTile];
-      const int n = count == kOverflow ? 0 : count;
+      int n = 0;
+      const std::uint16_t* list = tileList(tx * kTile, ty * kTile, n);
+      // The tile's supersampled footprints, gathered once instead of scanning the whole list per pixel.
+      int fine[kMaxItemsPerTile][5];
+      int fine_count = 0;
+      const int scan = list != nullptr ? n : static_cast<int>(m.items.size());
+      for (int i = 0; i < scan && fine_count < kMaxItemsPerTile; ++i) {
+        const int id = list != nullptr ? list[i] : i;
+        const Kind kind = m.items[static_cast<std::size_t>(id)].kind;
+        if (kind != Kind::kTag && kind != Kind::kNote) continue;
+        const int* b = &buffers.item_boxes_[static_cast<std::size_t>(id) * 4];
+        if (b[0] < 0) continue;
+        std::copy(b, b + 4, fine[fine_count]);
+        fine[fine_count][4] = kind == Kind::kTag ? tag_ss : note_ss;
+        ++fine_count;
+      }
       const int x_end = std::min(m.width, (tx + 1) * kTile), y_end = std::min(m.height, (ty + 1) * kTile);
       for (int y = ty * kTile; y < y_end; ++y) {
         for (int x = tx * kTile; x < x_end; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(x);
           int ss = 1;
-          const int scan = list != nullptr ? n : static_cast<int>(m.items.size());
-          for (int i = 0; i < scan; ++i) {
-            const int id = list != nullptr ? list[i] : i;
-            const Item& item = m.items[static_cast<std::size_t>(id)];
-            if (item.kind != Kind::kTag && item.kind != Kind::kNote) continue;
-            const int* b = &buffers.item_boxes_[static_cast<std::size_t>(id) * 4];
-            if (x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]) {
-              ss = std::max(ss, item.kind == Kind::kTag ? tag_ss : note_ss);
-            }
+          for (int i = 0; i < fine_count; ++i) {
+            const int* b = fine[i];
+            if (x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]) ss = std::max(ss, b[4]);
           }
-          V3 colour;
-          float depth;
-          if (ss == 1) {
-            const float* r = &m.rays[p * 3];
-            const V3 d = R * V3(r[0], r[1], r[2]);
-            Hit hit;
-            m.trace(o, d, list, n, hit);
-            colour = m.shade(o, d, hit, list, n);
-            depth = hit.t;
-          } else {
-            colour = V3::Zero();
-            depth = kInf;
-            const float inv = 1.0F / static_cast<float>(ss);
-            for (int sy = 0; sy < ss; ++sy) {
-              for (int sx = 0; sx < ss; ++sx) {
-                const float fx = static_cast<float>(x) + (static_cast<float>(sx) + 0.5F) * inv - 0.5F;
-                const float fy = static_cast<float>(y) + (static_cast<float>(sy) + 0.5F) * inv - 0.5F;
-                const V3 d = R * m.rayAt(fx, fy);
-                Hit hit;
-                m.trace(o, d, list, n, hit);
-                colour += m.shade(o, d, hit, list, n);
-                depth = std::min(depth, hit.t);
-              }
-            }
-            colour *= inv * inv;
-          }
-          buffers.radiance_[p * 3 + 0] = colour.x();
-          buffers.radiance_[p * 3 + 1] = colour.y();
-          buffers.radiance_[p * 3 + 2] = colour.z();
-          buffers.depth_[p] = depth;
+          const float* r = &m.rays[p * 3];
+          const V3 d = R * V3(r[0], r[1], r[2]);
+          Hit hit;
+          m.trace(o, d, list, n, hit);
+          const V3 colour = m.shade(o, d, hit, list, n);
+          buffers.radiance_[p * kRadianceChannels + 0] = colour.x();
+          buffers.radiance_[p * kRadianceChannels + 1] = colour.y();
+          buffers.radiance_[p * kRadianceChannels + 2] = colour.z();
+          buffers.depth_[p] = hit.t;
+          buffers.hit_keys_[p] = hitKey(hit);
+          buffers.supersample_[p] = static_cast<std::uint8_t>(ss);
         }
       }
+    }
+  }
+  // Pass 2: anti-aliasing where it shows. A pixel to be supersampled is traced again on its ss x ss grid only
+  // when a neighbour hit something else (an edge of a tag cell, a silhouette) or lies at a clearly different
+  // depth (a note's tube in front of its far side); inside a flat tag cell the extra rays would all agree.
+  for (int y = 0; y < m.height; ++y) {
+    for (int x = 0; x < m.width; ++x) {
+      const std::size_t p = static_cast<std::size_t>(y) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(x);
+      const int ss = buffers.supersample_[p];
+      if (ss <= 1) continue;
+      const std::uint32_t key = buffers.hit_keys_[p];
+      const float t = buffers.depth_[p];
+      bool edge = false;
+      for (int dy = -1; dy <= 1 && !edge; ++dy) {
+        const int yy = y + dy;
+        if (yy < 0 || yy >= m.height) continue;
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx;
+          if (xx < 0 || xx >= m.width) continue;
+          const std::size_t q = static_cast<std::size_t>(yy) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(xx);
+          if (buffers.hit_keys_[q] != key || !(std::abs(buffers.depth_[q] - t) <= 0.02F * t)) {
+            edge = true;
+            break;
+          }
+        }
+      }
+      if (!edge) continue;
+      int n = 0;
+      const std::uint16_t* list = tileList(x, y, n);
+      V3 colour = V3::Zero();
+      float depth = kInf;
+      const float inv = 1.0F / static_cast<float>(ss);
+      for (int sy = 0; sy < ss; ++sy) {
+        for (int sx = 0; sx < ss; ++sx) {
+          const float fx = static_cast<float>(x) + (static_cast<float>(sx) + 0.5F) * inv - 0.5F;
+          const float fy = static_cast<float>(y) + (static_cast<float>(sy) + 0.5F) * inv - 0.5F;
+          const V3 d = R * m.rayAt(fx, fy);
+          Hit hit;
+          m.trace(o, d, list, n, hit);
+          colour += m.shade(o, d, hit, list, n);
+          depth = std::min(depth, hit.t);
+        }
+      }
+      colour *= inv * inv;
+      buffers.radiance_[p * kRadianceChannels + 0] = colour.x();
+      buffers.radiance_[p * kRadianceChannels + 1] = colour.y();
+      buffers.radiance_[p * kRadianceChannels + 2] = colour.z();
+      buffers.depth_[p] = depth;
     }
   }
 
@@ -742,28 +797,18 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
     const geo::Pose3f T_close_field = request.T_field_camera_close.inverse().cast<float>();
     float* blurred = buffers.blurred_.data();
     const float fxf = static_cast<float>(m.k.fx), fyf = static_cast<float>(m.k.fy);
-    auto sample = [&](float sx, float sy, float* acc) {
-      sx = std::clamp(sx, 0.0F, static_cast<float>(m.width - 1));
-      sy = std::clamp(sy, 0.0F, static_cast<float>(m.height - 1));
-      const int ix = std::min(static_cast<int>(sx), std::max(0, m.width - 2));
-      const int iy = std::min(static_cast<int>(sy), std::max(0, m.height - 2));
-      const int ix1 = std::min(ix + 1, m.width - 1), iy1 = std::min(iy + 1, m.height - 1);
-      const float a = sx - static_cast<float>(ix), b = sy - static_cast<float>(iy);
-      const float w00 = (1 - a) * (1 - b), w10 = a * (1 - b), w01 = (1 - a) * b, w11 = a * b;
-      const float* p00 = sharp + (static_cast<std::size_t>(iy) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(ix)) * 3;
-      const float* p10 = sharp + (static_cast<std::size_t>(iy) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(ix1)) * 3;
-      const float* p01 = sharp + (static_cast<std::size_t>(iy1) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(ix)) * 3;
-      const float* p11 = sharp + (static_cast<std::size_t>(iy1) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(ix1)) * 3;
-      for (int ch = 0; ch < 3; ++ch) acc[ch] += w00 * p00[ch] + w10 * p10[ch] + w01 * p01[ch] + w11 * p11[ch];
+    using Px = Eigen::Array4f;  // B G R and a pad: one SIMD register per pixel (SSE, NEON)
+    auto at = [&](int px, int py) {
+      return Eigen::Map<const Px>(sharp + (static_cast<std::size_t>(py) * static_cast<std::size_t>(m.width) +
+                                           static_cast<std::size_t>(px)) * kRadianceChannels);
     };
+    const float x_max = static_cast<float>(m.width - 1), y_max = static_cast<float>(m.height - 1);
+    const int ix_max = std::max(0, m.width - 2), iy_max = std::max(0, m.height - 2);
     for (int y = 0; y < m.height; ++y) {
       for (int x = 0; x < m.width; ++x) {
         const std::size_t p = static_cast<std::size_t>(y) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(x);
-        float* dst = blurred + p * 3;
-        const float* src = sharp + p * 3;
-        dst[0] = src[0];
-        dst[1] = src[1];
-        dst[2] = src[2];
+        Eigen::Map<Px> dst(blurred + p * kRadianceChannels);
+        dst = Eigen::Map<const Px>(sharp + p * kRadianceChannels);
         const float t = buffers.depth_[p];
         if (!std::isfinite(t)) continue;
         const float* r = &m.rays[p * 3];
@@ -774,18 +819,20 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
         // point between the shutter's opening and closing, relative to the undistorted pixel position.
         const float ax = fxf * (a3.x() / a3.z() - r[0]), ay = fyf * (a3.y() / a3.z() - r[1]);
         const float bx = fxf * (b3.x() / b3.z() - r[0]), by = fyf * (b3.y() / b3.z() - r[1]);
-        const float len = std::hypot(bx - ax, by - ay);
+        const float len = std::sqrt((bx - ax) * (bx - ax) + (by - ay) * (by - ay));  // not hypot: 3x slower here
         if (!(len >= 0.5F) || !std::isfinite(len)) continue;
         const int steps = std::min(16, static_cast<int>(std::ceil(len)) + 1);
-        float acc[3] = {0, 0, 0};
+        Px acc = Px::Zero();
         for (int s = 0; s < steps; ++s) {
           const float f = (static_cast<float>(s) + 0.5F) / static_cast<float>(steps);
-          sample(static_cast<float>(x) - (ax + f * (bx - ax)), static_cast<float>(y) - (ay + f * (by - ay)), acc);
+          const float sx = std::clamp(static_cast<float>(x) - (ax + f * (bx - ax)), 0.0F, x_max);
+          const float sy = std::clamp(static_cast<float>(y) - (ay + f * (by - ay)), 0.0F, y_max);
+          const int ix = std::min(static_cast<int>(sx), ix_max), iy = std::min(static_cast<int>(sy), iy_max);
+          const int ix1 = std::min(ix + 1, m.width - 1), iy1 = std::min(iy + 1, m.height - 1);
+          const float wa = sx - static_cast<float>(ix), wb = sy - static_cast<float>(iy);
+          acc += (at(ix, iy) * (1 - wa) + at(ix1, iy) * wa) * (1 - wb) + (at(ix, iy1) * (1 - wa) + at(ix1, iy1) * wa) * wb;
         }
-        const float inv = 1.0F / static_cast<float>(steps);
-        dst[0] = acc[0] * inv;
-        dst[1] = acc[1] * inv;
-        dst[2] = acc[2] * inv;
+        dst = acc * (1.0F / static_cast<float>(steps));
       }
     }
     image = blurred;
@@ -802,7 +849,7 @@ Status Renderer::render(const FrameRequest& request, RenderBuffers& buffers, Mut
   for (int y = 0; y < m.height; ++y) {
     Bgr8* row = out.row(y);
     for (int x = 0; x < m.width; ++x) {
-      const float* src = image + (static_cast<std::size_t>(y) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(x)) * 3;
+      const float* src = image + (static_cast<std::size_t>(y) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(x)) * kRadianceChannels;
       std::uint8_t v[3];
       for (int ch = 0; ch < 3; ++ch) {
         float s = src[ch] * scale;

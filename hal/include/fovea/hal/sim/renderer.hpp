@@ -45,9 +45,11 @@ class RenderBuffers {
 
  private:
   friend class Renderer;
-  std::vector<float> radiance_;  // 3 floats per pixel, B G R
+  std::vector<float> radiance_;  // 4 floats per pixel: B G R and a pad
   std::vector<float> blurred_;
   std::vector<float> depth_;     // ray length of each pixel's central ray, metres
+  std::vector<std::uint32_t> hit_keys_;   // what each pixel's central ray hit (edges: neighbours differ)
+  std::vector<std::uint8_t> supersample_;  // rays per axis a pixel gets if it lies on an edge
   std::vector<std::uint16_t> tile_items_;
   std::vector<std::uint16_t> tile_counts_;
   std::vector<std::int32_t> item_boxes_;  // per scene item: x0, y0, x1, y1 of its screen footprint
