@@ -1,0 +1,104 @@
+// Feature points for SfM: corners spread over a grid with a bounded count per cell, their descriptors, and
+// descriptor matching (Lowe's ratio test, mutual nearest neighbours).
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <vector>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/sfm/incremental_mapper.hpp"
+
+namespace fovea::sfm {
+
+enum class FeatureKind : std::uint8_t {
+  kOrb,   ///< FAST corners + rotated BRIEF (binary, Hamming): fast, the coprocessor's choice
+  kSift,  ///< Lowe's SIFT (float, L2): slower, more repeatable across wide baselines (the offline default)
+};
+
+struct FeatureOptions {
+  FeatureKind kind = FeatureKind::kSift;
+  int max_features = 4000;  ///< the bound: at most this many per image
+  int grid_cols = 8;        ///< the image is split into grid_cols x grid_rows cells, each keeping at most
+  int grid_rows = 6;        ///< its share (max_features / cells, times 2 when neighbours have fewer) strongest
+  int detect_factor = 3;    ///< detect this many times max_features before spreading
+  double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
+};
+
+/// Keypoints (pixels, as detected: undistort before mapping) and their descriptors (one row each).
+struct ImageFeatures {
+  std::vector<Eigen::Vector2d> px;
+  cv::Mat descriptors;
+  bool binary = false;  ///< Hamming (ORB) or L2 (SIFT)
+};
+
+/// Detects up to max_features features in an 8-bit grey image, spread over the grid: each cell keeps its
+/// strongest responses up to an equal share, and the unused share of sparse cells goes to the strongest of the
+/// rest. The detector allocates (OpenCV): once per image offline, not on the streaming path.
+[[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options) {
+  if (gray.empty() || gray.type() != CV_8UC1) return fail(Errc::kInvalidArgument, "features need an 8-bit grey image");
+  if (options.max_features <= 0 || options.grid_cols <= 0 || options.grid_rows <= 0) {
+    return fail(Errc::kInvalidConfig, "feature count and grid must be positive");
+  }
+  cv::Ptr<cv::Feature2D> detector;
+  const int detect_n = options.max_features * std::max(1, options.detect_factor);
+  if (options.kind == FeatureKind::kOrb) {
+    detector = cv::ORB::create(detect_n, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 10);
+  } else {
+    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6);
+  }
+  std::vector<cv::KeyPoint> all;
+  detector->detect(gray, all);
+  // Spread: sort by response, give each cell an equal quota first, then fill with the strongest left over.
+  std::sort(all.begin(), all.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
+  const int cells = options.grid_cols * options.grid_rows;
+  const int quota = std::max(1, options.max_features / cells);
+  std::vector<int> used(static_cast<std::size_t>(cells), 0);
+  std::vector<cv::KeyPoint> kept, rest;
+  kept.reserve(static_cast<std::size_t>(options.max_features));
+  for (const cv::KeyPoint& k : all) {
+    const int cx = std::clamp(static_cast<int>(k.pt.x * options.grid_cols / gray.cols), 0, options.grid_cols - 1);
+    const int cy = std::clamp(static_cast<int>(k.pt.y * options.grid_rows / gray.rows), 0, options.grid_rows - 1);
+    int& u = used[static_cast<std::size_t>(cy * options.grid_cols + cx)];
+    if (u < quota) {
+      ++u;
+      kept.push_back(k);
+    } else {
+      rest.push_back(k);
+    }
+  }
+  for (const cv::KeyPoint& k : rest) {
+    if (static_cast<int>(kept.size()) >= options.max_features) break;
+    kept.push_back(k);
+  }
+  ImageFeatures out;
+  out.binary = options.kind == FeatureKind::kOrb;
+  detector->compute(gray, kept, out.descriptors);
+  out.px.reserve(kept.size());
+  for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x, k.pt.y);
+  return out;
+}
+
+/// Matches descriptors of two images: nearest neighbour by Hamming or L2 distance with Lowe's ratio test
+/// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature).
+[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
+                                                             double ratio = 0.8) {
+  std::vector<FeatureMatch> out;
+  if (a.descriptors.empty() || b.descriptors.empty() || a.descriptors.rows < 2 || b.descriptors.rows < 2) return out;
+  cv::BFMatcher matcher(a.binary ? cv::NORM_HAMMING : cv::NORM_L2);
+  std::vector<std::vector<cv::DMatch>> ab, ba;
+  matcher.knnMatch(a.descriptors, b.descriptors, ab, 2);
+  matcher.knnMatch(b.descriptors, a.descriptors, ba, 1);
+  for (const auto& m : ab) {
+    if (m.size() < 2 || m[0].distance > ratio * m[1].distance) continue;
+    const int qa = m[0].queryIdx, tb = m[0].trainIdx;
+    if (ba[static_cast<std::size_t>(tb)].empty() || ba[static_cast<std::size_t>(tb)][0].trainIdx != qa) continue;
+    out.push_back({qa, tb});
+  }
+  return out;
+}
+
+}  // namespace fovea::sfm

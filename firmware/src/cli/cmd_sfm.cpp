@@ -1,0 +1,170 @@
+// `fovea sfm`: offline incremental SfM over a folder of photos; `fovea sfm-score`: a COLMAP text model (fovea's
+// or COLMAP's) against ground truth (docs/SFM.md).
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <numbers>
+#include <string>
+
+#include "cli/commands.hpp"
+#include "fovea/hal/json.hpp"
+#include "fovea/hal/recording.hpp"
+#include "sfm/offline_sfm.hpp"
+
+namespace fovea::fw::cli {
+namespace {
+
+struct SfmCliOptions {
+  sfm::OfflineSfmOptions run;
+  std::string images, out, features = "sift", pairs = "auto";
+  double focal_px = 0;
+};
+
+int runSfm(SfmCliOptions& o) {
+  o.run.images = o.images;
+  o.run.out = o.out;
+  if (o.focal_px != 0) o.run.focal_px = o.focal_px;
+  if (o.features == "orb") {
+    o.run.features.kind = ::fovea::sfm::FeatureKind::kOrb;
+  } else if (o.features == "sift") {
+    o.run.features.kind = ::fovea::sfm::FeatureKind::kSift;
+  } else {
+    printError("sfm", makeError(Errc::kInvalidConfig, "unknown --features (orb, sift)", "%s", o.features.c_str()));
+    return 2;
+  }
+  if (o.pairs == "auto") {
+    o.run.pairs = sfm::PairSelection::kAuto;
+  } else if (o.pairs == "exhaustive") {
+    o.run.pairs = sfm::PairSelection::kExhaustive;
+  } else if (o.pairs == "sequential") {
+    o.run.pairs = sfm::PairSelection::kSequential;
+  } else {
+    printError("sfm", makeError(Errc::kInvalidConfig, "unknown --pairs (auto, exhaustive, sequential)", "%s", o.pairs.c_str()));
+    return 2;
+  }
+  auto result = sfm::runOfflineSfm(o.run);
+  if (!result) {
+    printError("sfm", result.error());
+    return 1;
+  }
+  std::fprintf(stdout, "fovea sfm: intrinsics from %s; wrote %s (cameras.txt, images.txt, points3D.txt, points.ply, trajectory.tum)\n",
+               result->intrinsics_source.c_str(), o.out.c_str());
+  sfm::printSummary(*result, stdout);
+  return 0;
+}
+
+Command addSfmCommand(CLI::App& app) {
+  auto o = std::make_shared<SfmCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "sfm", "Offline incremental structure from motion over a folder of photos: COLMAP text model, PLY, TUM (docs/SFM.md)");
+  sub->add_option("images", o->images, "folder of photos (one camera, one size; name order is the sequence order)")
+      ->required();
+  sub->add_option("--out", o->out, "output folder: cameras.txt, images.txt, points3D.txt, points.ply, trajectory.tum")
+      ->required();
+  auto* cal = sub->add_option("--calibration", o->run.calibration, "intrinsics file (fovea/PhotonVision JSON, OpenCV YAML)");
+  auto* focal = sub->add_option("--focal-px", o->focal_px, "focal length in pixels at the photos' size (principal point at the centre, no distortion)");
+  auto* exif = sub->add_flag("--exif", o->run.exif, "focal length from the first photo's EXIF");
+  cal->excludes(focal)->excludes(exif);
+  focal->excludes(exif);
+  sub->add_option("--sensor-width-mm", o->run.sensor_width_mm, "sensor width for --exif when only the lens focal length is recorded");
+  sub->add_option("--max-image-size", o->run.max_image_size, "downscale photos so the longer side is at most this (0: full size)")
+      ->capture_default_str();
+  sub->add_option("--features", o->features, "sift (default) or orb")->capture_default_str();
+  sub->add_option("--max-features", o->run.features.max_features, "features per image (spread over an 8x6 grid)")
+      ->capture_default_str();
+  sub->add_option("--pairs", o->pairs, "auto (exhaustive up to 40 images, else sequential), exhaustive, sequential")
+      ->capture_default_str();
+  sub->add_option("--overlap", o->run.overlap, "sequential matching: each image with the next N (wrapping around)")
+      ->capture_default_str();
+  sub->add_flag("--verbose", o->run.verbose, "per-image feature counts");
+  return {sub, [o] { return runSfm(*o); }};
+}
+
+struct ScoreCliOptions {
+  std::string model, truth, images, json;
+  double max_position_fraction = 0.05, max_rotation_deg = 2.0;
+};
+
+int runScore(const ScoreCliOptions& o) {
+  auto model = hal::readColmapText(o.model);
+  if (!model) {
+    printError("sfm-score", model.error());
+    return 2;
+  }
+  std::vector<std::string> names;
+  if (!o.images.empty()) {
+    auto files = sfm::listImages(o.images);
+    if (!files) {
+      printError("sfm-score", files.error());
+      return 2;
+    }
+    for (const auto& f : *files) names.push_back(f.filename().string());
+  }
+  auto truth = sfm::loadTruth(o.truth, names);
+  if (!truth) {
+    printError("sfm-score", truth.error());
+    return 2;
+  }
+  ::fovea::sfm::RegistrationRule rule;
+  rule.max_position_fraction = o.max_position_fraction;
+  rule.max_rotation_rad = o.max_rotation_deg * std::numbers::pi / 180;
+  auto s = sfm::scoreModel(*model, *truth, rule);
+  if (!s) {
+    printError("sfm-score", s.error());
+    return 1;
+  }
+  const auto& t = s->trajectory;
+  constexpr double kDeg = 180 / std::numbers::pi;
+  std::printf(
+      "fovea sfm-score: registered %d/%d (correct %d: within %.1f %% of the radius and %.1f deg), ATE %.4g (%.3f %% "
+      "of radius %.4g), rotation error mean %.4f deg max %.4f deg, RPE %.4g / %.4f deg over %d pairs, reprojection RMSE "
+      "%.3f px over %d observations, %d points, mean track length %.2f\n",
+      t.registered, t.images, t.correct, 100 * rule.max_position_fraction, o.max_rotation_deg, t.ate_rmse_m,
+      100 * t.ate_fraction, t.radius_m, t.rotation_mean_rad * kDeg, t.rotation_max_rad * kDeg, t.rpe_translation_rmse_m,
+      t.rpe_rotation_mean_rad * kDeg, t.rpe_pairs, s->reprojection_rmse_px, s->observations, s->points,
+      s->mean_track_length);
+  if (!o.json.empty()) {
+    hal::json::Json doc = {{"images", t.images},
+                      {"registered", t.registered},
+                      {"correct", t.correct},
+                      {"radius", t.radius_m},
+                      {"ate_rmse", t.ate_rmse_m},
+                      {"ate_fraction", t.ate_fraction},
+                      {"rotation_mean_deg", t.rotation_mean_rad * kDeg},
+                      {"rotation_max_deg", t.rotation_max_rad * kDeg},
+                      {"rpe_translation_rmse", t.rpe_translation_rmse_m},
+                      {"rpe_rotation_mean_deg", t.rpe_rotation_mean_rad * kDeg},
+                      {"reprojection_rmse_px", s->reprojection_rmse_px},
+                      {"points", s->points},
+                      {"observations", s->observations},
+                      {"mean_track_length", s->mean_track_length}};
+    if (auto w = hal::writeTextFile(o.json, doc.dump(2) + "\n"); !w) {
+      printError("sfm-score", w.error());
+      return 1;
+    }
+  }
+  return 0;
+}
+
+Command addSfmScoreCommand(CLI::App& app) {
+  auto o = std::make_shared<ScoreCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "sfm-score", "Score a COLMAP text model (fovea's or COLMAP's) against ground truth: registration, ATE, rotation, RPE, reprojection RMSE");
+  sub->add_option("model", o->model, "folder with cameras.txt, images.txt, points3D.txt")->required();
+  sub->add_option("--truth", o->truth,
+                  "Middlebury *_par.txt, Strecha gt_dense_cameras/, a COLMAP text model folder, or a TUM file (with --images)")
+      ->required();
+  sub->add_option("--images", o->images, "image folder: names the rows of a TUM truth (name order)");
+  sub->add_option("--json", o->json, "also write the score as JSON here");
+  sub->add_option("--max-position-fraction", o->max_position_fraction, "registration rule: centre within this fraction of the truth radius")
+      ->capture_default_str();
+  sub->add_option("--max-rotation-deg", o->max_rotation_deg, "registration rule: rotation within this")->capture_default_str();
+  return {sub, [o] { return runScore(*o); }};
+}
+
+const Registration kSfmRegistration{"sfm", &addSfmCommand};
+const Registration kSfmScoreRegistration{"sfm-score", &addSfmScoreCommand};
+
+}  // namespace
+
+}  // namespace fovea::fw::cli

@@ -1,0 +1,417 @@
+// `fovea sfm`: photos -> features -> matches -> IncrementalMapper -> COLMAP text model, PLY and TUM files.
+#include "sfm/offline_sfm.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calib/exif_focal.hpp"
+#include "fovea/hal/calibration_io.hpp"
+
+namespace fovea::fw::sfm {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+bool isImageFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" ||
+         ext == ".ppm" || ext == ".pgm";
+}
+
+struct LoadedImage {
+  ::fovea::sfm::ImageFeatures features;
+  std::vector<std::array<std::uint8_t, 3>> rgb;  ///< colour under each keypoint
+  int width_px = 0, height_px = 0;               ///< after downscaling
+  int source_width_px = 0, source_height_px = 0;
+};
+
+Expected<geo::CameraIntrinsics> resolveIntrinsics(const OfflineSfmOptions& o, const fs::path& first, int width,
+                                                  int height, std::string& source) {
+  const int given = (o.calibration.empty() ? 0 : 1) + (o.focal_px ? 1 : 0) + (o.exif ? 1 : 0);
+  if (given == 0) {
+    return fail(Errc::kInvalidConfig,
+                "no intrinsics: give --calibration FILE, --focal-px F or --exif (monocular SfM needs the focal length)");
+  }
+  if (given > 1) return fail(Errc::kInvalidConfig, "give only one of --calibration, --focal-px and --exif");
+  if (!o.calibration.empty()) {
+    auto cal = hal::loadCalibration(o.calibration);
+    if (!cal) return std::unexpected(cal.error());
+    source = "calibration " + o.calibration;
+    geo::CameraIntrinsics k = cal->intrinsics;
+    if (k.width_px != width || k.height_px != height) {
+      auto scaled = geo::scaleIntrinsics(k, width, height);
+      if (!scaled) return std::unexpected(scaled.error());
+      if (scaled->aspect_changed) {
+        return std::unexpected(makeError(Errc::kBadInput, "calibration and photos differ in aspect ratio",
+                                         "calibration %dx%d, photos %dx%d", k.width_px, k.height_px, width, height));
+      }
+      k = scaled->intrinsics;
+      source += " (scaled)";
+    }
+    return k;
+  }
+  if (o.focal_px) {
+    if (!(*o.focal_px > 0) || !std::isfinite(*o.focal_px)) {
+      return fail(Errc::kInvalidConfig, "--focal-px must be a positive number");
+    }
+    geo::CameraIntrinsics k;
+    k.width_px = width;
+    k.height_px = height;
+    k.fx = k.fy = *o.focal_px;
+    k.cx = 0.5 * (width - 1);
+    k.cy = 0.5 * (height - 1);
+    source = "--focal-px";
+    return k;
+  }
+  auto exif = calib::readExifFocal(first.string());
+  if (!exif) return std::unexpected(exif.error());
+  std::string rule;
+  auto k = calib::intrinsicsFromExif(*exif, o.sensor_width_mm, &rule);
+  if (!k) return std::unexpected(makeError(k.error().code, k.error().message, "%s", first.string().c_str()));
+  source = "EXIF (" + rule + ")";
+  if (k->width_px != width || k->height_px != height) {
+    auto scaled = geo::scaleIntrinsics(*k, width, height);
+    if (!scaled) return std::unexpected(scaled.error());
+    return scaled->intrinsics;
+  }
+  return *k;
+}
+
+hal::SfmModel toModel(const ::fovea::sfm::Reconstruction& r, const ::fovea::sfm::MapperInput& in,
+                      const std::vector<LoadedImage>& images, const std::vector<std::string>& names) {
+  hal::SfmModel model;
+  hal::SfmCamera cam;
+  cam.id = 1;
+  cam.model = "PINHOLE";
+  cam.width_px = in.width_px;
+  cam.height_px = in.height_px;
+  cam.params = {in.K.fx_px, in.K.fy_px, in.K.cx_px, in.K.cy_px};
+  model.cameras.push_back(cam);
+  // Point ids 1.. in track order; image ids 1.. in name order.
+  std::vector<std::int64_t> point_id(static_cast<std::size_t>(r.trackCount()), -1);
+  std::int64_t next_id = 1;
+  for (int t = 0; t < r.trackCount(); ++t) {
+    if (r.has_point[static_cast<std::size_t>(t)]) point_id[static_cast<std::size_t>(t)] = next_id++;
+  }
+  std::vector<int> image_id(static_cast<std::size_t>(r.imageCount()), 0);
+  for (int i = 0; i < r.imageCount(); ++i) {
+    if (!r.registered[static_cast<std::size_t>(i)]) continue;
+    hal::SfmImage im;
+    im.id = static_cast<std::uint32_t>(i + 1);
+    image_id[static_cast<std::size_t>(i)] = i + 1;
+    im.name = names[static_cast<std::size_t>(i)];
+    im.T_camera_world = r.T_camera_world[static_cast<std::size_t>(i)];
+    const auto& kps = in.keypoints_px[static_cast<std::size_t>(i)];
+    im.points2d_px = kps;
+    im.point3d_ids.assign(kps.size(), -1);
+    for (std::size_t f = 0; f < kps.size(); ++f) {
+      const int t = r.feature_track[static_cast<std::size_t>(r.node_offset[static_cast<std::size_t>(i)]) + f];
+      if (t < 0 || !r.has_point[static_cast<std::size_t>(t)]) continue;
+      // Only inlier observations point at the point (COLMAP's images.txt and points3D.txt agree).
+      for (int e = r.track_begin[static_cast<std::size_t>(t)]; e < r.track_begin[static_cast<std::size_t>(t) + 1]; ++e) {
+        const auto& el = r.elements[static_cast<std::size_t>(e)];
+        if (el.image == i && el.feature == static_cast<int>(f) && el.inlier) im.point3d_ids[f] = point_id[static_cast<std::size_t>(t)];
+      }
+    }
+    model.images.push_back(std::move(im));
+  }
+  for (int t = 0; t < r.trackCount(); ++t) {
+    if (!r.has_point[static_cast<std::size_t>(t)]) continue;
+    hal::SfmPoint p;
+    p.id = static_cast<std::uint64_t>(point_id[static_cast<std::size_t>(t)]);
+    p.p_world = r.points[static_cast<std::size_t>(t)];
+    double err = 0;
+    std::array<double, 3> rgb{};
+    for (int e = r.track_begin[static_cast<std::size_t>(t)]; e < r.track_begin[static_cast<std::size_t>(t) + 1]; ++e) {
+      const auto& el = r.elements[static_cast<std::size_t>(e)];
+      if (!el.inlier) continue;
+      p.track.push_back({static_cast<std::uint32_t>(image_id[static_cast<std::size_t>(el.image)]),
+                         static_cast<std::uint32_t>(el.feature)});
+      err += ::fovea::sfm::reprojectionResidual<double>(
+                 in.K, r.T_camera_world[static_cast<std::size_t>(el.image)], p.p_world,
+                 in.keypoints_px[static_cast<std::size_t>(el.image)][static_cast<std::size_t>(el.feature)])
+                 .norm();
+      const auto& c = images[static_cast<std::size_t>(el.image)].rgb[static_cast<std::size_t>(el.feature)];
+      for (int k = 0; k < 3; ++k) rgb[static_cast<std::size_t>(k)] += c[static_cast<std::size_t>(k)];
+    }
+    const double n = static_cast<double>(p.track.size());
+    p.error_px = n > 0 ? err / n : 0;
+    for (int k = 0; k < 3; ++k) p.rgb[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(std::lround(rgb[static_cast<std::size_t>(k)] / std::max(1.0, n)));
+    model.points.push_back(std::move(p));
+  }
+  return model;
+}
+
+}  // namespace
+
+Expected<std::vector<fs::path>> listImages(const fs::path& folder) {
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) {
+    return std::unexpected(makeError(Errc::kNotFound, "image folder not found or not a folder", "%s", folder.string().c_str()));
+  }
+  std::vector<fs::path> out;
+  fs::directory_iterator it(folder, ec);
+  if (ec) {
+    return std::unexpected(makeError(Errc::kNotFound, "cannot read the image folder", "%s: %s", folder.string().c_str(),
+                                     ec.message().c_str()));
+  }
+  for (const auto& entry : it) {
+    if (entry.is_regular_file(ec) && isImageFile(entry.path())) out.push_back(entry.path());
+  }
+  std::sort(out.begin(), out.end());
+  if (out.empty()) {
+    return std::unexpected(makeError(Errc::kBadInput, "no image files (png, jpg, bmp, tif, ppm, pgm) in the folder", "%s",
+                                     folder.string().c_str()));
+  }
+  return out;
+}
+
+Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
+  const auto t_start = Clock::now();
+  OfflineSfmResult result;
+  auto files = listImages(o.images);
+  if (!files) return std::unexpected(files.error());
+  if (files->size() < 2) {
+    return std::unexpected(makeError(Errc::kDegenerate, "one image: structure from motion needs two or more views",
+                                     "%s", o.images.string().c_str()));
+  }
+  if (o.out.empty()) return fail(Errc::kInvalidConfig, "no output folder (--out DIR)");
+  // Features, image by image (decoding is the only per-image memory; the colour image is dropped after).
+  std::vector<LoadedImage> images(files->size());
+  geo::CameraIntrinsics K;
+  ::fovea::sfm::MapperInput input;
+  input.keypoints_px.resize(files->size());
+  for (std::size_t i = 0; i < files->size(); ++i) {
+    const fs::path& f = (*files)[i];
+    result.names.push_back(f.filename().string());
+    cv::Mat bgr = cv::imread(f.string(), cv::IMREAD_COLOR);
+    if (bgr.empty()) {
+      return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s", f.string().c_str()));
+    }
+    LoadedImage& im = images[i];
+    im.source_width_px = bgr.cols;
+    im.source_height_px = bgr.rows;
+    if (o.max_image_size > 0 && std::max(bgr.cols, bgr.rows) > o.max_image_size) {
+      const double s = static_cast<double>(o.max_image_size) / std::max(bgr.cols, bgr.rows);
+      cv::Mat small;
+      cv::resize(bgr, small, cv::Size(static_cast<int>(std::lround(bgr.cols * s)), static_cast<int>(std::lround(bgr.rows * s))),
+                 0, 0, cv::INTER_AREA);
+      bgr = small;
+    }
+    im.width_px = bgr.cols;
+    im.height_px = bgr.rows;
+    if (i == 0) {
+      auto k = resolveIntrinsics(o, f, bgr.cols, bgr.rows, result.intrinsics_source);
+      if (!k) return std::unexpected(k.error());
+      if (auto valid = geo::validateIntrinsics(*k); !valid) return std::unexpected(valid.error());
+      K = *k;
+      input.width_px = bgr.cols;
+      input.height_px = bgr.rows;
+      input.K = {K.fx, K.fy, K.cx, K.cy};
+    } else if (bgr.cols != input.width_px || bgr.rows != input.height_px) {
+      return std::unexpected(makeError(Errc::kBadInput, "photos differ in size (one camera, one size)",
+                                       "%s is %dx%d, %s is %dx%d", f.filename().string().c_str(), bgr.cols, bgr.rows,
+                                       result.names[0].c_str(), input.width_px, input.height_px));
+    }
+    cv::Mat gray;
+    cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+    auto feats = ::fovea::sfm::detectFeatures(gray, o.features);
+    if (!feats) return std::unexpected(feats.error());
+    im.features = std::move(*feats);
+    im.rgb.reserve(im.features.px.size());
+    auto& kps = input.keypoints_px[i];
+    kps.reserve(im.features.px.size());
+    for (const Eigen::Vector2d& p : im.features.px) {
+      const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, bgr.cols - 1);
+      const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, bgr.rows - 1);
+      const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+      im.rgb.push_back({c[2], c[1], c[0]});
+      auto u = geo::undistortPixel<double>(K, p);
+      kps.push_back(u ? *u : p);
+    }
+    if (o.verbose) std::fprintf(stderr, "fovea sfm: %s: %zu features\n", result.names[i].c_str(), kps.size());
+  }
+  result.features_s = secondsSince(t_start);
+  // Candidate pairs and matching.
+  const auto t_match = Clock::now();
+  const int n = static_cast<int>(files->size());
+  const bool exhaustive = o.pairs == PairSelection::kExhaustive ||
+                          (o.pairs == PairSelection::kAuto && n <= o.exhaustive_max_images);
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      const int gap = std::min(j - i, n - (j - i));  // around the ring
+      if (!exhaustive && gap > o.overlap) continue;
+      ::fovea::sfm::ImagePair pair{i, j, ::fovea::sfm::matchFeatures(images[static_cast<std::size_t>(i)].features,
+                                                                    images[static_cast<std::size_t>(j)].features, o.ratio)};
+      ++result.candidate_pairs;
+      if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
+    }
+  }
+  result.matching_s = secondsSince(t_match);
+  const auto t_map = Clock::now();
+  ::fovea::sfm::MapperOptions mapper_options = o.mapper;
+  if (o.verbose) mapper_options.log = [](const char* line) { std::fprintf(stderr, "fovea sfm: %s\n", line); };
+  ::fovea::sfm::IncrementalMapper mapper(input, mapper_options);
+  auto rec = mapper.reconstruct();
+  if (!rec) return std::unexpected(rec.error());
+  if (o.verbose) {
+    for (const auto& ps : rec->pair_stats) {
+      std::fprintf(stderr, "fovea sfm: pair %s - %s: %d matches, %d essential inliers\n", result.names[static_cast<std::size_t>(ps.i)].c_str(),
+                   result.names[static_cast<std::size_t>(ps.j)].c_str(), ps.matches, ps.inliers);
+    }
+    std::fprintf(stderr, "fovea sfm: initial pair %s - %s\n", result.names[static_cast<std::size_t>(rec->init_a)].c_str(),
+                 result.names[static_cast<std::size_t>(rec->init_b)].c_str());
+  }
+  result.mapping_s = secondsSince(t_map);
+  result.verified_pairs = rec->verified_pairs;
+  result.stats = ::fovea::sfm::reconstructionStats(*rec, input);
+  if (result.stats.registered < 2) return fail(Errc::kDegenerate, "no model: fewer than two images registered");
+  // Outputs.
+  const hal::SfmModel model = toModel(*rec, input, images, result.names);
+  if (auto w = hal::writeColmapText(model, o.out); !w) return std::unexpected(w.error());
+  if (auto w = hal::writePly(o.out / "points.ply", model); !w) return std::unexpected(w.error());
+  std::vector<hal::TumPose> tum;
+  for (int i = 0; i < rec->imageCount(); ++i) {
+    if (!rec->registered[static_cast<std::size_t>(i)]) continue;
+    // The timestamp is the image's index in name order (photos have no capture clock here).
+    tum.push_back({static_cast<double>(i), rec->T_camera_world[static_cast<std::size_t>(i)].inverse()});
+  }
+  if (auto w = hal::writeTum(o.out / "trajectory.tum", tum); !w) return std::unexpected(w.error());
+  result.wall_s = secondsSince(t_start);
+  return result;
+}
+
+void printSummary(const OfflineSfmResult& r, std::FILE* out) {
+  std::fprintf(out,
+               "fovea sfm: registered %d/%d images, %d points, mean track length %.2f, %.0f observations per image, "
+               "reprojection RMSE %.3f px, %.2f s (features %.2f s, matching %.2f s over %d pairs, %d verified, "
+               "mapping %.2f s)\n",
+               r.stats.registered, r.stats.images, r.stats.points, r.stats.mean_track_length, r.stats.observations_per_image,
+               r.stats.rmse_px, r.wall_s, r.features_s, r.matching_s, r.candidate_pairs, r.verified_pairs, r.mapping_s);
+}
+
+Expected<std::vector<hal::TruthCamera>> loadTruth(const fs::path& path, const std::vector<std::string>& image_names) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) {
+    if (fs::exists(path / "images.txt", ec)) {
+      auto m = hal::readColmapText(path);
+      if (!m) return std::unexpected(m.error());
+      std::vector<hal::TruthCamera> out;
+      for (const auto& im : m->images) {
+        hal::TruthCamera c;
+        c.name = im.name;
+        c.T_camera_world = im.T_camera_world;
+        out.push_back(c);
+      }
+      std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
+      return out;
+    }
+    return hal::loadStrechaTruth(path);
+  }
+  const std::string name = path.filename().string();
+  if (name.size() >= 8 && name.ends_with("_par.txt")) return hal::loadMiddleburyTruth(path);
+  auto tum = hal::readTum(path);
+  if (!tum) return std::unexpected(tum.error());
+  if (image_names.empty()) {
+    return fail(Errc::kInvalidArgument, "a TUM truth needs the image folder (--images DIR) to name its rows");
+  }
+  if (tum->size() != image_names.size()) {
+    return std::unexpected(makeError(Errc::kInvalidArgument, "TUM truth rows and images differ in number",
+                                     "%zu rows, %zu images", tum->size(), image_names.size()));
+  }
+  std::vector<hal::TruthCamera> out;
+  for (std::size_t i = 0; i < tum->size(); ++i) {
+    hal::TruthCamera c;
+    c.name = image_names[i];
+    c.T_camera_world = (*tum)[i].T_world_camera.inverse();
+    out.push_back(c);
+  }
+  return out;
+}
+
+namespace {
+
+// Projection of a camera-frame point by a COLMAP camera model (the models fovea and COLMAP write with known
+// intrinsics). False for an unsupported model.
+bool projectColmap(const hal::SfmCamera& cam, const Eigen::Vector3d& p_c, Eigen::Vector2d& px) {
+  const double x = p_c.x() / p_c.z(), y = p_c.y() / p_c.z();
+  const auto& q = cam.params;
+  if (cam.model == "PINHOLE" && q.size() == 4) {
+    px = {q[0] * x + q[2], q[1] * y + q[3]};
+  } else if (cam.model == "SIMPLE_PINHOLE" && q.size() == 3) {
+    px = {q[0] * x + q[1], q[0] * y + q[2]};
+  } else if (cam.model == "SIMPLE_RADIAL" && q.size() == 4) {
+    const double d = 1 + q[3] * (x * x + y * y);
+    px = {q[0] * x * d + q[1], q[0] * y * d + q[2]};
+  } else if (cam.model == "RADIAL" && q.size() == 5) {
+    const double r2 = x * x + y * y;
+    const double d = 1 + q[3] * r2 + q[4] * r2 * r2;
+    px = {q[0] * x * d + q[1], q[0] * y * d + q[2]};
+  } else {
+    return false;
+  }
+  return true;
+}
+
+std::string baseName(const std::string& s) { return fs::path(s).filename().string(); }
+
+}  // namespace
+
+Expected<ModelScore> scoreModel(const hal::SfmModel& model, const std::vector<hal::TruthCamera>& truth,
+                                const ::fovea::sfm::RegistrationRule& rule) {
+  ModelScore s;
+  s.model_images = static_cast<int>(model.images.size());
+  const std::size_t n = truth.size();
+  std::vector<geo::Pose3d> est(n), gt(n);
+  std::vector<std::uint8_t> reg(n, 0), correct(n, 0);
+  std::vector<Eigen::Vector3d> se(n), st(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    gt[i] = truth[i].T_camera_world.inverse();
+    for (const auto& im : model.images) {
+      if (im.name == truth[i].name || baseName(im.name) == baseName(truth[i].name)) {
+        est[i] = im.T_camera_world.inverse();
+        reg[i] = 1;
+        ++s.matched_images;
+        break;
+      }
+    }
+  }
+  auto score = ::fovea::sfm::scoreTrajectory(est, gt, reg, rule, se, st, correct);
+  if (!score) return std::unexpected(score.error());
+  s.trajectory = *score;
+  // Reprojection RMSE over the model's tracks.
+  double sq = 0;
+  for (const auto& p : model.points) {
+    ++s.points;
+    for (const auto& el : p.track) {
+      const hal::SfmImage* im = nullptr;
+      for (const auto& cand : model.images) {
+        if (cand.id == el.image_id) im = &cand;
+      }
+      if (im == nullptr || el.point2d_index >= im->points2d_px.size()) continue;
+      const hal::SfmCamera* cam = nullptr;
+      for (const auto& c : model.cameras) {
+        if (c.id == im->camera_id) cam = &c;
+      }
+      if (cam == nullptr) continue;
+      const Eigen::Vector3d p_c = im->T_camera_world * p.p_world;
+      Eigen::Vector2d px;
+      if (!(p_c.z() > 0) || !projectColmap(*cam, p_c, px)) continue;
+      sq += (px - im->points2d_px[el.point2d_index]).squaredNorm();
+      ++s.observations;
+    }
+  }
+  if (s.observations > 0) s.reprojection_rmse_px = std::sqrt(sq / s.observations);
+  if (s.points > 0) s.mean_track_length = static_cast<double>(s.observations) / s.points;
+  return s;
+}
+
+}  // namespace fovea::fw::sfm

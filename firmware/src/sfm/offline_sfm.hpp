@@ -1,0 +1,88 @@
+// `fovea sfm`: offline incremental SfM over a folder of photos, and the files it writes (COLMAP text model,
+// PLY, TUM), plus the scorer of a COLMAP text model against ground truth (`fovea sfm-score`).
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/algo/sfm/evaluation.hpp"
+#include "fovea/algo/sfm/features.hpp"
+#include "fovea/algo/sfm/incremental_mapper.hpp"
+#include "fovea/hal/sfm_io.hpp"
+
+namespace fovea::fw::sfm {
+
+enum class PairSelection : std::uint8_t {
+  kAuto,        ///< exhaustive up to exhaustive_max_images, else sequential
+  kExhaustive,  ///< every pair
+  kSequential,  ///< each image with the next `overlap` in name order, wrapping around (rings, orbits)
+};
+
+struct OfflineSfmOptions {
+  std::filesystem::path images;  ///< folder of photos (png, jpg, jpeg, bmp, tif, tiff, ppm, pgm; not recursive)
+  std::filesystem::path out;     ///< output folder (created)
+  std::string calibration;       ///< intrinsics file (fovea / PhotonVision JSON, OpenCV YAML/XML)
+  std::optional<double> focal_px;  ///< or a focal length at the image size, principal point at the centre
+  bool exif = false;             ///< or the first photo's EXIF focal length
+  std::optional<double> sensor_width_mm;  ///< for --exif when the photo has only the lens focal length
+  int max_image_size = 0;        ///< > 0: downscale so the longer side is at most this (intrinsics scaled)
+  PairSelection pairs = PairSelection::kAuto;
+  int exhaustive_max_images = 40;
+  int overlap = 8;
+  double ratio = 0.8;            ///< Lowe's ratio test
+  ::fovea::sfm::FeatureOptions features{};
+  ::fovea::sfm::MapperOptions mapper{};
+  bool verbose = false;
+};
+
+struct OfflineSfmResult {
+  ::fovea::sfm::ReconstructionStats stats;
+  int verified_pairs = 0, candidate_pairs = 0;
+  double features_s = 0, matching_s = 0, mapping_s = 0, wall_s = 0;
+  std::vector<std::string> names;
+  std::string intrinsics_source;
+};
+
+/// The images of a folder, sorted by name. kNotFound when the folder is missing or unreadable, kBadInput when
+/// it holds no image files.
+[[nodiscard]] Expected<std::vector<std::filesystem::path>> listImages(const std::filesystem::path& folder);
+
+/// Runs the whole offline reconstruction and writes DIR/cameras.txt, images.txt, points3D.txt, points.ply and
+/// trajectory.tum. Errors name what is wrong: no intrinsics given (kInvalidConfig), unreadable folder or image
+/// (kNotFound / kBadInput), images of different sizes (kBadInput), fewer than two images, no overlap, no
+/// parallax (kDegenerate), unwritable output (kIo).
+[[nodiscard]] Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& options);
+
+/// One line: "registered 16/16 images, 5120 points, mean track length 3.41, 1090 observations per image,
+/// reprojection RMSE 0.52 px, 1.9 s".
+void printSummary(const OfflineSfmResult& result, std::FILE* out);
+
+/// Ground truth for scoring: Middlebury `*_par.txt`, a Strecha `gt_dense_cameras/` folder, a COLMAP text model
+/// folder (cameras.txt, images.txt), or a TUM trajectory (`fovea sim`'s trajectory.tum: row k is the k-th image
+/// of `image_names`, the input folder's images in name order; kInvalidArgument when they are not given or the
+/// counts differ).
+[[nodiscard]] Expected<std::vector<hal::TruthCamera>> loadTruth(const std::filesystem::path& path,
+                                                                const std::vector<std::string>& image_names);
+
+struct ModelScore {
+  ::fovea::sfm::TrajectoryScore trajectory;
+  int model_images = 0;           ///< images in the model
+  int matched_images = 0;         ///< of those, with a truth camera of the same name
+  int points = 0;
+  int observations = 0;
+  double reprojection_rmse_px = 0;  ///< over every observation of the model's points
+  double mean_track_length = 0;
+};
+
+/// Scores a COLMAP text model against truth cameras (by image name; the file name part is compared when the
+/// full relative names differ): registration by the rule of evaluation.hpp, ATE after Sim(3), rotation error,
+/// RPE, and the model's own reprojection RMSE.
+[[nodiscard]] Expected<ModelScore> scoreModel(const hal::SfmModel& model, const std::vector<hal::TruthCamera>& truth,
+                                              const ::fovea::sfm::RegistrationRule& rule);
+
+}  // namespace fovea::fw::sfm
