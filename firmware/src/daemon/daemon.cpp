@@ -331,7 +331,7 @@ std::vector<CameraHealthLine> Daemon::healthLines() {
     line.frames = h.frames;
     line.queue_drops = cam->queue->dropped();
     line.driver_drops = h.camera_stats.driver_drops;
-    line.bad_frames = h.bad_frames + h.camera_stats.corrupt_frames;
+    line.bad_frames = std::max(h.bad_frames, h.camera_stats.corrupt_frames);  // same frames: camera + worker count
     line.pipeline_errors = h.pipeline_errors;
     line.disconnects = h.disconnects;
     line.reconnects = h.reconnects;
