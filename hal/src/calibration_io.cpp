@@ -274,9 +274,23 @@ bool matrixSizeSane(const cv::FileNode& node, int max_elements) {
 
 Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
   {
-    std::ifstream probe(path);
+    std::ifstream probe(path, std::ios::binary);
     if (!probe) {
       return std::unexpected(makeError(Errc::kNotFound, "cannot open file", "%s: %s", path.c_str(), std::strerror(errno)));
+    }
+    // A calibration is a few KiB of text. OpenCV 4.6's XML reader dereferences null on NUL bytes in the
+    // declaration (found by fuzz/opencv_calibration); no YAML or XML text holds NUL, so such a file is refused
+    // before cv::FileStorage sees it, as is anything too large to be a calibration.
+    constexpr std::size_t kMaxBytes = 1 << 20;
+    std::string head(kMaxBytes + 1, '\0');
+    probe.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<std::size_t>(probe.gcount()));
+    if (head.size() > kMaxBytes) {
+      return std::unexpected(makeError(Errc::kBadInput, "file too large for a calibration", "%s: over %zu bytes",
+                                       path.c_str(), kMaxBytes));
+    }
+    if (head.find('\0') != std::string::npos) {
+      return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file (NUL bytes)", "%s", path.c_str()));
     }
   }
   // cv::FileStorage throws cv::Exception on a parse error: this is the edge where that becomes an Error.

@@ -38,3 +38,18 @@ TEST_CASE("opencv_calibration fuzz: a malformed matrix size is refused before Op
   CHECK(good->intrinsics.fx == 1000.5);
   fs::remove(path);
 }
+
+TEST_CASE("opencv_calibration fuzz: NUL bytes in an XML declaration are refused before OpenCV reads them",
+          "[reliability][fuzz][calibration]") {
+  // OpenCV 4.6's XML parser crashed (null dereference in FileStorage::Impl::open) on this declaration.
+  const fs::path path = fs::temp_directory_path() / ("fovea-fuzz-regression-" + std::to_string(getpid()) + ".xml");
+  std::string text = "<?xml version=";
+  text.append(40, '\0');
+  text += "\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n</opencv_storage>\n";
+  std::ofstream(path, std::ios::binary) << text;
+  auto calibration = fovea::hal::loadOpenCvCalibration(path.string());
+  REQUIRE_FALSE(calibration.has_value());
+  CHECK(calibration.error().code == fovea::Errc::kBadInput);
+  CHECK(std::string(calibration.error().contextView()).find(path.string()) != std::string::npos);
+  fs::remove(path);
+}
