@@ -1,14 +1,15 @@
-// The allocation hooks behind AllocGuard: malloc-family replacement (glibc) or sanitizer hooks (ASan).
+// The allocation hooks behind AllocGuard: malloc-family replacement (glibc) or sanitizer hooks (ASan, TSan).
 #include "support/alloc_counter.hpp"
 
 #include <atomic>
 #include <cstddef>
 #include <cstdlib>
 
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+// A sanitizer owns malloc (replacing it here would bypass its interceptors); both runtimes run these hooks.
 #define FOVEA_ALLOC_VIA_SANITIZER 1
 // From the sanitizers' public allocator interface (sanitizer/allocator_interface.h, which GCC does not ship;
-// libasan exports the function).
+// libasan and libtsan export the function).
 extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
                                                          void (*free_hook)(const volatile void*));
 #else
