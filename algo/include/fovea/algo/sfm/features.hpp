@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
+#include <limits>
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
@@ -88,15 +89,61 @@ struct ImageFeatures {
                                                              double ratio = 0.8) {
   std::vector<FeatureMatch> out;
   if (a.descriptors.empty() || b.descriptors.empty() || a.descriptors.rows < 2 || b.descriptors.rows < 2) return out;
-  cv::BFMatcher matcher(a.binary ? cv::NORM_HAMMING : cv::NORM_L2);
-  std::vector<std::vector<cv::DMatch>> ab, ba;
-  matcher.knnMatch(a.descriptors, b.descriptors, ab, 2);
-  matcher.knnMatch(b.descriptors, a.descriptors, ba, 1);
-  for (const auto& m : ab) {
-    if (m.size() < 2 || m[0].distance > ratio * m[1].distance) continue;
-    const int qa = m[0].queryIdx, tb = m[0].trainIdx;
-    if (ba[static_cast<std::size_t>(tb)].empty() || ba[static_cast<std::size_t>(tb)][0].trainIdx != qa) continue;
-    out.push_back({qa, tb});
+  if (a.binary) {
+    std::vector<std::vector<cv::DMatch>> ab, ba;
+    cv::BFMatcher matcher(cv::NORM_HAMMING);
+    matcher.knnMatch(a.descriptors, b.descriptors, ab, 2);
+    matcher.knnMatch(b.descriptors, a.descriptors, ba, 1);
+    for (const auto& m : ab) {
+      if (m.size() < 2 || m[0].distance > ratio * m[1].distance) continue;
+      const int qa = m[0].queryIdx, tb = m[0].trainIdx;
+      if (ba[static_cast<std::size_t>(tb)].empty() || ba[static_cast<std::size_t>(tb)][0].trainIdx != qa) continue;
+      out.push_back({qa, tb});
+    }
+    return out;
+  }
+  // Float descriptors: all squared distances at once, |a|^2 + |b|^2 - 2 a.b, the product by one GEMM (BLAS),
+  // then the two nearest per row and the nearest per column in one pass each: both directions of the mutual
+  // test from one distance matrix (brute force twice was ~10x slower).
+  cv::Mat A, B;
+  a.descriptors.convertTo(A, CV_32F);
+  b.descriptors.convertTo(B, CV_32F);
+  cv::Mat dots;
+  cv::gemm(A, B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+  cv::Mat na, nb;
+  cv::reduce(A.mul(A), na, 1, cv::REDUCE_SUM);
+  cv::reduce(B.mul(B), nb, 1, cv::REDUCE_SUM);
+  const int rows = dots.rows, cols = dots.cols;
+  std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
+  std::vector<int> col_arg(static_cast<std::size_t>(cols), -1);
+  std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
+  std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
+  const double ratio2 = ratio * ratio;
+  for (int r = 0; r < rows; ++r) {
+    const float* d = dots.ptr<float>(r);
+    const float nr = na.at<float>(r);
+    float b1 = std::numeric_limits<float>::max(), b2 = b1;
+    int arg = -1;
+    for (int c = 0; c < cols; ++c) {
+      const float dist = d[c] + nr + nb.at<float>(c);
+      if (dist < b1) {
+        b2 = b1;
+        b1 = dist;
+        arg = c;
+      } else if (dist < b2) {
+        b2 = dist;
+      }
+      if (dist < col_best[static_cast<std::size_t>(c)]) {
+        col_best[static_cast<std::size_t>(c)] = dist;
+        col_arg[static_cast<std::size_t>(c)] = r;
+      }
+    }
+    row_arg[static_cast<std::size_t>(r)] = arg;
+    row_ok[static_cast<std::size_t>(r)] = (arg >= 0 && std::max(b1, 0.0f) <= ratio2 * std::max(b2, 0.0f)) ? 1 : 0;
+  }
+  for (int r = 0; r < rows; ++r) {
+    const int c = row_arg[static_cast<std::size_t>(r)];
+    if (row_ok[static_cast<std::size_t>(r)] && col_arg[static_cast<std::size_t>(c)] == r) out.push_back({r, c});
   }
   return out;
 }

@@ -199,9 +199,15 @@ class IncrementalMapper {
     // Next-best-view: register the image that sees the most (and best spread) triangulated points; retry
     // images that failed once the map has grown.
     for (;;) {
-      const int next = nextBestView();
-      if (next < 0) break;
-      if (!registerImage(next)) continue;
+      int next = nextBestView();
+      if (next < 0) {
+        // Too few 2D-3D matches anywhere: a chain of images (a ring, an orbit) may still continue from the
+        // relative pose of a verified pair, scaled by the points both images see.
+        next = registerFromPair();
+        if (next < 0) break;
+      } else if (!registerImage(next)) {
+        continue;
+      }
       triangulateImage(next);
       const int reg = r_.registeredCount();
       if (reg >= static_cast<int>(opt_.global_growth * last_global)) {
@@ -222,6 +228,8 @@ class IncrementalMapper {
   struct Verified {
     int i, j;
     std::vector<FeatureMatch> inliers;
+    geo::Pose3d T_j_i;  ///< relative pose from the essential matrix, unit baseline
+    bool has_pose = false;
   };
 
   [[nodiscard]] const Eigen::Vector2d& kp(int image, int feature) const {
@@ -258,12 +266,20 @@ class IncrementalMapper {
       cv::Mat mask;
       const cv::Mat E = cv::findEssentialMat(m1, m2, Kcv, cv::USAC_MAGSAC, 0.9999, opt_.verify_threshold_px, 1000, mask);
       if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
-      Verified v{pair.i, pair.j, {}};
+      Verified v{pair.i, pair.j, {}, geo::Pose3d(), false};
       for (int k = 0; k < n; ++k) {
         if (mask.at<std::uint8_t>(k)) v.inliers.push_back(pair.matches[static_cast<std::size_t>(k)]);
       }
       r_.pair_stats.push_back({pair.i, pair.j, n, static_cast<int>(v.inliers.size())});
       if (static_cast<int>(v.inliers.size()) < opt_.min_verified_matches) continue;
+      cv::Matx33d R;
+      cv::Vec3d t;
+      if (cv::recoverPose(E, m1, m2, Kcv, R, t, mask) >= opt_.min_verified_matches / 2) {
+        Eigen::Matrix3d Re;
+        Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
+        v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+        v.has_pose = true;
+      }
       verified_.push_back(std::move(v));
     }
     r_.verified_pairs = static_cast<int>(verified_.size());
@@ -461,6 +477,72 @@ class IncrementalMapper {
       if (e != nullptr) e->inlier = 1;
     }
     return true;
+  }
+
+  // Registers the unregistered image with the most verified inliers to a registered one from that pair's
+  // relative pose; the scale is the median depth ratio of the points both see (>= 4 needed), and the pose must
+  // then reproject most of them within max_reprojection_px. Returns the image, or -1.
+  int registerFromPair() {
+    std::vector<int> order(verified_.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int a, int b) {
+      return verified_[static_cast<std::size_t>(a)].inliers.size() > verified_[static_cast<std::size_t>(b)].inliers.size();
+    });
+    std::vector<double> ratios;
+    for (const int vi : order) {
+      const Verified& v = verified_[static_cast<std::size_t>(vi)];
+      const bool ri = r_.registered[static_cast<std::size_t>(v.i)] != 0, rj = r_.registered[static_cast<std::size_t>(v.j)] != 0;
+      if (ri == rj || !v.has_pose) continue;
+      const int ref = ri ? v.i : v.j, img = ri ? v.j : v.i;
+      if (attempts_[static_cast<std::size_t>(img)] >= 2 * opt_.max_registration_attempts) continue;
+      ++attempts_[static_cast<std::size_t>(img)];
+      const geo::Pose3d T_img_ref = ri ? v.T_j_i : v.T_j_i.inverse();
+      const geo::Pose3d& T_ref_world = r_.T_camera_world[static_cast<std::size_t>(ref)];
+      ratios.clear();
+      std::vector<std::pair<int, int>> common;  // (track, feature in img)
+      for (const FeatureMatch& m : v.inliers) {
+        const int f_ref = ri ? m.a : m.b, f_img = ri ? m.b : m.a;
+        const int t = r_.feature_track[static_cast<std::size_t>(r_.node_offset[static_cast<std::size_t>(ref)] + f_ref)];
+        if (t < 0 || !r_.has_point[static_cast<std::size_t>(t)]) continue;
+        const TrackElement* e = element(t, ref);
+        if (e == nullptr || !e->inlier || e->feature != f_ref) continue;
+        const Eigen::Vector3d X_ref = T_ref_world * r_.points[static_cast<std::size_t>(t)];
+        const TriangulationView<double> two[2] = {{geo::Pose3d(), in_.K, kp(ref, f_ref)}, {T_img_ref, in_.K, kp(img, f_img)}};
+        const TriangulatedPoint<double> tp = triangulateDlt<double>(two, TriangulationGates<double>{0.0, 1e9});
+        if (tp.status == TriangulationStatus::kDegenerate || tp.status == TriangulationStatus::kBehindCamera || !(tp.p_world.z() > 0)) continue;
+        ratios.push_back(X_ref.z() / tp.p_world.z());
+        common.emplace_back(t, f_img);
+      }
+      if (ratios.size() < 4) continue;
+      std::nth_element(ratios.begin(), ratios.begin() + static_cast<long>(ratios.size() / 2), ratios.end());
+      const double scale = ratios[ratios.size() / 2];
+      geo::Pose3d T_scaled = T_img_ref;
+      T_scaled.t *= scale;
+      const geo::Pose3d T_img_world = T_scaled * T_ref_world;
+      int good = 0;
+      for (const auto& [t, f] : common) {
+        bool valid = false;
+        const Eigen::Vector2d r = reprojectionResidual<double>(in_.K, T_img_world, r_.points[static_cast<std::size_t>(t)], kp(img, f), nullptr, nullptr, &valid);
+        good += (valid && r.norm() <= opt_.max_reprojection_px) ? 1 : 0;
+      }
+      if (opt_.log) {
+        char line[200];
+        std::snprintf(line, sizeof line, "register image %d from pair with %d: %zu shared points, %d reproject within %.1f px",
+                      img, ref, common.size(), good, opt_.max_reprojection_px);
+        opt_.log(line);
+      }
+      if (good < 4 || 2 * good < static_cast<int>(common.size())) continue;
+      r_.registered[static_cast<std::size_t>(img)] = 1;
+      r_.T_camera_world[static_cast<std::size_t>(img)] = T_img_world;
+      for (const auto& [t, f] : common) {
+        bool valid = false;
+        const Eigen::Vector2d r = reprojectionResidual<double>(in_.K, T_img_world, r_.points[static_cast<std::size_t>(t)], kp(img, f), nullptr, nullptr, &valid);
+        TrackElement* e = element(t, img);
+        if (e != nullptr && valid && r.norm() <= opt_.max_reprojection_px) e->inlier = 1;
+      }
+      return img;
+    }
+    return -1;
   }
 
   TrackElement* element(int track, int image) {
