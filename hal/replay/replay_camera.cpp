@@ -315,6 +315,9 @@ Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, s
     }
     bool ok = false;
     try {
+      // Released first: when a file does not decode, OpenCV 4.6 leaves the output as it was and returns it, so
+      // a reused Mat would hand on the previous frame as this one.
+      decoded.release();
       cv::imdecode(file_bytes_, flags, &decoded);
       ok = !decoded.empty();
     } catch (const cv::Exception&) {
@@ -416,6 +419,18 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
         pace_first_us_ = capture_us;
       }
       const auto due = pace_start_ + std::chrono::microseconds(capture_us - pace_first_us_);
+      if (options_.drop_late_after_us > 0 && now - due > std::chrono::microseconds(options_.drop_late_after_us)) {
+        // The consumer fell behind: a device would have overwritten this frame. Skip it unread, as a gap in the
+        // sequence numbers, like V4L2's.
+        ++position_;
+        if (is_video) {
+          codec_->video.grab();
+          ++video_frame_;
+        }
+        ++sequence_;
+        ++stats_.driver_drops;
+        continue;
+      }
       if (due > now) {
         const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(due - now);
         if (wait.count() > timeout_ms) {

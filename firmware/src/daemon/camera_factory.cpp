@@ -35,13 +35,15 @@ Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
   return std::make_unique<hal::v4l2::V4l2Camera>(std::move(config));
 }
 
-// A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped.
+// A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped,
+// and dropping (counted as driver drops) what a device's `buffers` queue could not have held for a slow reader.
 Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera) {
   auto source = hal::openReplaySource(path);
   if (!source) return std::unexpected(source.error());
   hal::ReplayOptions options;
   options.realtime = true;
   options.loop = true;
+  options.drop_late_after_us = static_cast<std::int64_t>(std::max(1, camera.buffers) * 1e6 / std::max(1.0, camera.fps));
   options.pixel_format = needsColour(camera) ? PixelFormat::kBgr8 : PixelFormat::kGray8;
   auto replay = hal::ReplayCamera::create(std::move(*source), options);
   if (!replay) return std::unexpected(replay.error());

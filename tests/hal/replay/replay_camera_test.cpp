@@ -174,6 +174,31 @@ TEST_CASE("Replay realtime pacing follows capture_us", "[hal][replay]") {
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("A slow reader of a realtime replay loses the frames a device would drop, counted", "[hal][replay]") {
+  // 10 frames 20 ms apart; frames due more than 25 ms ago are dropped. The reader takes frame 0, then stalls
+  // 70 ms: frames 1 and 2 (due at 20 and 40 ms) are too late by then, frame 3 (60 ms) is still deliverable
+  // (15 ms of slack for a late wake-up on a loaded machine).
+  const auto dir = makeRecording("late", 10);
+  ReplayOptions options;
+  options.realtime = true;
+  options.drop_late_after_us = 25000;
+  auto camera = openCamera(dir, options);
+  const Got first = next(*camera);
+  REQUIRE(first.ok);
+  CHECK(first.value == 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(70));
+  const Got after = next(*camera);
+  REQUIRE(after.ok);
+  CHECK(after.value == 30);
+  CHECK(after.sequence == first.sequence + 3);  // a gap in the sequence numbers, as V4L2 shows a drop
+  CHECK(camera->stats().driver_drops == 2);
+  // Every later frame is either played or counted (a reader that keeps up loses none of them).
+  int played = 0;
+  while (next(*camera).ok) ++played;
+  CHECK(played + static_cast<int>(camera->stats().driver_drops - 2) == 6);
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("Fault drop skips every Nth frame and counts it", "[hal][replay]") {
   const auto dir = makeRecording("drop", 10);
   ReplayOptions options;
@@ -258,9 +283,9 @@ TEST_CASE("Fault specs that are wrong say so", "[hal][replay]") {
   }
 }
 
-// Hidden: fails at the deadline (three frames handed out, two skips counted instead of one and four): one of the
-// damaged files still decodes through OpenCV; which one is not yet known. See the helper report.
-TEST_CASE("Unreadable truncated and wrong-size frames are counted and skipped", "[.][hal][replay]") {
+// Frames 1 and 2 once came out as frame 0 again: OpenCV 4.6's imdecode leaves a reused output Mat untouched
+// (and returns it) when a file does not decode.
+TEST_CASE("Unreadable truncated and wrong-size frames are counted and skipped", "[hal][replay]") {
   const auto dir = makeRecording("badframes", 5);
   {  // frame 1: truncated PNG; frame 2: garbage; frame 3: wrong size; frame 4 missing
     std::ifstream in(dir / "frames/000001.png", std::ios::binary);

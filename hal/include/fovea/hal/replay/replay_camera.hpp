@@ -33,6 +33,9 @@ struct FaultPlan {
 
 struct ReplayOptions {
   bool realtime = false;   ///< pace by capture_us differences; else as fast as possible
+  /// Realtime only: a frame whose due time passed more than this long ago is skipped and counted in
+  /// `driver_drops`, as a device drops what its full buffer queue cannot hold (0: never skip, play every frame).
+  std::int64_t drop_late_after_us = 0;
   bool loop = false;       ///< start again after the last frame, capture times continuing
   int start_index = 0;     ///< first position of the frame list to play
   int stop_index = -1;     ///< one past the last position (-1: the end)
