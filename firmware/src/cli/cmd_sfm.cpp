@@ -76,7 +76,8 @@ Command addSfmCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--overlap", o->run.overlap, "sequential matching: each image with the next N (wrapping around)")
       ->capture_default_str();
-  sub->add_flag("--verbose", o->run.verbose, "per-image feature counts");
+  sub->add_option("--threads", o->run.threads, "workers for features and matching (0: one per core)")->capture_default_str();
+  sub->add_flag("--verbose", o->run.verbose, "per-image feature counts, pair inliers, registrations, bundle adjustments");
   return {sub, [o] { return runSfm(*o); }};
 }
 

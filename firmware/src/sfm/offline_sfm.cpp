@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "calib/exif_focal.hpp"
@@ -176,6 +177,7 @@ Expected<std::vector<fs::path>> listImages(const fs::path& folder) {
 
 Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   const auto t_start = Clock::now();
+  if (o.threads > 0) cv::setNumThreads(o.threads);
   OfflineSfmResult result;
   auto files = listImages(o.images);
   if (!files) return std::unexpected(files.error());
@@ -189,55 +191,82 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   geo::CameraIntrinsics K;
   ::fovea::sfm::MapperInput input;
   input.keypoints_px.resize(files->size());
+  for (const fs::path& f : *files) result.names.push_back(f.filename().string());
+  // The first image fixes the size and the intrinsics; then every image is decoded and its features detected
+  // in parallel (one image per task: cv::parallel_for_ over `threads` workers).
+  {
+    cv::Mat first = cv::imread((*files)[0].string(), cv::IMREAD_COLOR);
+    if (first.empty()) return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s", (*files)[0].string().c_str()));
+    int w = first.cols, h = first.rows;
+    if (o.max_image_size > 0 && std::max(w, h) > o.max_image_size) {
+      const double sc = static_cast<double>(o.max_image_size) / std::max(w, h);
+      w = static_cast<int>(std::lround(w * sc));
+      h = static_cast<int>(std::lround(h * sc));
+    }
+    auto k = resolveIntrinsics(o, (*files)[0], w, h, result.intrinsics_source);
+    if (!k) return std::unexpected(k.error());
+    if (auto valid = geo::validateIntrinsics(*k); !valid) return std::unexpected(valid.error());
+    K = *k;
+    input.width_px = w;
+    input.height_px = h;
+    input.K = {K.fx, K.fy, K.cx, K.cy};
+  }
+  std::vector<Error> errors(files->size(), Error{});
+  std::vector<std::uint8_t> failed(files->size(), 0);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(files->size())), [&](const cv::Range& range) {
+    for (int ii = range.start; ii < range.end; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      const fs::path& f = (*files)[i];
+      cv::Mat bgr = cv::imread(f.string(), cv::IMREAD_COLOR);
+      if (bgr.empty()) {
+        errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s", f.string().c_str());
+        failed[i] = 1;
+        continue;
+      }
+      LoadedImage& im = images[i];
+      im.source_width_px = bgr.cols;
+      im.source_height_px = bgr.rows;
+      if (o.max_image_size > 0 && std::max(bgr.cols, bgr.rows) > o.max_image_size) {
+        const double sc = static_cast<double>(o.max_image_size) / std::max(bgr.cols, bgr.rows);
+        cv::Mat small;
+        cv::resize(bgr, small, cv::Size(static_cast<int>(std::lround(bgr.cols * sc)), static_cast<int>(std::lround(bgr.rows * sc))),
+                   0, 0, cv::INTER_AREA);
+        bgr = small;
+      }
+      im.width_px = bgr.cols;
+      im.height_px = bgr.rows;
+      if (bgr.cols != input.width_px || bgr.rows != input.height_px) {
+        errors[i] = makeError(Errc::kBadInput, "photos differ in size (one camera, one size)", "%s is %dx%d, %s is %dx%d",
+                              f.filename().string().c_str(), bgr.cols, bgr.rows, result.names[0].c_str(), input.width_px,
+                              input.height_px);
+        failed[i] = 1;
+        continue;
+      }
+      cv::Mat gray;
+      cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+      auto feats = ::fovea::sfm::detectFeatures(gray, o.features);
+      if (!feats) {
+        errors[i] = feats.error();
+        failed[i] = 1;
+        continue;
+      }
+      im.features = std::move(*feats);
+      im.rgb.reserve(im.features.px.size());
+      auto& kps = input.keypoints_px[i];
+      kps.reserve(im.features.px.size());
+      for (const Eigen::Vector2d& p : im.features.px) {
+        const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, bgr.cols - 1);
+        const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, bgr.rows - 1);
+        const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+        im.rgb.push_back({c[2], c[1], c[0]});
+        auto u = geo::undistortPixel<double>(K, p);
+        kps.push_back(u ? *u : p);
+      }
+    }
+  });
   for (std::size_t i = 0; i < files->size(); ++i) {
-    const fs::path& f = (*files)[i];
-    result.names.push_back(f.filename().string());
-    cv::Mat bgr = cv::imread(f.string(), cv::IMREAD_COLOR);
-    if (bgr.empty()) {
-      return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s", f.string().c_str()));
-    }
-    LoadedImage& im = images[i];
-    im.source_width_px = bgr.cols;
-    im.source_height_px = bgr.rows;
-    if (o.max_image_size > 0 && std::max(bgr.cols, bgr.rows) > o.max_image_size) {
-      const double s = static_cast<double>(o.max_image_size) / std::max(bgr.cols, bgr.rows);
-      cv::Mat small;
-      cv::resize(bgr, small, cv::Size(static_cast<int>(std::lround(bgr.cols * s)), static_cast<int>(std::lround(bgr.rows * s))),
-                 0, 0, cv::INTER_AREA);
-      bgr = small;
-    }
-    im.width_px = bgr.cols;
-    im.height_px = bgr.rows;
-    if (i == 0) {
-      auto k = resolveIntrinsics(o, f, bgr.cols, bgr.rows, result.intrinsics_source);
-      if (!k) return std::unexpected(k.error());
-      if (auto valid = geo::validateIntrinsics(*k); !valid) return std::unexpected(valid.error());
-      K = *k;
-      input.width_px = bgr.cols;
-      input.height_px = bgr.rows;
-      input.K = {K.fx, K.fy, K.cx, K.cy};
-    } else if (bgr.cols != input.width_px || bgr.rows != input.height_px) {
-      return std::unexpected(makeError(Errc::kBadInput, "photos differ in size (one camera, one size)",
-                                       "%s is %dx%d, %s is %dx%d", f.filename().string().c_str(), bgr.cols, bgr.rows,
-                                       result.names[0].c_str(), input.width_px, input.height_px));
-    }
-    cv::Mat gray;
-    cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
-    auto feats = ::fovea::sfm::detectFeatures(gray, o.features);
-    if (!feats) return std::unexpected(feats.error());
-    im.features = std::move(*feats);
-    im.rgb.reserve(im.features.px.size());
-    auto& kps = input.keypoints_px[i];
-    kps.reserve(im.features.px.size());
-    for (const Eigen::Vector2d& p : im.features.px) {
-      const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, bgr.cols - 1);
-      const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, bgr.rows - 1);
-      const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
-      im.rgb.push_back({c[2], c[1], c[0]});
-      auto u = geo::undistortPixel<double>(K, p);
-      kps.push_back(u ? *u : p);
-    }
-    if (o.verbose) std::fprintf(stderr, "fovea sfm: %s: %zu features\n", result.names[i].c_str(), kps.size());
+    if (failed[i]) return std::unexpected(errors[i]);
+    if (o.verbose) std::fprintf(stderr, "fovea sfm: %s: %zu features\n", result.names[i].c_str(), input.keypoints_px[i].size());
   }
   result.features_s = secondsSince(t_start);
   // Candidate pairs and matching.
@@ -245,15 +274,24 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   const int n = static_cast<int>(files->size());
   const bool exhaustive = o.pairs == PairSelection::kExhaustive ||
                           (o.pairs == PairSelection::kAuto && n <= o.exhaustive_max_images);
+  std::vector<::fovea::sfm::ImagePair> candidates;
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       const int gap = std::min(j - i, n - (j - i));  // around the ring
       if (!exhaustive && gap > o.overlap) continue;
-      ::fovea::sfm::ImagePair pair{i, j, ::fovea::sfm::matchFeatures(images[static_cast<std::size_t>(i)].features,
-                                                                    images[static_cast<std::size_t>(j)].features, o.ratio)};
-      ++result.candidate_pairs;
-      if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
+      candidates.push_back({i, j, {}});
     }
+  }
+  result.candidate_pairs = static_cast<int>(candidates.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      auto& pair = candidates[static_cast<std::size_t>(k)];
+      pair.matches = ::fovea::sfm::matchFeatures(images[static_cast<std::size_t>(pair.i)].features,
+                                                 images[static_cast<std::size_t>(pair.j)].features, o.ratio);
+    }
+  });
+  for (auto& pair : candidates) {
+    if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
   }
   result.matching_s = secondsSince(t_match);
   const auto t_map = Clock::now();

@@ -37,6 +37,7 @@ struct OfflineSfmOptions {
   double ratio = 0.8;            ///< Lowe's ratio test
   ::fovea::sfm::FeatureOptions features{};
   ::fovea::sfm::MapperOptions mapper{};
+  int threads = 0;               ///< workers for features and matching (0: OpenCV's default, one per core)
   bool verbose = false;
 };
 
