@@ -22,7 +22,7 @@ enum class FeatureKind : std::uint8_t {
 
 struct FeatureOptions {
   FeatureKind kind = FeatureKind::kSift;
-  int max_features = 4000;  ///< the bound: at most this many per image
+  int max_features = 3000;  ///< the bound: at most this many per image
   int grid_cols = 8;        ///< the image is split into grid_cols x grid_rows cells, each keeping at most
   int grid_rows = 6;        ///< its share (max_features / cells, times 2 when neighbours have fewer) strongest
   int detect_factor = 3;    ///< detect this many times max_features before spreading
@@ -114,24 +114,30 @@ struct ImageFeatures {
   cv::reduce(A.mul(A), na, 1, cv::REDUCE_SUM);
   cv::reduce(B.mul(B), nb, 1, cv::REDUCE_SUM);
   const int rows = dots.rows, cols = dots.cols;
+  std::vector<float> nbv(static_cast<std::size_t>(cols));
+  for (int c = 0; c < cols; ++c) nbv[static_cast<std::size_t>(c)] = nb.at<float>(c);
   std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
   std::vector<int> col_arg(static_cast<std::size_t>(cols), -1);
   std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
   std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
   for (int r = 0; r < rows; ++r) {
-    const float* d = dots.ptr<float>(r);
+    float* d = dots.ptr<float>(r);
     const float nr = na.at<float>(r);
+    // Squared distances in place (vectorisable), then the scans.
+    for (int c = 0; c < cols; ++c) d[c] += nr + nbv[static_cast<std::size_t>(c)];
     float b1 = std::numeric_limits<float>::max(), b2 = b1;
     int arg = -1;
     for (int c = 0; c < cols; ++c) {
-      const float dist = d[c] + nr + nb.at<float>(c);
-      if (dist < b1) {
-        b2 = b1;
-        b1 = dist;
-        arg = c;
-      } else if (dist < b2) {
-        b2 = dist;
+      const float dist = d[c];
+      if (dist < b2) {
+        if (dist < b1) {
+          b2 = b1;
+          b1 = dist;
+          arg = c;
+        } else {
+          b2 = dist;
+        }
       }
       if (dist < col_best[static_cast<std::size_t>(c)]) {
         col_best[static_cast<std::size_t>(c)] = dist;
