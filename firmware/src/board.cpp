@@ -231,6 +231,12 @@ Expected<Board> parseBoard(const hal::json::Json& document, std::string_view ori
   auto nt4 = parseNt4(root, board.name);
   if (!nt4) return std::unexpected(nt4.error());
   board.nt4 = std::move(*nt4);
+  auto window = root.numberOr("tag_fusion_window_ms", 10);
+  if (!window) return std::unexpected(window.error());
+  if (!(*window >= 0 && *window <= 1000)) {
+    return std::unexpected(root.errorAt("tag_fusion_window_ms", "must be 0 (off) to 1000 ms"));
+  }
+  board.tag_fusion_window_ms = *window;
   return board;
 }
 

@@ -82,6 +82,15 @@ class Daemon::Sink final : public FrameSink {
       cam.queue->publish(slot);
     }
     if (daemon_.publisher_) publish(cam, record, pipelines);
+    if (daemon_.fusion_) {
+      for (std::size_t i = 0; i < pipelines.size(); ++i) {
+        const tags::CameraTags* view = record.pipeline_ok[i] ? pipelines[i]->fusionTags() : nullptr;
+        if (view == nullptr) continue;
+        if (auto fused = daemon_.fusion_->offer(static_cast<std::size_t>(record.camera_index), *view)) {
+          publishFused(record, *fused);
+        }
+      }
+    }
   }
 
   // The robot's gyro heading from Limelight's robot_orientation_set ([yaw, yaw rate, pitch, ...] in degrees,
@@ -114,6 +123,25 @@ class Daemon::Sink final : public FrameSink {
       if (record.pipeline_ok[i]) pipelines[i]->fillPublished(s);
     }
     daemon_.publisher_->publish(static_cast<std::size_t>(record.camera_index), s);
+  }
+
+  // The fused pose goes out as the pseudo-camera "fused" (/fovea/fused/..., fovea's own topic set), after the
+  // board's cameras in the publisher.
+  void publishFused(const FrameRecord& record, const FusedPose& fused) {
+    if (!daemon_.publisher_) return;
+    const std::lock_guard lock(daemon_.fused_publish_mutex_);
+    nt4::CameraSnapshot& s = daemon_.fused_published_;
+    s = nt4::CameraSnapshot{};
+    s.sequence = daemon_.fusion_->stats().fused;
+    s.capture_us = fused.capture_us;
+    s.processing_latency_us = record.acquired_us + record.latency_us - fused.capture_us;
+    s.fps = record.fps;
+    s.has_pose = true;
+    const auto q = fused.T_field_robot.quaternionWxyz();
+    s.T_field_robot = {fused.T_field_robot.t.x(), fused.T_field_robot.t.y(), fused.T_field_robot.t.z(), q[0], q[1], q[2], q[3]};
+    s.std_devs = {fused.std_devs.x_m, fused.std_devs.y_m, fused.std_devs.z_m,
+                  fused.std_devs.roll_rad, fused.std_devs.pitch_rad, fused.std_devs.yaw_rad};
+    daemon_.publisher_->publish(daemon_.cameras_.size(), s);
   }
 
   Daemon& daemon_;
@@ -192,7 +220,26 @@ Status Daemon::build() {
   }
   std::printf("fovea run: result queues total %zu KiB (camera buffers and pipeline workspaces are reported by them)\n",
               total_bytes / 1024);
+  buildFusion();
   return buildPublisher();
+}
+
+// Multi-camera tag fusion when two or more cameras run tags (up to 32: the fused pose's camera mask).
+void Daemon::buildFusion() {
+  fusion_.reset();
+  fused_taken_.clear();
+  const auto tag_cameras = std::count_if(cameras_.begin(), cameras_.end(), [](const auto& cam) {
+    return std::find(cam->config.pipelines.begin(), cam->config.pipelines.end(), "tags") != cam->config.pipelines.end();
+  });
+  if (board_.tag_fusion_window_ms <= 0 || tag_cameras < 2) return;
+  constexpr int kMaxTagsPerCamera = 64;
+  tags::EstimatorConfig config;
+  config.tag_size_m = layout_.tag_size_m;
+  fusion_ = std::make_unique<TagFusion>(cameras_.size(), kMaxTagsPerCamera,
+                                        static_cast<std::int64_t>(board_.tag_fusion_window_ms * 1000.0), config);
+  fused_taken_.reserve(64);
+  std::printf("fovea run: tag fusion over %ld cameras, window %.1f ms, %d observations per camera\n",
+              static_cast<long>(tag_cameras), board_.tag_fusion_window_ms, kMaxTagsPerCamera);
 }
 
 // The NT4 publisher of the board's `"nt4"` object: every camera with its topic sets.
@@ -206,6 +253,7 @@ Status Daemon::buildPublisher() {
   options.client.offer_v41 = board_.nt4.offer_v41;
   options.version = std::string("fovea ") + FOVEA_VERSION;
   for (const auto& cam : cameras_) options.cameras.push_back({cam->config.name, cam->config.nt4});
+  if (fusion_) options.cameras.push_back({"fused", nt4::TopicSets{}});  // fovea's own set: /fovea/fused/...
   auto publisher = nt4::Publisher::create(std::move(options));
   if (!publisher) return std::unexpected(publisher.error());
   publisher_ = std::move(*publisher);
@@ -315,6 +363,34 @@ void Daemon::drainOnce() {
       cam.queue->recycle(slot);
     }
   }
+  if (fusion_) {
+    fused_taken_.clear();
+    fusion_->take(fused_taken_);
+    if (!results_log_.isOpen() && !pose_log_.isOpen()) return;
+    for (const FusedPose& f : fused_taken_) {
+      const auto q = f.T_field_robot.quaternionWxyz();
+      nlohmann::json names = nlohmann::json::array();
+      for (std::size_t i = 0; i < cameras_.size() && i < 32; ++i) {
+        if ((f.camera_mask >> i) & 1U) names.push_back(cameras_[i]->config.name);
+      }
+      const nlohmann::json line = {
+          {"type", "fused"},
+          {"capture_us", f.capture_us},
+          {"spread_us", f.spread_us},
+          {"cameras", names},
+          {"tags_used", f.tags_used},
+          {"tags_dropped", f.tags_dropped},
+          {"T_field_robot", {{"t", {f.T_field_robot.t.x(), f.T_field_robot.t.y(), f.T_field_robot.t.z()}},
+                             {"q", {q[0], q[1], q[2], q[3]}}}},
+          {"std_devs", {f.std_devs.x_m, f.std_devs.y_m, f.std_devs.z_m, f.std_devs.roll_rad, f.std_devs.pitch_rad,
+                        f.std_devs.yaw_rad}}};
+      results_log_.write(line.dump());
+      char csv[160];  // the seed's columns; fps has no meaning for a fused pose
+      std::snprintf(csv, sizeof csv, "fused,%.4f,%.4f,%.5f,,%.6f", f.T_field_robot.t.x(), f.T_field_robot.t.y(),
+                    yawOf(line["T_field_robot"]), static_cast<double>(f.capture_us) * 1e-6);
+      pose_log_.write(csv);
+    }
+  }
 }
 
 std::vector<CameraHealthLine> Daemon::healthLines() {
@@ -366,6 +442,13 @@ void Daemon::printHealth(bool final_summary) {
               tag, cpu_pct, process.rss_mb, process.peak_rss_mb, temperature,
               static_cast<unsigned long long>(results_log_.stats().write_errors + pose_log_.stats().write_errors),
               static_cast<unsigned long long>(reloads_), static_cast<unsigned long long>(failed_reloads_));
+  if (fusion_) {
+    const FusionStats f = fusion_->stats();
+    std::printf("fovea %s: fusion window %.1f ms  offers %llu  solves %llu  fused poses %llu  log drops %llu\n", tag,
+                static_cast<double>(fusion_->windowUs()) / 1000.0, static_cast<unsigned long long>(f.offers),
+                static_cast<unsigned long long>(f.solves), static_cast<unsigned long long>(f.fused),
+                static_cast<unsigned long long>(f.dropped));
+  }
   if (publisher_) {
     const nt4::ClientStatus st = publisher_->status();
     std::printf("fovea %s: nt4 %s %s  offset %lld us rtt %lld us  reconnects %llu  values sent %llu replaced %llu  "

@@ -140,6 +140,7 @@ class TagPipeline final : public FramePipeline {
   [[nodiscard]] Status process(const hal::Frame& frame) override {
     detections_.clear();
     observations_.clear();
+    view_ = {};
     field_ = {};
     aims_.clear();
     counts_ = {};
@@ -189,8 +190,8 @@ class TagPipeline final : public FramePipeline {
         prior.has_gyro_yaw = true;
         prior.gyro_yaw_rad = robot_.yaw_rad;
       }
-      const tags::CameraTags view{&intrinsics_, T_robot_camera_, frame.info.capture_us, observations_.span()};
-      field_ = solver_.solve(std::span<const tags::CameraTags>(&view, 1), config_.estimator, prior);
+      view_ = tags::CameraTags{&intrinsics_, T_robot_camera_, frame.info.capture_us, observations_.span()};
+      field_ = solver_.solve(std::span<const tags::CameraTags>(&view_, 1), config_.estimator, prior);
       if (field_.valid) {
         last_valid_ = true;
         last_T_field_robot_ = field_.T_field_robot;
@@ -366,6 +367,9 @@ class TagPipeline final : public FramePipeline {
   }
 
   void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }
+  [[nodiscard]] const tags::CameraTags* fusionTags() const override {
+    return view_.intrinsics != nullptr ? &view_ : nullptr;
+  }
 
   void fillPublished(nt4::CameraSnapshot& out) const override {
     // WPILib camera axes (X forward, Y left, Z up) from OpenCV's (x right, y down, z forward).
@@ -528,6 +532,7 @@ class TagPipeline final : public FramePipeline {
   tags::TagDetector detector_;
   FixedVector<tags::TagDetection> detections_;
   FixedVector<tags::TagObservation> observations_;
+  tags::CameraTags view_;  // this frame's observations, for the daemon's fusion (empty until solved)
   tags::FieldSolver solver_;
   FixedVector<PixelRect> regions_;
   int frames_since_full_ = 0;  // frames searched by regions since the last full scan

@@ -62,6 +62,9 @@ struct Board {
   std::string origin;  ///< where it was read from (a path, or "builtin:<name>")
   std::vector<BoardCamera> cameras;
   BoardNt4 nt4;
+  /// Tag observations of different cameras whose capture times lie within this window are solved together
+  /// into one robot pose (the daemon's multi-camera fusion); 0 turns fusion off.
+  double tag_fusion_window_ms = 10;
 };
 
 /// Parses and validates a board document; errors name `origin` and the JSON path of the fault.

@@ -13,6 +13,7 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/field_layout.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/fw/nt4/snapshot.hpp"
 #include "fovea/hal/camera.hpp"
 
@@ -74,6 +75,10 @@ class FramePipeline {
   /// The robot's inputs before each frame (camera thread, allocation-free): the tag pipeline uses the gyro
   /// yaw as its prior for single-tag solves (MegaTag2's idea). Default: ignored.
   virtual void setRobotInputs(const RobotInputs& /*inputs*/) {}
+
+  /// This frame's tag observations with the camera they came from, for the daemon's multi-camera fusion
+  /// (valid until the next process(); camera thread). Null for pipelines without tags, or without a layout.
+  [[nodiscard]] virtual const tags::CameraTags* fusionTags() const { return nullptr; }
 };
 
 using PipelineFactory = Expected<std::unique_ptr<FramePipeline>> (*)(const PipelineSetup& setup);

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -15,6 +16,7 @@
 #include "fovea/fw/daemon/camera_worker.hpp"
 #include "fovea/fw/daemon/rotating_log.hpp"
 #include "fovea/fw/daemon/signals.hpp"
+#include "fovea/fw/daemon/tag_fusion.hpp"
 #include "fovea/fw/nt4/publisher.hpp"
 
 namespace fovea::fw {
@@ -76,6 +78,8 @@ class Daemon {
   [[nodiscard]] std::uint64_t failedReloads() const { return failed_reloads_; }
   /// The NT4 publisher when the board has `"nt4"` enabled, else null.
   [[nodiscard]] const nt4::Publisher* publisher() const { return publisher_.get(); }
+  /// The multi-camera tag fusion when two or more cameras run tags and the board's window is not 0, else null.
+  [[nodiscard]] const TagFusion* fusion() const { return fusion_.get(); }
 
  private:
   struct CameraRuntime;
@@ -84,6 +88,7 @@ class Daemon {
   Daemon(const Board& board, const RunOptions& options, CameraFactory factory, PipelineMaker pipelines);
   Status build();
   Status buildPublisher();
+  void buildFusion();
   void loggerLoop();
   void drainOnce();
   void printHealth(bool final_summary);
@@ -97,6 +102,10 @@ class Daemon {
   std::vector<std::unique_ptr<CameraRuntime>> cameras_;
   std::unique_ptr<Sink> sink_;
   std::unique_ptr<nt4::Publisher> publisher_;
+  std::unique_ptr<TagFusion> fusion_;
+  std::mutex fused_publish_mutex_;    // fused poses come from every camera thread; the publisher slot has one writer
+  nt4::CameraSnapshot fused_published_;  // under fused_publish_mutex_
+  std::vector<FusedPose> fused_taken_;   // logger thread
   RotatingLog results_log_;
   RotatingLog pose_log_;
   std::thread logger_;
