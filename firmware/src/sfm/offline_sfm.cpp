@@ -283,13 +283,50 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     }
   }
   result.candidate_pairs = static_cast<int>(candidates.size());
+  // Shortlist (vocabulary-free): match the first shortlist_features of each image (the strongest, spread by the
+  // grid quota) for every candidate pair, then match in full only the pairs that score well there. A pair left
+  // out costs (shortlist / max_features)^2 of a full match.
+  std::vector<::fovea::sfm::ImageFeatures> heads(images.size());
+  const bool shortlist = o.shortlist_features > 0;
+  if (shortlist) {
+    for (std::size_t i = 0; i < images.size(); ++i) {
+      const auto& f = images[i].features;
+      heads[i].binary = f.binary;
+      heads[i].descriptors = f.descriptors.rowRange(0, std::min(f.descriptors.rows, o.shortlist_features));
+    }
+  }
+  std::vector<std::uint8_t> full(candidates.size(), shortlist ? 0 : 1);
+  std::vector<int> quick_count(candidates.size(), 0);
+  if (shortlist) {
+    cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const auto& pair = candidates[static_cast<std::size_t>(k)];
+        quick_count[static_cast<std::size_t>(k)] = static_cast<int>(
+            ::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)], heads[static_cast<std::size_t>(pair.j)], o.ratio).size());
+      }
+    });
+    // A pair is matched in full when its shortlist count is among the shortlist_neighbours best of either
+    // image, or at least shortlist_min_matches.
+    for (int i = 0; i < n; ++i) {
+      std::vector<std::pair<int, std::size_t>> mine;
+      for (std::size_t k = 0; k < candidates.size(); ++k) {
+        if (candidates[k].i == i || candidates[k].j == i) mine.emplace_back(quick_count[k], k);
+      }
+      std::sort(mine.begin(), mine.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      for (std::size_t r = 0; r < mine.size(); ++r) {
+        if (static_cast<int>(r) < o.shortlist_neighbours || mine[r].first >= o.shortlist_min_matches) full[mine[r].second] = 1;
+      }
+    }
+  }
   cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
+      if (!full[static_cast<std::size_t>(k)]) continue;
       auto& pair = candidates[static_cast<std::size_t>(k)];
       pair.matches = ::fovea::sfm::matchFeatures(images[static_cast<std::size_t>(pair.i)].features,
                                                  images[static_cast<std::size_t>(pair.j)].features, o.ratio);
     }
   });
+  result.matched_pairs = static_cast<int>(std::count(full.begin(), full.end(), std::uint8_t{1}));
   for (auto& pair : candidates) {
     if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
   }
@@ -330,10 +367,11 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
 void printSummary(const OfflineSfmResult& r, std::FILE* out) {
   std::fprintf(out,
                "fovea sfm: registered %d/%d images, %d points, mean track length %.2f, %.0f observations per image, "
-               "reprojection RMSE %.3f px, %.2f s (features %.2f s, matching %.2f s over %d pairs, %d verified, "
-               "mapping %.2f s)\n",
+               "reprojection RMSE %.3f px, %.2f s (features %.2f s, matching %.2f s: %d candidate pairs, %d matched in "
+               "full, %d verified; mapping %.2f s)\n",
                r.stats.registered, r.stats.images, r.stats.points, r.stats.mean_track_length, r.stats.observations_per_image,
-               r.stats.rmse_px, r.wall_s, r.features_s, r.matching_s, r.candidate_pairs, r.verified_pairs, r.mapping_s);
+               r.stats.rmse_px, r.wall_s, r.features_s, r.matching_s, r.candidate_pairs, r.matched_pairs, r.verified_pairs,
+               r.mapping_s);
 }
 
 Expected<std::vector<hal::TruthCamera>> loadTruth(const fs::path& path, const std::vector<std::string>& image_names) {

@@ -35,6 +35,9 @@ struct OfflineSfmOptions {
   int exhaustive_max_images = 40;
   int overlap = 8;
   double ratio = 0.8;            ///< Lowe's ratio test
+  int shortlist_features = 0;    ///< > 0: pairs are first matched on this many features per image (0: all in full)
+  int shortlist_min_matches = 60;  ///< shortlist matches that always earn a full match
+  int shortlist_neighbours = 8;    ///< and each image's this many best shortlist pairs are matched in full
   ::fovea::sfm::FeatureOptions features{};
   ::fovea::sfm::MapperOptions mapper{};
   int threads = 0;               ///< workers for features and matching (0: OpenCV's default, one per core)
@@ -43,7 +46,7 @@ struct OfflineSfmOptions {
 
 struct OfflineSfmResult {
   ::fovea::sfm::ReconstructionStats stats;
-  int verified_pairs = 0, candidate_pairs = 0;
+  int verified_pairs = 0, candidate_pairs = 0, matched_pairs = 0;
   double features_s = 0, matching_s = 0, mapping_s = 0, wall_s = 0;
   std::vector<std::string> names;
   std::string intrinsics_source;

@@ -102,18 +102,16 @@ struct ImageFeatures {
     }
     return out;
   }
-  // Float descriptors: all squared distances at once, |a|^2 + |b|^2 - 2 a.b, the product by one GEMM (BLAS),
-  // then the two nearest per row and the nearest per column in one pass each: both directions of the mutual
-  // test from one distance matrix (brute force twice was ~10x slower).
+  // Float descriptors: squared distances |a|^2 + |b|^2 - 2 a.b with the products by GEMM, then the two nearest
+  // per row and the nearest per column in one pass: both directions of the mutual test from one distance
+  // computation (OpenCV's brute-force matcher run twice was several times slower).
   cv::Mat A, B;
   a.descriptors.convertTo(A, CV_32F);
   b.descriptors.convertTo(B, CV_32F);
-  cv::Mat dots;
-  cv::gemm(A, B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
   cv::Mat na, nb;
   cv::reduce(A.mul(A), na, 1, cv::REDUCE_SUM);
   cv::reduce(B.mul(B), nb, 1, cv::REDUCE_SUM);
-  const int rows = dots.rows, cols = dots.cols;
+  const int rows = A.rows, cols = B.rows;
   std::vector<float> nbv(static_cast<std::size_t>(cols));
   for (int c = 0; c < cols; ++c) nbv[static_cast<std::size_t>(c)] = nb.at<float>(c);
   std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
@@ -121,31 +119,39 @@ struct ImageFeatures {
   std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
   std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
-  for (int r = 0; r < rows; ++r) {
-    float* d = dots.ptr<float>(r);
-    const float nr = na.at<float>(r);
-    // Squared distances in place (vectorisable), then the scans.
-    for (int c = 0; c < cols; ++c) d[c] += nr + nbv[static_cast<std::size_t>(c)];
-    float b1 = std::numeric_limits<float>::max(), b2 = b1;
-    int arg = -1;
-    for (int c = 0; c < cols; ++c) {
-      const float dist = d[c];
-      if (dist < b2) {
-        if (dist < b1) {
-          b2 = b1;
-          b1 = dist;
-          arg = c;
-        } else {
-          b2 = dist;
+  // Blocks of rows bound the distance matrix held at once (256 x cols floats, 3 MB at 3000 features) instead
+  // of rows x cols (36 MB), so parallel pairs do not add tens of MB each to the peak memory.
+  constexpr int kBlockRows = 256;
+  cv::Mat dots;
+  for (int r0 = 0; r0 < rows; r0 += kBlockRows) {
+    const int r1 = std::min(rows, r0 + kBlockRows);
+    cv::gemm(A.rowRange(r0, r1), B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+    for (int r = r0; r < r1; ++r) {
+      float* d = dots.ptr<float>(r - r0);
+      const float nr = na.at<float>(r);
+      // Squared distances in place (vectorisable), then the scans.
+      for (int c = 0; c < cols; ++c) d[c] += nr + nbv[static_cast<std::size_t>(c)];
+      float b1 = std::numeric_limits<float>::max(), b2 = b1;
+      int arg = -1;
+      for (int c = 0; c < cols; ++c) {
+        const float dist = d[c];
+        if (dist < b2) {
+          if (dist < b1) {
+            b2 = b1;
+            b1 = dist;
+            arg = c;
+          } else {
+            b2 = dist;
+          }
+        }
+        if (dist < col_best[static_cast<std::size_t>(c)]) {
+          col_best[static_cast<std::size_t>(c)] = dist;
+          col_arg[static_cast<std::size_t>(c)] = r;
         }
       }
-      if (dist < col_best[static_cast<std::size_t>(c)]) {
-        col_best[static_cast<std::size_t>(c)] = dist;
-        col_arg[static_cast<std::size_t>(c)] = r;
-      }
+      row_arg[static_cast<std::size_t>(r)] = arg;
+      row_ok[static_cast<std::size_t>(r)] = (arg >= 0 && std::max(b1, 0.0f) <= ratio2 * std::max(b2, 0.0f)) ? 1 : 0;
     }
-    row_arg[static_cast<std::size_t>(r)] = arg;
-    row_ok[static_cast<std::size_t>(r)] = (arg >= 0 && std::max(b1, 0.0f) <= ratio2 * std::max(b2, 0.0f)) ? 1 : 0;
   }
   for (int r = 0; r < rows; ++r) {
     const int c = row_arg[static_cast<std::size_t>(r)];
