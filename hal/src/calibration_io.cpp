@@ -1,6 +1,7 @@
 // Calibration files: fovea JSON read/write, PhotonVision JSON import (current and 2023 layouts), OpenCV YAML/XML.
 #include "fovea/hal/calibration_io.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -282,13 +283,15 @@ Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
     // declaration (found by fuzz/opencv_calibration); no YAML or XML text holds NUL, so such a file is refused
     // before cv::FileStorage sees it, as is anything too large to be a calibration.
     constexpr std::size_t kMaxBytes = 1 << 20;
-    std::string head(kMaxBytes + 1, '\0');
-    probe.read(head.data(), static_cast<std::streamsize>(head.size()));
-    head.resize(static_cast<std::size_t>(probe.gcount()));
-    if (head.size() > kMaxBytes) {
+    probe.seekg(0, std::ios::end);
+    const auto size = static_cast<std::size_t>(std::max<std::streamoff>(0, probe.tellg()));
+    probe.seekg(0, std::ios::beg);
+    if (size > kMaxBytes) {
       return std::unexpected(makeError(Errc::kBadInput, "file too large for a calibration", "%s: over %zu bytes",
                                        path.c_str(), kMaxBytes));
     }
+    std::string head(size, '\0');
+    probe.read(head.data(), static_cast<std::streamsize>(size));
     if (head.find('\0') != std::string::npos) {
       return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file (NUL bytes)", "%s", path.c_str()));
     }
