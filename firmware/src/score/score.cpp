@@ -82,23 +82,31 @@ Expected<Results> readResults(const std::string& path) {
   return parseResults(text.str(), path);
 }
 
-Json scoreAll(const Results& results, const hal::Truth& truth, const ScoreOptions& options,
-              const std::string& results_name, const std::string& truth_name) {
+ScoreInput matchFrames(const Results& results, const hal::Truth& truth, const ScoreOptions& options,
+                       int* results_only) {
   ScoreInput input;
   input.truth = &truth;
   input.header = results.header.is_null() ? nullptr : &results.header;
   input.options = options;
-  int results_only = 0;
+  int unmatched = 0;
   for (const auto& f : results.frames) {
     const hal::FrameTruth* t = truth.find(f["frame"].get<std::int64_t>());
     if (t == nullptr) {
-      ++results_only;
+      ++unmatched;
       continue;
     }
     input.frames.push_back({&f, t});
   }
   std::sort(input.frames.begin(), input.frames.end(),
             [](const MatchedFrame& a, const MatchedFrame& b) { return a.truth->frame < b.truth->frame; });
+  if (results_only != nullptr) *results_only = unmatched;
+  return input;
+}
+
+Json scoreAll(const Results& results, const hal::Truth& truth, const ScoreOptions& options,
+              const std::string& results_name, const std::string& truth_name) {
+  int results_only = 0;
+  const ScoreInput input = matchFrames(results, truth, options, &results_only);
   const std::size_t matched = input.frames.size();
   Json doc = {{"type", "score"},
               {"schema", "fovea-score"},

@@ -5,10 +5,12 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <span>
 #include <string_view>
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
+#include "fovea/algo/geometry/field_layout.hpp"
 #include "fovea/hal/recording_truth.hpp"
 
 namespace fovea::fw::score {
@@ -61,6 +63,18 @@ struct Results {
 };
 [[nodiscard]] Expected<Results> parseResults(std::string_view text, std::string_view origin);
 [[nodiscard]] Expected<Results> readResults(const std::string& path);
+
+/// The results' frame lines matched to their truth frames by frame index, in frame order; `results_only`
+/// (optional) counts lines with no truth frame.
+[[nodiscard]] ScoreInput matchFrames(const Results& results, const hal::Truth& truth, const ScoreOptions& options,
+                                     int* results_only = nullptr);
+
+/// A top-down picture of the field (PNG): the layout's tags, the true robot path and the tag pipeline's
+/// estimate, the truth notes and the detected ones (placed with the true robot pose, so only the detection's
+/// error shows); `others` (other cameras of the same run) add their estimates as dots. `layout` may be null
+/// (no tags drawn).
+[[nodiscard]] Status writeTopDownPng(const ScoreInput& input, std::span<const ScoreInput> others,
+                                     const geo::FieldLayout* layout, const std::string& path);
 
 /// The whole score document (docs/RESULTS.md, "fovea score").
 [[nodiscard]] Json scoreAll(const Results& results, const hal::Truth& truth, const ScoreOptions& options,

@@ -2,6 +2,8 @@
 // are reported as not scored with a reason, malformed results name the line.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -145,4 +147,33 @@ TEST_CASE("Malformed results lines are errors naming the line", "[fw][score]") {
   CHECK(ok->frames.size() == 1);
   CHECK(ok->skips == 1);
   CHECK(ok->header["type"] == "header");
+}
+
+TEST_CASE("The top-down picture draws the true path, the estimate and the notes where they are", "[fw][score]") {
+  const hal::Truth truth = makeTruth();
+  score::Results results;
+  for (const auto& f : truth.frames) results.frames.push_back(resultLine(f, 0, 0, 0));
+  const auto input = score::matchFrames(results, truth, {});
+  REQUIRE(input.frames.size() == 2);
+  const std::string path = (std::filesystem::temp_directory_path() / "fovea-topdown-test.png").string();
+  REQUIRE(score::writeTopDownPng(input, {}, nullptr, path).has_value());
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  std::filesystem::remove(path);
+  REQUIRE(!image.empty());
+  // 60 px per metre, 40 px margin, y up: the robot at (1.5, 2.0) between the two frames, the estimate on it
+  // (blue over green), a detected note 2 m ahead of the first pose at (3.0, 2.0) (magenta), the field 8.211 m wide.
+  auto at = [&](double x_m, double y_m) {
+    return image.at<cv::Vec3b>(40 + static_cast<int>(std::lround((8.211 - y_m) * 60)), 40 + static_cast<int>(std::lround(x_m * 60)));
+  };
+  const cv::Vec3b path_px = at(1.5, 2.0);
+  CHECK(path_px[0] > 150);  // the estimate's blue (B 220, G 90, R 20) drawn over the truth
+  CHECK(path_px[2] < 100);
+  const cv::Vec3b note_px = at(3.0, 2.0);
+  CHECK(note_px[0] > 120);  // magenta: B and R high, G low
+  CHECK(note_px[2] > 120);
+  CHECK(note_px[1] < 100);
+  const cv::Vec3b empty_px = at(8.0, 6.0);
+  CHECK(empty_px[1] > 200);  // the carpet's pale green, nothing drawn
+  // An unwritable path is an error, not a crash.
+  CHECK_FALSE(score::writeTopDownPng(input, {}, nullptr, "/nonexistent-dir/x.png").has_value());
 }
