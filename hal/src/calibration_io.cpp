@@ -350,6 +350,10 @@ Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
   } catch (const cv::Exception& e) {
     return std::unexpected(makeError(Errc::kBadInput, "malformed OpenCV YAML/XML", "%s: %s", path.c_str(),
                                      e.err.c_str()));
+  } catch (const std::exception& e) {
+    // FileStorage's parsers also let standard exceptions out on some malformed files (found by
+    // fuzz/opencv_calibration: a matrix whose "data:" key is missing ended the process through std::terminate).
+    return std::unexpected(makeError(Errc::kBadInput, "malformed OpenCV YAML/XML", "%s: %s", path.c_str(), e.what()));
   }
 }
 

@@ -53,3 +53,19 @@ TEST_CASE("opencv_calibration fuzz: NUL bytes in an XML declaration are refused 
   CHECK(std::string(calibration.error().contextView()).find(path.string()) != std::string::npos);
   fs::remove(path);
 }
+
+TEST_CASE("opencv_calibration fuzz: a matrix without its data key is an error, not std::terminate",
+          "[reliability][fuzz][calibration]") {
+  // OpenCV's YAML reader let a standard exception (not cv::Exception) out of FileStorage's constructor here.
+  const fs::path path = fs::temp_directory_path() / ("fovea-fuzz-regression-" + std::to_string(getpid()) + ".yaml");
+  std::ofstream(path, std::ios::binary)
+      << "%YAML:1.0\n---\ncalibration_time: \"2026-12-12 13:00:00\"\nimage_width: 1280\nimage_height: 720\n"
+         "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+         "   data: [ 1000.5, 0., 640.25, 0., 1001.75, 360.125, 0., 0., 1. ]\n"
+         "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n"
+         "   : [ 5.1, -0.2, 1.0e-03, 2.0e-03, 0.03 ]\navg_reprojection\xdf" "error: 0.42\n";
+  auto calibration = fovea::hal::loadOpenCvCalibration(path.string());
+  REQUIRE_FALSE(calibration.has_value());
+  CHECK(calibration.error().code == fovea::Errc::kBadInput);
+  fs::remove(path);
+}
