@@ -697,8 +697,8 @@ Expected<std::unique_ptr<FramePipeline>> makeTagPipeline(const PipelineSetup& se
   }
   auto detector = tags::TagDetector::create(config->detector);
   if (!detector) return std::unexpected(detector.error());
-  // The one large allocation of the pipeline, said once at start-up.
-  std::fprintf(stderr, "[fovea] tags on '%s': %s, %d bits corrected: quick-decode table %.1f MiB\n",
+  // The one large allocation of the pipeline, said once at start-up (made by the first camera only).
+  std::fprintf(stderr, "[fovea] tags on '%s': %s, %d bits corrected: quick-decode table %.1f MiB, shared by every camera\n",
                setup.camera_name.c_str(), std::string(tags::familyName(config->detector.family)).c_str(),
                config->detector.bits_corrected,
                static_cast<double>(tags::quickDecodeTableBytes(config->detector.family, config->detector.bits_corrected)) /

@@ -4,6 +4,7 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <optional>
 #include <opencv2/core.hpp>
 
 #include "algo/tags/tag_render.hpp"
@@ -182,6 +183,35 @@ TEST_CASE("The quick-decode table size matches what libapriltag allocates", "[al
     CHECK(counted >= expected);
     CHECK(counted < expected + 64 * 1024);  // the family and detector structs are small
   }
+}
+
+TEST_CASE("Detectors of one family share one quick-decode table and either may go first", "[algo][tags][nomalloc]") {
+  const Scene scene = makeScene(320, 240, {{3, quadAt(90, 110, 60)}});
+  auto first = tags::TagDetector::create({.bits_corrected = 1, .max_hamming = 0});
+  REQUIRE(first.has_value());
+  std::uint64_t second_bytes = 0;
+  std::optional<tags::TagDetector> second;
+  {
+    test::AllocGuard guard;
+    auto made = tags::TagDetector::create({.bits_corrected = 1, .max_hamming = 0});
+    second_bytes = guard.counts().bytes;
+    REQUIRE(made.has_value());
+    second.emplace(std::move(*made));
+  }
+  INFO("the second detector allocated " << second_bytes << " B");
+  CHECK(second_bytes < tags::quickDecodeTableBytes(tags::TagFamily::k36h11, 1) / 4);  // no second table
+  // The first goes; the second still decodes with the table the first built.
+  { tags::TagDetector gone(std::move(*first)); }
+  FixedVector<tags::TagDetection> table(8);
+  tags::DetectionCounts counts;
+  zarray_t* raw = second->detectRaw(viewOf(scene.image));
+  second->collect(raw, 320, 240, nullptr, table, counts);
+  tags::TagDetector::release(raw);
+  REQUIRE(table.size() == 1);
+  CHECK(table[0].id == 3);
+  // Another bit count is another table.
+  auto other = tags::TagDetector::create({.bits_corrected = 0, .max_hamming = 0});
+  REQUIRE(other.has_value());
 }
 
 TEST_CASE("fovea's detection path allocates nothing and libapriltag's allocations do not grow", "[algo][tags][nomalloc]") {

@@ -9,6 +9,9 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <string_view>
 #include <utility>
 
@@ -106,6 +109,52 @@ struct DetectorConfig {
   return {};
 }
 
+/// One libapriltag family object per (family, bits corrected) in the process, shared by every detector. The
+/// quick-decode table lives in the family (36.5 MB for tag36h11 at 2 bits) and is read-only while detecting, so
+/// six cameras need one table, not six. libapriltag frees the table when a detector holding the family is
+/// destroyed; so an owner detector holds it for the family's lifetime and the users drop the family from
+/// their lists before they are destroyed.
+class SharedTagFamily {
+ public:
+  SharedTagFamily(const SharedTagFamily&) = delete;
+  SharedTagFamily& operator=(const SharedTagFamily&) = delete;
+  ~SharedTagFamily() {
+    if (owner_ != nullptr) apriltag_detector_destroy(owner_);  // frees the quick-decode table
+    if (family_ != nullptr) {
+      if (kind_ == TagFamily::k36h11) {
+        tag36h11_destroy(family_);
+      } else {
+        tag16h5_destroy(family_);
+      }
+    }
+  }
+
+  /// The process's family for (kind, bits), made (and its table built) on first use. Null when libapriltag
+  /// cannot allocate. Start-up only: it locks and may allocate.
+  [[nodiscard]] static std::shared_ptr<SharedTagFamily> get(TagFamily kind, int bits_corrected) {
+    static std::mutex mutex;
+    static std::map<std::pair<int, int>, std::weak_ptr<SharedTagFamily>> families;
+    const std::lock_guard lock(mutex);
+    auto& slot = families[{static_cast<int>(kind), bits_corrected}];
+    if (auto existing = slot.lock()) return existing;
+    std::shared_ptr<SharedTagFamily> made(new SharedTagFamily(kind));
+    made->family_ = kind == TagFamily::k36h11 ? tag36h11_create() : tag16h5_create();
+    made->owner_ = apriltag_detector_create();
+    if (made->family_ == nullptr || made->owner_ == nullptr) return nullptr;
+    apriltag_detector_add_family_bits(made->owner_, made->family_, bits_corrected);
+    slot = made;
+    return made;
+  }
+
+  [[nodiscard]] apriltag_family_t* family() const { return family_; }
+
+ private:
+  explicit SharedTagFamily(TagFamily kind) : kind_(kind) {}
+  TagFamily kind_;
+  apriltag_family_t* family_ = nullptr;
+  apriltag_detector_t* owner_ = nullptr;
+};
+
 /// libapriltag's detector and family, owned. Two phases: create() allocates the decode table (the only large
 /// allocation, see quickDecodeTableBytes) and may fail; detect() then runs per frame. fovea's own part of
 /// detect() (wrapping the view, filtering, filling the table) allocates nothing; libapriltag allocates inside
@@ -130,10 +179,11 @@ class TagDetector {
     FOVEA_TRY(validate(config));
     TagDetector d;
     d.config_ = config;
-    d.family_ = config.family == TagFamily::k36h11 ? tag36h11_create() : tag16h5_create();
+    d.family_ = SharedTagFamily::get(config.family, config.bits_corrected);
     d.td_ = apriltag_detector_create();
     if (d.family_ == nullptr || d.td_ == nullptr) return fail(Errc::kCapacity, "libapriltag could not allocate");
-    apriltag_detector_add_family_bits(d.td_, d.family_, config.bits_corrected);
+    // The table exists already (the owner built it): adding the family only lists it.
+    apriltag_detector_add_family_bits(d.td_, d.family_->family(), config.bits_corrected);
     d.td_->nthreads = config.threads;
     d.td_->quad_decimate = config.decimate;
     d.td_->quad_sigma = config.sigma;
@@ -248,20 +298,16 @@ class TagDetector {
     std::swap(config_, other.config_);
   }
   void destroy() {
-    if (td_ != nullptr) apriltag_detector_destroy(td_);
-    if (family_ != nullptr) {
-      if (config_.family == TagFamily::k36h11) {
-        tag36h11_destroy(family_);
-      } else {
-        tag16h5_destroy(family_);
-      }
+    if (td_ != nullptr) {
+      zarray_clear(td_->tag_families);  // so destroying this detector leaves the shared table alone
+      apriltag_detector_destroy(td_);
     }
     td_ = nullptr;
-    family_ = nullptr;
+    family_.reset();
   }
 
   apriltag_detector_t* td_ = nullptr;
-  apriltag_family_t* family_ = nullptr;
+  std::shared_ptr<SharedTagFamily> family_;
   DetectorConfig config_{};
 };
 
