@@ -28,6 +28,9 @@ FOVEA_HOST_PACKAGES=(
   libceres-dev  # test-only: the SfM bundle adjuster's reference (tests/ceres/); never in the ARM sysroots
   libmsgpack-cxx-dev python3-websockets python3-msgpack  # NT4 (python3-*: the tests/nt4 interop server)
 )
+# Benchmark baselines (scripts/setup --bench; scripts/bench_sfm installs them when missing): COLMAP 3.8 for SfM,
+# valgrind for instruction counts. Not in the default set: the demo and the tests do not need them.
+FOVEA_BENCH_PACKAGES=(colmap valgrind)
 # Extra host packages for the ARM cross builds and running their tests under qemu-user.
 FOVEA_CROSS_PACKAGES=(crossbuild-essential-arm64 crossbuild-essential-armhf qemu-user mmdebstrap
   qemu-system-arm cpio)  # the last two: the device-test VM (scripts/devices), booting Debian's arm64 kernel
