@@ -40,8 +40,8 @@ def main():
         sys.exit(__doc__)
     out, cameras = sys.argv[1], sys.argv[2:]
     header = ("camera", "frames", "fps", "lat p50", "lat p99", "pose err", "pose frames", "notes found",
-              "note err", "sfm kf", "sfm ATE")
-    rows, csv = [], ["camera,x,y,theta,fps,time"]
+              "note err")
+    rows, csv, streaming = [], ["camera,x,y,theta,fps,time"], []
     for cam in cameras:
         lines = read_jsonl(os.path.join(out, cam, "results.jsonl"))
         with open(os.path.join(out, cam, "score.json")) as f:
@@ -65,16 +65,28 @@ def main():
             f"{fp.get('frames', 0)}/{fp.get('frames_expecting', '-')}",
             f"{notes.get('matched', '-')}/{notes.get('expected', '-')}" if notes else "-",
             fmt(get(notes, "position_error", "median_pct_of_distance"), ".2f", " %"),
-            fmt(sfm.get("keyframes"), "d"),
-            fmt(sfm.get("ate_rmse_m") and sfm["ate_rmse_m"] * 100, ".1f", " cm"),
         ))
+        if sfm:  # a streaming SfM pipeline ran on this camera
+            streaming.append(f"sfm (streaming, {cam}): {sfm.get('keyframes')} keyframes, "
+                             f"ATE {fmt(sfm.get('ate_rmse_m') and sfm['ate_rmse_m'] * 100, '.1f', ' cm')}")
     widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     for r in [header] + rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
-    print("pose err: median robot translation error of the tag pipeline's field poses against the truth; "
-          "note err: median of the distance; sfm ATE after Sim(3) alignment")
+    print("pose err: median robot translation error of the tag pipeline's field poses against the truth "
+          "(pose frames: frames with a pose / frames where a tag was fully in view); note err: median, "
+          "percent of the distance")
+    for line in streaming:
+        print(line)
     with open(os.path.join(out, "poses.csv"), "w") as f:
         f.write("\n".join(csv) + "\n")
+    sfm_score = os.path.join(out, "sfm", "score.json")
+    if os.path.exists(sfm_score):  # the offline mapper's run (scripts/demo, when there is no streaming SfM)
+        with open(sfm_score) as f:
+            s = json.load(f)
+        print(f"sfm (offline, front camera, every third frame): {s['registered']}/{s['images']} registered, "
+              f"{s['correct']} correct, ATE {s['ate_rmse'] * 1000:.1f} mm = {s['ate_fraction'] * 100:.3f} % of the "
+              f"path's radius, rotation error mean {s['rotation_mean_deg']:.3f} deg, reprojection RMSE "
+              f"{s['reprojection_rmse_px']:.2f} px, {s['points']} points")
 
 
 if __name__ == "__main__":
