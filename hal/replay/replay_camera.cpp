@@ -11,12 +11,17 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
+#include <span>
 #include <thread>
+
+#include "fovea/hal/decode/mjpeg_decoder.hpp"
 
 namespace fovea::hal {
 namespace fs = std::filesystem;
 
 struct ReplayCamera::Codec {
+  std::optional<decode::MjpegDecoder> jpeg;  // JPEG frames straight into the slot, no allocation (null: none)
   cv::Mat decoded;
   cv::VideoCapture video;
   double video_fps = 0;
@@ -182,6 +187,7 @@ Expected<std::unique_ptr<ReplayCamera>> ReplayCamera::create(ReplaySource source
     return fail(Errc::kUnsupported, "replay hands out bgr8 or gray8 frames");
   }
   camera->codec_ = std::make_unique<Codec>();
+  if (auto jpeg = decode::MjpegDecoder::create()) camera->codec_->jpeg.emplace(std::move(*jpeg));
   return camera;
 }
 
@@ -312,6 +318,20 @@ Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, s
     if (got != file_bytes_.size()) {
       reason = "image file cannot be read completely";
       return fail(Errc::kBadInput, "frame cannot be read");
+    }
+    // JPEG (what the simulator and MJPG recordings hold): fovea's decoder, straight into the slot, as a live
+    // MJPG camera decodes. Anything it refuses (other formats, progressive JPEG, damage) goes to OpenCV, which
+    // decides whether the file decodes at all.
+    if (codec_->jpeg && file_bytes_.size() >= 2 && file_bytes_[0] == 0xFF && file_bytes_[1] == 0xD8) {
+      const std::span<const std::uint8_t> bytes(file_bytes_.data(), file_bytes_.size());
+      auto header = codec_->jpeg->header(bytes);
+      if (header && header->width_px == width_ && header->height_px == height_) {
+        const Status done =
+            format_ == PixelFormat::kBgr8
+                ? codec_->jpeg->decodeBgr(bytes, MutableBgrView(reinterpret_cast<Bgr8*>(slot.data.data()), width_, height_))
+                : codec_->jpeg->decodeGray(bytes, MutableGrayView(slot.data.data(), width_, height_));
+        if (done) return {};
+      }
     }
     bool ok = false;
     try {

@@ -363,3 +363,56 @@ TEST_CASE("Replay of a plain image folder in name order and of paths that are no
   CHECK(std::string(no_camera.error().message).find("camera.json") != std::string::npos);
   std::filesystem::remove_all(rec);
 }
+
+TEST_CASE("JPEG recordings decode straight into the slot, grey and colour, and damaged ones are skipped", "[hal][replay]") {
+  // A 32x24 JPEG recording: frame i is a flat grey of 10 * i (JPEG keeps flat areas within a level or two).
+  const auto dir = std::filesystem::temp_directory_path() / ("fovea-replay-jpeg-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  RecordingCamera camera;
+  camera.name = "cam";
+  camera.intrinsics = geo::intrinsicsFromHfov(kW, kH, 1.0);
+  camera.pixel_format = PixelFormat::kGray8;
+  {
+    RecordingWriter writer;
+    REQUIRE(writer.open(dir.string(), camera, RecordingWriter::ImageFormat::kJpeg).has_value());
+    std::vector<std::uint8_t> pixels(kW * kH);
+    for (int i = 0; i < 4; ++i) {
+      std::fill(pixels.begin(), pixels.end(), static_cast<std::uint8_t>(40 + 10 * i));
+      REQUIRE(writer.writeImage(i, GrayView(pixels.data(), kW, kH)).has_value());
+      writer.addFrame({i, 1000 + 20000 * i, writer.frameFile(i), 0, 0});
+    }
+    REQUIRE(writer.close().has_value());
+  }
+  {  // frame 2 truncated to half
+    const auto file = dir / "frames/000002.jpg";
+    std::ifstream in(file, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    std::ofstream(file, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  for (const PixelFormat format : {PixelFormat::kGray8, PixelFormat::kBgr8}) {
+    ReplayOptions options;
+    options.pixel_format = format;
+    auto cam = openCamera(dir, options);
+    std::vector<int> firsts;
+    int skipped = 0;
+    for (int guard = 0; guard < 10; ++guard) {
+      auto lease = cam->acquire(10);
+      if (lease) {
+        const std::uint8_t* px = lease->frame().planes.planes[0].data();
+        firsts.push_back(px[0]);
+        if (format == PixelFormat::kBgr8) CHECK(std::abs(int(px[0]) - int(px[2])) <= 2);  // grey in colour
+        continue;
+      }
+      if (lease.error().code != Errc::kBadInput) break;
+      ++skipped;
+      CHECK(cam->lastSkip().source == "frames/000002.jpg");
+    }
+    REQUIRE(firsts.size() == 3);
+    CHECK(std::abs(firsts[0] - 40) <= 2);
+    CHECK(std::abs(firsts[1] - 50) <= 2);
+    CHECK(std::abs(firsts[2] - 70) <= 2);  // frame 3: frame 2 was skipped, not replaced by frame 1
+    CHECK(skipped == 1);
+  }
+  std::filesystem::remove_all(dir);
+}
