@@ -47,9 +47,7 @@ void CameraWorker::join() {
 
 WorkerHealth CameraWorker::health() const {
   std::lock_guard lock(mutex_);
-  WorkerHealth copy = health_;
-  copy.camera_stats = camera_->stats();
-  return copy;
+  return health_;  // camera_stats included: copied by the camera thread, which alone touches the camera
 }
 
 void CameraWorker::resetWindow() {
@@ -78,6 +76,7 @@ bool CameraWorker::step() {
     {
       std::lock_guard lock(mutex_);
       health_.last_progress_us = acquired_us;
+      health_.camera_stats = camera_->stats();
       switch (lease.error().code) {
         case Errc::kTimeout: ++health_.timeouts; return true;
         case Errc::kBadInput: ++health_.bad_frames; return true;
@@ -95,6 +94,7 @@ bool CameraWorker::step() {
   {
     std::lock_guard lock(mutex_);
     health_.busy_since_us = acquired_us;
+    health_.camera_stats = camera_->stats();
   }
   FrameRecord record;
   record.camera_index = camera_index_;
@@ -147,6 +147,7 @@ void CameraWorker::reconnect() {
       std::lock_guard lock(mutex_);
       ++health_.reconnects;
       health_.connected = true;
+      health_.camera_stats = camera_->stats();
       return;
     }
     camera_->close();

@@ -272,6 +272,14 @@ Status Daemon::start() {
     FOVEA_TRY(pose_log_.open(options_.log_dir + "/poses.csv", options_.log_max_bytes, options_.log_keep));
     if (pose_log_.stats().bytes == 0) pose_log_.write("camera,x,y,theta,fps,time");
   }
+  // The publisher first: camera threads hand it results (and wake its network thread) from their first frame.
+  if (publisher_) {
+    auto started = publisher_->start();
+    if (!started) {
+      stop();
+      return std::unexpected(started.error());
+    }
+  }
   for (auto& cam : cameras_) {
     auto started = cam->worker->start();
     if (!started) {
@@ -279,13 +287,6 @@ Status Daemon::start() {
       std::fprintf(stderr, "fovea run: camera %s: %s (%s)\n", cam->config.name.c_str(), e.message, e.context.data());
       stop();
       return std::unexpected(e);
-    }
-  }
-  if (publisher_) {
-    auto started = publisher_->start();
-    if (!started) {
-      stop();
-      return std::unexpected(started.error());
     }
   }
   logger_stop_ = false;
