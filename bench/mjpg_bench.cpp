@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_stats.hpp"
 #include "fovea/hal/decode/mjpeg_decoder.hpp"
 
 // glibc's documented malloc replacement: counts every allocation, libjpeg-turbo's and OpenCV's included.
@@ -50,10 +51,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr int kW = 1280, kH = 720;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
+using fovea::bench::median;
+using fovea::bench::spread;
 
 std::vector<unsigned char> compress(const cv::Mat& bgr) {
   tjhandle handle = tjInitCompress();
@@ -175,12 +174,12 @@ int main(int argc, char** argv) {
     const double fmin = *std::min_element(fovea_ms.begin(), fovea_ms.end());
     const double cmin = *std::min_element(cv_ms.begin(), cv_ms.end());
     std::printf(
-        "{\"name\": \"mjpg.%s.1280x720\", \"fovea_ms\": %.3f, \"baseline\": \"cv::imdecode(%s), cv::setNumThreads(1)\", "
+        "{\"name\": \"mjpg.%s.1280x720\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"cv::imdecode(%s), cv::setNumThreads(1)\", "
         "\"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, \"allocs_per_frame\": %.1f, "
         "\"baseline_allocs_per_frame\": %.1f, \"fovea_min_ms\": %.3f, \"baseline_min_ms\": %.3f, \"runs\": %d, \"frames\": %zu, \"inputs\": \"%d pv-2024-field photos + "
         "%zu synthetic frames scaled to 1280x720, TurboJPEG 4:2:2 q85 (%.0f kB mean), libjpeg %s (arena memory, no allocation) into a "
         "preallocated plane\", \"quick\": %s}\n",
-        colour ? "bgr" : "gray", fm, colour ? "IMREAD_COLOR" : "IMREAD_GRAYSCALE", cm, cm / fm, ru.ru_maxrss / 1024.0,
+        colour ? "bgr" : "gray", fm, spread(fovea_ms), colour ? "IMREAD_COLOR" : "IMREAD_GRAYSCALE", cm, cm / fm, ru.ru_maxrss / 1024.0,
         calls ? double(fovea_allocs) / calls : 0.0, calls ? double(cv_allocs) / calls : 0.0, fmin, cmin, runs, frames.size(), real,
         frames.size() - real, total_bytes / 1024.0 / frames.size(), colour ? "JCS_EXT_BGR" : "JCS_GRAYSCALE (luma only)",
         quick ? "true" : "false");

@@ -25,6 +25,8 @@
 #include <string>
 #include <vector>
 
+#include "bench_stats.hpp"
+
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/note/note_detector.hpp"
 
@@ -154,11 +156,8 @@ void seedChain(const cv::Mat& bgr, cv::Mat& blurred, cv::Mat& hsv, cv::Mat& mask
   }
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
+using fovea::bench::median;
+using fovea::bench::spread;
 
 int countMatched(const BenchFrame& f, const std::vector<Detection>& dets) {
   int matched = 0;
@@ -263,12 +262,12 @@ int simRow(const std::string& dir, int runs) {
   const double fm = median(fovea_ms), sm = median(seed_ms);
   const std::string name = std::filesystem::path(dir).filename().string();
   std::printf(
-      "{\"name\": \"note.sim.%s\", \"fovea_ms\": %.3f, \"baseline\": \"seed OpenCV chain (as note.1280x720)\", "
+      "{\"name\": \"note.sim.%s\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"seed OpenCV chain (as note.1280x720)\", "
       "\"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, \"runs\": %d, \"frames\": %zu, "
       "\"inputs\": \"fovea sim recording %s (%dx%d), median per frame\", "
       "\"recall_sim\": {\"notes\": %d, \"fovea\": %.3f, \"seed\": %.3f}, "
       "\"false_detections_sim\": {\"fovea\": %d, \"seed\": %d}}\n",
-      name.c_str(), fm, sm, sm / fm, ru.ru_maxrss / 1024.0, runs, frames.size(), dir.c_str(), k.width_px, k.height_px,
+      name.c_str(), fm, spread(fovea_ms), sm, sm / fm, ru.ru_maxrss / 1024.0, runs, frames.size(), dir.c_str(), k.width_px, k.height_px,
       notes, notes ? double(fovea_matched) / notes : 0.0, notes ? double(seed_matched) / notes : 0.0, fovea_fp, seed_fp);
   return 0;
 }
@@ -348,14 +347,14 @@ int main(int argc, char** argv) {
   getrusage(RUSAGE_SELF, &ru);
   const double fm = median(fovea_ms), sm = median(seed_ms);
   std::printf(
-      "{\"name\": \"note.1280x720\", \"fovea_ms\": %.3f, \"baseline\": \"seed OpenCV chain (medianBlur 21, cvtColor, "
+      "{\"name\": \"note.1280x720\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"seed OpenCV chain (medianBlur 21, cvtColor, "
       "inRange, findContours, fitEllipse per contour), cv::setNumThreads(1)\", \"baseline_ms\": %.3f, \"ratio\": %.2f, "
       "\"peak_rss_mb\": %.1f, \"allocs_per_frame\": %.3f, \"runs\": %d, \"frames\": %zu, "
       "\"inputs\": \"%d pv-2024-field photos + %zu synthetic 1280x720 frames (Notes as projected tori 0.8-4 m, recall over those wholly in view, bumper, "
       "tape and skin distractors), median per frame over all frames and runs\", "
       "\"recall_synthetic\": {\"notes\": %d, \"fovea\": %.3f, \"seed\": %.3f}, "
       "\"false_detections_synthetic\": {\"fovea\": %d, \"seed\": %d}, \"quick\": %s}\n",
-      fm, sm, sm / fm, ru.ru_maxrss / 1024.0, fovea_calls ? double(fovea_news) / fovea_calls : 0.0, runs, frames.size(),
+      fm, spread(fovea_ms), sm, sm / fm, ru.ru_maxrss / 1024.0, fovea_calls ? double(fovea_news) / fovea_calls : 0.0, runs, frames.size(),
       real_frames, frames.size() - real_frames, truth_notes, truth_notes ? double(fovea_matched) / truth_notes : 0.0,
       truth_notes ? double(seed_matched) / truth_notes : 0.0, fovea_fp_synth, seed_fp_synth, quick ? "true" : "false");
   for (const auto& dir : sims) {

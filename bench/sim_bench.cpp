@@ -13,6 +13,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "bench_stats.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/sim/simulate.hpp"
 
@@ -29,12 +30,14 @@ double peakRssMb() {
   return ru.ru_maxrss / 1024.0;
 }
 
-void row(const char* name, double fovea_ms, const char* inputs, int frames, int threads) {
+void row(const char* name, double fovea_ms, const char* inputs, int frames, int threads, double spread_ms = -1) {
+  char spread[48] = "";
+  if (spread_ms >= 0) std::snprintf(spread, sizeof spread, "\"fovea_spread_ms\": %.3f, ", spread_ms);
   std::printf(
-      "{\"name\": \"%s\", \"fovea_ms\": %.3f, \"baseline\": \"budget: 300 frames in 60 s on one core\", "
+      "{\"name\": \"%s\", \"fovea_ms\": %.3f, %s\"baseline\": \"budget: 300 frames in 60 s on one core\", "
       "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"peak_rss_mb\": %.1f, \"allocs_per_frame\": null, \"inputs\": \"%s\", "
       "\"frames\": %d, \"threads\": %d}\n",
-      name, fovea_ms, kBudgetMs, kBudgetMs / fovea_ms, peakRssMb(), inputs, frames, threads);
+      name, fovea_ms, spread, kBudgetMs, kBudgetMs / fovea_ms, peakRssMb(), inputs, frames, threads);
   std::fflush(stdout);
 }
 
@@ -82,9 +85,9 @@ int main(int argc, char** argv) {
       const double elapsed = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
       if (i >= 0) ms.push_back(elapsed);
     }
-    std::sort(ms.begin(), ms.end());
-    row("sim.render.1280x720", ms[ms.size() / 2],
-        "drive-by frames, 1280x720, radtan5, tag supersampling 4, notes 2, motion blur, noise; render only", sampled, 1);
+    row("sim.render.1280x720", bench::median(ms),
+        "drive-by frames, 1280x720, radtan5, tag supersampling 4, notes 2, motion blur, noise; render only", sampled, 1,
+        bench::spread(ms));
   }
 
   // 2. A whole recording (render, JPEG q90, truth, files) on one thread, then on every hardware thread.

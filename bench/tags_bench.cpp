@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "bench_stats.hpp"
+
 #include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/algo/tags/tag_detector.hpp"
 #include "fovea/fw/pipeline.hpp"
@@ -40,11 +42,8 @@ double peakRssMb() {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
+using fovea::bench::median;
+using fovea::bench::spread;
 
 double mean(const std::vector<double>& v) {
   double s = 0;
@@ -301,22 +300,22 @@ void simRows(bool quick, const std::string& sim_dir, const std::vector<std::pair
   const double fovea_ms = mean(t_fovea), roi_ms = mean(t_roi), bare_ms = mean(t_bare), seed_ms = mean(t_seed),
                aruco_ms = mean(t_aruco);
   const std::string fovea_a = accuracyJson("fovea_", fovea_acc);
-  std::printf("{\"name\": \"tags.sim1280.vs_bare\", \"fovea_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
+  std::printf("{\"name\": \"tags.sim1280.vs_bare\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"overhead_pct\": %.1f, %s, %s, \"note\": \"baseline corners in libapriltag's convention (+0.5 px)\", "
               "\"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
-              fovea_ms, bare_ms, bare_ms / fovea_ms, 100.0 * (fovea_ms - bare_ms) / bare_ms, fovea_a.c_str(),
+              fovea_ms, spread(t_fovea), bare_ms, bare_ms / fovea_ms, 100.0 * (fovea_ms - bare_ms) / bare_ms, fovea_a.c_str(),
               accuracyJson("baseline_", bare_acc).c_str(), peakRssMb(), set.inputs.c_str());
-  std::printf("{\"name\": \"tags.sim1280.vs_seed\", \"fovea_ms\": %.3f, \"baseline\": \"libapriltag defaults + cv::solvePnP per tag\", "
+  std::printf("{\"name\": \"tags.sim1280.vs_seed\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"libapriltag defaults + cv::solvePnP per tag\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
-              fovea_ms, seed_ms, seed_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", seed_acc).c_str(),
+              fovea_ms, spread(t_fovea), seed_ms, seed_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", seed_acc).c_str(),
               peakRssMb(), set.inputs.c_str());
-  std::printf("{\"name\": \"tags.sim1280.vs_aruco\", \"fovea_ms\": %.3f, \"baseline\": \"OpenCV %s aruco DICT_APRILTAG_36h11 (subpix, 1 thread) + IPPE-square\", "
+  std::printf("{\"name\": \"tags.sim1280.vs_aruco\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"OpenCV %s aruco DICT_APRILTAG_36h11 (subpix, 1 thread) + IPPE-square\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
-              fovea_ms, CV_VERSION, aruco_ms, aruco_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", aruco_acc).c_str(),
+              fovea_ms, spread(t_fovea), CV_VERSION, aruco_ms, aruco_ms / fovea_ms, fovea_a.c_str(), accuracyJson("baseline_", aruco_acc).c_str(),
               peakRssMb(), set.inputs.c_str());
-  std::printf("{\"name\": \"tags.sim1280.roi\", \"fovea_ms\": %.3f, \"baseline\": \"fovea tags pipeline, full-frame detection\", "
+  std::printf("{\"name\": \"tags.sim1280.roi\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"fovea tags pipeline, full-frame detection\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, %s, %s, \"peak_rss_mb\": %.1f, \"inputs\": \"%s; ROI mode defaults (full scan every 10 frames)\"}\n",
-              roi_ms, fovea_ms, fovea_ms / roi_ms, accuracyJson("fovea_", roi_acc).c_str(), accuracyJson("baseline_", fovea_acc).c_str(),
+              roi_ms, spread(t_roi), fovea_ms, fovea_ms / roi_ms, accuracyJson("fovea_", roi_acc).c_str(), accuracyJson("baseline_", fovea_acc).c_str(),
               peakRssMb(), set.inputs.c_str());
 }
 
@@ -412,11 +411,11 @@ int main(int argc, char** argv) {
   }
   const double fovea_ms = median(t_fovea), bare_ms = median(t_bare), seed_ms = median(t_seed);
   const char* inputs = "pv-2024-field: 7 LifeCam 1280x720 photos, tag36h11, decimate 2, 1 thread";
-  std::printf("{\"name\": \"tags.1280x720.vs_bare\", \"fovea_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
+  std::printf("{\"name\": \"tags.1280x720.vs_bare\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"apriltag_detector_detect (same settings)\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"overhead_pct\": %.1f, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
-              fovea_ms, bare_ms, bare_ms / fovea_ms, 100.0 * (fovea_ms - bare_ms) / bare_ms, peakRssMb(), inputs);
-  std::printf("{\"name\": \"tags.1280x720.vs_seed\", \"fovea_ms\": %.3f, \"baseline\": \"libapriltag defaults + cv::solvePnP per tag\", "
+              fovea_ms, spread(t_fovea), bare_ms, bare_ms / fovea_ms, 100.0 * (fovea_ms - bare_ms) / bare_ms, peakRssMb(), inputs);
+  std::printf("{\"name\": \"tags.1280x720.vs_seed\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"libapriltag defaults + cv::solvePnP per tag\", "
               "\"baseline_ms\": %.3f, \"ratio\": %.3f, \"peak_rss_mb\": %.1f, \"inputs\": \"%s\"}\n",
-              fovea_ms, seed_ms, seed_ms / fovea_ms, peakRssMb(), inputs);
+              fovea_ms, spread(t_fovea), seed_ms, seed_ms / fovea_ms, peakRssMb(), inputs);
   return fovea_tags > 0 ? 0 : 1;
 }
