@@ -70,6 +70,14 @@ void CameraWorker::run() {
 
 // One iteration: returns false when the worker is done (frame budget reached or the source ended).
 bool CameraWorker::step() {
+  if (restart_.exchange(false)) {
+    {
+      std::lock_guard lock(mutex_);
+      ++health_.restarts;
+      health_.connected = false;
+    }
+    reconnect();  // closes the camera and opens it again, with backoff if it does not come back at once
+  }
   auto lease = camera_->acquire(config_.acquire_timeout_ms);
   const std::int64_t acquired_us = hal::monotonicUs();
   if (!lease) {

@@ -412,6 +412,7 @@ std::vector<CameraHealthLine> Daemon::healthLines() {
     line.pipeline_errors = h.pipeline_errors;
     line.disconnects = h.disconnects;
     line.reconnects = h.reconnects;
+    line.restarts = h.restarts;
     line.stuck_reports = cam->stuck_reports;
     line.connected = h.connected;
     lines.push_back(line);
@@ -428,13 +429,13 @@ void Daemon::printHealth(bool final_summary) {
   const char* tag = final_summary ? "summary" : "health";
   for (const auto& l : lines) {
     std::printf("fovea %s: %-10s %s %6.1f fps  latency p50 %6.2f ms p99 %6.2f ms  frames %llu  drops queue %llu "
-                "driver %llu  bad %llu  errors %llu  disconnects %llu reconnects %llu  stuck %llu\n",
+                "driver %llu  bad %llu  errors %llu  disconnects %llu reconnects %llu  stuck %llu restarts %llu\n",
                 tag, l.camera.c_str(), final_summary ? "done" : (l.connected ? "up  " : "DOWN"), l.fps, static_cast<double>(l.p50_us) / 1000.0,
                 static_cast<double>(l.p99_us) / 1000.0, static_cast<unsigned long long>(l.frames),
                 static_cast<unsigned long long>(l.queue_drops), static_cast<unsigned long long>(l.driver_drops),
                 static_cast<unsigned long long>(l.bad_frames), static_cast<unsigned long long>(l.pipeline_errors),
                 static_cast<unsigned long long>(l.disconnects), static_cast<unsigned long long>(l.reconnects),
-                static_cast<unsigned long long>(l.stuck_reports));
+                static_cast<unsigned long long>(l.stuck_reports), static_cast<unsigned long long>(l.restarts));
   }
   char temperature[32] = "n/a";
   if (process.soc_temperature_c) std::snprintf(temperature, sizeof temperature, "%.1f C", *process.soc_temperature_c);
@@ -485,9 +486,13 @@ void Daemon::checkStuck() {
         h.busy_since_us != 0 && static_cast<double>(now - h.busy_since_us) > options_.stuck_periods * cam->frame_period_us;
     if (stuck && !cam->stuck_now) {
       ++cam->stuck_reports;
-      std::fprintf(stderr, "fovea run: camera %s: pipeline stuck for %.0f ms (more than %.0f frame periods)\n",
+      std::fprintf(stderr, "fovea run: camera %s: pipeline stuck for %.0f ms (more than %.0f frame periods); "
+                   "the camera restarts when the frame is done\n",
                    cam->config.name.c_str(), static_cast<double>(now - h.busy_since_us) / 1000.0,
                    options_.stuck_periods);
+      // A thread cannot be interrupted mid-pipeline; once it returns, the camera is reopened so the frames the
+      // driver queued meanwhile (stale) are dropped. A pipeline that never returns starves the systemd watchdog.
+      cam->worker->requestRestart();
     }
     cam->stuck_now = stuck;
   }

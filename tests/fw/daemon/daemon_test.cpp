@@ -71,6 +71,11 @@ TEST_CASE("The daemon keeps every other camera running through an unplug and a s
   CHECK(unplugged->opens == 1 + 2 + 1);
   CHECK(health[2].stuck_reports == 1);
   CHECK(health[0].stuck_reports == 0);
+  // The stuck camera was restarted once its frame was done (and came back at once); the others never were.
+  CHECK(health[2].restarts == 1);
+  CHECK(health[2].reconnects == 1);
+  CHECK(health[0].restarts == 0);
+  CHECK(health[1].restarts == 0);
 
   // Every frame reached the logs (the queue is drained at stop), unless the queue dropped it: then it says so.
   const std::uint64_t dropped = health[0].queue_drops + health[1].queue_drops + health[2].queue_drops;

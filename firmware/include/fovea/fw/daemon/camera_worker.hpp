@@ -59,6 +59,7 @@ struct WorkerHealth {
   std::uint64_t disconnects = 0;
   std::uint64_t reconnects = 0;
   std::uint64_t reconnect_failures = 0;
+  std::uint64_t restarts = 0;  ///< camera restarts asked for by the daemon (a stuck pipeline)
   std::int64_t last_progress_us = 0;  ///< monotonic time the loop last completed a step
   std::int64_t busy_since_us = 0;     ///< monotonic start of the frame being processed (0: idle)
   LatencyHistogram latency;           ///< acquired-to-result latency since the last resetWindow()
@@ -81,6 +82,9 @@ class CameraWorker {
   /// the board is wrong); once running, losses are retried forever.
   [[nodiscard]] Status start();
   void requestStop() { stop_.store(true); }
+  /// Asks for the camera to be closed and reopened before the next frame (after a stuck pipeline: whatever the
+  /// driver queued meanwhile is stale). Any thread; the camera thread acts on it once its frame is done.
+  void requestRestart() { restart_.store(true); }
   void join();
 
   /// A copy of the counters (thread-safe).
@@ -104,6 +108,7 @@ class CameraWorker {
   double fps_ = 0;                     // worker thread only: FrameRecord::fps
   std::int64_t last_capture_us_ = 0;   // worker thread only: the previous frame's capture time
   std::atomic<bool> stop_{false};
+  std::atomic<bool> restart_{false};
   std::thread thread_;
   mutable std::mutex mutex_;  // guards health_; held for a few stores per frame, never across I/O
   WorkerHealth health_;

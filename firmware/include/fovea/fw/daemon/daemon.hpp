@@ -47,7 +47,7 @@ struct CameraHealthLine {
   double fps = 0;
   std::int64_t p50_us = 0, p99_us = 0;
   std::uint64_t frames = 0, queue_drops = 0, driver_drops = 0, bad_frames = 0, pipeline_errors = 0;
-  std::uint64_t disconnects = 0, reconnects = 0, stuck_reports = 0;
+  std::uint64_t disconnects = 0, reconnects = 0, stuck_reports = 0, restarts = 0;
   bool connected = false;
 };
 
