@@ -295,6 +295,24 @@ Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
     if (head.find('\0') != std::string::npos) {
       return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file (NUL bytes)", "%s", path.c_str()));
     }
+    // OpenCV 4.6's YAML reader never returns on some malformed version directives ("%YAML:1.: 3", found by
+    // fuzz/opencv_calibration): a directive must read %YAML:1.<digits> (or with a space) and end its line.
+    if (head.starts_with("%YAML")) {
+      std::size_t i = 5;
+      const bool sep = i < head.size() && (head[i] == ':' || head[i] == ' ');
+      i += sep ? 1 : 0;
+      bool ok = sep && head.compare(i, 2, "1.") == 0;
+      i += 2;
+      const std::size_t digits_at = i;
+      while (ok && i < head.size() && head[i] >= '0' && head[i] <= '9') ++i;
+      ok = ok && i > digits_at;
+      while (ok && i < head.size() && (head[i] == ' ' || head[i] == '\t' || head[i] == '\r')) ++i;
+      ok = ok && i < head.size() && head[i] == '\n';
+      if (!ok) {
+        return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML file (malformed %YAML directive)",
+                                         "%s", path.c_str()));
+      }
+    }
   }
   // cv::FileStorage throws cv::Exception on a parse error: this is the edge where that becomes an Error.
   try {

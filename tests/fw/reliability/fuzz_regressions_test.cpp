@@ -69,3 +69,20 @@ TEST_CASE("opencv_calibration fuzz: a matrix without its data key is an error, n
   CHECK(calibration.error().code == fovea::Errc::kBadInput);
   fs::remove(path);
 }
+
+TEST_CASE("opencv_calibration fuzz: a malformed %YAML directive is refused before OpenCV's reader hangs on it",
+          "[reliability][fuzz][calibration]") {
+  // OpenCV 4.6's YAML reader never returned on this input (libFuzzer timeout in FileStorage::Impl::open).
+  const fs::path path = fs::temp_directory_path() / ("fovea-fuzz-regression-" + std::to_string(getpid()) + ".yml");
+  std::ofstream(path, std::ios::binary)
+      << "%YAML:1.: 3\n   cols: 3\n   dt: d\n300-e, 0.03 ]\naAvg_reprojocn_iteerr, M-,1.0e-03, or: 0.42\n";
+  auto calibration = fovea::hal::loadOpenCvCalibration(path.string());
+  REQUIRE_FALSE(calibration.has_value());
+  CHECK(calibration.error().code == fovea::Errc::kBadInput);
+  // A well-formed directive still reaches OpenCV (and here fails for want of a camera matrix, not the header).
+  std::ofstream(path, std::ios::binary) << "%YAML:1.0\n---\nimage_width: 640\n";
+  auto partial = fovea::hal::loadOpenCvCalibration(path.string());
+  REQUIRE_FALSE(partial.has_value());
+  CHECK(std::string(partial.error().message).find("%YAML") == std::string::npos);
+  fs::remove(path);
+}
