@@ -325,6 +325,11 @@ inline constexpr double kPrincipalPointMargin = 0.25;
     return std::unexpected(
         makeError(Errc::kInvalidConfig, "focal length must be positive", "fx %g fy %g", k.fx, k.fy));
   }
+  // Pixels 10x taller than wide are no camera's; the fold check below walks f_max / f_min times more steps.
+  if (k.fx > 10 * k.fy || k.fy > 10 * k.fx) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "focal lengths differ by more than 10x",
+                                     "fx %g fy %g", k.fx, k.fy));
+  }
   const double w = k.width_px, h = k.height_px;
   if (k.cx < -kPrincipalPointMargin * w || k.cx > (1 + kPrincipalPointMargin) * w ||
       k.cy < -kPrincipalPointMargin * h || k.cy > (1 + kPrincipalPointMargin) * h) {
@@ -342,7 +347,7 @@ inline constexpr double kPrincipalPointMargin = 0.25;
   // (strong barrel distortion), which bounds the walk at 16 * max_corner_px steps per ray.
   const double f_min = std::min(k.fx, k.fy), f_max = std::max(k.fx, k.fy);
   const double step = 0.5 / f_max;
-  const int steps = static_cast<int>(std::ceil(8 * max_corner_px / f_min / step));
+  const int steps = static_cast<int>(std::min(1e7, std::ceil(8 * max_corner_px / f_min / step)));
   constexpr int kRays = 64;
   for (int ray = 0; ray < kRays; ++ray) {
     const double a = 2 * std::numbers::pi * ray / kRays;
