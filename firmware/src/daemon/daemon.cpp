@@ -13,6 +13,7 @@
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/clock.hpp"
 #include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/recording.hpp"
 
 namespace fovea::fw {
 namespace {
@@ -369,7 +370,6 @@ void Daemon::drainOnce() {
     fusion_->take(fused_taken_);
     if (!results_log_.isOpen() && !pose_log_.isOpen()) return;
     for (const FusedPose& f : fused_taken_) {
-      const auto q = f.T_field_robot.quaternionWxyz();
       nlohmann::json names = nlohmann::json::array();
       for (std::size_t i = 0; i < cameras_.size() && i < 32; ++i) {
         if ((f.camera_mask >> i) & 1U) names.push_back(cameras_[i]->config.name);
@@ -381,8 +381,7 @@ void Daemon::drainOnce() {
           {"cameras", names},
           {"tags_used", f.tags_used},
           {"tags_dropped", f.tags_dropped},
-          {"T_field_robot", {{"t", {f.T_field_robot.t.x(), f.T_field_robot.t.y(), f.T_field_robot.t.z()}},
-                             {"q", {q[0], q[1], q[2], q[3]}}}},
+          {"T_field_robot", hal::poseToJson(f.T_field_robot)},
           {"std_devs", {f.std_devs.x_m, f.std_devs.y_m, f.std_devs.z_m, f.std_devs.roll_rad, f.std_devs.pitch_rad,
                         f.std_devs.yaw_rad}}};
       results_log_.write(line.dump());

@@ -44,6 +44,13 @@ void legend(Canvas& c, int row, int column, const cv::Scalar& colour, const char
   cv::putText(c.image, text, at + cv::Point(30, 0), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(20, 20, 20), 1, cv::LINE_AA);
 }
 
+// The tag pipeline's robot pose of a results frame line, when it has one.
+bool estimatedPose(const Json& r, geo::Pose3d& T) {
+  return r.contains("tags") && r["tags"].is_object() && r["tags"].contains("field_pose") &&
+         r["tags"]["field_pose"].is_object() && r["tags"]["field_pose"].contains("T_field_robot") &&
+         readPose(r["tags"]["field_pose"]["T_field_robot"], T);
+}
+
 }  // namespace
 
 Status writeTopDownPng(const ScoreInput& input, std::span<const ScoreInput> others, const geo::FieldLayout* layout,
@@ -87,10 +94,7 @@ Status writeTopDownPng(const ScoreInput& input, std::span<const ScoreInput> othe
     truth_path.push_back(c.px(T.t.x(), T.t.y()));
     const Json& r = *f.result;
     geo::Pose3d T_est;
-    const bool has = r.contains("tags") && r["tags"].is_object() && r["tags"].contains("field_pose") &&
-                     r["tags"]["field_pose"].is_object() && r["tags"]["field_pose"].contains("T_field_robot") &&
-                     readPose(r["tags"]["field_pose"]["T_field_robot"], T_est);
-    if (has) {
+    if (estimatedPose(r, T_est)) {
       estimate_runs.back().push_back(c.px(T_est.t.x(), T_est.t.y()));
       ++estimated;
     } else if (!estimate_runs.back().empty()) {
@@ -116,10 +120,7 @@ Status writeTopDownPng(const ScoreInput& input, std::span<const ScoreInput> othe
   for (const ScoreInput& other : others) {
     for (const MatchedFrame& f : other.frames) {
       geo::Pose3d T_est;
-      const Json& r = *f.result;
-      if (r.contains("tags") && r["tags"].is_object() && r["tags"].contains("field_pose") &&
-          r["tags"]["field_pose"].is_object() && r["tags"]["field_pose"].contains("T_field_robot") &&
-          readPose(r["tags"]["field_pose"]["T_field_robot"], T_est)) {
+      if (estimatedPose(*f.result, T_est)) {
         cv::circle(c.image, c.px(T_est.t.x(), T_est.t.y()), 3, kOtherEstimate, cv::FILLED, cv::LINE_AA);
         ++other_estimated;
       }

@@ -20,8 +20,11 @@ namespace {
 
 constexpr int kW = 32, kH = 24;
 
-// A recording of `frames` gray PNG frames; frame i has every pixel = 10 * i, capture_us = 1000 + 20000 * i.
-std::filesystem::path makeRecording(const char* name, int frames) {
+// A recording of `frames` gray frames (PNG unless asked); frame i has every pixel = base + 10 * i,
+// capture_us = 1000 + 20000 * i.
+std::filesystem::path makeRecording(const char* name, int frames,
+                                    RecordingWriter::ImageFormat format = RecordingWriter::ImageFormat::kPng,
+                                    int base = 0) {
   const auto dir = std::filesystem::temp_directory_path() /
                    (std::string("fovea-replay-") + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
@@ -30,10 +33,10 @@ std::filesystem::path makeRecording(const char* name, int frames) {
   camera.intrinsics = geo::intrinsicsFromHfov(kW, kH, 1.0);
   camera.pixel_format = PixelFormat::kGray8;
   RecordingWriter writer;
-  REQUIRE(writer.open(dir.string(), camera, RecordingWriter::ImageFormat::kPng).has_value());
+  REQUIRE(writer.open(dir.string(), camera, format).has_value());
   std::vector<std::uint8_t> pixels(kW * kH);
   for (int i = 0; i < frames; ++i) {
-    std::fill(pixels.begin(), pixels.end(), static_cast<std::uint8_t>(10 * i));
+    std::fill(pixels.begin(), pixels.end(), static_cast<std::uint8_t>(base + 10 * i));
     REQUIRE(writer.writeImage(i, GrayView(pixels.data(), kW, kH)).has_value());
     writer.addFrame({i, 1000 + 20000 * i, writer.frameFile(i), 0, 0});
   }
@@ -365,24 +368,8 @@ TEST_CASE("Replay of a plain image folder in name order and of paths that are no
 }
 
 TEST_CASE("JPEG recordings decode straight into the slot, grey and colour, and damaged ones are skipped", "[hal][replay]") {
-  // A 32x24 JPEG recording: frame i is a flat grey of 10 * i (JPEG keeps flat areas within a level or two).
-  const auto dir = std::filesystem::temp_directory_path() / ("fovea-replay-jpeg-" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  RecordingCamera camera;
-  camera.name = "cam";
-  camera.intrinsics = geo::intrinsicsFromHfov(kW, kH, 1.0);
-  camera.pixel_format = PixelFormat::kGray8;
-  {
-    RecordingWriter writer;
-    REQUIRE(writer.open(dir.string(), camera, RecordingWriter::ImageFormat::kJpeg).has_value());
-    std::vector<std::uint8_t> pixels(kW * kH);
-    for (int i = 0; i < 4; ++i) {
-      std::fill(pixels.begin(), pixels.end(), static_cast<std::uint8_t>(40 + 10 * i));
-      REQUIRE(writer.writeImage(i, GrayView(pixels.data(), kW, kH)).has_value());
-      writer.addFrame({i, 1000 + 20000 * i, writer.frameFile(i), 0, 0});
-    }
-    REQUIRE(writer.close().has_value());
-  }
+  // A 32x24 JPEG recording: frame i is a flat grey of 40 + 10 * i (JPEG keeps flat areas within a level or two).
+  const auto dir = makeRecording("jpeg", 4, RecordingWriter::ImageFormat::kJpeg, 40);
   {  // frame 2 truncated to half
     const auto file = dir / "frames/000002.jpg";
     std::ifstream in(file, std::ios::binary);
