@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "../tests/algo/sfm/ba_problem.hpp"
+#include "../tests/algo/sfm/mapper_input.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
@@ -26,31 +26,7 @@ double peakRssMb() {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
-fovea::sfm::MapperInput inputFrom(const fovea::test::BaProblem& pb) {
-  fovea::sfm::MapperInput in;
-  in.K = pb.K;
-  in.width_px = pb.width_px;
-  in.height_px = pb.height_px;
-  const int n = static_cast<int>(pb.T_camera_world.size());
-  in.keypoints_px.resize(static_cast<std::size_t>(n));
-  std::vector<std::vector<int>> feature_of(static_cast<std::size_t>(n), std::vector<int>(pb.points.size(), -1));
-  for (const auto& o : pb.observations) {
-    feature_of[static_cast<std::size_t>(o.camera)][static_cast<std::size_t>(o.point)] =
-        static_cast<int>(in.keypoints_px[static_cast<std::size_t>(o.camera)].size());
-    in.keypoints_px[static_cast<std::size_t>(o.camera)].push_back(o.px);
-  }
-  for (int i = 0; i < n; ++i) {
-    for (int j = i + 1; j < n; ++j) {
-      fovea::sfm::ImagePair pair{i, j, {}};
-      for (std::size_t p = 0; p < pb.points.size(); ++p) {
-        const int a = feature_of[static_cast<std::size_t>(i)][p], b = feature_of[static_cast<std::size_t>(j)][p];
-        if (a >= 0 && b >= 0) pair.matches.push_back({a, b});
-      }
-      in.pairs.push_back(std::move(pair));
-    }
-  }
-  return in;
-}
+using fovea::test::inputFrom;
 
 void syntheticRow(bool quick) {
   const int cameras = quick ? 12 : 24, points = quick ? 400 : 1000;
