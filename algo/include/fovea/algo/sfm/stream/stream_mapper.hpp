@@ -1,0 +1,788 @@
+// Streaming (keyframe) monocular SfM for one moving camera: KLT tracks between frames, two-keyframe
+// initialisation, per-frame pose by robust PnP against the map, keyframe insertion, two-view triangulation of
+// new landmarks, local bundle adjustment over a fixed window, and retirement of the oldest keyframes when the
+// pools are full. Every pool is sized by StreamCapacity and taken once in StreamMapper::create(); process()
+// allocates nothing except in the two documented OpenCV calls (initialisation's essential matrix, and the
+// PnP RANSAC fallback when the motion prior fails), which run once per (re)initialisation or recovery, never on
+// a frame that tracks.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/core/image_view.hpp"
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/sfm/bundle_adjuster.hpp"
+#include "fovea/algo/sfm/pnp.hpp"
+#include "fovea/algo/sfm/stream/klt.hpp"
+#include "fovea/algo/sfm/triangulation.hpp"
+#include "fovea/algo/sfm/two_view.hpp"
+
+namespace fovea::sfm::stream {
+
+/// Sizes of every pool. Observations are per keyframe: max_keyframes x max_features slots.
+struct StreamCapacity {
+  int width_px = 0;
+  int height_px = 0;
+  int max_keyframes = 64;       ///< map keyframes; the oldest retire when full
+  int max_landmarks = 8192;     ///< map points; the oldest keyframes retire when fewer than max_features are free
+  int max_features = 300;       ///< tracks per frame, and observations per keyframe
+  int window_keyframes = 7;     ///< variable keyframes of the local bundle adjustment (Basalt keeps 7)
+  int max_fixed_keyframes = 12; ///< older keyframes that see the window's points, held fixed in it
+  int pyramid_levels = 3;
+};
+
+struct StreamOptions {
+  CornerOptions corners{};
+  KltOptions klt{};
+  int min_init_tracks = 60;            ///< fewer tracks since the reference frame restart initialisation
+  double init_min_parallax_px = 0.04;  ///< median track displacement before trying to initialise, x image width
+  double init_min_angle_deg = 2.0;     ///< median triangulation angle of the two-view points
+  int init_retry_frames = 4;           ///< ... or try every this many frames anyway
+  int init_min_points = 40;
+  TwoViewOptions two_view{};
+  double pnp_threshold_px = 2.5;       ///< inlier test of per-frame tracking
+  int min_tracking_inliers = 20;       ///< fewer is "lost"
+  double keyframe_fraction = 0.8;      ///< new keyframe when inliers fall under this x the reference keyframe's
+  int max_keyframe_interval = 10;      ///< ... or after this many frames
+  int min_keyframe_inliers = 40;       ///< ... or when fewer landmarks than this are tracked
+  TriangulationGates<double> gates{1.0 * 3.14159265358979323846 / 180.0, 2.0};
+  double ba_huber_px = 1.0;
+  int ba_iterations = 8;
+  double outlier_px = 3.0;             ///< keyframe observations beyond this after local BA are dropped
+};
+
+enum class TrackingState : std::uint8_t { kInitialising, kTracking, kLost };
+
+constexpr const char* trackingStateName(TrackingState s) {
+  switch (s) {
+    case TrackingState::kInitialising: return "initialising";
+    case TrackingState::kTracking: return "tracking";
+    case TrackingState::kLost: return "lost";
+  }
+  return "unknown";
+}
+
+/// One frame's outcome. The pose is valid only in kTracking (a lost frame has no pose, never the last one).
+struct StreamFrameResult {
+  TrackingState state = TrackingState::kInitialising;
+  bool keyframe = false;
+  bool pose_valid = false;
+  geo::Pose3d T_world_camera;  ///< world = the map's frame (the first keyframe's camera), arbitrary scale
+  int tracks = 0;              ///< KLT tracks alive after this frame
+  int tracked_landmarks = 0;   ///< 2D-3D matches used for the pose
+  int inliers = 0;             ///< of those, within pnp_threshold_px
+  int keyframes = 0;           ///< in the map
+  int landmarks = 0;
+  int map_id = 0;              ///< increments at every re-initialisation (a new map with its own frame and scale)
+  int new_landmarks = 0;       ///< created at this keyframe
+  int retired_keyframes = 0;   ///< at this frame
+  int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
+  bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (allocates)
+};
+
+/// A map keyframe as read out for export (COLMAP model, trajectory).
+struct StreamKeyframeView {
+  std::int64_t frame_index = 0;
+  geo::Pose3d T_camera_world;
+};
+
+class StreamMapper {
+ public:
+  StreamMapper() = default;
+
+  /// Takes every pool. kInvalidConfig for non-positive sizes or a window larger than the keyframe pool.
+  [[nodiscard]] static Expected<StreamMapper> create(const StreamCapacity& cap, const geo::CameraIntrinsics& K,
+                                                     const StreamOptions& options = {}) {
+    if (cap.width_px <= 0 || cap.height_px <= 0 || cap.max_keyframes < 3 || cap.max_landmarks < cap.max_features ||
+        cap.max_features < 20 || cap.window_keyframes < 2 || cap.window_keyframes > cap.max_keyframes - 1 ||
+        cap.max_fixed_keyframes < 0) {
+      return std::unexpected(makeError(Errc::kInvalidConfig, "streaming SfM capacity out of range",
+                                       "%dx%d, keyframes %d, landmarks %d, features %d, window %d", cap.width_px,
+                                       cap.height_px, cap.max_keyframes, cap.max_landmarks, cap.max_features,
+                                       cap.window_keyframes));
+    }
+    if (!(K.fx > 0 && K.fy > 0)) return fail(Errc::kInvalidConfig, "streaming SfM needs intrinsics (fx, fy > 0)");
+    StreamMapper m;
+    m.cap_ = cap;
+    m.options_ = options;
+    m.intrinsics_ = K;
+    m.K_ = Pinhole<double>{K.fx, K.fy, K.cx, K.cy};
+    auto p0 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
+    if (!p0) return std::unexpected(p0.error());
+    auto p1 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
+    if (!p1) return std::unexpected(p1.error());
+    m.pyr_[0] = std::move(*p0);
+    m.pyr_[1] = std::move(*p1);
+    const auto nf = static_cast<std::size_t>(cap.max_features);
+    const auto nk = static_cast<std::size_t>(cap.max_keyframes);
+    const auto nl = static_cast<std::size_t>(cap.max_landmarks);
+    m.tracks_.assign(nf, Track{});
+    m.keyframes_.assign(nk, Keyframe{});
+    m.kf_order_.assign(nk, -1);
+    m.kf_free_.assign(nk, 0);
+    m.obs_.assign(nk * nf, Observation{});
+    m.landmarks_.assign(nl, Landmark{});
+    m.lm_free_.assign(nl, 0);
+    m.corners_.assign(nf, Eigen::Vector2f::Zero());
+    m.occupied_.assign(static_cast<std::size_t>(options.corners.grid_cols * options.corners.grid_rows), 0);
+    m.p_world_.assign(nf, Eigen::Vector3d::Zero());
+    m.px_.assign(nf, Eigen::Vector2d::Zero());
+    m.px2_.assign(nf, Eigen::Vector2d::Zero());
+    m.use_.assign(nf, 0);
+    m.index_.assign(nf, 0);
+    m.accepted_.assign(nf, 0);
+    m.scratch_d_.assign(nf, 0.0);
+    const int ba_cams = cap.window_keyframes + cap.max_fixed_keyframes;
+    BundleAdjusterCapacity bc;
+    bc.max_cameras = ba_cams;
+    bc.max_points = std::min(cap.max_landmarks, cap.window_keyframes * cap.max_features);
+    bc.max_observations = ba_cams * cap.max_features;
+    auto ba = BundleAdjuster<double>::create(bc);
+    if (!ba) return std::unexpected(ba.error());
+    m.ba_ = std::move(*ba);
+    m.ba_obs_kf_.assign(static_cast<std::size_t>(bc.max_observations), 0);
+    m.ba_obs_slot_.assign(static_cast<std::size_t>(bc.max_observations), 0);
+    m.ba_point_lm_.assign(static_cast<std::size_t>(bc.max_points), 0);
+    m.ba_cam_kf_.assign(static_cast<std::size_t>(ba_cams), 0);
+    m.resetMap();
+    m.map_id_ = 0;
+    return m;
+  }
+
+  [[nodiscard]] const StreamCapacity& capacity() const { return cap_; }
+  [[nodiscard]] const StreamOptions& options() const { return options_; }
+
+  /// Bytes held by the pools, pyramids and the bundle adjuster (printed at start-up).
+  [[nodiscard]] std::size_t arenaBytes() const {
+    return pyr_[0].bytes() + pyr_[1].bytes() + tracks_.size() * sizeof(Track) + keyframes_.size() * sizeof(Keyframe) +
+           (kf_order_.size() + kf_free_.size() + lm_free_.size()) * sizeof(int) + obs_.size() * sizeof(Observation) +
+           landmarks_.size() * sizeof(Landmark) + corners_.size() * sizeof(Eigen::Vector2f) + occupied_.size() +
+           (p_world_.size()) * sizeof(Eigen::Vector3d) + (px_.size() + px2_.size()) * sizeof(Eigen::Vector2d) +
+           use_.size() + accepted_.size() + index_.size() * sizeof(int) + scratch_d_.size() * sizeof(double) +
+           (ba_obs_kf_.size() + ba_obs_slot_.size() + ba_point_lm_.size() + ba_cam_kf_.size()) * sizeof(int) +
+           ba_.arenaBytes();
+  }
+
+  /// Processes one gray frame. Errors only for a frame of the wrong size; losing track is a result (kLost).
+  [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out) {
+    out = StreamFrameResult{};
+    Pyramid& cur = pyr_[cur_];
+    FOVEA_TRY(cur.build(image));
+    const Pyramid& prev = pyr_[1 - cur_];
+    const bool have_prev = have_prev_;
+    have_prev_ = true;
+    cur_ = 1 - cur_;  // the pyramid just built is "prev" for the next frame
+    out.map_id = map_id_;
+
+    if (state_ == TrackingState::kLost) {
+      // The previous frame was lost: its map is gone; start a new one from this frame.
+      state_ = TrackingState::kInitialising;
+    }
+    if (!have_prev || track_count_ == 0) {
+      startInitialisation(cur, frame_index);
+      fillCounts(out);
+      out.state = state_;
+      return {};
+    }
+    trackKlt(prev, cur);
+    if (state_ == TrackingState::kInitialising) {
+      tryInitialise(cur, frame_index, out);
+    } else {
+      trackFrame(cur, frame_index, out);
+    }
+    fillCounts(out);
+    out.state = state_;
+    out.map_id = map_id_;
+    return {};
+  }
+
+  /// The map's keyframes, oldest first (for export; call off the frame path).
+  template <class F>
+  void forEachKeyframe(F&& f) const {
+    for (int i = 0; i < kf_count_; ++i) {
+      const Keyframe& k = keyframes_[static_cast<std::size_t>(kf_order_[static_cast<std::size_t>(i)])];
+      f(StreamKeyframeView{k.frame_index, k.T_cw}, i);
+    }
+  }
+  /// Every observation of keyframe i (order of forEachKeyframe): f(landmark index, undistorted px).
+  template <class F>
+  void forEachObservation(int i, F&& f) const {
+    const int slot = kf_order_[static_cast<std::size_t>(i)];
+    const Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+    for (int o = 0; o < k.obs_count; ++o) {
+      const Observation& ob = obs_[obsIndex(slot, o)];
+      if (ob.enabled) f(ob.landmark, ob.px);
+    }
+  }
+  /// Every landmark: f(index, p_world, gray value).
+  template <class F>
+  void forEachLandmark(F&& f) const {
+    for (std::size_t i = 0; i < landmarks_.size(); ++i) {
+      if (landmarks_[i].used) f(static_cast<int>(i), landmarks_[i].p, landmarks_[i].gray);
+    }
+  }
+  [[nodiscard]] int keyframeCount() const { return kf_count_; }
+  [[nodiscard]] int landmarkCount() const { return lm_count_; }
+  [[nodiscard]] TrackingState state() const { return state_; }
+
+ private:
+  struct Track {
+    Eigen::Vector2f raw = Eigen::Vector2f::Zero();  ///< distorted pixel in the current frame
+    Eigen::Vector2d px = Eigen::Vector2d::Zero();   ///< undistorted
+    Eigen::Vector2d birth_px = Eigen::Vector2d::Zero();
+    int landmark = -1;
+    int birth_kf = -1;        ///< keyframe slot where the track started (-1 during initialisation)
+    std::uint32_t birth_uid = 0;
+    std::uint8_t gray = 0;
+  };
+  struct Keyframe {
+    geo::Pose3d T_cw;
+    std::int64_t frame_index = 0;
+    std::uint32_t uid = 0;
+    int obs_count = 0;
+    int tracked_inliers = 0;
+    std::uint32_t ba_stamp = 0;
+    bool used = false;
+  };
+  struct Observation {
+    Eigen::Vector2d px = Eigen::Vector2d::Zero();
+    int landmark = -1;
+    bool enabled = false;
+  };
+  struct Landmark {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    int n_obs = 0;
+    std::uint32_t ba_stamp = 0;
+    int ba_index = -1;
+    std::uint8_t gray = 0;
+    bool used = false;
+  };
+
+  [[nodiscard]] std::size_t obsIndex(int slot, int o) const {
+    return static_cast<std::size_t>(slot) * static_cast<std::size_t>(cap_.max_features) + static_cast<std::size_t>(o);
+  }
+
+  void fillCounts(StreamFrameResult& out) const {
+    out.tracks = track_count_;
+    out.keyframes = kf_count_;
+    out.landmarks = lm_count_;
+  }
+
+  void resetMap() {
+    for (auto& k : keyframes_) k = Keyframe{};
+    for (auto& l : landmarks_) l = Landmark{};
+    kf_count_ = 0;
+    lm_count_ = 0;
+    for (int i = 0; i < cap_.max_keyframes; ++i) kf_free_[static_cast<std::size_t>(i)] = cap_.max_keyframes - 1 - i;
+    kf_free_count_ = cap_.max_keyframes;
+    for (int i = 0; i < cap_.max_landmarks; ++i) lm_free_[static_cast<std::size_t>(i)] = cap_.max_landmarks - 1 - i;
+    lm_free_count_ = cap_.max_landmarks;
+    track_count_ = 0;
+    state_ = TrackingState::kInitialising;
+    have_velocity_ = false;
+  }
+
+  Eigen::Vector2d undistort(const Eigen::Vector2f& raw) const {
+    const Eigen::Vector2d p = raw.cast<double>();
+    if (intrinsics_.model == geo::DistortionModel::kNone) return p;
+    auto u = geo::undistortPixel<double>(intrinsics_, p);
+    return u ? *u : p;
+  }
+
+  std::uint8_t grayAt(const Pyramid& pyr, const Eigen::Vector2f& raw) const {
+    const int x = std::clamp(static_cast<int>(raw.x() + 0.5f), 0, pyr.width(0) - 1);
+    const int y = std::clamp(static_cast<int>(raw.y() + 0.5f), 0, pyr.height(0) - 1);
+    return pyr.at(0, x, y);
+  }
+
+  // New tracks in grid cells without one, born at keyframe `slot` (-1 during initialisation).
+  void detectNew(const Pyramid& pyr, int slot) {
+    const CornerOptions& co = options_.corners;
+    std::fill(occupied_.begin(), occupied_.end(), std::uint8_t{0});
+    const float cw = static_cast<float>((pyr.width(0) + co.grid_cols - 1) / co.grid_cols);
+    const float ch = static_cast<float>((pyr.height(0) + co.grid_rows - 1) / co.grid_rows);
+    for (int i = 0; i < track_count_; ++i) {
+      const Eigen::Vector2f& p = tracks_[static_cast<std::size_t>(i)].raw;
+      const int cx = std::clamp(static_cast<int>(p.x() / cw), 0, co.grid_cols - 1);
+      const int cy = std::clamp(static_cast<int>(p.y() / ch), 0, co.grid_rows - 1);
+      occupied_[static_cast<std::size_t>(cy * co.grid_cols + cx)] = 1;
+    }
+    const int room = cap_.max_features - track_count_;
+    if (room <= 0) return;
+    const int n = detectCorners(pyr, co, occupied_, std::span(corners_).first(static_cast<std::size_t>(room)));
+    const std::uint32_t uid = slot >= 0 ? keyframes_[static_cast<std::size_t>(slot)].uid : 0;
+    for (int i = 0; i < n; ++i) {
+      Track& t = tracks_[static_cast<std::size_t>(track_count_++)];
+      t.raw = corners_[static_cast<std::size_t>(i)];
+      t.px = undistort(t.raw);
+      t.birth_px = t.px;
+      t.landmark = -1;
+      t.birth_kf = slot;
+      t.birth_uid = uid;
+      t.gray = grayAt(pyr, t.raw);
+    }
+  }
+
+  void startInitialisation(const Pyramid& cur, std::int64_t frame_index) {
+    track_count_ = 0;
+    init_frame_ = frame_index;
+    detectNew(cur, -1);
+  }
+
+  // Moves every alive track by KLT; the prior of a track with a landmark is its projection under the
+  // constant-velocity prediction, else its last position. Dead tracks are compacted away.
+  void trackKlt(const Pyramid& prev, const Pyramid& cur) {
+    geo::Pose3d predicted = last_T_cw_;
+    if (have_velocity_) predicted = velocity_ * last_T_cw_;
+    const bool predict = state_ == TrackingState::kTracking && intrinsics_.model == geo::DistortionModel::kNone;
+    int kept = 0;
+    for (int i = 0; i < track_count_; ++i) {
+      Track t = tracks_[static_cast<std::size_t>(i)];
+      Eigen::Vector2f guess = t.raw;
+      if (predict && t.landmark >= 0) {
+        const Eigen::Vector3d pc = predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p;
+        if (pc.z() > 1e-6) {
+          guess = Eigen::Vector2f(static_cast<float>(K_.fx_px * pc.x() / pc.z() + K_.cx_px),
+                                  static_cast<float>(K_.fy_px * pc.y() / pc.z() + K_.cy_px));
+          if (!guess.allFinite()) guess = t.raw;
+        }
+      }
+      if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
+        // A bad prior must not kill a good track: retry from the last position.
+        guess = t.raw;
+        if (!(predict && t.landmark >= 0) || !trackPoint(prev, cur, t.raw, guess, options_.klt)) continue;
+      }
+      t.raw = guess;
+      t.px = undistort(guess);
+      tracks_[static_cast<std::size_t>(kept++)] = t;
+    }
+    track_count_ = kept;
+  }
+
+  // Initialisation: once the tracks since the reference frame have moved enough, the two-view geometry; on
+  // success the reference frame and this one become the first two keyframes.
+  void tryInitialise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
+    if (track_count_ < options_.min_init_tracks) {
+      startInitialisation(cur, frame_index);
+      return;
+    }
+    int n = 0;
+    for (int i = 0; i < track_count_; ++i) {
+      const Track& t = tracks_[static_cast<std::size_t>(i)];
+      px_[static_cast<std::size_t>(n)] = t.birth_px;
+      px2_[static_cast<std::size_t>(n)] = t.px;
+      scratch_d_[static_cast<std::size_t>(n)] = (t.px - t.birth_px).norm();
+      ++n;
+    }
+    const auto un = static_cast<std::size_t>(n);
+    std::nth_element(scratch_d_.begin(), scratch_d_.begin() + static_cast<std::ptrdiff_t>(un / 2),
+                     scratch_d_.begin() + static_cast<std::ptrdiff_t>(un));
+    // Image motion alone can hide parallax (a sideways move with a yaw that cancels it on distant points), so
+    // the two-view geometry is also tried every init_retry_frames frames; its angle gate decides.
+    const std::int64_t since = frame_index - init_frame_;
+    if (scratch_d_[un / 2] < options_.init_min_parallax_px * cap_.width_px &&
+        (since < options_.init_retry_frames || since % options_.init_retry_frames != 0)) {
+      return;
+    }
+    auto tv = initializeTwoView(std::span<const Eigen::Vector2d>(px_).first(un),
+                                std::span<const Eigen::Vector2d>(px2_).first(un), K_, options_.two_view,
+                                std::span(accepted_).first(un), std::span(p_world_).first(un));
+    if (!tv || tv->triangulated < options_.init_min_points ||
+        tv->median_angle_rad < options_.init_min_angle_deg * 3.14159265358979323846 / 180.0) {
+      // Not enough parallax yet (or a pure rotation): keep tracking from the same reference, unless the
+      // reference is far behind (a failing essential matrix with large motion: start again).
+      if (tv && tv->median_angle_rad >= options_.init_min_angle_deg * 3.14159265358979323846 / 180.0) {
+        startInitialisation(cur, frame_index);
+      }
+      return;
+    }
+    const int k0 = addKeyframe(geo::Pose3d(), init_frame_);
+    const int k1 = addKeyframe(tv->T_2_1, frame_index);
+    int kept = 0;
+    for (int i = 0; i < track_count_; ++i) {
+      Track t = tracks_[static_cast<std::size_t>(i)];
+      if (accepted_[static_cast<std::size_t>(i)]) {
+        const int lm = newLandmark(p_world_[static_cast<std::size_t>(i)], t.gray);
+        if (lm < 0) continue;
+        addObservation(k0, lm, t.birth_px);
+        addObservation(k1, lm, t.px);
+        t.landmark = lm;
+      } else {
+        t.landmark = -1;
+        t.birth_kf = k1;  // its first frame is not a keyframe slot: start again here
+        t.birth_uid = keyframes_[static_cast<std::size_t>(k1)].uid;
+        t.birth_px = t.px;
+      }
+      tracks_[static_cast<std::size_t>(kept++)] = t;
+    }
+    track_count_ = kept;
+    state_ = TrackingState::kTracking;
+    localBundleAdjustment(1, out);  // the second keyframe's pose from E is refined too
+    const geo::Pose3d& T1 = keyframes_[static_cast<std::size_t>(k1)].T_cw;
+    last_T_cw_ = T1;
+    // The velocity per frame over the initialisation interval (the translation's share is approximate).
+    have_velocity_ = false;
+    detectNew(cur, k1);
+    int with_landmark = 0;
+    for (int i = 0; i < track_count_; ++i) with_landmark += tracks_[static_cast<std::size_t>(i)].landmark >= 0 ? 1 : 0;
+    keyframes_[static_cast<std::size_t>(k1)].tracked_inliers = with_landmark;
+    last_kf_frame_ = frame_index;
+    out.keyframe = true;
+    out.pose_valid = true;
+    out.T_world_camera = T1.inverse();
+    out.inliers = with_landmark;
+    out.tracked_landmarks = with_landmark;
+    out.new_landmarks = lm_count_;
+  }
+
+  // Per-frame tracking: robust pose from the prediction against the tracked landmarks, then the keyframe
+  // decision and, at a keyframe, the mapping step.
+  void trackFrame(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
+    int n = 0;
+    for (int i = 0; i < track_count_; ++i) {
+      const Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark < 0) continue;
+      p_world_[static_cast<std::size_t>(n)] = landmarks_[static_cast<std::size_t>(t.landmark)].p;
+      px_[static_cast<std::size_t>(n)] = t.px;
+      index_[static_cast<std::size_t>(n)] = i;
+      use_[static_cast<std::size_t>(n)] = 1;
+      ++n;
+    }
+    out.tracked_landmarks = n;
+    const auto un = static_cast<std::size_t>(n);
+    const std::span<const Eigen::Vector3d> pw(p_world_.data(), un);
+    const std::span<const Eigen::Vector2d> px(px_.data(), un);
+    const std::span<std::uint8_t> use(use_.data(), un);
+    geo::Pose3d T = have_velocity_ ? velocity_ * last_T_cw_ : last_T_cw_;
+    int inliers = 0;
+    if (n >= options_.min_tracking_inliers) {
+      // Robust (Huber at 2x the threshold) from the prior, then inliers only, then a final Huber 1 px pass.
+      refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 2 * options_.pnp_threshold_px}, 10, T);
+      inliers = classify(pw, px, use, T);
+      if (inliers >= options_.min_tracking_inliers) {
+        refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 1.0}, 10, T);
+        inliers = classify(pw, px, use, T);
+      }
+      if (inliers < std::max(options_.min_tracking_inliers, n / 2)) {
+        // The motion prior failed (a jump): RANSAC from scratch. OpenCV allocates here; rare by design.
+        auto r = registerPnp(pw, px, K_, PnpOptions{options_.pnp_threshold_px, 0.999, 200, options_.min_tracking_inliers},
+                             use);
+        if (r && r->inliers > inliers) {
+          T = r->T_camera_world;
+          inliers = r->inliers;
+          out.used_fallback = true;
+        } else {
+          inliers = classify(pw, px, use, T);
+        }
+      }
+    }
+    out.inliers = inliers;
+    if (inliers < options_.min_tracking_inliers) {
+      // Lost: no pose for this frame (never the last one as if fresh); the map is dropped and the next frame
+      // starts a new initialisation from this frame's corners.
+      state_ = TrackingState::kLost;
+      ++map_id_;
+      resetMap();
+      state_ = TrackingState::kLost;
+      startInitialisation(cur, frame_index);
+      return;
+    }
+    // Outlier tracks lose their landmark and are dropped (a KLT track that drifted off its point).
+    for (std::size_t k = 0; k < un; ++k) {
+      if (!use[k]) tracks_[static_cast<std::size_t>(index_[k])].landmark = -2;
+    }
+    compactTracks();
+    velocity_ = T * last_T_cw_.inverse();
+    have_velocity_ = true;
+    last_T_cw_ = T;
+    out.pose_valid = true;
+    out.T_world_camera = T.inverse();
+    const int ref = kf_count_ > 0 ? kf_order_[static_cast<std::size_t>(kf_count_ - 1)] : -1;
+    const int ref_inliers = ref >= 0 ? keyframes_[static_cast<std::size_t>(ref)].tracked_inliers : 0;
+    const bool need_kf = inliers < options_.keyframe_fraction * ref_inliers || inliers < options_.min_keyframe_inliers ||
+                         frame_index - last_kf_frame_ >= options_.max_keyframe_interval;
+    if (!need_kf) return;
+    mapKeyframe(cur, frame_index, T, out);
+  }
+
+  int classify(std::span<const Eigen::Vector3d> pw, std::span<const Eigen::Vector2d> px, std::span<std::uint8_t> use,
+               const geo::Pose3d& T) const {
+    int inliers = 0;
+    for (std::size_t i = 0; i < pw.size(); ++i) {
+      bool valid = false;
+      const Eigen::Vector2d r = reprojectionResidual<double>(K_, T, pw[i], px[i], nullptr, nullptr, &valid);
+      use[i] = valid && r.norm() <= options_.pnp_threshold_px ? 1 : 0;
+      inliers += use[i];
+    }
+    return inliers;
+  }
+
+  void compactTracks() {
+    int kept = 0;
+    for (int i = 0; i < track_count_; ++i) {
+      const Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark == -2) continue;
+      tracks_[static_cast<std::size_t>(kept++)] = t;
+    }
+    track_count_ = kept;
+  }
+
+  void mapKeyframe(const Pyramid& cur, std::int64_t frame_index, const geo::Pose3d& T, StreamFrameResult& out) {
+    out.keyframe = true;
+    // Room first: the keyframe pool, and enough free landmarks for a full frame of new ones.
+    while (kf_count_ >= cap_.max_keyframes ||
+           (lm_free_count_ < cap_.max_features && kf_count_ > cap_.window_keyframes + 1)) {
+      retireOldest();
+      ++out.retired_keyframes;
+    }
+    const int k = addKeyframe(T, frame_index);
+    const Keyframe& kf = keyframes_[static_cast<std::size_t>(k)];
+    for (int i = 0; i < track_count_; ++i) {
+      Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark >= 0) {
+        addObservation(k, t.landmark, t.px);
+        continue;
+      }
+      const bool birth_alive = t.birth_kf >= 0 && keyframes_[static_cast<std::size_t>(t.birth_kf)].used &&
+                               keyframes_[static_cast<std::size_t>(t.birth_kf)].uid == t.birth_uid;
+      if (!birth_alive) {
+        t.birth_kf = k;
+        t.birth_uid = kf.uid;
+        t.birth_px = t.px;
+        continue;
+      }
+      const Keyframe& b = keyframes_[static_cast<std::size_t>(t.birth_kf)];
+      const TriangulationView<double> views[2] = {{b.T_cw, K_, t.birth_px}, {T, K_, t.px}};
+      const TriangulatedPoint<double> tp = triangulateDlt<double>(views, options_.gates);
+      if (tp.status == TriangulationStatus::kSmallAngle) continue;  // more parallax at a later keyframe
+      if (!tp.ok() || b.obs_count >= cap_.max_features) {
+        t.landmark = -2;  // inconsistent track: drop it
+        continue;
+      }
+      const int lm = newLandmark(tp.p_world, t.gray);
+      if (lm < 0) continue;
+      addObservation(t.birth_kf, lm, t.birth_px);
+      addObservation(k, lm, t.px);
+      t.landmark = lm;
+      ++out.new_landmarks;
+    }
+    compactTracks();
+    localBundleAdjustment(2, out);
+    last_T_cw_ = keyframes_[static_cast<std::size_t>(k)].T_cw;
+    out.T_world_camera = last_T_cw_.inverse();
+    detectNew(cur, k);
+    int with_landmark = 0;
+    for (int i = 0; i < track_count_; ++i) with_landmark += tracks_[static_cast<std::size_t>(i)].landmark >= 0 ? 1 : 0;
+    keyframes_[static_cast<std::size_t>(k)].tracked_inliers = with_landmark;
+    last_kf_frame_ = frame_index;
+  }
+
+  int addKeyframe(const geo::Pose3d& T_cw, std::int64_t frame_index) {
+    const int slot = kf_free_[static_cast<std::size_t>(--kf_free_count_)];
+    Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+    k = Keyframe{};
+    k.used = true;
+    k.T_cw = T_cw;
+    k.frame_index = frame_index;
+    k.uid = ++next_uid_;
+    kf_order_[static_cast<std::size_t>(kf_count_++)] = slot;
+    return slot;
+  }
+
+  int newLandmark(const Eigen::Vector3d& p, std::uint8_t gray) {
+    if (lm_free_count_ == 0) return -1;
+    const int i = lm_free_[static_cast<std::size_t>(--lm_free_count_)];
+    Landmark& l = landmarks_[static_cast<std::size_t>(i)];
+    l = Landmark{};
+    l.used = true;
+    l.p = p;
+    l.gray = gray;
+    ++lm_count_;
+    return i;
+  }
+
+  void freeLandmark(int i) {
+    landmarks_[static_cast<std::size_t>(i)].used = false;
+    lm_free_[static_cast<std::size_t>(lm_free_count_++)] = i;
+    --lm_count_;
+  }
+
+  void addObservation(int slot, int lm, const Eigen::Vector2d& px) {
+    Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+    if (k.obs_count >= cap_.max_features) return;
+    Observation& o = obs_[obsIndex(slot, k.obs_count++)];
+    o.px = px;
+    o.landmark = lm;
+    o.enabled = true;
+    ++landmarks_[static_cast<std::size_t>(lm)].n_obs;
+  }
+
+  // The oldest keyframe leaves the map with the landmarks no other keyframe sees; tracks of those end.
+  void retireOldest() {
+    const int slot = kf_order_[0];
+    Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+    for (int o = 0; o < k.obs_count; ++o) {
+      Observation& ob = obs_[obsIndex(slot, o)];
+      if (!ob.enabled) continue;
+      ob.enabled = false;
+      Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
+      if (--l.n_obs <= 0 && l.used) freeLandmark(ob.landmark);
+    }
+    k.used = false;
+    kf_free_[static_cast<std::size_t>(kf_free_count_++)] = slot;
+    for (int i = 1; i < kf_count_; ++i) kf_order_[static_cast<std::size_t>(i - 1)] = kf_order_[static_cast<std::size_t>(i)];
+    --kf_count_;
+    for (int i = 0; i < track_count_; ++i) {
+      Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark >= 0 && !landmarks_[static_cast<std::size_t>(t.landmark)].used) t.landmark = -2;
+    }
+    compactTracks();
+  }
+
+  // Local BA: the newest window_keyframes keyframes variable, their landmarks, and up to max_fixed_keyframes
+  // older keyframes that see those landmarks held fixed (newest first). With fewer than `min_fixed` of those,
+  // the window's oldest make up the difference: two fixed cameras hold the gauge and the monocular scale.
+  void localBundleAdjustment(int min_fixed, StreamFrameResult& out) {
+    ba_.clear();
+    const std::uint32_t stamp = ++ba_stamp_;
+    const int first_var = std::max(0, kf_count_ - cap_.window_keyframes);
+    int n_obs = 0;
+    // Points of the window.
+    int n_points = 0;
+    for (int i = first_var; i < kf_count_; ++i) {
+      const int slot = kf_order_[static_cast<std::size_t>(i)];
+      const Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+      for (int o = 0; o < k.obs_count; ++o) {
+        const Observation& ob = obs_[obsIndex(slot, o)];
+        if (!ob.enabled) continue;
+        Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
+        if (l.ba_stamp == stamp) continue;
+        auto p = ba_.addPoint(l.p);
+        if (!p) { l.ba_index = -1; l.ba_stamp = stamp; continue; }
+        l.ba_stamp = stamp;
+        l.ba_index = *p;
+        ba_point_lm_[static_cast<std::size_t>(*p)] = ob.landmark;
+        ++n_points;
+      }
+    }
+    // Fixed observers outside the window, newest first.
+    int fixed_outside = 0;
+    for (int i = first_var - 1; i >= 0 && fixed_outside < cap_.max_fixed_keyframes; --i) {
+      const int slot = kf_order_[static_cast<std::size_t>(i)];
+      Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+      bool sees = false;
+      for (int o = 0; o < k.obs_count && !sees; ++o) {
+        const Observation& ob = obs_[obsIndex(slot, o)];
+        sees = ob.enabled && landmarks_[static_cast<std::size_t>(ob.landmark)].ba_stamp == stamp &&
+               landmarks_[static_cast<std::size_t>(ob.landmark)].ba_index >= 0;
+      }
+      if (!sees) continue;
+      addBaCamera(slot, true, stamp, n_obs);
+      ++fixed_outside;
+    }
+    for (int i = first_var; i < kf_count_; ++i) {
+      const bool fix = i - first_var < std::max(0, min_fixed - fixed_outside);
+      addBaCamera(kf_order_[static_cast<std::size_t>(i)], fix, stamp, n_obs);
+    }
+    out.ba_observations = n_obs;
+    if (n_points == 0) return;
+    BaOptions<double> o;
+    o.max_iterations = options_.ba_iterations;
+    o.loss = RobustLoss<double>{LossKind::kHuber, options_.ba_huber_px};
+    auto summary = ba_.solve(o);
+    if (!summary) return;
+    for (int c = 0; c < ba_.cameraCount(); ++c) {
+      if (!ba_.cameraFixed(c)) keyframes_[static_cast<std::size_t>(ba_cam_kf_[static_cast<std::size_t>(c)])].T_cw = ba_.pose(c);
+    }
+    for (int p = 0; p < ba_.pointCount(); ++p) {
+      landmarks_[static_cast<std::size_t>(ba_point_lm_[static_cast<std::size_t>(p)])].p = ba_.point(p);
+    }
+    // Outliers: keyframe observations beyond outlier_px are dropped; a landmark nobody sees any more is freed.
+    for (int b = 0; b < ba_.observationCount(); ++b) {
+      bool valid = false;
+      const Eigen::Vector2d r = ba_.residualPx(b, &valid);
+      if (valid && r.norm() <= options_.outlier_px) continue;
+      Observation& ob = obs_[obsIndex(ba_obs_kf_[static_cast<std::size_t>(b)], ba_obs_slot_[static_cast<std::size_t>(b)])];
+      if (!ob.enabled) continue;
+      ob.enabled = false;
+      Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
+      if (--l.n_obs <= 0 && l.used) freeLandmark(ob.landmark);
+    }
+    for (int i = 0; i < track_count_; ++i) {
+      Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark >= 0 && !landmarks_[static_cast<std::size_t>(t.landmark)].used) t.landmark = -2;
+    }
+    compactTracks();
+  }
+
+  void addBaCamera(int slot, bool fixed, std::uint32_t stamp, int& n_obs) {
+    Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+    auto c = ba_.addCamera(k.T_cw, K_, fixed);
+    if (!c) return;
+    ba_cam_kf_[static_cast<std::size_t>(*c)] = slot;
+    for (int o = 0; o < k.obs_count; ++o) {
+      const Observation& ob = obs_[obsIndex(slot, o)];
+      if (!ob.enabled) continue;
+      const Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
+      if (l.ba_stamp != stamp || l.ba_index < 0) continue;
+      auto id = ba_.addObservation(*c, l.ba_index, ob.px);
+      if (!id) continue;
+      ba_obs_kf_[static_cast<std::size_t>(*id)] = slot;
+      ba_obs_slot_[static_cast<std::size_t>(*id)] = o;
+      ++n_obs;
+    }
+  }
+
+  StreamCapacity cap_{};
+  StreamOptions options_{};
+  geo::CameraIntrinsics intrinsics_{};
+  Pinhole<double> K_{};
+  Pyramid pyr_[2];
+  int cur_ = 0;
+  bool have_prev_ = false;
+
+  std::vector<Track> tracks_;
+  int track_count_ = 0;
+  std::vector<Keyframe> keyframes_;
+  std::vector<int> kf_order_;  ///< slots, oldest first
+  int kf_count_ = 0;
+  std::vector<int> kf_free_;
+  int kf_free_count_ = 0;
+  std::vector<Observation> obs_;
+  std::vector<Landmark> landmarks_;
+  int lm_count_ = 0;
+  std::vector<int> lm_free_;
+  int lm_free_count_ = 0;
+  std::uint32_t next_uid_ = 0;
+  std::uint32_t ba_stamp_ = 0;
+
+  // Per-frame scratch, max_features long.
+  std::vector<Eigen::Vector2f> corners_;
+  std::vector<std::uint8_t> occupied_;
+  std::vector<Eigen::Vector3d> p_world_;
+  std::vector<Eigen::Vector2d> px_, px2_;
+  std::vector<std::uint8_t> use_, accepted_;
+  std::vector<int> index_;
+  std::vector<double> scratch_d_;
+
+  BundleAdjuster<double> ba_;
+  std::vector<int> ba_obs_kf_, ba_obs_slot_, ba_point_lm_, ba_cam_kf_;
+
+  TrackingState state_ = TrackingState::kInitialising;
+  std::int64_t init_frame_ = 0;
+  std::int64_t last_kf_frame_ = 0;
+  geo::Pose3d last_T_cw_;
+  geo::Pose3d velocity_;
+  bool have_velocity_ = false;
+  int map_id_ = 0;
+};
+
+}  // namespace fovea::sfm::stream

@@ -1,0 +1,201 @@
+// Streaming SfM (stream_mapper.hpp) on the synthetic wall-and-floor sequence: initialisation, tracking
+// accuracy after Sim(3) alignment, keyframes, bounded pools with retirement, lost tracking, zero allocations.
+#include <catch2/catch.hpp>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <vector>
+
+#include "algo/sfm/stream_scene.hpp"
+#include "fovea/algo/sfm/evaluation.hpp"
+#include "fovea/algo/sfm/stream/stream_mapper.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace fovea::sfm::stream {
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+StreamCapacity capacityFor(const test::StreamScene& scene) {
+  StreamCapacity cap;
+  cap.width_px = scene.width_px;
+  cap.height_px = scene.height_px;
+  cap.max_keyframes = 32;
+  cap.max_landmarks = 4096;
+  cap.max_features = 200;
+  return cap;
+}
+
+StreamOptions optionsFor() {
+  StreamOptions o;
+  o.corners.grid_cols = 16;
+  o.corners.grid_rows = 12;
+  return o;
+}
+
+GrayView view(const std::vector<std::uint8_t>& gray, const test::StreamScene& scene) {
+  return GrayView(gray.data(), scene.width_px, scene.height_px);
+}
+
+}  // namespace
+
+TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic sequence", "[algo][sfm][stream]") {
+  const test::StreamScene scene;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  std::vector<geo::Pose3d> est, truth;
+  int first_tracking = -1, keyframes = 0;
+  constexpr int kFrames = 36;
+  for (int i = 0; i < kFrames; ++i) {
+    scene.render(i, gray);
+    StreamFrameResult r;
+    REQUIRE(mapper->process(view(gray, scene), i, r));
+    CHECK(r.state != TrackingState::kLost);
+    if (r.state == TrackingState::kTracking) {
+      if (first_tracking < 0) first_tracking = i;
+      REQUIRE(r.pose_valid);
+      est.push_back(r.T_world_camera);
+      truth.push_back(scene.T_world_camera(i));
+    } else {
+      CHECK_FALSE(r.pose_valid);
+    }
+    keyframes += r.keyframe ? 1 : 0;
+  }
+  INFO("first tracking frame " << first_tracking << ", keyframes " << keyframes);
+  REQUIRE(first_tracking >= 0);
+  CHECK(first_tracking < 20);
+  CHECK(keyframes >= 3);
+  CHECK(mapper->keyframeCount() == keyframes + 1);  // the initialisation's reference frame is a keyframe too
+  CHECK(mapper->landmarkCount() > 100);
+  const std::size_t n = est.size();
+  std::vector<Eigen::Vector3d> se(n), st(n);
+  std::vector<std::uint8_t> reg(n, 1), correct(n, 0);
+  RegistrationRule rule;
+  auto score = scoreTrajectory(est, truth, reg, rule, se, st, correct);
+  REQUIRE(score);
+  INFO("ATE " << score->ate_rmse_m << " m over radius " << score->radius_m << " m, rotation mean "
+              << score->rotation_mean_rad / kDeg << " deg, correct " << score->correct << "/" << n);
+  CHECK(score->correct == static_cast<int>(n));
+  CHECK(score->ate_fraction < 0.02);
+  // Rotation relative to the first tracked frame, without the alignment (on a nearly straight path the
+  // position-only Sim(3) fit leaves the roll about the path poorly determined, which inflates its rotation error).
+  double worst = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    const Eigen::Matrix3d de = est[0].R.transpose() * est[i].R, dt = truth[0].R.transpose() * truth[i].R;
+    worst = std::max(worst, Eigen::AngleAxisd(de * dt.transpose()).angle());
+  }
+  INFO("worst relative rotation error " << worst / kDeg << " deg");
+  CHECK(worst < 0.6 * kDeg);
+}
+
+TEST_CASE("streaming SfM allocates nothing per frame after start-up", "[algo][sfm][stream][nomalloc]") {
+  const test::StreamScene scene;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  int counted_frames = 0, counted_keyframes = 0;
+  for (int i = 0; i < 32; ++i) {
+    scene.render(i, gray);
+    StreamFrameResult r;
+    // Counted once tracking runs: initialisation's essential matrix (OpenCV) allocates by design.
+    const bool count = mapper->state() == TrackingState::kTracking;
+    test::AllocCounts counts;
+    {
+      test::AllocGuard guard;
+      REQUIRE(mapper->process(view(gray, scene), i, r));
+      counts = guard.counts();
+    }
+    if (!count) continue;
+    REQUIRE(r.state == TrackingState::kTracking);
+    REQUIRE_FALSE(r.used_fallback);
+    INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
+    CHECK(counts.allocations == 0);
+    ++counted_frames;
+    counted_keyframes += r.keyframe ? 1 : 0;
+  }
+  CHECK(counted_frames > 20);
+  CHECK(counted_keyframes >= 2);
+  CHECK(counted_frames - counted_keyframes > 15);
+}
+
+TEST_CASE("streaming SfM retires the oldest keyframes and stays inside its pools", "[algo][sfm][stream]") {
+  test::StreamScene scene;
+  scene.speed_m = 0.07;
+  StreamCapacity cap = capacityFor(scene);
+  cap.max_keyframes = 5;
+  cap.window_keyframes = 3;
+  cap.max_fixed_keyframes = 2;
+  cap.max_landmarks = 400;
+  cap.max_features = 140;
+  StreamOptions options = optionsFor();
+  options.max_keyframe_interval = 4;
+  auto mapper = StreamMapper::create(cap, scene.intrinsics(), options);
+  REQUIRE(mapper);
+  const std::size_t arena = mapper->arenaBytes();
+  std::vector<std::uint8_t> gray;
+  int retired = 0, lost = 0, tracking = 0;
+  for (int i = 0; i < 40; ++i) {
+    scene.render(i, gray);
+    StreamFrameResult r;
+    REQUIRE(mapper->process(view(gray, scene), i, r));
+    retired += r.retired_keyframes;
+    lost += r.state == TrackingState::kLost ? 1 : 0;
+    tracking += r.state == TrackingState::kTracking ? 1 : 0;
+    REQUIRE(r.keyframes <= cap.max_keyframes);
+    REQUIRE(r.landmarks <= cap.max_landmarks);
+  }
+  INFO("retired " << retired << ", tracking frames " << tracking);
+  CHECK(retired > 0);
+  CHECK(lost == 0);
+  CHECK(tracking > 28);
+  CHECK(mapper->state() == TrackingState::kTracking);
+  CHECK(mapper->arenaBytes() == arena);
+}
+
+TEST_CASE("streaming SfM reports a blank frame as lost and re-initialises a new map", "[algo][sfm][stream]") {
+  const test::StreamScene scene;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  StreamFrameResult r;
+  int i = 0;
+  for (; i < 16; ++i) {
+    scene.render(i, gray);
+    REQUIRE(mapper->process(view(gray, scene), i, r));
+  }
+  REQUIRE(r.state == TrackingState::kTracking);
+  const std::vector<std::uint8_t> blank(gray.size(), 128);
+  REQUIRE(mapper->process(view(blank, scene), i++, r));
+  CHECK(r.state == TrackingState::kLost);
+  CHECK_FALSE(r.pose_valid);
+  CHECK(r.keyframes == 0);
+  CHECK(r.map_id == 1);
+  // The next frames start a new map: no pose until it initialises (never the old map's last pose).
+  bool tracking_again = false;
+  for (int j = 0; j < 20; ++j, ++i) {
+    scene.render(i, gray);
+    REQUIRE(mapper->process(view(gray, scene), i, r));
+    if (r.state != TrackingState::kTracking) CHECK_FALSE(r.pose_valid);
+    tracking_again = tracking_again || r.state == TrackingState::kTracking;
+  }
+  CHECK(tracking_again);
+  CHECK(r.map_id == 1);
+}
+
+TEST_CASE("streaming SfM refuses a frame of the wrong size and bad capacities", "[algo][sfm][stream]") {
+  const test::StreamScene scene;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> small(100 * 80, 0);
+  StreamFrameResult r;
+  const auto status = mapper->process(GrayView(small.data(), 100, 80), 0, r);
+  REQUIRE_FALSE(status);
+  CHECK(status.error().code == Errc::kBadInput);
+  StreamCapacity bad = capacityFor(scene);
+  bad.window_keyframes = bad.max_keyframes;
+  CHECK_FALSE(StreamMapper::create(bad, scene.intrinsics()));
+  CHECK_FALSE(StreamMapper::create(capacityFor(scene), geo::CameraIntrinsics{}));
+}
+
+}  // namespace fovea::sfm::stream
