@@ -27,10 +27,11 @@ set(HAL ${PROJECT_SOURCE_DIR}/hal)
 fovea_fuzz_target(board ${PROJECT_SOURCE_DIR}/firmware/src/board.cpp ${PROJECT_SOURCE_DIR}/firmware/src/nt4/topic_sets.cpp
   ${HAL}/src/json.cpp ${FOVEA_FUZZ_BOARDS})  # topic_sets: the cameras' "nt4" objects
 fovea_fuzz_target(layout ${HAL}/src/field_layout_io.cpp ${HAL}/src/json.cpp)
-# Calibration importers: fovea's and PhotonVision's JSON, OpenCV's FileStorage YAML/XML (calibration_io.cpp
-# includes OpenCV for the last).
-fovea_fuzz_target(calibration ${HAL}/src/calibration_io.cpp ${HAL}/src/json.cpp LIBS opencv_core)
-fovea_fuzz_target(opencv_calibration ${HAL}/src/calibration_io.cpp ${HAL}/src/json.cpp LIBS opencv_core)
+# Calibration importers: fovea's and PhotonVision's JSON, OpenCV's FileStorage YAML/XML (read by fovea's own
+# reader, opencv_storage.cpp: no OpenCV in these targets, so all of the parsing is instrumented).
+set(FOVEA_FUZZ_CALIBRATION_SOURCES ${HAL}/src/calibration_io.cpp ${HAL}/src/opencv_storage.cpp ${HAL}/src/json.cpp)
+fovea_fuzz_target(calibration ${FOVEA_FUZZ_CALIBRATION_SOURCES})
+fovea_fuzz_target(opencv_calibration ${FOVEA_FUZZ_CALIBRATION_SOURCES})
 # The recording's readers (recording.cpp also holds the writer, which links imgcodecs).
 fovea_fuzz_target(camera_json ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)
 fovea_fuzz_target(frames_csv ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)

@@ -1,12 +1,18 @@
-// Calibration files: fovea JSON read/write, PhotonVision JSON import (current and 2023 layouts), OpenCV YAML/XML.
+// Calibration files: fovea JSON read/write, PhotonVision JSON import (current and 2023 layouts), OpenCV YAML/XML
+// (read by fovea's own FileStorage reader, opencv_storage.hpp: no outside file reaches OpenCV's parser).
 #include "fovea/hal/calibration_io.hpp"
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <opencv2/core.hpp>
+#include <limits>
+#include <optional>
+
+#include "fovea/hal/opencv_storage.hpp"
 
 namespace fovea::hal {
 namespace {
@@ -261,118 +267,319 @@ Expected<Calibration> parsePhotonVisionCalibration(const Json& document, std::st
   return c;
 }
 
-// Whether a FileStorage matrix node declares a size of at most `max_elements`, checked before `>>` hands the
-// node to OpenCV, which allocates rows x cols first and validates afterwards: a malformed `rows`/`cols` (found
-// by fuzz/opencv_calibration_fuzz: "cols:$1" read as a huge count) asked for 80 GB. Nodes that are not an
-// opencv-matrix map pass: `>>` makes an empty Mat of them and the size checks below refuse it.
-bool matrixSizeSane(const cv::FileNode& node, int max_elements) {
-  if (!node.isMap()) return true;
-  const cv::FileNode rows = node["rows"], cols = node["cols"];
-  if (!rows.isInt() || !cols.isInt()) return false;
-  const long long r = static_cast<int>(rows), c = static_cast<int>(cols);
-  return r >= 0 && c >= 0 && r * c <= max_elements;
+namespace {
+
+using ocv::StorageNode;
+
+// Turns the tree of an OpenCV calibration file into a Calibration; every error names the file, and the line when
+// the key is present.
+class OpenCvCalibrationReader {
+ public:
+  OpenCvCalibrationReader(std::string_view text, std::string_view origin) : text_(text), origin_(origin) {}
+
+  Expected<Calibration> read(const StorageNode& root, CalibrationSource source) const {
+    Calibration c;
+    c.source = source;
+    geo::CameraIntrinsics& k = c.intrinsics;
+    auto width = imageSize(root, "image_width");
+    if (!width) return std::unexpected(width.error());
+    auto height = imageSize(root, "image_height");
+    if (!height) return std::unexpected(height.error());
+    k.width_px = *width;
+    k.height_px = *height;
+
+    const StorageNode* km = root.find("camera_matrix");
+    if (km == nullptr) return missing("camera_matrix");
+    auto K = matrix(*km, "camera_matrix", 9, false);
+    if (!K) return std::unexpected(K.error());
+    if (K->rows != 3 || K->cols != 3) return malformed(*km, "camera_matrix", "expected a 3x3 matrix");
+    const std::vector<double>& m = K->values;
+    if (m[1] != 0) {
+      return std::unexpected(makeError(Errc::kBadInput, "camera matrix has skew: unsupported", "%.*s:%d: camera_matrix",
+                                       static_cast<int>(origin_.size()), origin_.data(), line(*km)));
+    }
+    if (m[3] != 0 || m[6] != 0 || m[7] != 0 || m[8] != 1) {
+      return malformed(*km, "camera_matrix", "not a camera matrix (expected [fx 0 cx; 0 fy cy; 0 0 1])");
+    }
+    k.fx = m[0];
+    k.cx = m[2];
+    k.fy = m[4];
+    k.cy = m[5];
+
+    const StorageNode* dm = root.find("distortion_coefficients");
+    if (dm == nullptr || dm->kind == StorageNode::Kind::kNone) return missing("distortion_coefficients");
+    auto D = matrix(*dm, "distortion_coefficients", 14, true);
+    if (!D) return std::unexpected(D.error());
+    if (!D->values.empty() && D->rows != 1 && D->cols != 1) {
+      return malformed(*dm, "distortion_coefficients", "expected a vector (one row or one column)");
+    }
+    auto model = geo::modelForCoefficientCount(static_cast<int>(D->values.size()));
+    if (!model) {
+      return std::unexpected(makeError(Errc::kBadInput, "distortion must have 0 to 14 coefficients",
+                                       "%.*s:%d: distortion_coefficients has %zu", static_cast<int>(origin_.size()),
+                                       origin_.data(), line(*dm), D->values.size()));
+    }
+    k.model = *model;
+    for (std::size_t i = 0; i < D->values.size(); ++i) k.dist[i] = D->values[i];
+
+    if (const StorageNode* rms = root.find("avg_reprojection_error"); rms != nullptr) {
+      auto v = number(*rms);
+      if (!v || !std::isfinite(*v)) return malformed(*rms, "avg_reprojection_error", "expected a finite number");
+      c.rms_px = *v;
+    }
+    if (const StorageNode* date = root.find("calibration_time"); date != nullptr) {
+      if (date->kind != StorageNode::Kind::kScalar) return malformed(*date, "calibration_time", "expected a string");
+      c.date = date->text;
+    }
+    FOVEA_TRY(validated(k, origin_));
+    return c;
+  }
+
+ private:
+  struct Matrix {
+    long long rows = 0, cols = 0;
+    std::vector<double> values;  // row-major, converted as OpenCV converts the declared `dt`
+  };
+
+  [[nodiscard]] int line(const StorageNode& node) const { return ocv::lineAt(text_, node.offset); }
+
+  std::unexpected<Error> missing(const char* key) const {
+    return std::unexpected(makeError(Errc::kBadInput, "missing or malformed key", "%.*s: %s (missing)",
+                                     static_cast<int>(origin_.size()), origin_.data(), key));
+  }
+  std::unexpected<Error> malformed(const StorageNode& node, const char* key, const char* what) const {
+    return std::unexpected(makeError(Errc::kBadInput, "missing or malformed key", "%.*s:%d: %s: %s",
+                                     static_cast<int>(origin_.size()), origin_.data(), line(node), key, what));
+  }
+
+  // A whole number written without quotes (OpenCV's isInt), within [lo, hi].
+  static std::optional<long long> integer(const StorageNode& node, long long lo, long long hi) {
+    if (node.kind != StorageNode::Kind::kScalar || node.quoted) return std::nullopt;
+    std::string_view t = node.text;
+    if (t.starts_with('+')) t.remove_prefix(1);
+    long long v = 0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (ec != std::errc() || end != t.data() + t.size() || t.empty() || v < lo || v > hi) return std::nullopt;
+    return v;
+  }
+
+  // A number written without quotes: decimal with optional fraction and exponent, or OpenCV's .nan/.inf.
+  static std::optional<double> number(const StorageNode& node) {
+    if (node.kind != StorageNode::Kind::kScalar || node.quoted) return std::nullopt;
+    std::string_view t = node.text;
+    bool negative = false;
+    if (t.starts_with('+') || t.starts_with('-')) {
+      negative = t[0] == '-';
+      t.remove_prefix(1);
+    }
+    auto lower = [](std::string_view a, std::string_view b) {
+      return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+               return (x >= 'A' && x <= 'Z' ? static_cast<char>(x - 'A' + 'a') : x) == y;
+             });
+    };
+    if (lower(t, ".nan")) return std::numeric_limits<double>::quiet_NaN();
+    if (lower(t, ".inf")) return negative ? -HUGE_VAL : HUGE_VAL;
+    // digits [. digits] [e [sign] digits], at least one digit before the exponent
+    std::size_t j = 0, digits = 0;
+    while (j < t.size() && t[j] >= '0' && t[j] <= '9') ++j, ++digits;
+    if (j < t.size() && t[j] == '.') {
+      ++j;
+      while (j < t.size() && t[j] >= '0' && t[j] <= '9') ++j, ++digits;
+    }
+    if (digits == 0) return std::nullopt;
+    if (j < t.size() && (t[j] == 'e' || t[j] == 'E')) {
+      ++j;
+      if (j < t.size() && (t[j] == '+' || t[j] == '-')) ++j;
+      const std::size_t exp_at = j;
+      while (j < t.size() && t[j] >= '0' && t[j] <= '9') ++j;
+      if (j == exp_at) return std::nullopt;
+    }
+    if (j != t.size()) return std::nullopt;
+    double v = 0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (end != t.data() + t.size()) return std::nullopt;
+    if (ec == std::errc::result_out_of_range) {
+      // from_chars leaves v unset on overflow and underflow: an exponent past double's range is no calibration.
+      return std::nullopt;
+    }
+    if (ec != std::errc()) return std::nullopt;
+    return negative ? -v : v;
+  }
+
+  Expected<int> imageSize(const StorageNode& root, const char* key) const {
+    const StorageNode* node = root.find(key);
+    if (node == nullptr) return missing(key);
+    auto v = integer(*node, std::numeric_limits<int>::min(), std::numeric_limits<int>::max());
+    if (!v) return malformed(*node, key, "expected a whole number of pixels");
+    return static_cast<int>(*v);
+  }
+
+  // An !!opencv-matrix (rows, cols, dt, data) of at most `max_elements`, or, when `plain_list` is set, a list of
+  // numbers (one row). Sizes are checked before anything is stored.
+  Expected<Matrix> matrix(const StorageNode& node, const char* key, long long max_elements, bool plain_list) const {
+    Matrix out;
+    if (plain_list && node.kind == StorageNode::Kind::kSeq && node.tag.empty()) {
+      if (static_cast<long long>(node.items.size()) > max_elements) {
+        return malformed(node, key, "too many values for a calibration");
+      }
+      out.rows = 1;
+      out.cols = static_cast<long long>(node.items.size());
+      for (const StorageNode& item : node.items) {
+        auto v = number(item);
+        if (!v) return malformed(item, key, "expected a number in the list");
+        out.values.push_back(*v);
+      }
+      return out;
+    }
+    if (node.kind != StorageNode::Kind::kMap || node.tag != "opencv-matrix") {
+      return malformed(node, key, "expected an !!opencv-matrix (rows, cols, dt, data)");
+    }
+    const StorageNode* rows = node.find("rows");
+    const StorageNode* cols = node.find("cols");
+    const StorageNode* dt = node.find("dt");
+    const StorageNode* data = node.find("data");
+    if (rows == nullptr || cols == nullptr || dt == nullptr || data == nullptr) {
+      return malformed(node, key, "an opencv-matrix needs rows, cols, dt and data");
+    }
+    auto r = integer(*rows, 0, max_elements);
+    auto c = integer(*cols, 0, max_elements);
+    if (!r || !c || *r * *c > max_elements) {
+      return malformed(node, key, max_elements == 9 ? "expected a 3x3 matrix"
+                                                    : "rows and cols: expected 0 to 14 coefficients");
+    }
+    out.rows = *r;
+    out.cols = *c;
+    // dt: one channel of u (uint8), c (int8), w (uint16), s (int16), i (int32), f (float) or d (double).
+    std::string_view type = dt->kind == StorageNode::Kind::kScalar ? std::string_view(dt->text) : std::string_view();
+    if (type.size() == 2 && type[0] == '1') type.remove_prefix(1);
+    if (type.size() != 1 || std::string_view("ucwsifd").find(type[0]) == std::string_view::npos) {
+      return malformed(*dt, key, "dt: expected one of u c w s i f d (one channel)");
+    }
+    std::vector<const StorageNode*> items;
+    if (data->kind == StorageNode::Kind::kSeq) {
+      for (const StorageNode& item : data->items) items.push_back(&item);
+    } else if (data->kind == StorageNode::Kind::kScalar) {
+      items.push_back(data);  // XML writes a one-element matrix's data as a single value
+    } else if (data->kind != StorageNode::Kind::kNone) {
+      return malformed(*data, key, "data: expected a list of numbers");
+    }
+    if (static_cast<long long>(items.size()) != out.rows * out.cols) {
+      char what[96];
+      std::snprintf(what, sizeof what, "data has %zu values, rows x cols is %lld", items.size(), out.rows * out.cols);
+      return std::unexpected(makeError(Errc::kBadInput, "missing or malformed key", "%.*s:%d: %s: %s",
+                                       static_cast<int>(origin_.size()), origin_.data(), line(*data), key, what));
+    }
+    for (const StorageNode* item : items) {
+      double v = 0;
+      if (type[0] == 'f' || type[0] == 'd') {
+        auto parsed = number(*item);
+        if (!parsed) return malformed(*item, key, "data: expected a number");
+        // A float matrix holds what a float can: the value OpenCV's reader would give.
+        v = type[0] == 'f' ? static_cast<double>(static_cast<float>(*parsed)) : *parsed;
+      } else {
+        const long long lo = type[0] == 'u' || type[0] == 'w' ? 0 : type[0] == 'c' ? -128 : type[0] == 's' ? -32768
+                                                                                     : std::numeric_limits<int>::min();
+        const long long hi = type[0] == 'u' ? 255 : type[0] == 'c' ? 127 : type[0] == 'w' ? 65535
+                             : type[0] == 's' ? 32767 : std::numeric_limits<int>::max();
+        auto parsed = integer(*item, lo, hi);
+        if (!parsed) return malformed(*item, key, "data: expected whole numbers in the range of dt");
+        v = static_cast<double>(*parsed);
+      }
+      out.values.push_back(v);
+    }
+    return out;
+  }
+
+  std::string_view text_;
+  std::string_view origin_;
+};
+
+// Whether `text` is valid UTF-8 without control characters other than tab, CR and LF; `bad` gets the offset of
+// the first offending byte.
+bool plainText(std::string_view text, std::size_t& bad) {
+  for (std::size_t i = 0; i < text.size();) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x80) {
+      if ((c < 0x20 && c != '\t' && c != '\n' && c != '\r') || c == 0x7f) {
+        bad = i;
+        return false;
+      }
+      ++i;
+      continue;
+    }
+    // Lead byte: 2, 3 or 4 byte sequence (no overlong forms, no surrogates, at most U+10FFFF).
+    std::size_t n = 0;
+    unsigned cp = 0;
+    if (c >= 0xc2 && c <= 0xdf) {
+      n = 1, cp = c & 0x1f;
+    } else if (c >= 0xe0 && c <= 0xef) {
+      n = 2, cp = c & 0x0f;
+    } else if (c >= 0xf0 && c <= 0xf4) {
+      n = 3, cp = c & 0x07;
+    } else {
+      bad = i;
+      return false;
+    }
+    if (i + n >= text.size()) {
+      bad = i;
+      return false;
+    }
+    for (std::size_t k = 1; k <= n; ++k) {
+      const auto d = static_cast<unsigned char>(text[i + k]);
+      if ((d & 0xc0) != 0x80) {
+        bad = i;
+        return false;
+      }
+      cp = (cp << 6) | (d & 0x3f);
+    }
+    if ((n == 2 && (cp < 0x800 || (cp >= 0xd800 && cp <= 0xdfff))) || (n == 3 && (cp < 0x10000 || cp > 0x10ffff))) {
+      bad = i;
+      return false;
+    }
+    i += n + 1;
+  }
+  return true;
+}
+
+}  // namespace
+
+Expected<Calibration> parseOpenCvCalibration(std::string_view text, std::string_view origin) {
+  const int origin_len = static_cast<int>(origin.size());
+  if (text.size() > ocv::kMaxBytes) {
+    return std::unexpected(makeError(Errc::kBadInput, "file too large for a calibration", "%.*s: over %zu bytes",
+                                     origin_len, origin.data(), ocv::kMaxBytes));
+  }
+  if (text.starts_with("\xef\xbb\xbf")) text.remove_prefix(3);  // a UTF-8 byte order mark, as editors on Windows write
+  std::size_t bad = 0;
+  if (!plainText(text, bad)) {
+    return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file (NUL, control byte or invalid UTF-8)",
+                                     "%.*s:%d: byte %zu", origin_len, origin.data(), ocv::lineAt(text, bad), bad));
+  }
+  const std::size_t first = text.find_first_not_of(" \t\r\n");
+  const bool xml = first != std::string_view::npos && text[first] == '<';
+  auto root = xml ? ocv::parseXml(text, origin) : ocv::parseYaml(text, origin);
+  if (!root) return std::unexpected(root.error());
+  return OpenCvCalibrationReader(text, origin)
+      .read(*root, xml ? CalibrationSource::kOpenCvXml : CalibrationSource::kOpenCvYaml);
 }
 
 Expected<Calibration> loadOpenCvCalibration(const std::string& path) {
-  {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) {
-      return std::unexpected(makeError(Errc::kNotFound, "cannot open file", "%s: %s", path.c_str(), std::strerror(errno)));
-    }
-    // A calibration is a few KiB of text. OpenCV 4.6's XML reader dereferences null on NUL bytes in the
-    // declaration (found by fuzz/opencv_calibration); no YAML or XML text holds NUL, so such a file is refused
-    // before cv::FileStorage sees it, as is anything too large to be a calibration.
-    constexpr std::size_t kMaxBytes = 1 << 20;
-    probe.seekg(0, std::ios::end);
-    const auto size = static_cast<std::size_t>(std::max<std::streamoff>(0, probe.tellg()));
-    probe.seekg(0, std::ios::beg);
-    if (size > kMaxBytes) {
-      return std::unexpected(makeError(Errc::kBadInput, "file too large for a calibration", "%s: over %zu bytes",
-                                       path.c_str(), kMaxBytes));
-    }
-    std::string head(size, '\0');
-    probe.read(head.data(), static_cast<std::streamsize>(size));
-    if (head.find('\0') != std::string::npos) {
-      return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file (NUL bytes)", "%s", path.c_str()));
-    }
-    // OpenCV 4.6's YAML reader never returns on some malformed version directives ("%YAML:1.: 3", found by
-    // fuzz/opencv_calibration): a directive must read %YAML:1.<digits> (or with a space) and end its line.
-    if (head.starts_with("%YAML")) {
-      std::size_t i = 5;
-      const bool sep = i < head.size() && (head[i] == ':' || head[i] == ' ');
-      i += sep ? 1 : 0;
-      bool ok = sep && head.compare(i, 2, "1.") == 0;
-      i += 2;
-      const std::size_t digits_at = i;
-      while (ok && i < head.size() && head[i] >= '0' && head[i] <= '9') ++i;
-      ok = ok && i > digits_at;
-      while (ok && i < head.size() && (head[i] == ' ' || head[i] == '\t' || head[i] == '\r')) ++i;
-      ok = ok && i < head.size() && head[i] == '\n';
-      if (!ok) {
-        return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML file (malformed %YAML directive)",
-                                         "%s", path.c_str()));
-      }
-    }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return std::unexpected(makeError(Errc::kNotFound, "cannot open file", "%s: %s", path.c_str(), std::strerror(errno)));
   }
-  // cv::FileStorage throws cv::Exception on a parse error: this is the edge where that becomes an Error.
-  try {
-    cv::FileStorage fs(path, cv::FileStorage::READ);
-    if (!fs.isOpened()) {
-      return std::unexpected(makeError(Errc::kBadInput, "not an OpenCV YAML/XML file", "%s", path.c_str()));
-    }
-    Calibration c;
-    const bool xml = path.ends_with(".xml");
-    c.source = xml ? CalibrationSource::kOpenCvXml : CalibrationSource::kOpenCvYaml;
-    geo::CameraIntrinsics& k = c.intrinsics;
-    auto missing = [&](const char* key) {
-      return std::unexpected(makeError(Errc::kBadInput, "missing or malformed key", "%s: %s", path.c_str(), key));
-    };
-    const cv::FileNode w = fs["image_width"], h = fs["image_height"];
-    if (!w.isInt() || !h.isInt()) return missing(!w.isInt() ? "image_width" : "image_height");
-    k.width_px = static_cast<int>(w);
-    k.height_px = static_cast<int>(h);
-    cv::Mat K, D;
-    if (!matrixSizeSane(fs["camera_matrix"], 9)) return missing("camera_matrix (expected a 3x3 matrix)");
-    if (!matrixSizeSane(fs["distortion_coefficients"], 14)) {
-      return missing("distortion_coefficients (expected 0 to 14 coefficients)");
-    }
-    fs["camera_matrix"] >> K;
-    if (K.rows != 3 || K.cols != 3) return missing("camera_matrix (expected a 3x3 matrix)");
-    K.convertTo(K, CV_64F);
-    if (K.at<double>(0, 1) != 0) {
-      return std::unexpected(
-          makeError(Errc::kBadInput, "camera matrix has skew: unsupported", "%s: camera_matrix", path.c_str()));
-    }
-    k.fx = K.at<double>(0, 0);
-    k.cx = K.at<double>(0, 2);
-    k.fy = K.at<double>(1, 1);
-    k.cy = K.at<double>(1, 2);
-    fs["distortion_coefficients"] >> D;
-    if (D.empty() && fs["distortion_coefficients"].empty()) return missing("distortion_coefficients");
-    if (!D.empty() && D.rows != 1 && D.cols != 1) return missing("distortion_coefficients (expected a vector)");
-    D.convertTo(D, CV_64F);
-    std::vector<double> coefficients(D.begin<double>(), D.end<double>());
-    auto model = geo::modelForCoefficientCount(static_cast<int>(coefficients.size()));
-    if (!model) {
-      return std::unexpected(makeError(Errc::kBadInput, "distortion must have 0 to 14 coefficients",
-                                       "%s: distortion_coefficients has %zu", path.c_str(), coefficients.size()));
-    }
-    k.model = *model;
-    for (std::size_t i = 0; i < coefficients.size(); ++i) k.dist[i] = coefficients[i];
-    const cv::FileNode rms = fs["avg_reprojection_error"];
-    if (rms.isReal() || rms.isInt()) c.rms_px = static_cast<double>(rms);
-    const cv::FileNode date = fs["calibration_time"];
-    if (date.isString()) c.date = static_cast<std::string>(date);
-    FOVEA_TRY(validated(k, path));
-    return c;
-  } catch (const cv::Exception& e) {
-    return std::unexpected(makeError(Errc::kBadInput, "malformed OpenCV YAML/XML", "%s: %s", path.c_str(),
-                                     e.err.c_str()));
-  } catch (const std::exception& e) {
-    // FileStorage's parsers also let standard exceptions out on some malformed files (found by
-    // fuzz/opencv_calibration: a matrix whose "data:" key is missing ended the process through std::terminate).
-    return std::unexpected(makeError(Errc::kBadInput, "malformed OpenCV YAML/XML", "%s: %s", path.c_str(), e.what()));
+  // A calibration is a few KiB of text: the size is checked before anything is read.
+  in.seekg(0, std::ios::end);
+  const auto size = static_cast<std::size_t>(std::max<std::streamoff>(0, in.tellg()));
+  in.seekg(0, std::ios::beg);
+  if (size > ocv::kMaxBytes) {
+    return std::unexpected(makeError(Errc::kBadInput, "file too large for a calibration", "%s: over %zu bytes",
+                                     path.c_str(), ocv::kMaxBytes));
   }
+  std::string text(size, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(size));
+  if (!in) return std::unexpected(makeError(Errc::kIo, "cannot read file", "%s", path.c_str()));
+  return parseOpenCvCalibration(text, path);
 }
 
 Expected<Calibration> loadCalibration(const std::string& path) {

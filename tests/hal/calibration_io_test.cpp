@@ -5,9 +5,11 @@
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/core.hpp>
 #include <opencv2/core/persistence.hpp>
 #include <unistd.h>
 
+#include "fovea/hal/opencv_storage.hpp"
 #include "support/data.hpp"
 
 namespace fs = std::filesystem;
@@ -159,6 +161,174 @@ TEST_CASE("OpenCV YAML and XML calibrations import", "[hal][calibration]") {
     CHECK(cal->intrinsics.dist[4] == 0.03);
     CHECK(cal->rms_px == 0.42);
   }
+}
+
+TEST_CASE("A calibration as OpenCV's calibration sample writes it loads from YAML and XML", "[hal][calibration]") {
+  // Every key the sample (samples/cpp/calibration.cpp) writes, comments and the per-view outputs included, so
+  // the keys fovea ignores are parsed too; written by cv::FileStorage itself.
+  TempDir dir;
+  cv::RNG rng(7);
+  for (const char* name : {"sample.yml", "sample.xml"}) {
+    INFO(name);
+    {
+      cv::FileStorage out(dir.file(name), cv::FileStorage::WRITE);
+      out << "calibration_time" << "Sat Dec 12 23:59:00 2026";
+      out << "nframes" << 12 << "image_width" << 1600 << "image_height" << 1200;
+      out << "board_width" << 9 << "board_height" << 6 << "square_size" << 0.025;
+      out << "aspectRatio" << 1.0;
+      out.writeComment("flags: +fix_aspectRatio +fix_principal_point", false);
+      out << "flags" << 6;
+      out << "camera_matrix" << cv::Mat(cv::Matx33d(1234.5678901234567, 0, 799.5, 0, 1234.5678901234567, 599.25, 0, 0, 1));
+      out << "distortion_coefficients"
+          << cv::Mat(cv::Matx<double, 1, 8>(-0.25, 0.125, 1e-4, -2e-4, 0.0625, 0.01, -0.02, 3.5e-3));
+      out << "avg_reprojection_error" << 0.2718281828459045;
+      cv::Mat per_view(12, 1, CV_64F), extrinsics(12, 6, CV_64F), points(12, 54, CV_32FC2);
+      rng.fill(per_view, cv::RNG::UNIFORM, 0, 1);
+      rng.fill(extrinsics, cv::RNG::UNIFORM, -3, 3);
+      rng.fill(points, cv::RNG::UNIFORM, 0, 1600);
+      out << "per_view_reprojection_errors" << per_view << "extrinsic_parameters" << extrinsics;
+      out << "image_points" << points;
+    }
+    auto cal = fovea::hal::loadCalibration(dir.file(name));
+    if (!cal) FAIL(errorText(cal.error()));
+    CHECK(cal->source == (std::string(name).ends_with(".xml") ? fovea::hal::CalibrationSource::kOpenCvXml
+                                                              : fovea::hal::CalibrationSource::kOpenCvYaml));
+    CHECK(cal->intrinsics.width_px == 1600);
+    CHECK(cal->intrinsics.height_px == 1200);
+    CHECK(cal->intrinsics.fx == 1234.5678901234567);
+    CHECK(cal->intrinsics.fy == 1234.5678901234567);
+    CHECK(cal->intrinsics.cx == 799.5);
+    CHECK(cal->intrinsics.cy == 599.25);
+    CHECK(cal->intrinsics.model == DistortionModel::kRational8);
+    CHECK(cal->intrinsics.dist[0] == -0.25);
+    CHECK(cal->intrinsics.dist[3] == -2e-4);
+    CHECK(cal->intrinsics.dist[7] == 3.5e-3);
+    CHECK(cal->rms_px == 0.2718281828459045);
+    CHECK(cal->date == "Sat Dec 12 23:59:00 2026");
+  }
+}
+
+TEST_CASE("fovea's reader gives what cv::FileStorage reads, for calibrations OpenCV writes", "[hal][calibration]") {
+  // cv::FileStorage is the reference here (in memory, on files it wrote itself: never on outside input).
+  cv::RNG rng(11);
+  const int counts[] = {0, 4, 5, 8, 12, 14};
+  int compared = 0;
+  for (int trial = 0; trial < 24; ++trial) {  // every format x element type x coefficient count once
+    const int format = trial % 2 == 0 ? cv::FileStorage::FORMAT_YAML : cv::FileStorage::FORMAT_XML;
+    const int depth = (trial / 2) % 2 == 0 ? CV_64F : CV_32F;
+    const int n = counts[(trial / 4) % 6];
+    const double f = rng.uniform(200.0, 2000.0);
+    cv::Mat K = (cv::Mat_<double>(3, 3) << f, 0, rng.uniform(300.0, 340.0), 0, f * rng.uniform(0.9, 1.1),
+                 rng.uniform(220.0, 260.0), 0, 0, 1);
+    cv::Mat D(trial % 3 == 0 ? n : 1, trial % 3 == 0 ? 1 : n, CV_64F);
+    if (n > 0) rng.fill(D, cv::RNG::UNIFORM, -1e-3, 1e-3);
+    K.convertTo(K, depth);
+    D.convertTo(D, depth);
+    cv::FileStorage out(".txt", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | format);
+    out << "image_width" << 640 << "image_height" << 480 << "camera_matrix" << K << "distortion_coefficients" << D;
+    out << "avg_reprojection_error" << rng.uniform(0.0, 2.0);
+    const std::string text = out.releaseAndGetString();
+    INFO(text);
+    cv::FileStorage in(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+    cv::Mat K_cv, D_cv;
+    in["camera_matrix"] >> K_cv;
+    in["distortion_coefficients"] >> D_cv;
+    K_cv.convertTo(K_cv, CV_64F);
+    D_cv.convertTo(D_cv, CV_64F);
+    auto cal = fovea::hal::parseOpenCvCalibration(text, "mem");
+    if (!cal) FAIL(errorText(cal.error()));
+    CHECK(cal->intrinsics.fx == K_cv.at<double>(0, 0));
+    CHECK(cal->intrinsics.fy == K_cv.at<double>(1, 1));
+    CHECK(cal->intrinsics.cx == K_cv.at<double>(0, 2));
+    CHECK(cal->intrinsics.cy == K_cv.at<double>(1, 2));
+    REQUIRE(cal->intrinsics.model == *fovea::geo::modelForCoefficientCount(n));
+    for (int i = 0; i < n; ++i) CHECK(cal->intrinsics.dist[i] == D_cv.at<double>(i));
+    CHECK(cal->rms_px == static_cast<double>(in["avg_reprojection_error"]));
+    ++compared;
+  }
+  CHECK(compared == 24);
+}
+
+TEST_CASE("Malformed OpenCV calibrations name the file, the line and the key", "[hal][calibration]") {
+  const std::string head = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n";
+  const std::string K = "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                        "   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\n";
+  const std::string D = "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n"
+                        "   data: [ 0.1, -0.2, 0., 0. ]\n";
+  auto error = [](const std::string& text) {
+    INFO(text);
+    auto cal = fovea::hal::parseOpenCvCalibration(text, "cam.yaml");
+    REQUIRE_FALSE(cal.has_value());
+    return errorText(cal.error());
+  };
+  REQUIRE(fovea::hal::parseOpenCvCalibration(head + K + D, "cam.yaml").has_value());
+  CHECK_THAT(error("%YAML:1.0\nimage_width: \"640\"\nimage_height: 480\n" + K + D),
+             Catch::Matchers::Contains("cam.yaml:2: image_width: expected a whole number"));
+  CHECK_THAT(error("%YAML:1.0\nimage_width: 640.5\nimage_height: 480\n" + K + D),
+             Catch::Matchers::Contains("cam.yaml:2: image_width"));
+  CHECK_THAT(error("%YAML:1.0\nimage_width: 99999999999\nimage_height: 480\n" + K + D),
+             Catch::Matchers::Contains("image_width"));
+  CHECK_THAT(error(head + D), Catch::Matchers::Contains("cam.yaml: camera_matrix (missing)"));
+  CHECK_THAT(error(head + K), Catch::Matchers::Contains("cam.yaml: distortion_coefficients (missing)"));
+  CHECK_THAT(error(head + "camera_matrix: [ 500., 0., 320. ]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:5: camera_matrix: expected an !!opencv-matrix"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n   data: [1, 0, 0, 1]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:5: camera_matrix: expected a 3x3 matrix"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [1, 0, 0, 1]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:9: camera_matrix: data has 4 values, rows x cols is 9"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: \"2f\"\n"
+                          "   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1. ]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:8: camera_matrix: dt"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: u\n"
+                          "   data: [ 500, 0, 320, 0, 500, 240, 0, 0, 1 ]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:9: camera_matrix: data: expected whole numbers in the range of dt"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                          "   data: [ 500., 0., 320., 0., 500., 240., 0., 0., \"1\" ]\n" + D),
+             Catch::Matchers::Contains("camera_matrix: data: expected a number"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                          "   data: [ 500., 0., 320., 0., 500., 240., 0., 0., 1e999 ]\n" + D),
+             Catch::Matchers::Contains("camera_matrix: data: expected a number"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                          "   data: [ 500., 0., 320., 0., 500., 240., 0., 1., 1. ]\n" + D),
+             Catch::Matchers::Contains("cam.yaml:5: camera_matrix: not a camera matrix"));
+  CHECK_THAT(error(head + "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 500.,\n"
+                          "      2., 320., 0., 500., 240., 0., 0., 1. ]\n" + D),
+             Catch::Matchers::Contains("camera matrix has skew"));
+  CHECK_THAT(error(head + K + "distortion_coefficients: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n"
+                              "   data: [ 0., 0., 0., 0. ]\n"),
+             Catch::Matchers::Contains("cam.yaml:10: distortion_coefficients: expected a vector"));
+  CHECK_THAT(error(head + K + "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 15\n   dt: d\n"
+                              "   data: [ 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0. ]\n"),
+             Catch::Matchers::Contains("cam.yaml:10: distortion_coefficients: rows and cols"));
+  CHECK_THAT(error(head + K + "distortion_coefficients: [ 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 ]\n"),
+             Catch::Matchers::Contains("cam.yaml:10: distortion_coefficients: too many values"));
+  CHECK_THAT(error(head + K + D + "avg_reprojection_error: \"low\"\n"),
+             Catch::Matchers::Contains("cam.yaml:15: avg_reprojection_error: expected a finite number"));
+  CHECK_THAT(error(head + K + D + "calibration_time: [ 1 ]\n"),
+             Catch::Matchers::Contains("cam.yaml:15: calibration_time: expected a string"));
+  CHECK_THAT(error(head + K + D + "image_width: 1\n"), Catch::Matchers::Contains("cam.yaml:15: duplicate key 'image_width'"));
+  // A plain list of coefficients (as people write by hand) and a one-value XML data element read as OpenCV does.
+  auto plain = fovea::hal::parseOpenCvCalibration(head + K + "distortion_coefficients: [ 0.1, -0.2, 0., 0. ]\n", "p.yaml");
+  if (!plain) FAIL(errorText(plain.error()));
+  CHECK(plain->intrinsics.model == DistortionModel::kRadTan5);
+  CHECK(plain->intrinsics.dist[1] == -0.2);
+  auto xml = fovea::hal::parseOpenCvCalibration(
+      "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width><image_height>480</image_height>\n"
+      "<camera_matrix type_id=\"opencv-matrix\"><rows>3</rows><cols>3</cols><dt>f</dt>\n"
+      "<data>500. 0. 320. 0. 500. 240. 0. 0. 1.</data></camera_matrix>\n"
+      "<distortion_coefficients type_id=\"opencv-matrix\"><rows>0</rows><cols>1</cols><dt>d</dt><data></data>"
+      "</distortion_coefficients>\n</opencv_storage>\n",
+      "k.xml");
+  if (!xml) FAIL(errorText(xml.error()));
+  CHECK(xml->source == fovea::hal::CalibrationSource::kOpenCvXml);
+  CHECK(xml->intrinsics.model == DistortionModel::kNone);
+  // Text that is not text: NUL, control bytes, invalid UTF-8 (the line is named), and the size bound.
+  CHECK_THAT(error(head + "camera_matrix: \x01\n"), Catch::Matchers::Contains("cam.yaml:5: byte"));
+  CHECK_THAT(error(head + "calibration_time: \"\xc3\x28\"\n"), Catch::Matchers::Contains("invalid UTF-8"));
+  CHECK_THAT(error(head + std::string(fovea::hal::ocv::kMaxBytes, ' ')), Catch::Matchers::Contains("too large"));
+  auto bom = fovea::hal::parseOpenCvCalibration("\xef\xbb\xbf" + head + K + D + "calibration_time: \"d\xc3\xa9j\xc3\xa0\"\n", "bom.yaml");
+  if (!bom) FAIL(errorText(bom.error()));
+  CHECK(bom->date == "d\xc3\xa9j\xc3\xa0");
 }
 
 TEST_CASE("Bad calibration files get messages naming the file and the problem", "[hal][calibration]") {

@@ -1,5 +1,5 @@
 // Reading and writing camera calibrations: fovea's calibration JSON, and import of the files users already have
-// (PhotonVision calibration JSON in its current and 2023 layouts, OpenCV YAML/XML from cv::FileStorage).
+// (PhotonVision calibration JSON in its current and 2023 layouts, OpenCV YAML/XML as cv::FileStorage writes it).
 #pragma once
 
 #include <optional>
@@ -56,10 +56,18 @@ struct Calibration {
 [[nodiscard]] Expected<Calibration> parsePhotonVisionCalibration(const json::Json& document,
                                                                  std::string_view origin);
 
-/// Reads an OpenCV FileStorage calibration (YAML or XML, the layout of OpenCV's calibration sample):
-/// `camera_matrix`, `distortion_coefficients`, `image_width`, `image_height`, optional `avg_reprojection_error`.
-/// kNotFound when the file cannot be opened, kBadInput (naming the file and key) when it is malformed or a key
-/// is missing, kInvalidConfig when the values fail validation.
+/// Parses an OpenCV FileStorage calibration (YAML, or XML when the first non-blank character is '<'; the layout
+/// of OpenCV's calibration samples) with fovea's own reader (opencv_storage.hpp), never OpenCV's:
+/// `image_width`, `image_height` (whole numbers), `camera_matrix` (a 3x3 !!opencv-matrix, no skew, last row
+/// 0 0 1), `distortion_coefficients` (an opencv-matrix of one row or column, or a plain list, 0 to 14 values),
+/// optional `avg_reprojection_error` and `calibration_time`; other keys are parsed and ignored. Matrices of dt
+/// `f` give the float's value, as OpenCV's reader does. `origin` names the text in errors. kBadInput, naming
+/// `origin`, the line and what was wrong, when the text is over ocv::kMaxBytes, holds NUL, control bytes or
+/// invalid UTF-8, is malformed, or a key is missing or malformed; kInvalidConfig when the values fail validation.
+[[nodiscard]] Expected<Calibration> parseOpenCvCalibration(std::string_view text, std::string_view origin);
+
+/// Reads the file at `path` (at most ocv::kMaxBytes) and parses it with parseOpenCvCalibration. kNotFound when the
+/// file cannot be opened, kIo when it cannot be read, otherwise parseOpenCvCalibration's errors.
 [[nodiscard]] Expected<Calibration> loadOpenCvCalibration(const std::string& path);
 
 /// Loads any supported calibration: .yaml/.yml/.xml through loadOpenCvCalibration; JSON with
