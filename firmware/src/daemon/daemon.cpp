@@ -83,23 +83,29 @@ class Daemon::Sink final : public FrameSink {
       cam.queue->publish(slot);
     }
     if (daemon_.publisher_) publish(cam, record, pipelines);
-    if (daemon_.fusion_) {
-      for (std::size_t i = 0; i < pipelines.size(); ++i) {
-        const tags::CameraTags* view = record.pipeline_ok[i] ? pipelines[i]->fusionTags() : nullptr;
-        if (view == nullptr) continue;
-        if (auto fused = daemon_.fusion_->offer(static_cast<std::size_t>(record.camera_index), *view)) {
-          publishFused(record, *fused);
-        }
+    for (std::size_t i = 0; i < pipelines.size(); ++i) {
+      if (!record.pipeline_ok[i]) continue;
+      if (geo::Pose3d T_field_robot; pipelines[i]->robotPose(T_field_robot)) {
+        daemon_.shared_pose_.offer(T_field_robot, record.info.capture_us);
+      }
+      const tags::CameraTags* view = daemon_.fusion_ ? pipelines[i]->fusionTags() : nullptr;
+      if (view == nullptr) continue;
+      if (auto fused = daemon_.fusion_->offer(static_cast<std::size_t>(record.camera_index), *view)) {
+        daemon_.shared_pose_.offer(fused->T_field_robot, fused->capture_us);
+        publishFused(record, *fused);
       }
     }
   }
 
-  // The robot's gyro heading from Limelight's robot_orientation_set ([yaw, yaw rate, pitch, ...] in degrees,
-  // WPILib field frame) of this camera, when the robot publishes it.
+  // The newest robot pose any camera made (SharedRobotPose), and the robot's gyro heading from Limelight's
+  // robot_orientation_set ([yaw, yaw rate, pitch, ...] in degrees, WPILib field frame) of this camera, when the
+  // robot publishes it.
   void beforeFrame(int camera_index, std::span<const std::unique_ptr<FramePipeline>> pipelines) override {
-    if (!daemon_.publisher_) return;
-    const auto sample = daemon_.publisher_->robotOrientation(static_cast<std::size_t>(camera_index));
     RobotInputs inputs;
+    inputs.has_pose = daemon_.shared_pose_.latest(inputs.T_field_robot, inputs.pose_capture_us);
+    const nt4::InputSlot::Sample sample =
+        daemon_.publisher_ ? daemon_.publisher_->robotOrientation(static_cast<std::size_t>(camera_index))
+                           : nt4::InputSlot::Sample{};
     if (sample.valid && sample.count >= 1) {
       inputs.has_yaw = true;
       inputs.yaw_rad = sample.values[0] * kDeg;

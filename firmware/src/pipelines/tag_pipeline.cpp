@@ -90,10 +90,23 @@ struct SnapDetection {
   double reprojection_px[2];
 };
 
+/// How a frame was searched (ROI mode, docs/TAGS.md); "search" in the result's counts.
+enum class Search : std::uint8_t { kFull, kRegions, kNone };
+
+constexpr const char* searchName(Search s) {
+  switch (s) {
+    case Search::kFull: return "full";
+    case Search::kRegions: return "regions";
+    case Search::kNone: return "none";
+  }
+  return "full";
+}
+
 struct SnapHeader {
   std::int32_t detection_count;
   std::int32_t aim_count;
   std::int32_t regions;  // ROI mode: regions searched (0: a full scan)
+  Search search;
   tags::DetectionCounts counts;
   bool field_valid;
   bool field_has_alternative;
@@ -157,24 +170,26 @@ class TagPipeline final : public FramePipeline {
     }
     const geo::FieldLayout* filter = config_.filter_by_layout ? layout_ : nullptr;
     regions_searched_ = 0;
-    if (roiFrame(frame.info.capture_us, gray->width(), gray->height())) {
-      // Only where the last pose says tags are, at the ROI decimation; the same filters, frame coordinates.
+    search_ = planSearch(frame.info.capture_us, gray->width(), gray->height());
+    if (search_ == Search::kRegions) {
+      // Only where the pose says tags are, at the ROI decimation; the same filters, frame coordinates.
       for (const PixelRect& r : regions_) {
         zarray_t* raw = detector_.detectRaw(gray->sub(r), config_.roi.decimate);
         detector_.collectRegion(raw, r, gray->width(), gray->height(), filter, detections_, counts_);
         tags::TagDetector::release(raw);
       }
       regions_searched_ = static_cast<int>(regions_.size());
-      ++frames_since_full_;
       // Fewer tags than the frame before (one left its region, or the prediction is off): scan the whole
       // frame now rather than wait for the next full scan.
-      if (detections_.size() < last_detection_count_) regions_searched_ = 0;
+      if (detections_.size() < last_detection_count_) search_ = Search::kFull;
     }
-    if (regions_searched_ == 0) {
+    if (search_ == Search::kFull) {
       zarray_t* raw = detector_.detectRaw(*gray);
       detector_.collect(raw, gray->width(), gray->height(), filter, detections_, counts_);
       tags::TagDetector::release(raw);
       frames_since_full_ = 0;
+    } else {
+      ++frames_since_full_;
     }
     last_detection_count_ = detections_.size();
     if (!calibrated_) return {};
@@ -237,6 +252,7 @@ class TagPipeline final : public FramePipeline {
     h.aim_count = static_cast<std::int32_t>(aims_.size());
     h.counts = counts_;
     h.regions = regions_searched_;
+    h.search = search_;
     h.field_valid = field_.valid;
     if (field_.valid) {
       h.field_has_alternative = field_.has_alternative;
@@ -363,10 +379,15 @@ class TagPipeline final : public FramePipeline {
                      {"rejected_edge", c.rejected_edge},
                      {"rejected_unknown_id", c.rejected_unknown_id},
                      {"dropped_capacity", c.dropped_capacity},
-                     {"regions", h.regions}};
+                     {"regions", h.regions},
+                     {"search", searchName(h.search)}};
   }
 
   void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }
+  [[nodiscard]] bool robotPose(geo::Pose3d& T_field_robot) const override {
+    if (field_.valid) T_field_robot = field_.T_field_robot;
+    return field_.valid;
+  }
   [[nodiscard]] const tags::CameraTags* fusionTags() const override {
     return view_.intrinsics != nullptr ? &view_ : nullptr;
   }
@@ -459,6 +480,9 @@ class TagPipeline final : public FramePipeline {
            {"roi_min_margin_px", config_.roi.min_margin_px},
            {"roi_decimate", config_.roi.decimate},
            {"roi_max_regions", config_.roi.max_regions},
+           {"roi_skip_max_age_s", config_.roi.skip_max_age_s},
+           {"roi_shared_pose", config_.roi.shared_pose},
+           {"roi_min_tag_px", config_.roi.min_tag_px},
            {"calibrated", calibrated_},
            {"layout", layout_ != nullptr ? nlohmann::json(layout_->name) : nlohmann::json(nullptr)}};
     nlohmann::json targets = nlohmann::json::array();
@@ -467,20 +491,31 @@ class TagPipeline final : public FramePipeline {
   }
 
  private:
-  /// ROI mode: true when this frame is searched only in the regions predicted from a recent field pose
-  /// (regions_ filled); false when it gets a full scan (mode off, no recent pose, a full scan due, no region
-  /// or too many).
-  bool roiFrame(std::int64_t capture_us, int width, int height) {
+  /// How this frame is searched in ROI mode (docs/TAGS.md). Regions come from this camera's own recent field
+  /// pose (its tags, its flips). A frame is not searched at all when a fresh pose (roi_skip_max_age_s) puts no
+  /// tag in view: its own, or the newest of any camera (RobotInputs, shared by the daemon; roi_shared_pose),
+  /// which spares a camera facing no tag its full scans. A full scan otherwise: mode off, no such pose, a full
+  /// scan due, or more regions than allowed.
+  Search planSearch(std::int64_t capture_us, int width, int height) {
     const tags::RoiConfig& c = config_.roi;
-    if (!c.enabled || !calibrated_ || layout_ == nullptr || !last_valid_) return false;
-    if (frames_since_full_ + 1 >= c.full_every) return false;
-    if (capture_us - last_capture_us_ > static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) return false;
-    const geo::Pose3d T_field_camera = last_T_field_robot_ * T_robot_camera_;
-    if (!tags::predictTagRegions(intrinsics_, T_field_camera, *layout_, config_.estimator.tag_size_m, width, height, c,
-                                 regions_)) {
-      return false;
+    if (!c.enabled || !calibrated_ || layout_ == nullptr) return Search::kFull;
+    if (frames_since_full_ + 1 >= c.full_every) return Search::kFull;
+    const auto skip_age_us = static_cast<std::int64_t>(c.skip_max_age_s * 1e6);
+    if (last_valid_ && capture_us - last_capture_us_ <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
+      if (!predictRegions(last_T_field_robot_, width, height)) return Search::kFull;
+      if (!regions_.empty()) return Search::kRegions;
+      if (capture_us - last_capture_us_ <= skip_age_us) return Search::kNone;
     }
-    return !regions_.empty();
+    if (c.shared_pose && robot_.has_pose && capture_us - robot_.pose_capture_us <= skip_age_us &&
+        predictRegions(robot_.T_field_robot, width, height) && regions_.empty()) {
+      return Search::kNone;
+    }
+    return Search::kFull;
+  }
+
+  bool predictRegions(const geo::Pose3d& T_field_robot, int width, int height) {
+    return tags::predictTagRegions(intrinsics_, T_field_robot * T_robot_camera_, *layout_, config_.estimator.tag_size_m,
+                                   width, height, config_.roi, regions_);
   }
 
   /// The luma plane, or the frame converted to gray in the preallocated buffer.
@@ -537,6 +572,7 @@ class TagPipeline final : public FramePipeline {
   FixedVector<PixelRect> regions_;
   int frames_since_full_ = 0;  // frames searched by regions since the last full scan
   int regions_searched_ = 0;   // this frame's: 0 for a full scan
+  Search search_ = Search::kFull;
   std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};
@@ -652,6 +688,15 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     } else if (key == "roi_max_regions") {
       if (!parseInt(value, i)) return badValue(key, value, "an integer 1..64");
       c.roi.max_regions = i;
+    } else if (key == "roi_min_tag_px") {
+      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..1000");
+      c.roi.min_tag_px = i;
+    } else if (key == "roi_shared_pose") {
+      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      c.roi.shared_pose = b;
+    } else if (key == "roi_skip_max_age_s") {
+      if (!parseDouble(value, d)) return badValue(key, value, "seconds 0..10");
+      c.roi.skip_max_age_s = d;
     } else if (key == "aim") {
       c.aim_targets.clear();
       if (value == "none") continue;

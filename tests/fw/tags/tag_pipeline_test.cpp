@@ -377,3 +377,104 @@ TEST_CASE("ROI mode allocates only what libapriltag does on the regions", "[fw][
   CHECK(mismatches == 0);
   CHECK(pipeline_allocs == region_allocs);
 }
+
+namespace {
+
+std::string searchOf(fw::FramePipeline& p) {
+  nlohmann::json out;
+  p.resultJson(out);
+  return out["counts"]["search"].get<std::string>();
+}
+
+std::size_t detectionsOf(fw::FramePipeline& p) {
+  nlohmann::json out;
+  p.resultJson(out);
+  return out["detections"].size();
+}
+
+}  // namespace
+
+TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, and still scans fully every N frames",
+          "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "4"}};
+  // A robot outside the blue wall facing away from the field: every tag is behind its camera.
+  const geo::Pose3d T_field_robot_away = geo::Pose3d::fromRotationVector({0, 0, 3.14159265358979}, {-5.0, 4.0, 0.0});
+
+  SECTION("a fresh pose with no tag in view: not searched, except the full scan every 4th frame") {
+    auto p = fw::makeTagPipeline(scene.setup);
+    REQUIRE(p.has_value());
+    std::vector<std::string> searches;
+    std::vector<std::size_t> found;
+    for (int i = 0; i < 4; ++i) {
+      const std::int64_t t_us = i * 33'333;
+      fw::RobotInputs inputs;
+      inputs.has_pose = true;
+      inputs.T_field_robot = T_field_robot_away;
+      inputs.pose_capture_us = t_us - 20'000;  // another camera's frame, 20 ms ago
+      (*p)->setRobotInputs(inputs);
+      REQUIRE((*p)->process(scene.frame(t_us)).has_value());
+      searches.push_back(searchOf(**p));
+      found.push_back(detectionsOf(**p));
+    }
+    CHECK(searches == std::vector<std::string>{"none", "none", "none", "full"});
+    // The tags really are in the image: the full scan finds both, the skipped frames report none.
+    CHECK(found == std::vector<std::size_t>{0, 0, 0, 2});
+    // Its own pose now says where the tags are: regions, whatever the shared pose says.
+    REQUIRE((*p)->process(scene.frame(4 * 33'333)).has_value());
+    CHECK(searchOf(**p) == "regions");
+    CHECK(detectionsOf(**p) == 2);
+  }
+
+  SECTION("a stale shared pose, sharing off, or a shared pose with tags in view: full scans") {
+    struct Case {
+      const char* what;
+      std::int64_t age_us;
+      bool shared;
+      bool away;
+    };
+    for (const Case c : {Case{"stale (0.2 s > roi_skip_max_age_s 0.1)", 200'000, true, true},
+                         Case{"roi_shared_pose=false", 20'000, false, true},
+                         Case{"tags in view", 20'000, true, false}}) {
+      INFO(c.what);
+      fw::PipelineSetup setup = scene.setup;
+      if (!c.shared) setup.options.emplace_back("roi_shared_pose", "false");
+      auto p = fw::makeTagPipeline(setup);
+      REQUIRE(p.has_value());
+      fw::RobotInputs inputs;
+      inputs.has_pose = true;
+      // The true pose: the scene's camera pose through its mounting.
+      const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);
+      const geo::Pose3d T_field_camera = test::lookingAt(mid + geo::Vec3<double>(2.0, 1.4, 0.0), mid);
+      inputs.T_field_robot = c.away ? T_field_robot_away : T_field_camera * scene.setup.T_robot_camera.inverse();
+      inputs.pose_capture_us = 1'000'000 - c.age_us;
+      (*p)->setRobotInputs(inputs);
+      REQUIRE((*p)->process(scene.frame(1'000'000)).has_value());
+      CHECK(searchOf(**p) == "full");
+      CHECK(detectionsOf(**p) == 2);
+    }
+  }
+
+  SECTION("the options are checked") {
+    for (const auto& [key, value] : std::vector<std::pair<std::string, std::string>>{
+             {"roi_skip_max_age_s", "-1"}, {"roi_min_tag_px", "-3"}, {"roi_shared_pose", "perhaps"}}) {
+      scene.setup.options = {{key, value}};
+      CHECK(errorOf(scene.setup).find(key) != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("Tags predicted smaller than roi_min_tag_px are not predicted", "[fw][tags]") {
+  SmallScene scene;
+  const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);
+  const geo::Pose3d T_field_camera = test::lookingAt(mid + geo::Vec3<double>(2.0, 1.4, 0.0), mid);
+  FixedVector<PixelRect> regions(8);
+  tags::RoiConfig config;
+  config.min_tag_px = 0;
+  REQUIRE(tags::predictTagRegions(scene.setup.intrinsics, T_field_camera, scene.layout, 0.1651, 640, 360, config, regions));
+  REQUIRE(!regions.empty());
+  // At 2.4 m with a 640 px wide camera the tags are ~40 px: a 100 px minimum drops them.
+  config.min_tag_px = 100;
+  REQUIRE(tags::predictTagRegions(scene.setup.intrinsics, T_field_camera, scene.layout, 0.1651, 640, 360, config, regions));
+  CHECK(regions.empty());
+}

@@ -35,6 +35,12 @@ struct RobotInputs {
   bool has_yaw = false;
   double yaw_rad = 0;          ///< robot heading in the WPILib field frame (CCW positive), from the gyro
   std::int64_t age_us = 0;     ///< how old the sample is (server clock), for the pipeline to judge
+  /// The newest robot pose on the field from any camera's tags (or their fusion), shared by the daemon: a
+  /// camera that sees no tag itself learns from it where tags should appear (the tag pipeline's ROI search)
+  /// and which flip of a lone tag is right.
+  bool has_pose = false;
+  geo::Pose3d T_field_robot;
+  std::int64_t pose_capture_us = 0;  ///< capture time of the frame(s) it came from (the cameras' clock)
 };
 
 /// One pipeline on one camera. Construction (the factory) allocates and may fail; process() does not allocate.
@@ -79,6 +85,10 @@ class FramePipeline {
   /// This frame's tag observations with the camera they came from, for the daemon's multi-camera fusion
   /// (valid until the next process(); camera thread). Null for pipelines without tags, or without a layout.
   [[nodiscard]] virtual const tags::CameraTags* fusionTags() const { return nullptr; }
+
+  /// This frame's robot pose on the field, when the pipeline made one (the tag pipeline's field pose), for the
+  /// daemon to share with the other cameras (RobotInputs::T_field_robot). Camera thread, allocation-free.
+  [[nodiscard]] virtual bool robotPose(geo::Pose3d& /*T_field_robot*/) const { return false; }
 };
 
 using PipelineFactory = Expected<std::unique_ptr<FramePipeline>> (*)(const PipelineSetup& setup);

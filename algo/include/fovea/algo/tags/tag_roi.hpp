@@ -23,6 +23,15 @@ struct RoiConfig {
   int min_margin_px = 24;     ///< and by at least this many pixels (motion between frames)
   float decimate = 1.0F;      ///< libapriltag's quad decimation inside the regions (1: full resolution)
   int max_regions = 8;        ///< regions searched per frame; more predicted tags than this: a full scan
+  /// A frame whose predicted view holds no tag is not searched at all (until the next full scan) when the pose
+  /// behind the prediction is at most this old; older, it gets a full scan. 0: always scan. Short by default:
+  /// an empty prediction from a stale pose must not hide a tag the robot has since turned towards.
+  double skip_max_age_s = 0.1;
+  /// Tags predicted smaller than this (the larger side of their box, pixels) are not predicted: no detector
+  /// finds a 36h11 tag under ~2 px per cell, so such a tag neither needs a region nor forces a full scan.
+  int min_tag_px = 12;
+  /// The skip may also come from the newest robot pose of any camera (the daemon shares it), not only this one's.
+  bool shared_pose = true;
 
   friend bool operator==(const RoiConfig&, const RoiConfig&) = default;
 };
@@ -45,6 +54,13 @@ struct RoiConfig {
   if (c.max_regions < 1 || c.max_regions > 64) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_max_regions must be 1..64", "%d", c.max_regions));
   }
+  if (c.min_tag_px < 0 || c.min_tag_px > 1000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_min_tag_px must be 0..1000", "%d", c.min_tag_px));
+  }
+  if (!(c.skip_max_age_s >= 0 && c.skip_max_age_s <= 10)) {
+    return std::unexpected(
+        makeError(Errc::kInvalidConfig, "tags.roi_skip_max_age_s must be 0..10", "%g", c.skip_max_age_s));
+  }
   return {};
 }
 
@@ -62,7 +78,7 @@ struct RoiConfig {
 /// The boxes of a `width` x `height` frame where the layout's tags project from `T_field_camera` (OpenCV camera
 /// frame): each facing tag in front of the camera with a corner in the image, its corners' bounding box grown by
 /// the margins, clamped to the frame; overlapping boxes merged (so no tag is searched, or found, twice); tags
-/// with a corner well outside the field of view skipped. Returns false when more than `out`'s capacity (or
+/// with a corner well outside the field of view, or smaller than `config.min_tag_px`, skipped. Returns false when more than `out`'s capacity (or
 /// `config.max_regions`) would be needed, or the regions cover more than a quarter of the frame: the caller
 /// scans the whole frame. Allocation-free.
 inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d& T_field_camera,
@@ -94,6 +110,7 @@ inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d&
       y1 = std::max(y1, px.y());
     }
     if (behind || !std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) continue;
+    if (std::max(x1 - x0, y1 - y0) < config.min_tag_px) continue;  // too small to detect
     const double grow = std::max(config.margin * std::max(x1 - x0, y1 - y0), static_cast<double>(config.min_margin_px));
     const int bx0 = static_cast<int>(std::floor(std::max(0.0, x0 - grow)));
     const int by0 = static_cast<int>(std::floor(std::max(0.0, y0 - grow)));

@@ -16,6 +16,7 @@
 #include "fovea/fw/daemon/camera_worker.hpp"
 #include "fovea/fw/daemon/rotating_log.hpp"
 #include "fovea/fw/daemon/signals.hpp"
+#include "fovea/fw/daemon/shared_pose.hpp"
 #include "fovea/fw/daemon/tag_fusion.hpp"
 #include "fovea/fw/nt4/publisher.hpp"
 
@@ -103,6 +104,7 @@ class Daemon {
   std::unique_ptr<Sink> sink_;
   std::unique_ptr<nt4::Publisher> publisher_;
   std::unique_ptr<TagFusion> fusion_;
+  SharedRobotPose shared_pose_;       // the newest robot pose of any camera, for the others' tag search
   std::mutex fused_publish_mutex_;    // fused poses come from every camera thread; the publisher slot has one writer
   nt4::CameraSnapshot fused_published_;  // under fused_publish_mutex_
   std::vector<FusedPose> fused_taken_;   // logger thread
