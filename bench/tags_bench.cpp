@@ -3,9 +3,12 @@
 //    given with --sim DIR): fovea's `tags` pipeline against bare apriltag_detector_detect with the same
 //    settings, the seed team's way (libapriltag defaults + cv::solvePnP per tag), OpenCV 4.6 aruco
 //    DICT_APRILTAG_36h11 + IPPE-square, and fovea's ROI mode; each with recall and corner error against truth;
-//  - on the 2024 field photos: the pipeline's algorithm against bare libapriltag and the seed's way.
+//  - on the 2024 field photos: the pipeline's algorithm against bare libapriltag and the seed's way;
+//  - with --callgrind (under valgrind, scripts/bench_callgrind): fovea's pipeline and bare libapriltag alone on
+//    frames rendered beforehand (--render-to DIR, natively), counted only over the measured pass.
 #include <malloc.h>
 #include <sys/resource.h>
+#include <valgrind/callgrind.h>
 
 #include <algorithm>
 #include <chrono>
@@ -133,31 +136,37 @@ struct SimSet {
   std::string inputs;
 };
 
-/// The speaker drive-by (tests/fw/tags/speaker_driveby.path): rendered into a temporary recording, or read
-/// from `dir` when given.
+/// Renders the speaker drive-by (tests/fw/tags/speaker_driveby.path), `frames` frames over 10 s, into the
+/// recording `dir` (replaced).
+bool renderSimSet(const std::string& dir, int frames) {
+  std::filesystem::remove_all(dir);
+  hal::sim::SimConfig config;
+  config.path_name = "speaker-drive-by";
+  config.path.name = "speaker-drive-by";
+  config.path.keys = {{0.0, 4.8, 3.0, 2.60}, {2.5, 3.6, 4.0, 2.95}, {5.0, 2.2, 5.0, 3.25}, {7.5, 2.0, 6.2, 3.60}, {10.0, 3.8, 7.0, 3.70}};
+  config.frames = frames;
+  config.camera.fps = frames / 10.0;
+  config.camera.T_robot_camera = geo::T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -20.0 * 3.14159265358979 / 180, 0.0);
+  config.camera.has_mounting = true;
+  auto layout = hal::builtinFieldLayout("2024-crescendo");
+  if (!layout) return false;
+  config.layout = *layout;
+  const auto t0 = Clock::now();
+  auto summary = hal::sim::simulateRecording(config, dir);
+  if (!summary) {
+    std::fprintf(stderr, "tags_bench: simulation failed: %s\n", summary.error().message);
+    return false;
+  }
+  std::fprintf(stderr, "tags_bench: rendered %d frames in %.1f s\n", frames, msSince(t0) / 1000);
+  return true;
+}
+
+/// The speaker drive-by: rendered into a temporary recording, or read from `dir_arg` when given.
 bool loadSimSet(const std::string& dir_arg, int frames, SimSet& set) {
   std::string dir = dir_arg;
   if (dir.empty()) {
     dir = (std::filesystem::temp_directory_path() / "fovea_tags_bench_sim").string();
-    std::filesystem::remove_all(dir);
-    hal::sim::SimConfig config;
-    config.path_name = "speaker-drive-by";
-    config.path.name = "speaker-drive-by";
-    config.path.keys = {{0.0, 4.8, 3.0, 2.60}, {2.5, 3.6, 4.0, 2.95}, {5.0, 2.2, 5.0, 3.25}, {7.5, 2.0, 6.2, 3.60}, {10.0, 3.8, 7.0, 3.70}};
-    config.frames = frames;
-    config.camera.fps = frames / 10.0;
-    config.camera.T_robot_camera = geo::T_robot_cameraFromMount(0.3, 0.0, 0.5, 0.0, -20.0 * 3.14159265358979 / 180, 0.0);
-    config.camera.has_mounting = true;
-    auto layout = hal::builtinFieldLayout("2024-crescendo");
-    if (!layout) return false;
-    config.layout = *layout;
-    const auto t0 = Clock::now();
-    auto summary = hal::sim::simulateRecording(config, dir);
-    if (!summary) {
-      std::fprintf(stderr, "tags_bench: simulation failed: %s\n", summary.error().message);
-      return false;
-    }
-    std::fprintf(stderr, "tags_bench: rendered %d frames in %.1f s\n", frames, msSince(t0) / 1000);
+    if (!renderSimSet(dir, frames)) return false;
   }
   auto truth = hal::readTruth(dir + "/truth.json");
   auto camera = hal::readCameraJson(dir + "/camera.json");
@@ -177,6 +186,54 @@ hal::Frame frameOf(const cv::Mat& m, std::int64_t capture_us) {
   f.planes = grayPlanes(viewOf(m));
   f.info.capture_us = capture_us;
   return f;
+}
+
+// The per-frame calls callgrind counts (scripts/bench_callgrind matches these names): never inlined, so each
+// frame is one call whose inclusive cost is the whole frame's.
+[[gnu::noinline]] bool foveaTagsFrame(fw::FramePipeline& pipeline, const hal::Frame& frame) {
+  return pipeline.process(frame).has_value();
+}
+
+[[gnu::noinline]] int bareTagsFrame(apriltag_detector_t* td, const cv::Mat& m) {
+  image_u8_t im{m.cols, m.rows, static_cast<std::int32_t>(m.step), m.data};
+  zarray_t* dets = apriltag_detector_detect(td, &im);
+  const int n = zarray_size(dets);
+  apriltag_detections_destroy(dets);
+  return n;
+}
+
+/// --callgrind: fovea's tags pipeline and bare apriltag_detector_detect (same settings) over the frames of
+/// `sim_dir`, once to warm up (caches, the pipeline's first-frame set-up, libapriltag's pools) and once measured
+/// with callgrind's instrumentation on (run with --instr-atstart=no: loading and warm-up are not counted).
+int callgrindRun(const std::string& sim_dir) {
+  SimSet set;
+  if (sim_dir.empty() || !loadSimSet(sim_dir, 0, set)) {
+    std::fprintf(stderr, "tags_bench: --callgrind needs --sim DIR with rendered frames (--render-to DIR)\n");
+    return 1;
+  }
+  auto layout = hal::builtinFieldLayout("2024-crescendo");
+  fw::PipelineSetup setup;
+  setup.camera_name = "front";
+  setup.intrinsics = set.camera.intrinsics;
+  setup.T_robot_camera = set.camera.T_robot_camera;
+  setup.layout = &*layout;
+  auto pipeline = fw::makePipeline("tags", setup);
+  auto detector = tags::TagDetector::create({});
+  if (!pipeline || !detector) return 1;
+  std::vector<hal::Frame> frames;
+  for (std::size_t i = 0; i < set.frames.size(); ++i) frames.push_back(frameOf(set.frames[i], set.truth.frames[i].capture_us));
+  int fovea_ok = 0, bare_tags = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    if (pass == 1) CALLGRIND_START_INSTRUMENTATION;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      fovea_ok += foveaTagsFrame(**pipeline, frames[i]) ? 1 : 0;
+      bare_tags += bareTagsFrame(detector->raw(), set.frames[i]);
+    }
+    if (pass == 1) CALLGRIND_STOP_INSTRUMENTATION;
+  }
+  std::printf("{\"name\": \"tags.sim1280.callgrind_run\", \"frames\": %zu, \"fovea_frames_ok\": %d, \"bare_tags\": %d, "
+              "\"inputs\": \"%s\"}\n", frames.size(), fovea_ok, bare_tags, set.inputs.c_str());
+  return fovea_ok == 2 * static_cast<int>(frames.size()) && bare_tags > 0 ? 0 : 1;
 }
 
 void simRows(bool quick, const std::string& sim_dir, const std::vector<std::pair<std::string, std::string>>& roi_options) {
@@ -322,12 +379,14 @@ void simRows(bool quick, const std::string& sim_dir, const std::vector<std::pair
 }  // namespace
 
 int main(int argc, char** argv) {
-  bool quick = false;
-  std::string sim_dir;
+  bool quick = false, callgrind = false;
+  std::string sim_dir, render_to;
   std::vector<std::pair<std::string, std::string>> roi_options;  // --roi-set key=value (tags.roi_* options)
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) quick = true;
     if (std::strcmp(argv[i], "--sim") == 0 && i + 1 < argc) sim_dir = argv[++i];
+    if (std::strcmp(argv[i], "--render-to") == 0 && i + 1 < argc) render_to = argv[++i];
+    if (std::strcmp(argv[i], "--callgrind") == 0) callgrind = true;
     if (std::strcmp(argv[i], "--roi-set") == 0 && i + 1 < argc) {
       const std::string kv = argv[++i];
       const auto eq = kv.find('=');
@@ -341,6 +400,9 @@ int main(int argc, char** argv) {
   // for the buffers the one before it handed back, and the order of the methods shows in their times.
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  // The frames for a callgrind run, rendered natively (the renderer is far too slow under valgrind): the quick set.
+  if (!render_to.empty()) return renderSimSet(render_to, quick ? 30 : 150) ? 0 : 1;
+  if (callgrind) return callgrindRun(sim_dir);
   simRows(quick, sim_dir, roi_options);
 
   const char* env = std::getenv("FOVEA_DATA");
