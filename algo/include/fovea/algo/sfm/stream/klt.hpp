@@ -107,10 +107,10 @@ class Pyramid {
 };
 
 struct CornerOptions {
-  int grid_cols = 16;             ///< cells across; at most one new corner per free cell and frame
-  int grid_rows = 12;
+  int grid_cols = 20;             ///< cells across; at most one new corner per free cell and frame
+  int grid_rows = 15;
   int border_px = 12;             ///< no corners nearer the image edge (the KLT window must fit)
-  float min_eigen = 400.0f;       ///< smallest eigenvalue of the 5x5 structure tensor, (gray levels/px)^2 summed
+  float min_eigen = 200.0f;       ///< smallest eigenvalue of the 5x5 structure tensor, (gray levels/px)^2 summed
   int step_px = 2;                ///< candidate lattice inside a cell
 };
 

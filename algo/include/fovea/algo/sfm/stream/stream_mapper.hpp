@@ -42,12 +42,12 @@ struct StreamCapacity {
 struct StreamOptions {
   CornerOptions corners{};
   KltOptions klt{};
-  int min_init_tracks = 60;            ///< fewer tracks since the reference frame restart initialisation
+  int min_init_tracks = 30;            ///< fewer tracks since the reference frame restart initialisation
   double init_min_parallax_px = 0.04;  ///< median track displacement before trying to initialise, x image width
   double init_min_angle_deg = 2.0;     ///< median triangulation angle of the two-view points
   int init_retry_frames = 4;           ///< ... or try every this many frames anyway
-  int init_min_points = 40;
-  TwoViewOptions two_view{};
+  int init_min_points = 25;
+  TwoViewOptions two_view{EssentialMethod::kMagsac, 1.0, 0.999, 1000, 25, 20, TriangulationGates<double>{}};
   double pnp_threshold_px = 2.5;       ///< inlier test of per-frame tracking
   int min_tracking_inliers = 20;       ///< fewer is "lost"
   double keyframe_fraction = 0.8;      ///< new keyframe when inliers fall under this x the reference keyframe's

@@ -1,0 +1,303 @@
+// The "sfm" FramePipeline: gray (or BGR, or the luma plane of YUV) frames in, one StreamFrameResult out.
+#include "pipelines/sfm_pipeline.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numbers>
+#include <vector>
+
+#include "fovea/algo/sfm/stream/stream_mapper.hpp"
+#include "fovea/hal/recording.hpp"
+#include "fovea/hal/sfm_io.hpp"
+
+namespace fovea::fw {
+namespace {
+
+using sfm::stream::StreamCapacity;
+using sfm::stream::StreamFrameResult;
+using sfm::stream::StreamMapper;
+using sfm::stream::StreamOptions;
+using sfm::stream::TrackingState;
+
+std::unexpected<Error> badValue(const std::string& key, const std::string& value, const char* expected) {
+  return std::unexpected(makeError(Errc::kInvalidConfig, "bad value for an sfm option", "sfm.%s=%s: expected %s",
+                                   key.c_str(), value.c_str(), expected));
+}
+
+template <class T>
+bool parseOne(const std::string& text, T& out) {
+  const char* first = text.data();
+  const char* last = text.data() + text.size();
+  const auto res = std::from_chars(first, last, out);
+  if (res.ec != std::errc() || res.ptr != last) return false;
+  if constexpr (std::is_floating_point_v<T>) return std::isfinite(out);
+  return true;
+}
+
+struct FramePose {
+  std::int64_t position = 0;
+  int map_id = 0;
+  geo::Pose3d T_world_camera;
+};
+
+class SfmPipeline final : public FramePipeline {
+ public:
+  SfmPipeline(StreamMapper mapper, geo::CameraIntrinsics intrinsics, int record_frames)
+      : mapper_(std::move(mapper)), intrinsics_(intrinsics) {
+    const auto& c = mapper_.capacity();
+    gray_.assign(static_cast<std::size_t>(c.width_px) * static_cast<std::size_t>(c.height_px), 0);
+    trajectory_.reserve(static_cast<std::size_t>(std::max(0, record_frames)));
+  }
+
+  [[nodiscard]] std::string_view name() const override { return "sfm"; }
+
+  [[nodiscard]] Status process(const hal::Frame& frame) override {
+    const PlaneSet& planes = frame.planes;
+    GrayView gray;
+    switch (planes.format) {
+      case PixelFormat::kGray8:
+      case PixelFormat::kNv12:
+      case PixelFormat::kI420:
+        gray = planes.planes[0];  // the luma plane
+        break;
+      case PixelFormat::kBgr8: {
+        const GrayView plane = planes.planes[0];
+        if (plane.empty() || plane.width() != 3 * planes.width_px) {
+          return std::unexpected(makeError(Errc::kBadInput, "BGR frame plane does not hold 3 bytes per pixel",
+                                           "plane %d bytes wide for %d pixels", plane.width(), planes.width_px));
+        }
+        if (planes.width_px != mapper_.capacity().width_px || planes.height_px != mapper_.capacity().height_px) {
+          return std::unexpected(makeError(Errc::kBadInput, "frame size differs from the calibration's",
+                                           "%dx%d, expected %dx%d", planes.width_px, planes.height_px,
+                                           mapper_.capacity().width_px, mapper_.capacity().height_px));
+        }
+        // Integer luma (BT.601 weights), into the buffer taken at start-up.
+        for (int y = 0; y < planes.height_px; ++y) {
+          const std::uint8_t* src = plane.row(y);
+          std::uint8_t* dst = gray_.data() + static_cast<std::ptrdiff_t>(y) * planes.width_px;
+          for (int x = 0; x < planes.width_px; ++x) {
+            dst[x] = static_cast<std::uint8_t>((29 * src[3 * x] + 150 * src[3 * x + 1] + 77 * src[3 * x + 2] + 128) >> 8);
+          }
+        }
+        gray = GrayView(gray_.data(), planes.width_px, planes.height_px);
+        break;
+      }
+      default:
+        return std::unexpected(makeError(Errc::kUnsupported, "the sfm pipeline needs gray, BGR, NV12 or I420 frames",
+                                         "pixel format %d", static_cast<int>(planes.format)));
+    }
+    const std::int64_t position = frame.info.source_index;
+    FOVEA_TRY(mapper_.process(gray, position, result_));
+    ++frames_;
+    if (result_.state == TrackingState::kLost) ++lost_frames_;
+    if (result_.pose_valid) {
+      ++tracked_frames_;
+      if (trajectory_.size() < trajectory_.capacity()) {
+        trajectory_.push_back(FramePose{position, result_.map_id, result_.T_world_camera});
+      }
+    }
+    return {};
+  }
+
+  void resultJson(nlohmann::json& out) const override {
+    const StreamFrameResult& r = result_;
+    out = nlohmann::json::object();
+    out["state"] = sfm::stream::trackingStateName(r.state);
+    out["keyframe"] = r.keyframe;
+    out["T_world_camera"] = r.pose_valid ? nlohmann::json(hal::poseToJson(r.T_world_camera)) : nlohmann::json(nullptr);
+    out["scale"] = "arbitrary";
+    out["map_id"] = r.map_id;
+    out["keyframes"] = r.keyframes;
+    out["landmarks"] = r.landmarks;
+    out["tracks"] = r.tracks;
+    out["tracked_landmarks"] = r.tracked_landmarks;
+    out["inliers"] = r.inliers;
+    out["new_landmarks"] = r.new_landmarks;
+    out["retired_keyframes"] = r.retired_keyframes;
+    out["fallback"] = r.used_fallback;
+  }
+
+  void configJson(nlohmann::json& out) const override {
+    const StreamCapacity& c = mapper_.capacity();
+    const StreamOptions& o = mapper_.options();
+    out = nlohmann::json::object();
+    out["width_px"] = c.width_px;
+    out["height_px"] = c.height_px;
+    out["max_keyframes"] = c.max_keyframes;
+    out["max_landmarks"] = c.max_landmarks;
+    out["max_features"] = c.max_features;
+    out["window_keyframes"] = c.window_keyframes;
+    out["max_fixed_keyframes"] = c.max_fixed_keyframes;
+    out["pyramid_levels"] = c.pyramid_levels;
+    out["grid_cols"] = o.corners.grid_cols;
+    out["grid_rows"] = o.corners.grid_rows;
+    out["keyframe_fraction"] = o.keyframe_fraction;
+    out["max_keyframe_interval"] = o.max_keyframe_interval;
+    out["record_frames"] = trajectory_.capacity();
+    out["arena_bytes"] = mapper_.arenaBytes();
+    out["scale"] = "arbitrary";
+  }
+
+  [[nodiscard]] const StreamMapper& mapper() const { return mapper_; }
+  [[nodiscard]] const geo::CameraIntrinsics& intrinsics() const { return intrinsics_; }
+  [[nodiscard]] const std::vector<FramePose>& trajectory() const { return trajectory_; }
+  [[nodiscard]] const StreamFrameResult& last() const { return result_; }
+  std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0;
+
+ private:
+  StreamMapper mapper_;
+  geo::CameraIntrinsics intrinsics_;
+  std::vector<std::uint8_t> gray_;
+  std::vector<FramePose> trajectory_;
+  StreamFrameResult result_;
+};
+
+}  // namespace
+
+Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& setup) {
+  StreamCapacity cap;
+  StreamOptions options;
+  geo::CameraIntrinsics k = setup.intrinsics;
+  cap.width_px = k.width_px;
+  cap.height_px = k.height_px;
+  double hfov_deg = 0;
+  int record_frames = 0;
+  for (const auto& [raw_key, value] : setup.options) {
+    const std::string key = raw_key.rfind("sfm.", 0) == 0 ? raw_key.substr(4) : raw_key;
+    const std::map<std::string, int*> ints = {
+        {"max_keyframes", &cap.max_keyframes},       {"max_landmarks", &cap.max_landmarks},
+        {"max_features", &cap.max_features},         {"window_keyframes", &cap.window_keyframes},
+        {"max_fixed_keyframes", &cap.max_fixed_keyframes}, {"pyramid_levels", &cap.pyramid_levels},
+        {"grid_cols", &options.corners.grid_cols},   {"grid_rows", &options.corners.grid_rows},
+        {"max_keyframe_interval", &options.max_keyframe_interval}, {"record_frames", &record_frames}};
+    if (auto it = ints.find(key); it != ints.end()) {
+      if (!parseOne(value, *it->second)) return badValue(key, value, "an integer");
+    } else if (key == "keyframe_fraction") {
+      if (!parseOne(value, options.keyframe_fraction) || options.keyframe_fraction <= 0 ||
+          options.keyframe_fraction > 1) {
+        return badValue(key, value, "a number in (0, 1]");
+      }
+    } else if (key == "hfov_deg") {
+      if (!parseOne(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badValue(key, value, "degrees in (1, 179)");
+    } else {
+      return std::unexpected(makeError(Errc::kInvalidConfig, "unknown sfm option (see docs/SFM.md)", "sfm.%s",
+                                       key.c_str()));
+    }
+  }
+  if (options.corners.grid_cols < 1 || options.corners.grid_rows < 1 || options.corners.grid_cols > 256 ||
+      options.corners.grid_rows > 256) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "sfm grid out of range", "%dx%d cells",
+                                     options.corners.grid_cols, options.corners.grid_rows));
+  }
+  if (record_frames < 0 || record_frames > 10'000'000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.record_frames out of range", "%d", record_frames));
+  }
+  if (!(k.fx > 0)) {
+    if (hfov_deg <= 0) {
+      return fail(Errc::kInvalidConfig,
+                  "the sfm pipeline needs intrinsics: give --calibration, a camera.json with intrinsics, or "
+                  "--set sfm.hfov_deg=<horizontal field of view>");
+    }
+    k = geo::intrinsicsFromHfov(k.width_px, k.height_px, hfov_deg * std::numbers::pi / 180.0);
+  }
+  auto mapper = StreamMapper::create(cap, k, options);
+  if (!mapper) return std::unexpected(mapper.error());
+  std::fprintf(stderr,
+               "fovea sfm: arena %zu bytes (%d keyframes, %d landmarks, %d features per frame, %d observations, "
+               "local BA window %d + %d fixed, %dx%d, %d pyramid levels)\n",
+               mapper->arenaBytes(), cap.max_keyframes, cap.max_landmarks, cap.max_features,
+               cap.max_keyframes * cap.max_features, cap.window_keyframes, cap.max_fixed_keyframes, cap.width_px,
+               cap.height_px, cap.pyramid_levels);
+  return std::unique_ptr<FramePipeline>(std::make_unique<SfmPipeline>(std::move(*mapper), k, record_frames));
+}
+
+Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::path& dir,
+                       const std::function<std::string(std::int64_t)>& image_name) {
+  const auto* sfm = dynamic_cast<const SfmPipeline*>(&pipeline);
+  if (sfm == nullptr) return fail(Errc::kInvalidArgument, "not an sfm pipeline");
+  const StreamMapper& m = sfm->mapper();
+  if (m.keyframeCount() == 0) {
+    return fail(Errc::kDegenerate, "the sfm pipeline never initialised a map (too little parallax or texture?)");
+  }
+  const geo::CameraIntrinsics& k = sfm->intrinsics();
+  hal::SfmModel model;
+  hal::SfmCamera camera;
+  camera.width_px = k.width_px;
+  camera.height_px = k.height_px;
+  camera.params = {k.fx, k.fy, k.cx, k.cy};
+  model.cameras.push_back(camera);
+  const sfm::Pinhole<double> K{k.fx, k.fy, k.cx, k.cy};
+  std::map<int, std::size_t> point_of_landmark;
+  std::vector<double> error_sum;
+  m.forEachLandmark([&](int index, const Eigen::Vector3d& p, std::uint8_t gray) {
+    hal::SfmPoint point;
+    point.id = model.points.size() + 1;
+    point.p_world = p;
+    point.rgb = {gray, gray, gray};
+    point_of_landmark[index] = model.points.size();
+    model.points.push_back(point);
+  });
+  error_sum.assign(model.points.size(), 0.0);
+  m.forEachKeyframe([&](const sfm::stream::StreamKeyframeView& kf, int i) {
+    hal::SfmImage image;
+    image.id = static_cast<std::uint32_t>(model.images.size() + 1);
+    image.name = image_name(kf.frame_index);
+    image.T_camera_world = kf.T_camera_world;
+    m.forEachObservation(i, [&](int landmark, const Eigen::Vector2d& px) {
+      const auto it = point_of_landmark.find(landmark);
+      if (it == point_of_landmark.end()) return;
+      hal::SfmPoint& point = model.points[it->second];
+      point.track.push_back({image.id, static_cast<std::uint32_t>(image.points2d_px.size())});
+      bool valid = false;
+      const Eigen::Vector2d r =
+          sfm::reprojectionResidual<double>(K, kf.T_camera_world, point.p_world, px, nullptr, nullptr, &valid);
+      error_sum[it->second] += valid ? r.norm() : 0.0;
+      image.points2d_px.push_back(px);
+      image.point3d_ids.push_back(static_cast<std::int64_t>(point.id));
+    });
+    model.images.push_back(std::move(image));
+  });
+  // Points no keyframe observes any more (all their observations dropped as outliers) are left out.
+  std::vector<hal::SfmPoint> kept;
+  std::map<std::uint64_t, std::uint64_t> new_id;
+  for (std::size_t i = 0; i < model.points.size(); ++i) {
+    hal::SfmPoint& p = model.points[i];
+    if (p.track.empty()) continue;
+    p.error_px = error_sum[i] / static_cast<double>(p.track.size());
+    new_id[p.id] = kept.size() + 1;
+    p.id = kept.size() + 1;
+    kept.push_back(std::move(p));
+  }
+  model.points = std::move(kept);
+  for (auto& image : model.images) {
+    for (auto& id : image.point3d_ids) id = static_cast<std::int64_t>(new_id[static_cast<std::uint64_t>(id)]);
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  FOVEA_TRY(hal::writeColmapText(model, dir));
+  FOVEA_TRY(hal::writePly(dir / "points.ply", model));
+  std::vector<hal::TumPose> poses;
+  const int map_id = sfm->last().map_id;
+  for (const auto& f : sfm->trajectory()) {
+    if (f.map_id == map_id) poses.push_back({static_cast<double>(f.position), f.T_world_camera});
+  }
+  FOVEA_TRY(hal::writeTum(dir / "trajectory.tum", poses));
+  return {};
+}
+
+std::string sfmSummary(const FramePipeline& pipeline) {
+  const auto* sfm = dynamic_cast<const SfmPipeline*>(&pipeline);
+  if (sfm == nullptr) return "not an sfm pipeline";
+  std::array<char, 256> text{};
+  std::snprintf(text.data(), text.size(),
+                "%lld frames, %lld with a pose, %lld lost, %d map reset(s); final map: %d keyframes, %d landmarks "
+                "(scale arbitrary)",
+                static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
+                static_cast<long long>(sfm->lost_frames_), sfm->last().map_id, sfm->mapper().keyframeCount(),
+                sfm->mapper().landmarkCount());
+  return text.data();
+}
+
+}  // namespace fovea::fw

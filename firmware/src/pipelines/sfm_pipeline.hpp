@@ -1,0 +1,32 @@
+// The "sfm" FramePipeline: streaming monocular SfM (algo/sfm/stream/stream_mapper.hpp) for replay and the daemon,
+// with --set sfm.<key>=<value> options, and the export of its map for `fovea replay --sfm-out DIR`.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "fovea/fw/pipeline.hpp"
+
+namespace fovea::fw {
+
+/// The factory registered as "sfm". Options (keys without "sfm."): max_keyframes, max_landmarks, max_features,
+/// window_keyframes, max_fixed_keyframes, pyramid_levels, grid_cols, grid_rows, keyframe_fraction,
+/// max_keyframe_interval, hfov_deg (intrinsics from a field of view when there is no calibration),
+/// record_frames (how many frame poses to keep for the trajectory export; 0: none). kInvalidConfig for an unknown
+/// key, a malformed value, or no intrinsics.
+[[nodiscard]] Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& setup);
+
+/// Writes DIR/cameras.txt, images.txt, points3D.txt (COLMAP text model of the current map's keyframes and
+/// landmarks), points.ply and trajectory.tum (every recorded frame pose of the current map, timestamp = frame
+/// position) for a pipeline made by makeSfmPipeline. `image_name(frame_position)` names a frame as the input
+/// does. kInvalidArgument when `pipeline` is not an sfm pipeline; kDegenerate when no map was ever built.
+[[nodiscard]] Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::path& dir,
+                                     const std::function<std::string(std::int64_t)>& image_name);
+
+/// A one-line summary of the final map (keyframes, landmarks, frames tracked/lost, map resets).
+[[nodiscard]] std::string sfmSummary(const FramePipeline& pipeline);
+
+}  // namespace fovea::fw
