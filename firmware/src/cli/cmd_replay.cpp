@@ -108,6 +108,9 @@ Command addReplayCommand(CLI::App& app) {
   sub->add_option("--stop", r.stop_index, "one past the last frame position (-1: the end)")->capture_default_str();
   sub->add_option("--max-frames", r.max_frames, "stop after this many frames (-1: all)")->capture_default_str();
   sub->add_flag("--gray", r.gray, "hand out gray frames instead of colour");
+  sub->add_option("--sfm-out", r.sfm_out,
+                  "with --pipelines sfm: write DIR/cameras.txt, images.txt, points3D.txt (COLMAP text), points.ply "
+                  "and trajectory.tum of the streaming map (docs/SFM.md)");
   return {sub, [options] { return run(*options); }};
 }
 

@@ -7,6 +7,7 @@ namespace fovea::fw {
 
 // Factories, defined in <name>_pipeline.cpp. Add yours here and to kPipelines below.
 Expected<std::unique_ptr<FramePipeline>> makeNotePipeline(const PipelineSetup&);
+Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup&);
 Expected<std::unique_ptr<FramePipeline>> makeTagPipeline(const PipelineSetup&);
 
 namespace {
@@ -18,6 +19,7 @@ struct Entry {
 
 const std::array kPipelines = {
     Entry{"note", &makeNotePipeline},
+    Entry{"sfm", &makeSfmPipeline},
     Entry{"tags", &makeTagPipeline},
 };
 

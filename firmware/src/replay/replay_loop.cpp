@@ -19,6 +19,7 @@
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/replay/replay_camera.hpp"
+#include "pipelines/sfm_pipeline.hpp"
 
 namespace fovea::fw {
 namespace {
@@ -135,6 +136,14 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
     requested = {"tags", "note"};
   }
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> options;
+  const bool wants_sfm = std::find(requested.begin(), requested.end(), "sfm") != requested.end();
+  if (!request.sfm_out.empty()) {
+    if (!wants_sfm) {
+      return std::unexpected(makeError(Errc::kInvalidArgument, "--sfm-out needs the sfm pipeline (--pipelines sfm)"));
+    }
+    // The host keeps (nearly) the whole map and every frame's pose for the export; board and --set override.
+    options["sfm"] = {{"max_keyframes", "400"}, {"max_landmarks", "60000"}, {"record_frames", "100000"}};
+  }
   // The board camera's options first, so --set overrides them (options apply in order).
   if (board_camera != nullptr) {
     for (const auto& o : board_camera->options) {
@@ -265,6 +274,7 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
   if (!failed.empty()) header["pipelines_failed"] = failed;
   out.line(header);
 
+  std::map<std::int64_t, std::string> frame_names;  // position -> name, for --sfm-out
   std::vector<std::int64_t> latencies;
   std::vector<std::int64_t> errors(pipelines.size(), 0);
   std::vector<std::int64_t> timing(pipelines.size(), 0);
@@ -302,6 +312,7 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
       return std::unexpected(lease.error());
     }
     const hal::Frame& frame = lease->frame();
+    if (!request.sfm_out.empty()) frame_names[frame.info.source_index] = cam.frameSource(frame.info);
     const std::int64_t t0 = hal::monotonicUs();
     Json line = {{"type", "frame"},
                  {"frame", frame.info.source_index},
@@ -340,6 +351,19 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
     ++summary.frames;
   }
   summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  for (const auto& pipeline : pipelines) {
+    if (pipeline->name() != "sfm") continue;
+    if (log != nullptr) std::fprintf(log, "fovea replay: sfm: %s\n", sfmSummary(*pipeline).c_str());
+    if (request.sfm_out.empty()) continue;
+    FOVEA_TRY(writeSfmOutputs(*pipeline, request.sfm_out, [&](std::int64_t position) {
+      const auto it = frame_names.find(position);
+      return it != frame_names.end() ? it->second : std::to_string(position);
+    }));
+    if (log != nullptr) {
+      std::fprintf(log, "fovea replay: wrote %s (cameras.txt, images.txt, points3D.txt, points.ply, trajectory.tum)\n",
+                   request.sfm_out.c_str());
+    }
+  }
   summary.fps = summary.wall_s > 0 ? static_cast<double>(summary.frames) / summary.wall_s : 0;
   if (!latencies.empty()) {
     std::sort(latencies.begin(), latencies.end());

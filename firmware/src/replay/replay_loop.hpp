@@ -32,6 +32,7 @@ struct ReplayRequest {
   int start_index = 0;
   int stop_index = -1;
   std::int64_t max_frames = -1;         ///< stop after this many frames handed out (-1: all)
+  std::string sfm_out;                  ///< --sfm-out DIR: the sfm pipeline's model, cloud and trajectory
   bool gray = false;                    ///< hand out gray frames instead of the camera.json format
 };
 
