@@ -1,0 +1,124 @@
+// The "sfm" FramePipeline: results field, options, refusal without intrinsics, and the --sfm-out export.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "algo/sfm/stream_scene.hpp"
+#include "fovea/hal/sfm_io.hpp"
+#include "pipelines/sfm_pipeline.hpp"
+#include "support/frames.hpp"
+
+namespace fovea::fw {
+namespace {
+
+namespace fs = std::filesystem;
+
+hal::Frame grayFrame(const std::vector<std::uint8_t>& gray, int w, int h, std::int64_t index) {
+  hal::Frame f;
+  f.planes.format = PixelFormat::kGray8;
+  f.planes.width_px = w;
+  f.planes.height_px = h;
+  f.planes.plane_count = 1;
+  f.planes.planes[0] = GrayView(gray.data(), w, h);
+  f.info.source_index = index;
+  return f;
+}
+
+PipelineSetup setupFor(const test::StreamScene& scene) {
+  PipelineSetup setup;
+  setup.camera_name = "front";
+  setup.intrinsics = scene.intrinsics();
+  setup.options = {{"max_features", "200"}, {"grid_cols", "16"}, {"grid_rows", "12"}, {"record_frames", "100"}};
+  return setup;
+}
+
+}  // namespace
+
+TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[fw][sfm]") {
+  const test::StreamScene scene;
+  auto pipeline = makePipeline("sfm", setupFor(scene));
+  REQUIRE(pipeline);
+  FramePipeline& p = **pipeline;
+  CHECK(p.name() == "sfm");
+  nlohmann::json config;
+  p.configJson(config);
+  CHECK(config["arena_bytes"].get<std::size_t>() > 0);
+  CHECK(config["max_features"] == 200);
+  std::vector<std::uint8_t> gray;
+  bool saw_initialising = false, saw_tracking = false, saw_keyframe = false;
+  for (int i = 0; i < 24; ++i) {
+    scene.render(i, gray);
+    REQUIRE(p.process(grayFrame(gray, scene.width_px, scene.height_px, i)));
+    nlohmann::json r;
+    p.resultJson(r);
+    CHECK(r["scale"] == "arbitrary");
+    if (r["state"] == "initialising") {
+      saw_initialising = true;
+      CHECK(r["T_world_camera"].is_null());
+    }
+    if (r["state"] == "tracking") {
+      saw_tracking = true;
+      CHECK(r["T_world_camera"].contains("t"));
+      CHECK(r["keyframes"].get<int>() >= 2);
+    }
+    saw_keyframe = saw_keyframe || r["keyframe"].get<bool>();
+  }
+  CHECK(saw_initialising);
+  CHECK(saw_tracking);
+  CHECK(saw_keyframe);
+
+  const fs::path dir = fs::temp_directory_path() / ("fovea_sfm_stream_" + std::to_string(std::random_device{}()));
+  REQUIRE(writeSfmOutputs(p, dir, [](std::int64_t i) { return "img" + std::to_string(i) + ".png"; }));
+  for (const char* file : {"cameras.txt", "images.txt", "points3D.txt", "points.ply", "trajectory.tum"}) {
+    CHECK(fs::exists(dir / file));
+  }
+  auto model = hal::readColmapText(dir);
+  REQUIRE(model);
+  CHECK(model->images.size() >= 3);
+  CHECK(model->points.size() > 50);
+  CHECK(model->images.front().name == "img0.png");
+  auto tum = hal::readTum(dir / "trajectory.tum");
+  REQUIRE(tum);
+  CHECK(tum->size() > 10);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options", "[fw][sfm]") {
+  const test::StreamScene scene;
+  PipelineSetup setup = setupFor(scene);
+  setup.intrinsics.fx = setup.intrinsics.fy = 0;
+  auto none = makePipeline("sfm", setup);
+  REQUIRE_FALSE(none);
+  CHECK(none.error().code == Errc::kInvalidConfig);
+  setup.options.emplace_back("hfov_deg", "70");
+  CHECK(makePipeline("sfm", setup));
+  setup = setupFor(scene);
+  setup.options.emplace_back("no_such_key", "1");
+  auto unknown = makePipeline("sfm", setup);
+  REQUIRE_FALSE(unknown);
+  CHECK(std::string(unknown.error().message).find("unknown sfm option") != std::string::npos);
+  setup = setupFor(scene);
+  setup.options.emplace_back("max_keyframes", "many");
+  CHECK_FALSE(makePipeline("sfm", setup));
+}
+
+TEST_CASE("sfm pipeline without a map refuses to write one", "[fw][sfm]") {
+  const test::StreamScene scene;
+  auto pipeline = makePipeline("sfm", setupFor(scene));
+  REQUIRE(pipeline);
+  const std::vector<std::uint8_t> blank(static_cast<std::size_t>(scene.width_px * scene.height_px), 90);
+  for (int i = 0; i < 3; ++i) REQUIRE((*pipeline)->process(grayFrame(blank, scene.width_px, scene.height_px, i)));
+  nlohmann::json r;
+  (*pipeline)->resultJson(r);
+  CHECK(r["state"] == "initialising");
+  const fs::path dir = fs::temp_directory_path() / ("fovea_sfm_stream_none_" + std::to_string(std::random_device{}()));
+  const auto status = writeSfmOutputs(**pipeline, dir, [](std::int64_t i) { return std::to_string(i); });
+  REQUIRE_FALSE(status);
+  CHECK(status.error().code == Errc::kDegenerate);
+  CHECK_FALSE(fs::exists(dir / "images.txt"));
+}
+
+}  // namespace fovea::fw
