@@ -106,7 +106,7 @@ class SfmPipeline final : public FramePipeline {
     out = nlohmann::json::object();
     out["state"] = sfm::stream::trackingStateName(r.state);
     out["keyframe"] = r.keyframe;
-    out["T_world_camera"] = r.pose_valid ? nlohmann::json(hal::poseToJson(r.T_world_camera)) : nlohmann::json(nullptr);
+    out["T_map_camera"] = r.pose_valid ? nlohmann::json(hal::poseToJson(r.T_world_camera)) : nlohmann::json(nullptr);
     out["scale"] = "arbitrary";
     out["map_id"] = r.map_id;
     out["keyframes"] = r.keyframes;

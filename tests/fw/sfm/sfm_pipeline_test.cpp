@@ -57,11 +57,11 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
     CHECK(r["scale"] == "arbitrary");
     if (r["state"] == "initialising") {
       saw_initialising = true;
-      CHECK(r["T_world_camera"].is_null());
+      CHECK(r["T_map_camera"].is_null());
     }
     if (r["state"] == "tracking") {
       saw_tracking = true;
-      CHECK(r["T_world_camera"].contains("t"));
+      CHECK(r["T_map_camera"].contains("t"));
       CHECK(r["keyframes"].get<int>() >= 2);
     }
     saw_keyframe = saw_keyframe || r["keyframe"].get<bool>();
