@@ -1,0 +1,272 @@
+// Streaming SfM speed (issue 7): per-keyframe map update and per-frame tracking of StreamMapper over a long
+// synthetic sequence (tests/algo/sfm/stream_scene.hpp: a camera sliding past a textured wall and floor, exact
+// truth), with the time curve in 100-frame buckets (flat as the sequence grows, since the pools are bounded and
+// the oldest keyframes retire), and optionally over a `fovea sim` recording (--sim DIR, PNG/JPEG frames).
+// Rows compare the medians with the issue's targets (keyframe <= 30 ms, non-keyframe <= 10 ms); there is no
+// external baseline for a streaming mapper here.
+//   fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] [--sim RECORDING --sim-hfov-deg D]
+//                          [--curve FILE.csv]
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "../tests/algo/sfm/stream_scene.hpp"
+#include "bench_stats.hpp"
+#include "fovea/algo/sfm/evaluation.hpp"
+#include "fovea/algo/sfm/stream/stream_mapper.hpp"
+
+namespace {
+
+using namespace fovea;
+using sfm::stream::StreamFrameResult;
+using sfm::stream::TrackingState;
+
+double peakRssMb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;
+}
+
+struct Timed {
+  std::vector<double> kf_ms, track_ms;
+  std::vector<std::vector<double>> bucket_kf, bucket_track;
+  std::vector<int> bucket_landmarks, bucket_keyframes;
+  std::vector<geo::Pose3d> est, truth;
+  int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0;
+  std::size_t arena = 0;
+};
+
+template <class Frames>
+int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
+                Timed& t, std::FILE* curve) {
+  auto mapper = sfm::stream::StreamMapper::create(cap, K);
+  if (!mapper) {
+    std::fprintf(stderr, "sfm_stream_bench: %s\n", mapper.error().message);
+    return 1;
+  }
+  t.arena = mapper->arenaBytes();
+  std::vector<std::uint8_t> gray;
+  const int buckets = (frames + 99) / 100;
+  t.bucket_kf.assign(static_cast<std::size_t>(buckets), {});
+  t.bucket_track.assign(static_cast<std::size_t>(buckets), {});
+  t.bucket_landmarks.assign(static_cast<std::size_t>(buckets), 0);
+  t.bucket_keyframes.assign(static_cast<std::size_t>(buckets), 0);
+  std::vector<int> map_of;
+  for (int i = 0; i < frames; ++i) {
+    geo::Pose3d truth;
+    if (!frame(i, gray, truth)) break;
+    StreamFrameResult r;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto status = mapper->process(GrayView(gray.data(), cap.width_px, cap.height_px), i, r);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (!status) {
+      std::fprintf(stderr, "sfm_stream_bench: frame %d: %s\n", i, status.error().message);
+      return 1;
+    }
+    ++t.frames;
+    const auto b = static_cast<std::size_t>(i / 100);
+    if (r.state == TrackingState::kLost) ++t.lost;
+    if (r.used_fallback) ++t.fallbacks;
+    t.retired += r.retired_keyframes;
+    if (r.state == TrackingState::kTracking) {
+      (r.keyframe ? t.kf_ms : t.track_ms).push_back(ms);
+      (r.keyframe ? t.bucket_kf : t.bucket_track)[b].push_back(ms);
+      t.est.push_back(r.T_world_camera);
+      t.truth.push_back(truth);
+      map_of.push_back(r.map_id);
+    }
+    t.bucket_landmarks[b] = r.landmarks;
+    t.bucket_keyframes[b] = r.keyframes;
+    t.resets = r.map_id;
+    if (curve != nullptr) {
+      std::fprintf(curve, "%d,%s,%d,%.3f,%d,%d,%d\n", i, sfm::stream::trackingStateName(r.state), r.keyframe ? 1 : 0, ms,
+                   r.keyframes, r.landmarks, r.inliers);
+    }
+  }
+  // Score only the final map's frames (each map has its own frame and scale).
+  std::vector<geo::Pose3d> est, truth;
+  for (std::size_t k = 0; k < t.est.size(); ++k) {
+    if (map_of[k] == t.resets) {
+      est.push_back(t.est[k]);
+      truth.push_back(t.truth[k]);
+    }
+  }
+  t.est = std::move(est);
+  t.truth = std::move(truth);
+  return 0;
+}
+
+nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, const Timed& t) {
+  nlohmann::json score = nullptr;
+  const std::size_t n = t.est.size();
+  if (n >= 3) {
+    std::vector<Eigen::Vector3d> se(n), st(n);
+    std::vector<std::uint8_t> reg(n, 1), correct(n, 0);
+    auto s = sfm::scoreTrajectory(t.est, t.truth, reg, sfm::RegistrationRule{}, se, st, correct);
+    if (s) {
+      score = {{"frames_scored", n},
+               {"correct", s->correct},
+               {"ate_rmse_m", s->ate_rmse_m},
+               {"ate_fraction_of_radius", s->ate_fraction},
+               {"rotation_mean_deg", s->rotation_mean_rad * 180 / 3.14159265358979323846},
+               {"rpe_translation_rmse_m", s->rpe_translation_rmse_m}};
+    }
+  }
+  nlohmann::json kf_curve = nlohmann::json::array(), track_curve = nlohmann::json::array();
+  nlohmann::json lm_curve = nlohmann::json::array(), kfs_curve = nlohmann::json::array();
+  for (std::size_t b = 0; b < t.bucket_kf.size(); ++b) {
+    kf_curve.push_back(t.bucket_kf[b].empty() ? nlohmann::json(nullptr) : nlohmann::json(bench::median(t.bucket_kf[b])));
+    track_curve.push_back(t.bucket_track[b].empty() ? nlohmann::json(nullptr)
+                                                    : nlohmann::json(bench::median(t.bucket_track[b])));
+    lm_curve.push_back(t.bucket_landmarks[b]);
+    kfs_curve.push_back(t.bucket_keyframes[b]);
+  }
+  const double kf = t.kf_ms.empty() ? 0 : bench::median(t.kf_ms);
+  const double tr = t.track_ms.empty() ? 0 : bench::median(t.track_ms);
+  nlohmann::json common = {{"peak_rss_mb", peakRssMb()},
+                           {"inputs", inputs},
+                           {"frames", t.frames},
+                           {"lost_frames", t.lost},
+                           {"map_resets", t.resets},
+                           {"pnp_fallbacks", t.fallbacks},
+                           {"retired_keyframes", t.retired},
+                           {"arena_bytes", t.arena},
+                           {"score_final_map", score},
+                           {"curve_bucket_frames", 100},
+                           {"curve_keyframe_median_ms", kf_curve},
+                           {"curve_track_median_ms", track_curve},
+                           {"curve_landmarks", lm_curve},
+                           {"curve_keyframes", kfs_curve}};
+  nlohmann::json rows = nlohmann::json::array();
+  nlohmann::json a = common;
+  a["name"] = prefix + "_keyframe";
+  a["fovea_ms"] = kf;
+  a["fovea_spread_ms"] = t.kf_ms.empty() ? 0 : bench::spread(t.kf_ms);
+  a["fovea_p95_ms"] = t.kf_ms.empty() ? 0 : bench::quantile(t.kf_ms, 0.95);
+  a["keyframes_timed"] = t.kf_ms.size();
+  a["baseline"] = "issue 7 target: keyframe map update <= 30 ms";
+  a["baseline_ms"] = 30.0;
+  a["ratio"] = kf > 0 ? 30.0 / kf : 0;
+  rows.push_back(a);
+  nlohmann::json b = common;
+  b["name"] = prefix + "_track";
+  b["fovea_ms"] = tr;
+  b["fovea_spread_ms"] = t.track_ms.empty() ? 0 : bench::spread(t.track_ms);
+  b["fovea_p95_ms"] = t.track_ms.empty() ? 0 : bench::quantile(t.track_ms, 0.95);
+  b["frames_timed"] = t.track_ms.size();
+  b["baseline"] = "issue 7 target: non-keyframe tracking <= 10 ms";
+  b["baseline_ms"] = 10.0;
+  b["ratio"] = tr > 0 ? 10.0 / tr : 0;
+  rows.push_back(b);
+  return rows;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  bool quick = false;
+  int frames = 1000, width = 640, height = 480;
+  double sim_hfov_deg = 70;
+  std::string sim_dir, curve_path;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : std::string(); };
+    if (a == "--quick") quick = true;
+    else if (a == "--frames") frames = std::atoi(next().c_str());
+    else if (a == "--width") width = std::atoi(next().c_str());
+    else if (a == "--height") height = std::atoi(next().c_str());
+    else if (a == "--sim") sim_dir = next();
+    else if (a == "--sim-hfov-deg") sim_hfov_deg = std::atof(next().c_str());
+    else if (a == "--curve") curve_path = next();
+    else {
+      std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
+                           "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv]\n");
+      return 2;
+    }
+  }
+  if (quick) {
+    frames = std::min(frames, 150);
+    width = 320;
+    height = 240;
+  }
+  std::FILE* curve = curve_path.empty() ? nullptr : std::fopen(curve_path.c_str(), "w");
+  if (curve != nullptr) std::fprintf(curve, "frame,state,keyframe,ms,keyframes,landmarks,inliers\n");
+
+  test::StreamScene scene;
+  scene.width_px = width;
+  scene.height_px = height;
+  sfm::stream::StreamCapacity cap;
+  cap.width_px = width;
+  cap.height_px = height;
+  Timed synthetic;
+  const int rc = runSequence(cap, scene.intrinsics(), frames,
+                             [&](int i, std::vector<std::uint8_t>& gray, geo::Pose3d& truth) {
+                               scene.render(i, gray);
+                               truth = scene.T_world_camera(i);
+                               return true;
+                             },
+                             synthetic, curve);
+  if (rc != 0) return rc;
+  char inputs[256];
+  std::snprintf(inputs, sizeof inputs,
+                "synthetic wall+floor sequence (tests/algo/sfm/stream_scene.hpp), %d frames %dx%d, default "
+                "StreamCapacity (64 keyframes, 8192 landmarks, 300 features), one thread",
+                synthetic.frames, width, height);
+  for (const auto& row : rowsFor("sfm_stream_synthetic", inputs, synthetic)) std::printf("%s\n", row.dump().c_str());
+
+  if (!sim_dir.empty()) {
+    // A fovea sim recording: frames/ in name order, truth from trajectory.tum rows in the same order.
+    std::vector<std::filesystem::path> files;
+    for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(sim_dir) / "frames")) {
+      files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    std::vector<geo::Pose3d> truth_poses;
+    std::ifstream tum(std::filesystem::path(sim_dir) / "trajectory.tum");
+    for (std::string line; std::getline(tum, line);) {
+      if (line.empty() || line[0] == '#') continue;
+      double ts, x, y, z, qx, qy, qz, qw;
+      if (std::sscanf(line.c_str(), "%lf %lf %lf %lf %lf %lf %lf %lf", &ts, &x, &y, &z, &qx, &qy, &qz, &qw) == 8) {
+        truth_poses.push_back(geo::Pose3d::fromQuaternion(qw, qx, qy, qz, Eigen::Vector3d(x, y, z)));
+      }
+    }
+    const cv::Mat first = files.empty() ? cv::Mat() : cv::imread(files[0].string(), cv::IMREAD_GRAYSCALE);
+    if (first.empty()) {
+      std::fprintf(stderr, "sfm_stream_bench: no readable frames in %s/frames\n", sim_dir.c_str());
+      return 1;
+    }
+    sfm::stream::StreamCapacity sc = cap;
+    sc.width_px = first.cols;
+    sc.height_px = first.rows;
+    const geo::CameraIntrinsics K =
+        geo::intrinsicsFromHfov(first.cols, first.rows, sim_hfov_deg * 3.14159265358979323846 / 180.0);
+    Timed sim;
+    const int n = static_cast<int>(std::min(files.size(), truth_poses.size()));
+    const int rc2 = runSequence(sc, K, n,
+                                [&](int i, std::vector<std::uint8_t>& gray, geo::Pose3d& truth) {
+                                  const cv::Mat g = cv::imread(files[static_cast<std::size_t>(i)].string(),
+                                                               cv::IMREAD_GRAYSCALE);
+                                  if (g.empty() || g.cols != sc.width_px || g.rows != sc.height_px) return false;
+                                  gray.assign(g.datastart, g.dataend);
+                                  truth = truth_poses[static_cast<std::size_t>(i)];
+                                  return true;
+                                },
+                                sim, nullptr);
+    if (rc2 != 0) return rc2;
+    std::snprintf(inputs, sizeof inputs, "fovea sim recording %s, %d frames %dx%d (hfov %.0f deg, no distortion)",
+                  sim_dir.c_str(), sim.frames, sc.width_px, sc.height_px, sim_hfov_deg);
+    for (const auto& row : rowsFor("sfm_stream_sim", inputs, sim)) std::printf("%s\n", row.dump().c_str());
+  }
+  if (curve != nullptr) std::fclose(curve);
+  return 0;
+}
