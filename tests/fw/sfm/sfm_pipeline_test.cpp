@@ -9,6 +9,7 @@
 #include "algo/sfm/stream_scene.hpp"
 #include "fovea/hal/sfm_io.hpp"
 #include "pipelines/sfm_pipeline.hpp"
+#include "support/alloc_counter.hpp"
 #include "support/frames.hpp"
 
 namespace fovea::fw {
@@ -37,7 +38,7 @@ PipelineSetup setupFor(const test::StreamScene& scene) {
 
 }  // namespace
 
-TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[fw][sfm]") {
+TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[fw][sfm][nomalloc]") {
   const test::StreamScene scene;
   auto pipeline = makePipeline("sfm", setupFor(scene));
   REQUIRE(pipeline);
@@ -49,9 +50,18 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
   CHECK(config["max_features"] == 200);
   std::vector<std::uint8_t> gray;
   bool saw_initialising = false, saw_tracking = false, saw_keyframe = false;
+  bool was_tracking = false;
   for (int i = 0; i < 24; ++i) {
     scene.render(i, gray);
-    REQUIRE(p.process(grayFrame(gray, scene.width_px, scene.height_px, i)));
+    const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
+    test::AllocCounts counts;
+    {
+      test::AllocGuard guard;
+      REQUIRE(p.process(frame));
+      counts = guard.counts();
+    }
+    // Once tracking, process() allocates nothing (the trajectory buffer was reserved at start-up).
+    if (was_tracking) CHECK(counts.allocations == 0);
     nlohmann::json r;
     p.resultJson(r);
     CHECK(r["scale"] == "arbitrary");
@@ -65,6 +75,7 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
       CHECK(r["keyframes"].get<int>() >= 2);
     }
     saw_keyframe = saw_keyframe || r["keyframe"].get<bool>();
+    was_tracking = r["state"] == "tracking" && !r["fallback"].get<bool>();
   }
   CHECK(saw_initialising);
   CHECK(saw_tracking);
