@@ -100,6 +100,10 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
       {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (first_error) return;
+        if (config.stop_requested != nullptr && config.stop_requested()) {
+          first_error = makeError(Errc::kState, "rendering stopped on request", "after %d of %d frames", i, frames);
+          return;
+        }
       }
       const double t_s = path.startS() + i * dt_s;
       const geo::Pose3d T_field_robot = path.sample(t_s);

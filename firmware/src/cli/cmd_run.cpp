@@ -75,6 +75,10 @@ int run(const Options& options) {
     return makeBoardCamera(*board, cam, k);
   });
   if (!daemon) {
+    if (stopSignalPending()) {  // SIGTERM/SIGINT during start-up (a sim camera's render stops for it): a requested stop
+      std::printf("fovea run: stopped during start-up (%s)\n", daemon.error().message);
+      return 0;
+    }
     printError("run", daemon.error());
     return 2;
   }

@@ -1,5 +1,6 @@
 // Backend selection for board cameras. Board data picks the backend; no #if per board.
 #include "fovea/fw/daemon/camera_factory.hpp"
+#include "fovea/fw/daemon/signals.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -76,6 +77,7 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
   if (!layout) return std::unexpected(layout.error());
   config.layout = std::move(*layout);
   config.seed = std::hash<std::string>{}(camera.name);
+  config.stop_requested = &stopSignalPending;  // SIGTERM during this first render stops it, not after it
 
   // The cache key is everything that changes the frames.
   char key[256];
@@ -97,7 +99,10 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
     const std::filesystem::path partial = dir.string() + ".partial";
     std::filesystem::remove_all(partial, ec);
     auto rendered = hal::sim::simulateRecording(config, partial.string());
-    if (!rendered) return std::unexpected(rendered.error());
+    if (!rendered) {
+      std::filesystem::remove_all(partial, ec);
+      return std::unexpected(rendered.error());
+    }
     std::filesystem::remove_all(dir, ec);
     std::filesystem::rename(partial, dir, ec);
     if (ec) {

@@ -27,6 +27,13 @@ Expected<SignalWatch> SignalWatch::create() {
   return SignalWatch(fd);
 }
 
+bool stopSignalPending() {
+  sigset_t pending;
+  sigemptyset(&pending);
+  if (sigpending(&pending) != 0) return false;
+  return sigismember(&pending, SIGTERM) == 1 || sigismember(&pending, SIGINT) == 1;
+}
+
 SignalWatch::~SignalWatch() {
   if (fd_ >= 0) ::close(fd_);
 }

@@ -1,4 +1,5 @@
-// Tests for SignalWatch (SIGHUP -> reload, SIGTERM -> stop) and the systemd notification datagram.
+// Tests for SignalWatch (SIGHUP -> reload, SIGTERM -> stop), a stop signal during the sim cameras' first render,
+// and the systemd notification datagram.
 #include "fovea/fw/daemon/signals.hpp"
 
 #include <pthread.h>
@@ -9,7 +10,12 @@
 
 #include <catch2/catch.hpp>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
+
+#include "fovea/algo/geometry/camera_model.hpp"
+#include "fovea/fw/board.hpp"
+#include "fovea/fw/daemon/camera_factory.hpp"
 
 TEST_CASE("SignalWatch turns SIGHUP into reload and SIGTERM into stop", "[fw][daemon]") {
   auto watch = fovea::fw::SignalWatch::create();
@@ -44,4 +50,45 @@ TEST_CASE("notifySystemd sends its state to NOTIFY_SOCKET", "[fw][daemon]") {
   CHECK(fovea::fw::systemdWatchdogUs() == 0);
   ::close(fd);
   ::unlink(path.c_str());
+}
+
+TEST_CASE("SIGTERM during a sim camera's first render stops it at once, leaving no cache entry", "[fw][daemon][signals]") {
+  auto board = fovea::fw::builtinBoard("host-sim");
+  REQUIRE(board.has_value());
+  fovea::fw::BoardCamera camera = board->cameras.front();
+  camera.width_px = 160;  // small, so the frame another render thread may have begun ends quickly under emulation
+  camera.height_px = 120;
+  const auto intrinsics = fovea::geo::intrinsicsFromHfov(160, 120, 70.0 * 3.14159265358979 / 180.0);
+  const std::string cache = "/tmp/fovea-cancel-cache-" + std::to_string(getpid());
+  const char* previous = std::getenv("FOVEA_CACHE");
+  const std::string saved = previous != nullptr ? previous : "";
+  ::setenv("FOVEA_CACHE", cache.c_str(), 1);
+
+  // Blocked and pending for this thread, as SignalWatch leaves a SIGTERM that arrives during start-up.
+  sigset_t term;
+  sigemptyset(&term);
+  sigaddset(&term, SIGTERM);
+  sigset_t old_mask;
+  REQUIRE(pthread_sigmask(SIG_BLOCK, &term, &old_mask) == 0);
+  CHECK_FALSE(fovea::fw::stopSignalPending());
+  REQUIRE(pthread_kill(pthread_self(), SIGTERM) == 0);
+  CHECK(fovea::fw::stopSignalPending());
+  auto made = fovea::fw::makeBoardCamera(*board, camera, intrinsics);
+  REQUIRE_FALSE(made.has_value());
+  CHECK(std::string(made.error().message) == "rendering stopped on request");
+  // Nothing half-rendered is left for the next start to replay as if complete.
+  std::error_code ec;
+  const std::filesystem::path sim = std::filesystem::path(cache) / "sim";
+  const bool left_over = std::filesystem::exists(sim, ec) && !std::filesystem::is_empty(sim, ec);
+  CHECK_FALSE(left_over);
+
+  const timespec now{0, 0};
+  CHECK(sigtimedwait(&term, nullptr, &now) == SIGTERM);  // consumed: the rest of the tests run on
+  REQUIRE(pthread_sigmask(SIG_SETMASK, &old_mask, nullptr) == 0);
+  if (previous != nullptr) {
+    ::setenv("FOVEA_CACHE", saved.c_str(), 1);
+  } else {
+    ::unsetenv("FOVEA_CACHE");
+  }
+  std::filesystem::remove_all(cache, ec);
 }

@@ -27,6 +27,10 @@ class SignalWatch {
   int fd_ = -1;
 };
 
+/// Whether SIGTERM or SIGINT is pending (blocked by SignalWatch and not read yet): for long start-up work, such
+/// as rendering simulated frames, to stop early. Any thread; leaves the signal pending for SignalWatch.
+[[nodiscard]] bool stopSignalPending();
+
 /// Tells systemd (Type=notify) about the daemon's state through $NOTIFY_SOCKET: READY=1 once cameras run,
 /// WATCHDOG=1 periodically, STOPPING=1 on shutdown, STATUS=<text>. Does nothing outside systemd.
 void notifySystemd(const char* state);

@@ -35,6 +35,10 @@ struct SimConfig {
   int jpeg_quality = 90;
   int threads = 0;                     ///< frames rendered at once; 0: one per hardware thread
   std::int64_t start_us = 1000000;     ///< capture_us of the first frame
+  /// Polled before each frame by every rendering thread; true stops the rendering with kCancelled (the daemon
+  /// passes a stop-signal check, so SIGTERM during a long first render does not wait for it to finish). The
+  /// error is then kState, "rendering stopped on request".
+  bool (*stop_requested)() = nullptr;
 };
 
 struct SimSummary {
@@ -48,7 +52,7 @@ struct SimSummary {
 };
 
 /// Renders `config` into the recording directory `out_dir`. Errors: the scene or renderer's configuration,
-/// a path with no keys, I/O.
+/// a path with no keys, I/O; kState when `config.stop_requested` said so (`out_dir` is then incomplete).
 [[nodiscard]] Expected<SimSummary> simulateRecording(const SimConfig& config, const std::string& out_dir);
 
 }  // namespace fovea::hal::sim
