@@ -221,7 +221,8 @@ inline bool trackPoint(const Pyramid& prev, const Pyramid& cur, const Eigen::Vec
     const float min_eig = 0.5f * (gxx + gyy) - std::sqrt(std::max(0.0f, 0.25f * (gxx - gyy) * (gxx - gyy) + gxy * gxy));
     if (!(min_eig / area > o.min_eigen * 255.0f * 255.0f) || det <= 0) return false;
     for (int it = 0; it < o.max_iterations; ++it) {
-      if (qx < lim || qy < lim || qx > lw - lim || qy > lh - lim) return false;
+      // Written so that a NaN position fails too (it would otherwise pass and be cast to int).
+      if (!(qx >= lim && qy >= lim && qx <= lw - lim && qy <= lh - lim)) return false;
       float bx = 0, by = 0, abs_sum = 0;
       for (int j = 0; j < side; ++j) {
         for (int i = 0; i < side; ++i) {
