@@ -192,8 +192,11 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   ::fovea::sfm::MapperInput input;
   input.keypoints_px.resize(files->size());
   for (const fs::path& f : *files) result.names.push_back(f.filename().string());
-  // The first image fixes the size and the intrinsics; then every image is decoded and its features detected
-  // in parallel (one image per task: cv::parallel_for_ over `threads` workers).
+  // The first image fixes the size and the intrinsics; then every image is decoded and its features detected.
+  // ORB: images in parallel (one per task, cv::parallel_for_ over `threads` workers). SIFT: one image at a time,
+  // each detection parallel inside OpenCV: SIFT's scale space of one 640x480 image (upsampled 2x, 6 Gaussian and
+  // 5 DoG float layers per octave) is ~70 MB, which two images at once doubled in the peak RSS, for no gain in
+  // time (measured: docs/SFM.md).
   {
     cv::Mat first = cv::imread((*files)[0].string(), cv::IMREAD_COLOR);
     if (first.empty()) return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s", (*files)[0].string().c_str()));
@@ -213,7 +216,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   }
   std::vector<Error> errors(files->size(), Error{});
   std::vector<std::uint8_t> failed(files->size(), 0);
-  cv::parallel_for_(cv::Range(0, static_cast<int>(files->size())), [&](const cv::Range& range) {
+  auto detect = [&](const cv::Range& range) {
     for (int ii = range.start; ii < range.end; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const fs::path& f = (*files)[i];
@@ -263,7 +266,13 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
         kps.push_back(u ? *u : p);
       }
     }
-  });
+  };
+  const cv::Range all_images(0, static_cast<int>(files->size()));
+  if (o.features.kind == ::fovea::sfm::FeatureKind::kSift) {
+    detect(all_images);
+  } else {
+    cv::parallel_for_(all_images, detect);
+  }
   for (std::size_t i = 0; i < files->size(); ++i) {
     if (failed[i]) return std::unexpected(errors[i]);
     if (o.verbose) std::fprintf(stderr, "fovea sfm: %s: %zu features\n", result.names[i].c_str(), input.keypoints_px[i].size());

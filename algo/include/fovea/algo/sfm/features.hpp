@@ -105,9 +105,10 @@ struct ImageFeatures {
   // Float descriptors: squared distances |a|^2 + |b|^2 - 2 a.b with the products by GEMM, then the two nearest
   // per row and the nearest per column in one pass: both directions of the mutual test from one distance
   // computation (OpenCV's brute-force matcher run twice was several times slower).
-  cv::Mat A, B;
-  a.descriptors.convertTo(A, CV_32F);
-  b.descriptors.convertTo(B, CV_32F);
+  // SIFT's descriptors are float already: shared, not copied (convertTo to the same type copies, 3 MB a pair).
+  cv::Mat A = a.descriptors, B = b.descriptors;
+  if (A.type() != CV_32F) a.descriptors.convertTo(A, CV_32F);
+  if (B.type() != CV_32F) b.descriptors.convertTo(B, CV_32F);
   cv::Mat na, nb;
   cv::reduce(A.mul(A), na, 1, cv::REDUCE_SUM);
   cv::reduce(B.mul(B), nb, 1, cv::REDUCE_SUM);

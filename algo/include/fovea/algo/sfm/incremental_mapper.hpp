@@ -19,6 +19,7 @@
 #include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/core/utility.hpp>
 #include <span>
 #include <utility>
 #include <vector>
@@ -238,7 +239,6 @@ class IncrementalMapper {
 
   Status verifyPairs() {
     const int n_images = r_.imageCount();
-    std::vector<Eigen::Vector2d> p1, p2;
     for (const ImagePair& pair : in_.pairs) {
       if (pair.i < 0 || pair.i >= n_images || pair.j < 0 || pair.j >= n_images || pair.i == pair.j) {
         return std::unexpected(makeError(Errc::kInvalidArgument, "image pair names an unknown image", "%d-%d",
@@ -252,35 +252,57 @@ class IncrementalMapper {
                                            "pair %d-%d", pair.i, pair.j));
         }
       }
-      if (static_cast<int>(pair.matches.size()) < opt_.min_verified_matches) continue;
-      p1.clear();
-      p2.clear();
-      for (const FeatureMatch& m : pair.matches) {
-        p1.push_back(kp(pair.i, m.a));
-        p2.push_back(kp(pair.j, m.b));
+    }
+    // Pairs are independent (each RANSAC seeds its own generator): verified in parallel over OpenCV's workers,
+    // kept in input order, so the result is the same with any thread count.
+    struct Outcome {
+      bool tried = false, kept = false;
+      Reconstruction::PairStat stats{};
+      Verified v{0, 0, {}, geo::Pose3d(), false};
+    };
+    std::vector<Outcome> outcomes(in_.pairs.size());
+    cv::parallel_for_(cv::Range(0, static_cast<int>(in_.pairs.size())), [&](const cv::Range& range) {
+      std::vector<Eigen::Vector2d> p1, p2;
+      for (int k = range.start; k < range.end; ++k) {
+        const ImagePair& pair = in_.pairs[static_cast<std::size_t>(k)];
+        Outcome& out = outcomes[static_cast<std::size_t>(k)];
+        if (static_cast<int>(pair.matches.size()) < opt_.min_verified_matches) continue;
+        p1.clear();
+        p2.clear();
+        for (const FeatureMatch& m : pair.matches) {
+          p1.push_back(kp(pair.i, m.a));
+          p2.push_back(kp(pair.j, m.b));
+        }
+        const int n = static_cast<int>(p1.size());
+        const cv::Mat m1(n, 1, CV_64FC2, p1.data());
+        const cv::Mat m2(n, 1, CV_64FC2, p2.data());
+        const cv::Matx33d Kcv(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1);
+        cv::Mat mask;
+        const cv::Mat E =
+            cv::findEssentialMat(m1, m2, Kcv, cv::USAC_MAGSAC, 0.9999, opt_.verify_threshold_px, 1000, mask);
+        if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
+        Verified v{pair.i, pair.j, {}, geo::Pose3d(), false};
+        for (int q = 0; q < n; ++q) {
+          if (mask.at<std::uint8_t>(q)) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
+        }
+        out.tried = true;
+        out.stats = {pair.i, pair.j, n, static_cast<int>(v.inliers.size())};
+        if (static_cast<int>(v.inliers.size()) < opt_.min_verified_matches) continue;
+        cv::Matx33d R;
+        cv::Vec3d t;
+        if (cv::recoverPose(E, m1, m2, Kcv, R, t, mask) >= opt_.min_verified_matches / 2) {
+          Eigen::Matrix3d Re;
+          Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
+          v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+          v.has_pose = true;
+        }
+        out.v = std::move(v);
+        out.kept = true;
       }
-      const int n = static_cast<int>(p1.size());
-      const cv::Mat m1(n, 1, CV_64FC2, p1.data());
-      const cv::Mat m2(n, 1, CV_64FC2, p2.data());
-      const cv::Matx33d Kcv(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1);
-      cv::Mat mask;
-      const cv::Mat E = cv::findEssentialMat(m1, m2, Kcv, cv::USAC_MAGSAC, 0.9999, opt_.verify_threshold_px, 1000, mask);
-      if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
-      Verified v{pair.i, pair.j, {}, geo::Pose3d(), false};
-      for (int k = 0; k < n; ++k) {
-        if (mask.at<std::uint8_t>(k)) v.inliers.push_back(pair.matches[static_cast<std::size_t>(k)]);
-      }
-      r_.pair_stats.push_back({pair.i, pair.j, n, static_cast<int>(v.inliers.size())});
-      if (static_cast<int>(v.inliers.size()) < opt_.min_verified_matches) continue;
-      cv::Matx33d R;
-      cv::Vec3d t;
-      if (cv::recoverPose(E, m1, m2, Kcv, R, t, mask) >= opt_.min_verified_matches / 2) {
-        Eigen::Matrix3d Re;
-        Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
-        v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
-        v.has_pose = true;
-      }
-      verified_.push_back(std::move(v));
+    });
+    for (Outcome& out : outcomes) {
+      if (out.tried) r_.pair_stats.push_back(out.stats);
+      if (out.kept) verified_.push_back(std::move(out.v));
     }
     r_.verified_pairs = static_cast<int>(verified_.size());
     return {};
