@@ -67,8 +67,10 @@ def main():
             fmt(get(notes, "position_error", "median_pct_of_distance"), ".2f", " %"),
         ))
         if sfm:  # a streaming SfM pipeline ran on this camera
-            streaming.append(f"sfm (streaming, {cam}): {sfm.get('keyframes')} keyframes, "
-                             f"ATE {fmt(sfm.get('ate_rmse_m') and sfm['ate_rmse_m'] * 100, '.1f', ' cm')}")
+            streaming.append(f"sfm (streaming, {cam}): {sfm.get('frames_with_pose', '-')}/{sfm.get('frames', '-')} "
+                             f"frames with a pose, {sfm.get('keyframes')} keyframes, ATE "
+                             f"{fmt(sfm.get('ate_rmse_m') and sfm['ate_rmse_m'] * 100, '.1f', ' cm')} "
+                             "(RMSE after one Sim(3) over all its poses)")
     widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     for r in [header] + rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
@@ -80,7 +82,7 @@ def main():
     with open(os.path.join(out, "poses.csv"), "w") as f:
         f.write("\n".join(csv) + "\n")
     sfm_score = os.path.join(out, "sfm", "score.json")
-    if os.path.exists(sfm_score):  # the offline mapper's run (scripts/demo, when there is no streaming SfM)
+    if os.path.exists(sfm_score):  # the offline mapper's run (scripts/demo)
         with open(sfm_score) as f:
             s = json.load(f)
         print(f"sfm (offline, front camera, every third frame): {s['registered']}/{s['images']} registered, "
