@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <new>
+#include <type_traits>
 #include <numbers>
 #include <vector>
 
@@ -41,6 +43,62 @@ struct FramePose {
   int map_id = 0;
   geo::Pose3d T_world_camera;
 };
+
+/// One frame's result as a trivially copyable record (the daemon's snapshot), and its JSON (docs/RESULTS.md).
+struct SfmSnapshot {
+  TrackingState state = TrackingState::kInitialising;
+  bool keyframe = false, pose_valid = false, fallback = false;
+  double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
+  double t[3] = {0, 0, 0};
+  int map_id = 0, keyframes = 0, landmarks = 0, tracks = 0, tracked_landmarks = 0, inliers = 0, new_landmarks = 0,
+      retired_keyframes = 0;
+};
+static_assert(std::is_trivially_copyable_v<SfmSnapshot>);
+static_assert(alignof(SfmSnapshot) <= alignof(std::max_align_t));
+
+SfmSnapshot toSnapshot(const StreamFrameResult& r) {
+  SfmSnapshot s;
+  s.state = r.state;
+  s.keyframe = r.keyframe;
+  s.pose_valid = r.pose_valid;
+  s.fallback = r.used_fallback;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
+    s.t[i] = r.T_world_camera.t(i);
+  }
+  s.map_id = r.map_id;
+  s.keyframes = r.keyframes;
+  s.landmarks = r.landmarks;
+  s.tracks = r.tracks;
+  s.tracked_landmarks = r.tracked_landmarks;
+  s.inliers = r.inliers;
+  s.new_landmarks = r.new_landmarks;
+  s.retired_keyframes = r.retired_keyframes;
+  return s;
+}
+
+void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
+  out = nlohmann::json::object();
+  out["state"] = sfm::stream::trackingStateName(r.state);
+  out["keyframe"] = r.keyframe;
+  if (r.pose_valid) {
+    Eigen::Matrix3d R;
+    R << r.R[0], r.R[1], r.R[2], r.R[3], r.R[4], r.R[5], r.R[6], r.R[7], r.R[8];
+    out["T_map_camera"] = hal::poseToJson(geo::Pose3d(R, Eigen::Vector3d(r.t[0], r.t[1], r.t[2])));
+  } else {
+    out["T_map_camera"] = nullptr;
+  }
+  out["scale"] = "arbitrary";
+  out["map_id"] = r.map_id;
+  out["keyframes"] = r.keyframes;
+  out["landmarks"] = r.landmarks;
+  out["tracks"] = r.tracks;
+  out["tracked_landmarks"] = r.tracked_landmarks;
+  out["inliers"] = r.inliers;
+  out["new_landmarks"] = r.new_landmarks;
+  out["retired_keyframes"] = r.retired_keyframes;
+  out["fallback"] = r.fallback;
+}
 
 class SfmPipeline final : public FramePipeline {
  public:
@@ -101,22 +159,13 @@ class SfmPipeline final : public FramePipeline {
     return {};
   }
 
-  void resultJson(nlohmann::json& out) const override {
-    const StreamFrameResult& r = result_;
-    out = nlohmann::json::object();
-    out["state"] = sfm::stream::trackingStateName(r.state);
-    out["keyframe"] = r.keyframe;
-    out["T_map_camera"] = r.pose_valid ? nlohmann::json(hal::poseToJson(r.T_world_camera)) : nlohmann::json(nullptr);
-    out["scale"] = "arbitrary";
-    out["map_id"] = r.map_id;
-    out["keyframes"] = r.keyframes;
-    out["landmarks"] = r.landmarks;
-    out["tracks"] = r.tracks;
-    out["tracked_landmarks"] = r.tracked_landmarks;
-    out["inliers"] = r.inliers;
-    out["new_landmarks"] = r.new_landmarks;
-    out["retired_keyframes"] = r.retired_keyframes;
-    out["fallback"] = r.used_fallback;
+  void resultJson(nlohmann::json& out) const override { snapshotToJson(toSnapshot(result_), out); }
+
+  // The daemon carries results across threads as byte copies: a plain struct (no Eigen, no pointers).
+  [[nodiscard]] std::size_t snapshotBytes() const override { return sizeof(SfmSnapshot); }
+  void snapshot(void* dst) const override { ::new (dst) SfmSnapshot(toSnapshot(result_)); }
+  void snapshotJson(const void* src, nlohmann::json& out) const override {
+    snapshotToJson(*std::launder(static_cast<const SfmSnapshot*>(src)), out);
   }
 
   void configJson(nlohmann::json& out) const override {

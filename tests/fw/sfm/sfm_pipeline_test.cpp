@@ -1,6 +1,7 @@
 // The "sfm" FramePipeline: results field, options, refusal without intrinsics, and the --sfm-out export.
 #include <catch2/catch.hpp>
 
+#include <cstddef>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -75,6 +76,12 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
       CHECK(r["keyframes"].get<int>() >= 2);
     }
     saw_keyframe = saw_keyframe || r["keyframe"].get<bool>();
+    // The daemon's path: a byte snapshot read back gives the same JSON.
+    std::vector<std::max_align_t> slot(p.snapshotBytes() / sizeof(std::max_align_t) + 1);
+    p.snapshot(slot.data());
+    nlohmann::json from_snapshot;
+    p.snapshotJson(slot.data(), from_snapshot);
+    CHECK(from_snapshot == r);
     was_tracking = r["state"] == "tracking" && !r["fallback"].get<bool>();
   }
   CHECK(saw_initialising);
