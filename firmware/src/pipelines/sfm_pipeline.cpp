@@ -1,6 +1,7 @@
 // The "sfm" FramePipeline: gray (or BGR, or the luma plane of YUV) frames in, one StreamFrameResult out.
 #include "pipelines/sfm_pipeline.hpp"
 
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
