@@ -8,7 +8,14 @@
 //    frames rendered beforehand (--render-to DIR, natively), counted only over the measured pass.
 #include <malloc.h>
 #include <sys/resource.h>
+// valgrind's header comes with the valgrind package (scripts/setup --bench); the cross sysroots and a machine set
+// up without --bench lack it, and only --callgrind needs it.
+#if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
+#define FOVEA_HAVE_CALLGRIND 1
+#else
+#define FOVEA_HAVE_CALLGRIND 0
+#endif
 
 #include <algorithm>
 #include <chrono>
@@ -188,6 +195,7 @@ hal::Frame frameOf(const cv::Mat& m, std::int64_t capture_us) {
   return f;
 }
 
+#if FOVEA_HAVE_CALLGRIND
 // The per-frame calls callgrind counts (scripts/bench_callgrind matches these names): never inlined, so each
 // frame is one call whose inclusive cost is the whole frame's.
 [[gnu::noinline]] bool foveaTagsFrame(fw::FramePipeline& pipeline, const hal::Frame& frame) {
@@ -235,6 +243,13 @@ int callgrindRun(const std::string& sim_dir) {
               "\"inputs\": \"%s\"}\n", frames.size(), fovea_ok, bare_tags, set.inputs.c_str());
   return fovea_ok == 2 * static_cast<int>(frames.size()) && bare_tags > 0 ? 0 : 1;
 }
+#else
+int callgrindRun(const std::string& /*sim_dir*/) {
+  std::fprintf(stderr, "tags_bench: --callgrind: this build has no valgrind/callgrind.h (install valgrind, e.g. "
+                       "scripts/setup --bench, and rebuild)\n");
+  return 2;
+}
+#endif
 
 void simRows(bool quick, const std::string& sim_dir, const std::vector<std::pair<std::string, std::string>>& roi_options) {
   SimSet set;
