@@ -24,7 +24,7 @@ constexpr int kW = 32, kH = 24;
 // capture_us = 1000 + 20000 * i.
 std::filesystem::path makeRecording(const char* name, int frames,
                                     RecordingWriter::ImageFormat format = RecordingWriter::ImageFormat::kPng,
-                                    int base = 0) {
+                                    int base = 0, std::int64_t period_us = 20000) {
   const auto dir = std::filesystem::temp_directory_path() /
                    (std::string("fovea-replay-") + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
@@ -38,7 +38,7 @@ std::filesystem::path makeRecording(const char* name, int frames,
   for (int i = 0; i < frames; ++i) {
     std::fill(pixels.begin(), pixels.end(), static_cast<std::uint8_t>(base + 10 * i));
     REQUIRE(writer.writeImage(i, GrayView(pixels.data(), kW, kH)).has_value());
-    writer.addFrame({i, 1000 + 20000 * i, writer.frameFile(i), 0, 0});
+    writer.addFrame({i, 1000 + period_us * i, writer.frameFile(i), 0, 0});
   }
   REQUIRE(writer.close().has_value());
   return dir;
@@ -63,9 +63,9 @@ struct Got {
   std::uint64_t sequence = 0;
 };
 
-Got next(ReplayCamera& camera) {
+Got next(ReplayCamera& camera, int timeout_ms = 100) {
   Got got;
-  auto lease = camera.acquire(100);
+  auto lease = camera.acquire(timeout_ms);
   if (!lease) {
     got.code = lease.error().code;
     return got;
@@ -178,26 +178,27 @@ TEST_CASE("Replay realtime pacing follows capture_us", "[hal][replay]") {
 }
 
 TEST_CASE("A slow reader of a realtime replay loses the frames a device would drop, counted", "[hal][replay]") {
-  // 10 frames 20 ms apart; frames due more than 25 ms ago are dropped. The reader takes frame 0, then stalls
-  // 70 ms: frames 1 and 2 (due at 20 and 40 ms) are too late by then, frame 3 (60 ms) is still deliverable
-  // (15 ms of slack for a late wake-up on a loaded machine).
-  const auto dir = makeRecording("late", 10);
+  // 10 frames 60 ms apart; frames due more than 70 ms ago are dropped. The reader takes frame 0, then stalls
+  // 200 ms: frames 1 and 2 (due at 60 and 120 ms) are too late by then (140 and 80 ms), frame 3 (180 ms) is
+  // still deliverable: 50 ms of slack for a late wake-up on a loaded machine under emulation (15 ms was not
+  // enough for qemu-aarch64 beside another build).
+  const auto dir = makeRecording("late", 10, RecordingWriter::ImageFormat::kPng, 0, 60000);
   ReplayOptions options;
   options.realtime = true;
-  options.drop_late_after_us = 25000;
+  options.drop_late_after_us = 70000;
   auto camera = openCamera(dir, options);
-  const Got first = next(*camera);
+  const Got first = next(*camera, 500);
   REQUIRE(first.ok);
   CHECK(first.value == 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(70));
-  const Got after = next(*camera);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const Got after = next(*camera, 500);
   REQUIRE(after.ok);
   CHECK(after.value == 30);
   CHECK(after.sequence == first.sequence + 3);  // a gap in the sequence numbers, as V4L2 shows a drop
   CHECK(camera->stats().driver_drops == 2);
   // Every later frame is either played or counted (a reader that keeps up loses none of them).
   int played = 0;
-  while (next(*camera).ok) ++played;
+  while (next(*camera, 500).ok) ++played;
   CHECK(played + static_cast<int>(camera->stats().driver_drops - 2) == 6);
   std::filesystem::remove_all(dir);
 }
