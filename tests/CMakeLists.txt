@@ -42,6 +42,6 @@ target_include_directories(fovea_fw_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware
 # absent from the ARM sysroots, where this builds nothing and the algo tests say so).
 find_package(Ceres QUIET)
 if(Ceres_FOUND)
-  fovea_add_test_binary(fovea_sfm_ceres_tests ceres fovea_algo Ceres::ceres)
+  fovea_add_test_binary(fovea_sfm_ceres_tests ceres fovea_algo fovea_hal Ceres::ceres)
   target_compile_definitions(fovea_algo_tests PRIVATE FOVEA_CERES_TESTS_BUILT=1)
 endif()
