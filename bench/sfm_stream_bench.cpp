@@ -148,27 +148,25 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                            {"curve_track_median_ms", track_curve},
                            {"curve_landmarks", lm_curve},
                            {"curve_keyframes", kfs_curve}};
+  // One row per timed kind of frame against its target.
+  const auto row = [&](const char* suffix, double median_ms, const std::vector<double>& samples_ms,
+                       const char* count_key, const char* target, double target_ms) {
+    nlohmann::json r = common;
+    r["name"] = prefix + suffix;
+    r["fovea_ms"] = median_ms;
+    r["fovea_spread_ms"] = samples_ms.empty() ? 0 : bench::spread(samples_ms);
+    r["fovea_p95_ms"] = samples_ms.empty() ? 0 : bench::quantile(samples_ms, 0.95);
+    r[count_key] = samples_ms.size();
+    r["baseline"] = target;
+    r["baseline_ms"] = target_ms;
+    r["ratio"] = median_ms > 0 ? target_ms / median_ms : 0;
+    return r;
+  };
   nlohmann::json rows = nlohmann::json::array();
-  nlohmann::json a = common;
-  a["name"] = prefix + "_keyframe";
-  a["fovea_ms"] = kf;
-  a["fovea_spread_ms"] = t.kf_ms.empty() ? 0 : bench::spread(t.kf_ms);
-  a["fovea_p95_ms"] = t.kf_ms.empty() ? 0 : bench::quantile(t.kf_ms, 0.95);
-  a["keyframes_timed"] = t.kf_ms.size();
-  a["baseline"] = "issue 7 target: keyframe map update <= 30 ms";
-  a["baseline_ms"] = 30.0;
-  a["ratio"] = kf > 0 ? 30.0 / kf : 0;
-  rows.push_back(a);
-  nlohmann::json b = common;
-  b["name"] = prefix + "_track";
-  b["fovea_ms"] = tr;
-  b["fovea_spread_ms"] = t.track_ms.empty() ? 0 : bench::spread(t.track_ms);
-  b["fovea_p95_ms"] = t.track_ms.empty() ? 0 : bench::quantile(t.track_ms, 0.95);
-  b["frames_timed"] = t.track_ms.size();
-  b["baseline"] = "issue 7 target: non-keyframe tracking <= 10 ms";
-  b["baseline_ms"] = 10.0;
-  b["ratio"] = tr > 0 ? 10.0 / tr : 0;
-  rows.push_back(b);
+  rows.push_back(
+      row("_keyframe", kf, t.kf_ms, "keyframes_timed", "issue 7 target: keyframe map update <= 30 ms", 30.0));
+  rows.push_back(
+      row("_track", tr, t.track_ms, "frames_timed", "issue 7 target: non-keyframe tracking <= 10 ms", 10.0));
   return rows;
 }
 
