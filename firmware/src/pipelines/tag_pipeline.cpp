@@ -169,7 +169,6 @@ class TagPipeline final : public FramePipeline {
                                        gray->width(), gray->height(), intrinsics_.width_px, intrinsics_.height_px));
     }
     const geo::FieldLayout* filter = config_.filter_by_layout ? layout_ : nullptr;
-    regions_searched_ = 0;
     search_ = planSearch(frame.info.capture_us, gray->width(), gray->height());
     if (search_ == Search::kRegions) {
       // Only where the pose says tags are, at the ROI decimation; the same filters, frame coordinates.
@@ -178,7 +177,6 @@ class TagPipeline final : public FramePipeline {
         detector_.collectRegion(raw, r, gray->width(), gray->height(), filter, detections_, counts_);
         tags::TagDetector::release(raw);
       }
-      regions_searched_ = static_cast<int>(regions_.size());
       // Fewer tags than the frame before (one left its region, or the prediction is off): scan the whole
       // frame now rather than wait for the next full scan.
       if (detections_.size() < last_detection_count_) search_ = Search::kFull;
@@ -251,7 +249,7 @@ class TagPipeline final : public FramePipeline {
     h.detection_count = static_cast<std::int32_t>(detections_.size());
     h.aim_count = static_cast<std::int32_t>(aims_.size());
     h.counts = counts_;
-    h.regions = regions_searched_;
+    h.regions = search_ == Search::kRegions ? static_cast<std::int32_t>(regions_.size()) : 0;
     h.search = search_;
     h.field_valid = field_.valid;
     if (field_.valid) {
@@ -571,8 +569,7 @@ class TagPipeline final : public FramePipeline {
   tags::FieldSolver solver_;
   FixedVector<PixelRect> regions_;
   int frames_since_full_ = 0;  // frames searched by regions since the last full scan
-  int regions_searched_ = 0;   // this frame's: 0 for a full scan
-  Search search_ = Search::kFull;
+  Search search_ = Search::kFull;  // this frame's; with kRegions, regions_ holds the regions searched
   std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};

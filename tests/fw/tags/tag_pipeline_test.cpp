@@ -464,6 +464,30 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
   }
 }
 
+TEST_CASE("ROI mode falls back to a full scan when the regions find fewer tags, and reports it as one",
+          "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "100"}};
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  REQUIRE((*p)->process(scene.frame(0)).has_value());
+  REQUIRE(detectionsOf(**p) == 2);
+  REQUIRE((*p)->process(scene.frame(33'333)).has_value());
+  CHECK(searchOf(**p) == "regions");
+  // The tags vanish: the regions find none, so the whole frame is scanned, and the result says a full scan.
+  const cv::Mat blank(scene.gray.rows, scene.gray.cols, CV_8UC1, cv::Scalar(90));
+  hal::Frame frame;
+  frame.planes =
+      grayPlanes(GrayView(blank.ptr<std::uint8_t>(), blank.cols, blank.rows, static_cast<std::ptrdiff_t>(blank.step)));
+  frame.info.capture_us = 66'666;
+  REQUIRE((*p)->process(frame).has_value());
+  nlohmann::json out;
+  (*p)->resultJson(out);
+  CHECK(out["counts"]["search"] == "full");
+  CHECK(out["counts"]["regions"] == 0);
+  CHECK(out["detections"].empty());
+}
+
 TEST_CASE("Tags predicted smaller than roi_min_tag_px are not predicted", "[fw][tags]") {
   SmallScene scene;
   const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);
