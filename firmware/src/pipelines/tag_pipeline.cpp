@@ -568,7 +568,7 @@ class TagPipeline final : public FramePipeline {
   tags::CameraTags view_;  // this frame's observations, for the daemon's fusion (empty until solved)
   tags::FieldSolver solver_;
   FixedVector<PixelRect> regions_;
-  int frames_since_full_ = 0;  // frames searched by regions since the last full scan
+  int frames_since_full_ = 0;  // frames searched by regions, or not searched, since the last full scan
   Search search_ = Search::kFull;  // this frame's; with kRegions, regions_ holds the regions searched
   std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
