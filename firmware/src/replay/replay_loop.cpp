@@ -13,6 +13,7 @@
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/board.hpp"
+#include "fovea/fw/daemon/shared_pose.hpp"
 #include "fovea/fw/pipeline.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/clock.hpp"
@@ -278,6 +279,7 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
   std::vector<std::int64_t> latencies;
   std::vector<std::int64_t> errors(pipelines.size(), 0);
   std::vector<std::int64_t> timing(pipelines.size(), 0);
+  SharedRobotPose shared_pose;
   const auto started = std::chrono::steady_clock::now();
   for (;;) {
     if (request.max_frames >= 0 && summary.frames >= request.max_frames) break;
@@ -322,10 +324,20 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
                  {"capture_us", frame.info.capture_us}};
     std::vector<Status> statuses;
     statuses.reserve(pipelines.size());
+    // As the daemon does (Sink::beforeFrame / onFrame): every pipeline gets the newest robot pose any pipeline
+    // made before this frame (the tag pipeline's ROI search, the sfm pipeline's field fit).
+    RobotInputs inputs;
+    inputs.has_pose = shared_pose.latest(inputs.T_field_robot, inputs.pose_capture_us);
+    for (const auto& p : pipelines) p->setRobotInputs(inputs);
     for (std::size_t i = 0; i < pipelines.size(); ++i) {
       const std::int64_t start = hal::monotonicUs();
       statuses.push_back(pipelines[i]->process(frame));
       timing[i] = hal::monotonicUs() - start;
+    }
+    for (std::size_t i = 0; i < pipelines.size(); ++i) {
+      if (geo::Pose3d T_field_robot; statuses[i] && pipelines[i]->robotPose(T_field_robot)) {
+        shared_pose.offer(T_field_robot, frame.info.capture_us);
+      }
     }
     const std::int64_t latency = hal::monotonicUs() - t0;
     lease->release();
