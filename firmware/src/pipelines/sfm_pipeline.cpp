@@ -11,6 +11,7 @@
 #include <numbers>
 #include <vector>
 
+#include "fovea/algo/sfm/stream/field_fit.hpp"
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/sfm_io.hpp"
@@ -18,6 +19,9 @@
 namespace fovea::fw {
 namespace {
 
+using sfm::stream::FieldFit;
+using sfm::stream::FieldFitOptions;
+using sfm::stream::FieldFitter;
 using sfm::stream::StreamCapacity;
 using sfm::stream::StreamFrameResult;
 using sfm::stream::StreamMapper;
@@ -51,13 +55,19 @@ struct SfmSnapshot {
   bool keyframe = false, pose_valid = false, fallback = false;
   double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
   double t[3] = {0, 0, 0};
+  bool metric = false;                          // the map -> field fit in use holds (field_fit.hpp rules)
+  double Rf[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_field_camera (valid when metric and pose_valid)
+  double tf[3] = {0, 0, 0};
+  int fit_pairs = 0, fit_inliers = 0;
+  double fit_residual_m = 0, fit_residual_deg = 0, fit_spread_m = 0, fit_scale = 0;
   int map_id = 0, keyframes = 0, landmarks = 0, tracks = 0, tracked_landmarks = 0, inliers = 0, new_landmarks = 0,
       retired_keyframes = 0;
 };
 static_assert(std::is_trivially_copyable_v<SfmSnapshot>);
 static_assert(alignof(SfmSnapshot) <= alignof(std::max_align_t));
 
-SfmSnapshot toSnapshot(const StreamFrameResult& r) {
+/// `fit`: the fit in use when metric, else the newest attempt (its numbers say why the map is not metric yet).
+SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   SfmSnapshot s;
   s.state = r.state;
   s.keyframe = r.keyframe;
@@ -67,6 +77,20 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r) {
     for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
     s.t[i] = r.T_world_camera.t(i);
   }
+  s.metric = fit.metric;
+  if (fit.metric && r.pose_valid) {
+    const geo::Pose3d T_field_camera = fit.apply(r.T_world_camera);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) s.Rf[3 * i + j] = T_field_camera.R(i, j);
+      s.tf[i] = T_field_camera.t(i);
+    }
+  }
+  s.fit_pairs = fit.pairs;
+  s.fit_inliers = fit.inliers;
+  s.fit_residual_m = fit.residual_m;
+  s.fit_residual_deg = fit.residual_deg;
+  s.fit_spread_m = fit.spread_m;
+  s.fit_scale = fit.inliers > 0 ? fit.map_to_field.scale : 0.0;
   s.map_id = r.map_id;
   s.keyframes = r.keyframes;
   s.landmarks = r.landmarks;
@@ -89,7 +113,20 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   } else {
     out["T_map_camera"] = nullptr;
   }
-  out["scale"] = "arbitrary";
+  out["scale"] = r.metric ? "metric" : "arbitrary";
+  if (r.metric && r.pose_valid) {
+    Eigen::Matrix3d R;
+    R << r.Rf[0], r.Rf[1], r.Rf[2], r.Rf[3], r.Rf[4], r.Rf[5], r.Rf[6], r.Rf[7], r.Rf[8];
+    out["T_field_camera"] = hal::poseToJson(geo::Pose3d(R, Eigen::Vector3d(r.tf[0], r.tf[1], r.tf[2])));
+  } else {
+    out["T_field_camera"] = nullptr;
+  }
+  out["field_fit"] = {{"pairs", r.fit_pairs},
+                      {"inliers", r.fit_inliers},
+                      {"residual_m", r.fit_residual_m},
+                      {"residual_deg", r.fit_residual_deg},
+                      {"spread_m", r.fit_spread_m},
+                      {"scale", r.fit_scale}};
   out["map_id"] = r.map_id;
   out["keyframes"] = r.keyframes;
   out["landmarks"] = r.landmarks;
@@ -101,10 +138,18 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["fallback"] = r.fallback;
 }
 
+/// How the map is put into the field frame (docs/SFM.md "Scale and frame").
+struct FieldSetup {
+  bool enabled = true;
+  FieldFitter fitter;
+  geo::Pose3d T_robot_camera;
+  std::int64_t pair_max_dt_us = 2000;  ///< a robot pose pairs with this camera's frame captured this close to it
+};
+
 class SfmPipeline final : public FramePipeline {
  public:
-  SfmPipeline(StreamMapper mapper, geo::CameraIntrinsics intrinsics, int record_frames)
-      : mapper_(std::move(mapper)), intrinsics_(intrinsics) {
+  SfmPipeline(StreamMapper mapper, geo::CameraIntrinsics intrinsics, int record_frames, FieldSetup field)
+      : mapper_(std::move(mapper)), intrinsics_(intrinsics), field_(std::move(field)) {
     const auto& c = mapper_.capacity();
     gray_.assign(static_cast<std::size_t>(c.width_px) * static_cast<std::size_t>(c.height_px), 0);
     trajectory_.reserve(static_cast<std::size_t>(std::max(0, record_frames)));
@@ -149,7 +194,9 @@ class SfmPipeline final : public FramePipeline {
     }
     const std::int64_t position = frame.info.source_index;
     FOVEA_TRY(mapper_.process(gray, position, result_));
+    updateField(frame.info.capture_us);
     ++frames_;
+    if (in_use_.metric && result_.pose_valid) ++metric_frames_;
     if (result_.state == TrackingState::kLost) ++lost_frames_;
     if (result_.pose_valid) {
       ++tracked_frames_;
@@ -160,11 +207,15 @@ class SfmPipeline final : public FramePipeline {
     return {};
   }
 
-  void resultJson(nlohmann::json& out) const override { snapshotToJson(toSnapshot(result_), out); }
+  void resultJson(nlohmann::json& out) const override { snapshotToJson(toSnapshot(result_, reported()), out); }
+
+  // The robot pose the daemon (or replay) shares before each frame: usually the tag pipeline's pose of this
+  // camera's previous frame, paired in process() with the map pose of the frame of the same capture time.
+  void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }
 
   // The daemon carries results across threads as byte copies: a plain struct (no Eigen, no pointers).
   [[nodiscard]] std::size_t snapshotBytes() const override { return sizeof(SfmSnapshot); }
-  void snapshot(void* dst) const override { ::new (dst) SfmSnapshot(toSnapshot(result_)); }
+  void snapshot(void* dst) const override { ::new (dst) SfmSnapshot(toSnapshot(result_, reported())); }
   void snapshotJson(const void* src, nlohmann::json& out) const override {
     snapshotToJson(*std::launder(static_cast<const SfmSnapshot*>(src)), out);
   }
@@ -186,22 +237,84 @@ class SfmPipeline final : public FramePipeline {
     out["keyframe_fraction"] = o.keyframe_fraction;
     out["max_keyframe_interval"] = o.max_keyframe_interval;
     out["record_frames"] = trajectory_.capacity();
-    out["arena_bytes"] = mapper_.arenaBytes();
-    out["scale"] = "arbitrary";
+    out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
+    const FieldFitOptions& f = field_.fitter.options();
+    out["field_fit"] = {{"enabled", field_.enabled},
+                        {"pairs", f.max_pairs},
+                        {"min_inliers", f.min_inliers},
+                        {"min_inlier_fraction", f.min_inlier_fraction},
+                        {"inlier_m", f.inlier_m},
+                        {"inlier_deg", f.inlier_deg},
+                        {"max_residual_m", f.max_residual_m},
+                        {"max_residual_deg", f.max_residual_deg},
+                        {"min_spread_m", f.min_spread_m},
+                        {"min_spread_ratio", f.min_spread_ratio},
+                        {"pair_max_dt_us", field_.pair_max_dt_us}};
+    out["T_robot_camera"] = hal::poseToJson(field_.T_robot_camera);
   }
 
   [[nodiscard]] const StreamMapper& mapper() const { return mapper_; }
   [[nodiscard]] const geo::CameraIntrinsics& intrinsics() const { return intrinsics_; }
   [[nodiscard]] const std::vector<FramePose>& trajectory() const { return trajectory_; }
   [[nodiscard]] const StreamFrameResult& last() const { return result_; }
-  std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0;
+  /// The map -> field fit in use (metric), or the newest attempt.
+  [[nodiscard]] const FieldFit& reported() const { return in_use_.metric ? in_use_ : attempt_; }
+  std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0, metric_frames_ = 0;
 
  private:
+  struct RecentPose {
+    std::int64_t capture_us = 0;
+    int map_id = -1;
+    geo::Pose3d T_map_camera;
+  };
+
+  // Keeps this frame's map pose for pairing, pairs the shared robot pose with the frame it was made from, and
+  // refits. A new map (map_id changed) starts with no pairs and no fit: its frame and scale are new. A fit that
+  // fails the rules does not replace the one in use (the map's frame did not change); a better one does.
+  void updateField(std::int64_t capture_us) {
+    if (!field_.enabled) return;
+    if (result_.map_id != field_map_id_) {
+      field_map_id_ = result_.map_id;
+      field_.fitter.clear();
+      in_use_ = FieldFit{};
+      attempt_ = FieldFit{};
+    }
+    if (result_.pose_valid) {
+      recent_[recent_next_] = RecentPose{capture_us, result_.map_id, result_.T_world_camera};
+      recent_next_ = (recent_next_ + 1) % recent_.size();
+    }
+    if (!robot_.has_pose || (have_paired_ && robot_.pose_capture_us == last_paired_us_)) return;
+    const RecentPose* match = nullptr;
+    std::int64_t best_dt = field_.pair_max_dt_us + 1;
+    for (const RecentPose& p : recent_) {
+      const std::int64_t dt = p.capture_us > robot_.pose_capture_us ? p.capture_us - robot_.pose_capture_us
+                                                                    : robot_.pose_capture_us - p.capture_us;
+      if (p.map_id == result_.map_id && dt < best_dt) {
+        best_dt = dt;
+        match = &p;
+      }
+    }
+    if (match == nullptr) return;
+    have_paired_ = true;
+    last_paired_us_ = robot_.pose_capture_us;
+    field_.fitter.add(match->T_map_camera, robot_.T_field_robot * field_.T_robot_camera);
+    attempt_ = field_.fitter.fit();
+    if (attempt_.metric) in_use_ = attempt_;
+  }
+
   StreamMapper mapper_;
   geo::CameraIntrinsics intrinsics_;
   std::vector<std::uint8_t> gray_;
   std::vector<FramePose> trajectory_;
   StreamFrameResult result_;
+  FieldSetup field_;
+  RobotInputs robot_;
+  std::array<RecentPose, 16> recent_{};  // this camera's newest map poses by capture time (a shared pose lags a frame)
+  std::size_t recent_next_ = 0;
+  int field_map_id_ = -1;
+  bool have_paired_ = false;
+  std::int64_t last_paired_us_ = 0;
+  FieldFit in_use_, attempt_;
 };
 
 }  // namespace
@@ -214,6 +327,9 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
   cap.height_px = k.height_px;
   double hfov_deg = 0;
   int record_frames = 0;
+  FieldFitOptions fit_options;
+  bool field_fit = true;
+  std::int64_t pair_max_dt_us = 2000;
   for (const auto& [raw_key, value] : setup.options) {
     const std::string key = raw_key.rfind("sfm.", 0) == 0 ? raw_key.substr(4) : raw_key;
     const std::map<std::string, int*> ints = {
@@ -222,8 +338,24 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
         {"max_fixed_keyframes", &cap.max_fixed_keyframes}, {"pyramid_levels", &cap.pyramid_levels},
         {"grid_cols", &options.corners.grid_cols},   {"grid_rows", &options.corners.grid_rows},
         {"max_keyframe_interval", &options.max_keyframe_interval}, {"record_frames", &record_frames}};
+    const std::map<std::string, double*> doubles = {
+        {"field_min_inlier_fraction", &fit_options.min_inlier_fraction}, {"field_inlier_m", &fit_options.inlier_m},
+        {"field_inlier_deg", &fit_options.inlier_deg},           {"field_max_residual_m", &fit_options.max_residual_m},
+        {"field_max_residual_deg", &fit_options.max_residual_deg}, {"field_min_spread_m", &fit_options.min_spread_m},
+        {"field_min_spread_ratio", &fit_options.min_spread_ratio}};
     if (auto it = ints.find(key); it != ints.end()) {
       if (!parseOne(value, *it->second)) return badValue(key, value, "an integer");
+    } else if (key == "field_pairs" || key == "field_min_inliers") {
+      if (!parseOne(value, key == "field_pairs" ? fit_options.max_pairs : fit_options.min_inliers)) {
+        return badValue(key, value, "an integer");
+      }
+    } else if (key == "field_pair_max_dt_us") {
+      if (!parseOne(value, pair_max_dt_us) || pair_max_dt_us < 0) return badValue(key, value, "microseconds >= 0");
+    } else if (key == "field_fit") {
+      if (value != "true" && value != "false") return badValue(key, value, "true or false");
+      field_fit = value == "true";
+    } else if (auto d = doubles.find(key); d != doubles.end()) {
+      if (!parseOne(value, *d->second) || *d->second < 0) return badValue(key, value, "a number >= 0");
     } else if (key == "keyframe_fraction") {
       if (!parseOne(value, options.keyframe_fraction) || options.keyframe_fraction <= 0 ||
           options.keyframe_fraction > 1) {
@@ -254,13 +386,17 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
   }
   auto mapper = StreamMapper::create(cap, k, options);
   if (!mapper) return std::unexpected(mapper.error());
+  auto fitter = FieldFitter::create(fit_options);
+  if (!fitter) return std::unexpected(fitter.error());
+  FieldSetup field{field_fit, std::move(*fitter), setup.T_robot_camera, pair_max_dt_us};
   std::fprintf(stderr,
                "fovea sfm: arena %zu bytes (%d keyframes, %d landmarks, %d features per frame, %d observations, "
                "local BA window %d + %d fixed, %dx%d, %d pyramid levels)\n",
                mapper->arenaBytes(), cap.max_keyframes, cap.max_landmarks, cap.max_features,
                cap.max_keyframes * cap.max_features, cap.window_keyframes, cap.max_fixed_keyframes, cap.width_px,
                cap.height_px, cap.pyramid_levels);
-  return std::unique_ptr<FramePipeline>(std::make_unique<SfmPipeline>(std::move(*mapper), k, record_frames));
+  return std::unique_ptr<FramePipeline>(
+      std::make_unique<SfmPipeline>(std::move(*mapper), k, record_frames, std::move(field)));
 }
 
 Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::path& dir,
@@ -272,6 +408,9 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
     return fail(Errc::kDegenerate, "the sfm pipeline never initialised a map (too little parallax or texture?)");
   }
   const geo::CameraIntrinsics& k = sfm->intrinsics();
+  // In the field frame when the fit in use is metric (camera poses and points through the same similarity).
+  const FieldFit& fit = sfm->reported();
+  auto toOut = [&](const geo::Pose3d& T_map_camera) { return fit.metric ? fit.apply(T_map_camera) : T_map_camera; };
   hal::SfmModel model;
   hal::SfmCamera camera;
   camera.width_px = k.width_px;
@@ -284,7 +423,7 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
   m.forEachLandmark([&](int index, const Eigen::Vector3d& p, std::uint8_t gray) {
     hal::SfmPoint point;
     point.id = model.points.size() + 1;
-    point.p_world = p;
+    point.p_world = fit.metric ? fit.map_to_field * p : p;
     point.rgb = {gray, gray, gray};
     point_of_landmark[index] = model.points.size();
     model.points.push_back(point);
@@ -294,7 +433,7 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
     hal::SfmImage image;
     image.id = static_cast<std::uint32_t>(model.images.size() + 1);
     image.name = image_name(kf.frame_index);
-    image.T_camera_world = kf.T_camera_world;
+    image.T_camera_world = toOut(kf.T_camera_world.inverse()).inverse();
     m.forEachObservation(i, [&](int landmark, const Eigen::Vector2d& px) {
       const auto it = point_of_landmark.find(landmark);
       if (it == point_of_landmark.end()) return;
@@ -302,7 +441,7 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
       point.track.push_back({image.id, static_cast<std::uint32_t>(image.points2d_px.size())});
       bool valid = false;
       const Eigen::Vector2d r =
-          sfm::reprojectionResidual<double>(K, kf.T_camera_world, point.p_world, px, nullptr, nullptr, &valid);
+          sfm::reprojectionResidual<double>(K, image.T_camera_world, point.p_world, px, nullptr, nullptr, &valid);
       error_sum[it->second] += valid ? r.norm() : 0.0;
       image.points2d_px.push_back(px);
       image.point3d_ids.push_back(static_cast<std::int64_t>(point.id));
@@ -331,7 +470,7 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
   std::vector<hal::TumPose> poses;
   const int map_id = sfm->last().map_id;
   for (const auto& f : sfm->trajectory()) {
-    if (f.map_id == map_id) poses.push_back({static_cast<double>(f.position), f.T_world_camera});
+    if (f.map_id == map_id) poses.push_back({static_cast<double>(f.position), toOut(f.T_world_camera)});
   }
   FOVEA_TRY(hal::writeTum(dir / "trajectory.tum", poses));
   return {};
@@ -340,13 +479,26 @@ Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::pat
 std::string sfmSummary(const FramePipeline& pipeline) {
   const auto* sfm = dynamic_cast<const SfmPipeline*>(&pipeline);
   if (sfm == nullptr) return "not an sfm pipeline";
-  std::array<char, 256> text{};
-  std::snprintf(text.data(), text.size(),
-                "%lld frames, %lld with a pose, %lld lost, %d map reset(s); final map: %d keyframes, %d landmarks "
-                "(scale arbitrary)",
-                static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
-                static_cast<long long>(sfm->lost_frames_), sfm->last().map_id, sfm->mapper().keyframeCount(),
-                sfm->mapper().landmarkCount());
+  std::array<char, 512> text{};
+  const int n = std::snprintf(
+      text.data(), text.size(),
+      "%lld frames, %lld with a pose, %lld lost, %d map reset(s); final map: %d keyframes, %d landmarks ",
+      static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
+      static_cast<long long>(sfm->lost_frames_), sfm->last().map_id, sfm->mapper().keyframeCount(),
+      sfm->mapper().landmarkCount());
+  const FieldFit& f = sfm->reported();
+  const auto rest = static_cast<std::size_t>(std::max(0, n));
+  if (f.metric) {
+    std::snprintf(text.data() + rest, text.size() - rest,
+                  "(scale metric, field frame: %lld frames with a field pose; fit over %d tag pose pairs, %d inliers, "
+                  "residual %.3f m / %.2f deg, spread %.2f m, %.4g m per map unit)",
+                  static_cast<long long>(sfm->metric_frames_), f.pairs, f.inliers, f.residual_m, f.residual_deg,
+                  f.spread_m, f.map_to_field.scale);
+  } else {
+    std::snprintf(text.data() + rest, text.size() - rest,
+                  "(scale arbitrary: %d tag pose pairs, %d inliers, residual %.3f m, spread %.2f m)", f.pairs,
+                  f.inliers, f.residual_m, f.spread_m);
+  }
   return text.data();
 }
 
