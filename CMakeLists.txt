@@ -41,7 +41,10 @@ endif()
 
 # Dependencies: Debian 12 packages only (scripts/setup installs them; the ARM sysroots carry the same list).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-# algo/ uses core, imgproc, calib3d, features2d; imgcodecs, videoio and aruco (contrib) only in firmware tools.
+# algo/ uses core, imgproc, calib3d, features2d; aruco (contrib) only the firmware's baselines. imgcodecs and
+# videoio are never linked into fovea (their ~240 dependent libraries cost every process ~60 MB of RSS at
+# start-up): image files go through hal/image_file.hpp, video files through the fovea_video module
+# (hal/video/), and only tests and benchmarks link imgcodecs, as an oracle and to make fixtures.
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc calib3d features2d imgcodecs videoio aruco)
 find_package(apriltag REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
@@ -52,6 +55,7 @@ pkg_check_modules(turbojpeg REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(libjpeg REQUIRED IMPORTED_TARGET libjpeg)
 pkg_check_modules(libyuv IMPORTED_TARGET libyuv)
 pkg_check_modules(libexif REQUIRED IMPORTED_TARGET libexif)
+pkg_check_modules(libpng REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(libsystemd IMPORTED_TARGET libsystemd)
 find_package(Threads REQUIRED)
 

@@ -16,7 +16,7 @@ list(FILTER FOVEA_FW_SOURCES EXCLUDE REGEX "/src/(main\\.cpp|cli/)")
 add_library(fovea_fw STATIC ${FOVEA_FW_SOURCES} ${FOVEA_EMBEDDED_BOARDS})
 add_library(fovea::fw ALIAS fovea_fw)
 target_include_directories(fovea_fw PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(fovea_fw PUBLIC fovea_hal fovea_algo opencv_imgcodecs opencv_videoio opencv_aruco
+target_link_libraries(fovea_fw PUBLIC fovea_hal fovea_algo opencv_aruco
   PkgConfig::turbojpeg PkgConfig::libexif Threads::Threads)
 target_compile_definitions(fovea_fw PUBLIC FOVEA_VERSION="${PROJECT_VERSION}")
 fovea_target(fovea_fw)

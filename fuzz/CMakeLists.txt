@@ -32,9 +32,14 @@ fovea_fuzz_target(layout ${HAL}/src/field_layout_io.cpp ${HAL}/src/json.cpp)
 set(FOVEA_FUZZ_CALIBRATION_SOURCES ${HAL}/src/calibration_io.cpp ${HAL}/src/opencv_storage.cpp ${HAL}/src/json.cpp)
 fovea_fuzz_target(calibration ${FOVEA_FUZZ_CALIBRATION_SOURCES})
 fovea_fuzz_target(opencv_calibration ${FOVEA_FUZZ_CALIBRATION_SOURCES})
-# The recording's readers (recording.cpp also holds the writer, which links imgcodecs).
-fovea_fuzz_target(camera_json ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)
-fovea_fuzz_target(frames_csv ${HAL}/src/recording.cpp ${HAL}/src/json.cpp LIBS opencv_core opencv_imgcodecs)
+# Image files (PNG, JPEG, PGM/PPM) as replay, calibration and offline SfM read them.
+set(FOVEA_FUZZ_IMAGE_LIBS opencv_core opencv_imgproc PkgConfig::libpng PkgConfig::turbojpeg PkgConfig::libexif)
+fovea_fuzz_target(image ${HAL}/src/image_file.cpp LIBS ${FOVEA_FUZZ_IMAGE_LIBS})
+# The recording's readers (recording.cpp also holds the writer, which writes images).
+fovea_fuzz_target(camera_json ${HAL}/src/recording.cpp ${HAL}/src/json.cpp ${HAL}/src/image_file.cpp
+  LIBS ${FOVEA_FUZZ_IMAGE_LIBS})
+fovea_fuzz_target(frames_csv ${HAL}/src/recording.cpp ${HAL}/src/json.cpp ${HAL}/src/image_file.cpp
+  LIBS ${FOVEA_FUZZ_IMAGE_LIBS})
 # The MJPG decode path of the V4L2 and replay cameras (libjpeg with fovea's arena memory manager).
 fovea_fuzz_target(mjpeg ${HAL}/decode/mjpeg_decoder.cpp LIBS PkgConfig::libjpeg)
 # NT4: the server's text (JSON) and binary (MessagePack) frames, through the parsers and the client core.

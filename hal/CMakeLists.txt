@@ -15,11 +15,20 @@ add_library(fovea_hal STATIC ${FOVEA_HAL_SOURCES})
 add_library(fovea::hal ALIAS fovea_hal)
 target_include_directories(fovea_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # hal shares only the plain data types of algo/ (ImageView, PlaneSet, Error, CameraIntrinsics), never its
-# algorithms. imgcodecs is for the replay/sim backends (image files); hal tests that do not need it still link it.
-target_link_libraries(fovea_hal PUBLIC fovea_algo nlohmann_json::nlohmann_json opencv_imgcodecs Threads::Threads)
-# The simulator draws tags with libapriltag's apriltag_to_image, whose image_u8 helpers live in apriltag-utils;
-# replay decodes video files with videoio.
-target_link_libraries(fovea_hal PRIVATE apriltag::apriltag-utils opencv_videoio)
+# algorithms. Image files (src/image_file.cpp) are read and written with libpng, TurboJPEG and libexif.
+target_link_libraries(fovea_hal PUBLIC fovea_algo nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(fovea_hal PRIVATE PkgConfig::libpng PkgConfig::libexif ${CMAKE_DL_LIBS})
+# The simulator draws tags with libapriltag's apriltag_to_image, whose image_u8 helpers live in apriltag-utils.
+target_link_libraries(fovea_hal PRIVATE apriltag::apriltag-utils)
+# Video files are replayed through fovea_video.so (OpenCV's videoio, FFmpeg), loaded only when a video is
+# replayed (replay/video_reader.cpp finds it at <bin>/../lib/fovea/). Everything that can replay depends on it.
+add_library(fovea_video MODULE ${CMAKE_CURRENT_SOURCE_DIR}/video/fovea_video.cpp)
+set_target_properties(fovea_video PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib/fovea)
+target_link_libraries(fovea_video PRIVATE fovea_algo opencv_videoio opencv_core)
+target_include_directories(fovea_video PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+fovea_target(fovea_video)
+add_dependencies(fovea_hal fovea_video)
+install(TARGETS fovea_video LIBRARY DESTINATION lib/fovea)
 fovea_target(fovea_hal)
 # The simulator's renderer traces about a million rays per 1280x720 frame: optimised in debug builds too, so
 # debug-build tests that render full-size frames (tests/fw/note) take seconds per frame, not twenty.

@@ -25,10 +25,12 @@ if(CMAKE_CROSSCOMPILING)
   set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE ${FOVEA_DEBIAN_ARCH})
 endif()
 # Debian 12 runtime packages of what the binary links (dpkg-shlibdeps cannot look inside a cross sysroot).
+# imgcodecs comes installed with libopencv-contrib406 (aruco) and videoio is for the video module
+# (/usr/lib/fovea/fovea_video.so), but the fovea binary maps neither: videoio is loaded only to replay a video.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
     "libc6 (>= 2.36), libstdc++6 (>= 12), libopencv-core406, libopencv-imgproc406, libopencv-calib3d406, \
-libopencv-features2d406, libopencv-imgcodecs406, libopencv-videoio406, libopencv-contrib406, libapriltag3, \
-libjpeg62-turbo, libexif12, adduser")
+libopencv-features2d406, libopencv-videoio406, libopencv-contrib406, libapriltag3, \
+libjpeg62-turbo, libturbojpeg0, libpng16-16, libexif12, adduser")
 # conffiles: dpkg keeps the user's edits of the board file across upgrades.
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_CURRENT_SOURCE_DIR}/postinst;${CMAKE_CURRENT_SOURCE_DIR}/prerm;${CMAKE_CURRENT_SOURCE_DIR}/conffiles")

@@ -24,7 +24,8 @@ FOVEA_HOST_PACKAGES=(
   clang-14 libclang-rt-14-dev
   build-essential cmake ninja-build ccache pkg-config file python3
   libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
-  libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libyuv-dev libexif-dev libsystemd-dev
+  libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libpng-dev libyuv-dev libexif-dev
+  libsystemd-dev
   libceres-dev  # test-only: the SfM bundle adjuster's reference (tests/ceres/); never in the ARM sysroots
   libmsgpack-cxx-dev python3-websockets python3-msgpack  # NT4 (python3-*: the tests/nt4 interop server)
 )
@@ -40,7 +41,7 @@ FOVEA_SYSROOT_PACKAGES=(
   libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libyuv-dev libexif-dev libsystemd-dev
   libmsgpack-cxx-dev
-)
+)  # libpng-dev (image_file.cpp) comes with libopencv-dev's dependencies (libfreetype-dev)
 
 # Debian architecture name -> GNU triple.
 triple_of() {

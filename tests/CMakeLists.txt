@@ -23,7 +23,8 @@ endif()
 function(fovea_add_test_binary name dir)
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
   add_executable(${name} ${sources})
-  target_link_libraries(${name} PRIVATE fovea_test_main ${ARGN})
+  # imgcodecs (and videoio, to write a video for the replay test): fixtures and oracles only, never in fovea.
+  target_link_libraries(${name} PRIVATE fovea_test_main ${ARGN} opencv_imgcodecs opencv_videoio)
   target_compile_definitions(${name} PRIVATE FOVEA_ENABLE_ASSERTS=1)
   fovea_target(${name})
   # Tests run from the project root so relative paths in fixtures resolve the same under ctest and by hand.

@@ -8,14 +8,14 @@
 #include <cstring>
 #include <filesystem>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 #include <optional>
 #include <span>
 #include <thread>
 
 #include "fovea/hal/decode/mjpeg_decoder.hpp"
+#include "fovea/hal/image_file.hpp"
+#include "fovea/hal/replay/video_reader.hpp"
 
 namespace fovea::hal {
 namespace fs = std::filesystem;
@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 struct ReplayCamera::Codec {
   std::optional<decode::MjpegDecoder> jpeg;  // JPEG frames straight into the slot, no allocation (null: none)
   cv::Mat decoded;
-  cv::VideoCapture video;
+  std::unique_ptr<VideoReader> video;  // null until a video is opened
   double video_fps = 0;
 };
 
@@ -32,7 +32,8 @@ namespace {
 bool isImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".pgm" || ext == ".ppm" || ext == ".bmp";
+  // .bmp is listed so a folder of them is found and each frame says it is a format fovea does not read.
+  return isReadableImageName(p.filename().string()) || ext == ".bmp";
 }
 
 Status parsePositive(std::string_view text, int& out, std::string_view spec) {
@@ -144,25 +145,20 @@ Expected<ReplaySource> openReplaySource(const std::string& path, const std::stri
     return source;
   }
   // Anything else that is a file: a video.
-  cv::VideoCapture capture;
-  bool opened = false;
-  try {
-    // FFmpeg only: letting OpenCV try every backend (GStreamer, gPhoto2, image sequences) on an arbitrary file
-    // prints their errors and leaks inside them (libusb device lists), and FFmpeg is what reads the videos.
-    opened = capture.open(path, cv::CAP_FFMPEG);
-  } catch (const cv::Exception&) {
-    opened = false;
-  }
-  if (!opened) {
-    return std::unexpected(makeError(Errc::kBadInput,
-                                     "not a recording, an image folder or a video OpenCV can open", "%s", path.c_str()));
+  auto capture = openVideo(path);
+  if (!capture) {
+    if (capture.error().code == Errc::kBadInput) {
+      return std::unexpected(makeError(Errc::kBadInput, "not a recording, an image folder or a video FFmpeg can open",
+                                       "%s", path.c_str()));
+    }
+    return std::unexpected(capture.error());
   }
   source.kind = ReplaySourceKind::kVideo;
   if (camera_file.empty()) {
     source.camera.name = fs::path(path).stem().string();
-    source.camera.intrinsics.width_px = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_WIDTH));
-    source.camera.intrinsics.height_px = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_HEIGHT));
-    const double fps = capture.get(cv::CAP_PROP_FPS);
+    source.camera.intrinsics.width_px = (*capture)->width();
+    source.camera.intrinsics.height_px = (*capture)->height();
+    const double fps = (*capture)->fps();
     if (fps > 0 && fps < 10000) source.camera.fps = fps;
     source.camera_origin = "none";
   }
@@ -211,31 +207,32 @@ Status ReplayCamera::open() {
   width_ = source_.camera.intrinsics.width_px;
   height_ = source_.camera.intrinsics.height_px;
   if (source_.kind == ReplaySourceKind::kVideo) {
-    bool ok = false;
-    try {
-      ok = codec_->video.open(source_.path, cv::CAP_FFMPEG);
-    } catch (const cv::Exception&) {
-      ok = false;
-    }
-    if (!ok) return std::unexpected(makeError(Errc::kBadInput, "cannot open video", "%s", source_.path.c_str()));
-    codec_->video_fps = codec_->video.get(cv::CAP_PROP_FPS);
+    auto video = openVideo(source_.path);
+    if (!video) return std::unexpected(video.error());
+    codec_->video = std::move(*video);
+    codec_->video_fps = codec_->video->fps();
     if (!(codec_->video_fps > 0 && codec_->video_fps < 10000)) codec_->video_fps = source_.camera.fps;
     if (width_ <= 0 || height_ <= 0) {
-      width_ = static_cast<int>(codec_->video.get(cv::CAP_PROP_FRAME_WIDTH));
-      height_ = static_cast<int>(codec_->video.get(cv::CAP_PROP_FRAME_HEIGHT));
+      width_ = codec_->video->width();
+      height_ = codec_->video->height();
     }
   } else if (width_ <= 0 || height_ <= 0) {
     // An image folder without a calibration: the first image that decodes sets the size.
+    std::string first_error;
     for (const auto& f : source_.frames) {
       const std::string file = (fs::path(source_.path) / f.file).string();
-      const cv::Mat first = cv::imread(file, cv::IMREAD_UNCHANGED);
-      if (!first.empty()) {
-        width_ = first.cols;
-        height_ = first.rows;
+      auto first = readImageFile(file, {.mode = ImageMode::kUnchanged});
+      if (first) {
+        width_ = first->cols;
+        height_ = first->rows;
         break;
       }
+      if (first_error.empty()) first_error = std::string(first.error().message) + " (" + std::string(first.error().contextView()) + ")";
     }
-    if (width_ <= 0) return std::unexpected(makeError(Errc::kBadInput, "no image in the folder decodes", "%s", source_.path.c_str()));
+    if (width_ <= 0) {
+      return std::unexpected(makeError(Errc::kBadInput, "no image in the folder decodes", "%s: the first says %s",
+                                       source_.path.c_str(), first_error.c_str()));
+    }
   }
   if (width_ <= 0 || height_ <= 0 || width_ > 16384 || height_ > 16384) {
     return std::unexpected(makeError(Errc::kBadInput, "bad frame size", "%s: %dx%d", source_.path.c_str(), width_, height_));
@@ -246,7 +243,7 @@ Status ReplayCamera::open() {
   for (auto& slot : slots_) slot.data.assign(bytes, 0);
   position_ = options_.start_index;
   if (source_.kind == ReplaySourceKind::kVideo) {
-    for (int i = 0; i < options_.start_index && codec_->video.grab(); ++i) ++video_frame_;
+    for (int i = 0; i < options_.start_index && codec_->video->grab(); ++i) ++video_frame_;
   }
   opened_ = true;
   finished_ = false;
@@ -264,7 +261,7 @@ void ReplayCamera::stop() { started_ = false; }
 void ReplayCamera::close() {
   started_ = false;
   opened_ = false;
-  if (codec_ != nullptr && codec_->video.isOpened()) codec_->video.release();
+  if (codec_ != nullptr) codec_->video.reset();
   video_frame_ = 0;
 }
 
@@ -282,16 +279,9 @@ std::string ReplayCamera::frameSource(const FrameInfo& info) const {
 
 Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, std::string& reason) {
   cv::Mat& decoded = codec_->decoded;
-  const int flags = format_ == PixelFormat::kBgr8 ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE;
   if (source_.kind == ReplaySourceKind::kVideo) {
     source = "video:" + std::to_string(video_frame_);
-    bool ok = false;
-    try {
-      ok = codec_->video.read(decoded);
-    } catch (const cv::Exception&) {
-      ok = false;
-    }
-    if (!ok || decoded.empty()) return fail(Errc::kNotFound, "end of video");
+    if (!codec_->video->read(decoded)) return fail(Errc::kNotFound, "end of video");
     if (format_ == PixelFormat::kGray8 && decoded.channels() == 3) {
       cv::cvtColor(decoded, decoded, cv::COLOR_BGR2GRAY);
     }
@@ -320,8 +310,8 @@ Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, s
       return fail(Errc::kBadInput, "frame cannot be read");
     }
     // JPEG (what the simulator and MJPG recordings hold): fovea's decoder, straight into the slot, as a live
-    // MJPG camera decodes. Anything it refuses (other formats, progressive JPEG, damage) goes to OpenCV, which
-    // decides whether the file decodes at all.
+    // MJPG camera decodes. Anything it refuses (other formats, progressive JPEG, damage) goes to the image-file
+    // decoder (image_file.hpp), which decides whether the file decodes at all.
     if (codec_->jpeg && file_bytes_.size() >= 2 && file_bytes_[0] == 0xFF && file_bytes_[1] == 0xD8) {
       const std::span<const std::uint8_t> bytes(file_bytes_.data(), file_bytes_.size());
       auto header = codec_->jpeg->header(bytes);
@@ -333,18 +323,10 @@ Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, s
         if (done) return {};
       }
     }
-    bool ok = false;
-    try {
-      // Released first: when a file does not decode, OpenCV 4.6 leaves the output as it was and returns it, so
-      // a reused Mat would hand on the previous frame as this one.
-      decoded.release();
-      cv::imdecode(file_bytes_, flags, &decoded);
-      ok = !decoded.empty();
-    } catch (const cv::Exception&) {
-      ok = false;
-    }
-    if (!ok) {
-      reason = "image cannot be decoded (corrupt or truncated)";
+    const ImageReadOptions read{.mode = format_ == PixelFormat::kBgr8 ? ImageMode::kBgr : ImageMode::kGray};
+    // The file name is the skip's source already: the decoder's context is only its detail.
+    if (auto done = decodeImage(file_bytes_, read, decoded, ""); !done) {
+      reason = "image cannot be decoded (" + std::string(done.error().message) + std::string(done.error().contextView()) + ")";
       return fail(Errc::kBadInput, "frame cannot be decoded");
     }
   }
@@ -388,7 +370,7 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
         // One more frame interval (the mean over the range) after the last frame.
         loop_offset_us_ += span + (n > 1 ? span / (n - 1) : static_cast<std::int64_t>(1e6 / source_.camera.fps));
       } else {
-        codec_->video.set(cv::CAP_PROP_POS_FRAMES, options_.start_index);
+        codec_->video->seek(options_.start_index);
         video_frame_ = options_.start_index;
       }
       position_ = options_.start_index;
@@ -444,7 +426,7 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
         // sequence numbers, like V4L2's.
         ++position_;
         if (is_video) {
-          codec_->video.grab();
+          codec_->video->grab();
           ++video_frame_;
         }
         ++sequence_;
@@ -467,12 +449,12 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
     if (is_video) ++video_frame_;
     const std::uint64_t sequence = sequence_++;
     if (faults.drop_every > 0 && (read_index + 1) % faults.drop_every == 0) {
-      if (is_video) codec_->video.grab();
+      if (is_video) codec_->video->grab();
       ++stats_.driver_drops;
       continue;
     }
     if (faults.corrupt_every > 0 && (read_index + 1) % faults.corrupt_every == 0) {
-      if (is_video) codec_->video.grab();
+      if (is_video) codec_->video->grab();
       ++stats_.corrupt_frames;
       last_skip_ = {position, is_video ? "video:" + std::to_string(frame_index) : source_.frames[static_cast<std::size_t>(position)].file,
                     "corrupted by fault injection"};

@@ -11,10 +11,10 @@
 #include <fstream>
 #include <numbers>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/hal/image_file.hpp"
 
 namespace fovea::hal {
 namespace {
@@ -370,33 +370,16 @@ std::string RecordingWriter::frameFile(std::int64_t index) const {
   return name;
 }
 
-namespace {
-
-Status writeMat(const std::string& path, const cv::Mat& image, bool jpeg, int quality) {
-  std::vector<int> params;
-  if (jpeg) params = {cv::IMWRITE_JPEG_QUALITY, quality};
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path, image, params);
-  } catch (const cv::Exception&) {
-    ok = false;
-  }
-  if (!ok) return std::unexpected(makeError(Errc::kIo, "cannot write image", "%s", path.c_str()));
-  return {};
-}
-
-}  // namespace
-
 Status RecordingWriter::writeImage(std::int64_t index, BgrView image) const {
   const cv::Mat mat(image.height(), image.width(), CV_8UC3, const_cast<Bgr8*>(image.data()),
                     static_cast<std::size_t>(image.strideBytes()));
-  return writeMat(dir_ + "/" + frameFile(index), mat, format_ == ImageFormat::kJpeg, jpeg_quality_);
+  return writeImageFile(dir_ + "/" + frameFile(index), mat, jpeg_quality_);  // format from the extension
 }
 
 Status RecordingWriter::writeImage(std::int64_t index, GrayView image) const {
   const cv::Mat mat(image.height(), image.width(), CV_8UC1, const_cast<std::uint8_t*>(image.data()),
                     static_cast<std::size_t>(image.strideBytes()));
-  return writeMat(dir_ + "/" + frameFile(index), mat, format_ == ImageFormat::kJpeg, jpeg_quality_);
+  return writeImageFile(dir_ + "/" + frameFile(index), mat, jpeg_quality_);  // format from the extension
 }
 
 void RecordingWriter::addFrame(const RecordingFrame& frame) { frames_.push_back(frame); }

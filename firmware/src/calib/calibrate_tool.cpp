@@ -10,8 +10,10 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <span>
+
+#include "fovea/hal/image_file.hpp"
 
 namespace fovea::fw::calib {
 namespace {
@@ -104,13 +106,11 @@ Expected<std::optional<SourceImage>> FolderSource::next() {
   const std::string& path = files_[next_++];
   SourceImage image;
   image.name = fs::path(path).filename().string();
-  // imread returns an empty Mat for unreadable files; a throwing codec is caught here, at the edge.
-  try {
-    image.gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception&) {
-    image.gray = cv::Mat();
+  if (auto read = hal::readImageFile(path, {.mode = hal::ImageMode::kGray})) {
+    image.gray = std::move(*read);
+  } else {
+    image.error = "unreadable image: " + std::string(read.error().message);  // the view's name is shown beside it
   }
-  if (image.gray.empty()) image.error = "unreadable image (not a decodable image file)";
   return std::optional<SourceImage>(std::move(image));
 }
 
@@ -135,9 +135,10 @@ Expected<cv::Mat> frameToGray(const hal::Frame& frame) {
       cv::cvtColor(bytes.reshape(3), gray, cv::COLOR_BGR2GRAY);
       return gray;
     case PixelFormat::kMjpeg: {
-      const cv::Mat encoded(1, static_cast<int>(p.bytes), CV_8UC1, const_cast<std::uint8_t*>(plane.data()));
-      gray = cv::imdecode(encoded, cv::IMREAD_GRAYSCALE);
-      if (gray.empty()) return fail(Errc::kBadInput, "MJPEG frame does not decode");
+      const std::span<const std::uint8_t> encoded(plane.data(), p.bytes);
+      if (!hal::decodeImage(encoded, {.mode = hal::ImageMode::kGray}, gray, "MJPEG frame")) {
+        return fail(Errc::kBadInput, "MJPEG frame does not decode");
+      }
       return gray;
     }
     default: return fail(Errc::kUnsupported, "pixel format without a gray conversion");
@@ -396,14 +397,7 @@ Status writeReport(const std::string& dir, const CalibrateOutcome& o) {
     if (!out) return std::unexpected(makeError(Errc::kIo, "cannot write file", "%s", json_path.c_str()));
   }
   const std::string png_path = (fs::path(dir) / "coverage.png").string();
-  bool written = false;
-  try {
-    written = cv::imwrite(png_path, renderCoverage(o));
-  } catch (const cv::Exception&) {
-    written = false;
-  }
-  if (!written) return std::unexpected(makeError(Errc::kIo, "cannot write file", "%s", png_path.c_str()));
-  return {};
+  return hal::writeImageFile(png_path, renderCoverage(o));
 }
 
 }  // namespace fovea::fw::calib

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
+#include "fovea/hal/image_file.hpp"
 
 namespace fovea::fw::calib {
 namespace {
@@ -50,13 +50,13 @@ std::string textOf(ExifData* data, ExifTag tag) {
 
 Expected<ExifFocal> readExifFocal(const std::string& path) {
   ExifFocal out;
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION);
-  } catch (const cv::Exception&) {
-    image = cv::Mat();
+  // The sensor's size as stored: the EXIF focal-plane fields refer to it, not to the rotated picture.
+  auto read = hal::readImageFile(path, {.mode = hal::ImageMode::kGray, .apply_exif_orientation = false});
+  if (!read) {
+    return std::unexpected(makeError(Errc::kNotFound, "cannot read image", "%s (%s)", path.c_str(),
+                                     read.error().message));
   }
-  if (image.empty()) return std::unexpected(makeError(Errc::kNotFound, "cannot read image", "%s", path.c_str()));
+  const cv::Mat& image = *read;
   out.width_px = image.cols;
   out.height_px = image.rows;
   std::unique_ptr<ExifData, ExifDataDeleter> data(exif_data_new_from_file(path.c_str()));

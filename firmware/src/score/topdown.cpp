@@ -1,12 +1,12 @@
 // `fovea score --topdown-png`: the field seen from above, so a run can be judged at a glance before its table is
 // read: tags, the true and the estimated robot path, truth notes and detected notes.
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <span>
 
+#include "fovea/hal/image_file.hpp"
 #include "score/score.hpp"
 
 namespace fovea::fw::score {
@@ -140,14 +140,7 @@ Status writeTopDownPng(const ScoreInput& input, std::span<const ScoreInput> othe
                  cv::MARKER_CROSS, 9, 2);
   cv::putText(c.image, "notes detected (placed with the true pose)", cv::Point(kMarginPx + 2 * 300 + 30, c.image.rows - kLegendPx + 46),
               cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(20, 20, 20), 1, cv::LINE_AA);
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path, c.image);
-  } catch (const cv::Exception&) {
-    ok = false;
-  }
-  if (!ok) return std::unexpected(makeError(Errc::kIo, "cannot write the top-down PNG", "%s", path.c_str()));
-  return {};
+  return hal::writeImageFile(path, c.image);
 }
 
 }  // namespace fovea::fw::score

@@ -5,12 +5,12 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "calib/exif_focal.hpp"
 #include "fovea/hal/calibration_io.hpp"
+#include "fovea/hal/image_file.hpp"
 
 namespace fovea::fw::sfm {
 namespace {
@@ -198,8 +198,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   // 5 DoG float layers per octave) is ~70 MB, which two images at once doubled in the peak RSS, for no gain in
   // time (measured: docs/SFM.md).
   {
-    cv::Mat first = cv::imread((*files)[0].string(), cv::IMREAD_COLOR);
-    if (first.empty()) return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s", (*files)[0].string().c_str()));
+    auto read = hal::readImageFile((*files)[0].string());
+    if (!read) return std::unexpected(read.error());
+    const cv::Mat& first = *read;
     int w = first.cols, h = first.rows;
     if (o.max_image_size > 0 && std::max(w, h) > o.max_image_size) {
       const double sc = static_cast<double>(o.max_image_size) / std::max(w, h);
@@ -220,12 +221,13 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     for (int ii = range.start; ii < range.end; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const fs::path& f = (*files)[i];
-      cv::Mat bgr = cv::imread(f.string(), cv::IMREAD_COLOR);
-      if (bgr.empty()) {
-        errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s", f.string().c_str());
+      auto read = hal::readImageFile(f.string());
+      if (!read) {
+        errors[i] = read.error();
         failed[i] = 1;
         continue;
       }
+      cv::Mat bgr = std::move(*read);
       LoadedImage& im = images[i];
       im.source_width_px = bgr.cols;
       im.source_height_px = bgr.rows;

@@ -227,7 +227,7 @@ TEST_CASE("A folder of rendered views calibrates to the true camera and reports 
   if (!o) FAIL(errorText(o.error()));
   REQUIRE(o->views.size() == 11);
   // Natural order: view8, view9, view10 after view7.
-  CHECK(o->views[8].reason == "unreadable image (not a decodable image file)");
+  CHECK(o->views[8].reason == "unreadable image: not an image (PNG, JPEG, PGM or PPM)");
   CHECK_THAT(o->views[9].reason, Catch::Matchers::Contains("blurred"));
   CHECK_THAT(o->views[10].reason, Catch::Matchers::Contains("board not found"));
   CHECK(o->result.used_views == 8);
