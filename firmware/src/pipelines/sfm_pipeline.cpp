@@ -59,7 +59,7 @@ struct SfmSnapshot {
   double Rf[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_field_camera (valid when metric and pose_valid)
   double tf[3] = {0, 0, 0};
   int fit_pairs = 0, fit_inliers = 0;
-  double fit_residual_m = 0, fit_residual_deg = 0, fit_spread_m = 0, fit_scale = 0;
+  double fit_residual_m = 0, fit_residual_deg = 0, fit_spread_m = 0, fit_scale = 0, fit_scale_error = 0;
   int map_id = 0, keyframes = 0, landmarks = 0, tracks = 0, tracked_landmarks = 0, inliers = 0, new_landmarks = 0,
       retired_keyframes = 0;
 };
@@ -90,6 +90,7 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.fit_residual_m = fit.residual_m;
   s.fit_residual_deg = fit.residual_deg;
   s.fit_spread_m = fit.spread_m;
+  s.fit_scale_error = fit.inliers > 0 ? fit.scale_error : 0.0;
   s.fit_scale = fit.inliers > 0 ? fit.map_to_field.scale : 0.0;
   s.map_id = r.map_id;
   s.keyframes = r.keyframes;
@@ -126,6 +127,7 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
                       {"residual_m", r.fit_residual_m},
                       {"residual_deg", r.fit_residual_deg},
                       {"spread_m", r.fit_spread_m},
+                      {"scale_error", r.fit_scale_error},
                       {"scale", r.fit_scale}};
   out["map_id"] = r.map_id;
   out["keyframes"] = r.keyframes;
@@ -248,7 +250,7 @@ class SfmPipeline final : public FramePipeline {
                         {"max_residual_m", f.max_residual_m},
                         {"max_residual_deg", f.max_residual_deg},
                         {"min_spread_m", f.min_spread_m},
-                        {"min_spread_ratio", f.min_spread_ratio},
+                        {"max_scale_error", f.max_scale_error},
                         {"pair_max_dt_us", field_.pair_max_dt_us}};
     out["T_robot_camera"] = hal::poseToJson(field_.T_robot_camera);
   }
@@ -342,7 +344,7 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
         {"field_min_inlier_fraction", &fit_options.min_inlier_fraction}, {"field_inlier_m", &fit_options.inlier_m},
         {"field_inlier_deg", &fit_options.inlier_deg},           {"field_max_residual_m", &fit_options.max_residual_m},
         {"field_max_residual_deg", &fit_options.max_residual_deg}, {"field_min_spread_m", &fit_options.min_spread_m},
-        {"field_min_spread_ratio", &fit_options.min_spread_ratio}};
+        {"field_max_scale_error", &fit_options.max_scale_error}};
     if (auto it = ints.find(key); it != ints.end()) {
       if (!parseOne(value, *it->second)) return badValue(key, value, "an integer");
     } else if (key == "field_pairs" || key == "field_min_inliers") {
@@ -491,9 +493,9 @@ std::string sfmSummary(const FramePipeline& pipeline) {
   if (f.metric) {
     std::snprintf(text.data() + rest, text.size() - rest,
                   "(scale metric, field frame: %lld frames with a field pose; fit over %d tag pose pairs, %d inliers, "
-                  "residual %.3f m / %.2f deg, spread %.2f m, %.4g m per map unit)",
+                  "residual %.3f m / %.2f deg, spread %.2f m, %.4g m per map unit +- %.1f %%)",
                   static_cast<long long>(sfm->metric_frames_), f.pairs, f.inliers, f.residual_m, f.residual_deg,
-                  f.spread_m, f.map_to_field.scale);
+                  f.spread_m, f.map_to_field.scale, 100 * f.scale_error);
   } else {
     std::snprintf(text.data() + rest, text.size() - rest,
                   "(scale arbitrary: %d tag pose pairs, %d inliers, residual %.3f m, spread %.2f m)", f.pairs,

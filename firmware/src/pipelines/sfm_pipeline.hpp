@@ -18,7 +18,7 @@ namespace fovea::fw {
 /// record_frames (how many frame poses to keep for the trajectory export; 0: none); the map -> field fit from the
 /// shared robot pose (RobotInputs, docs/SFM.md "Scale and frame"): field_fit (true/false), field_pairs,
 /// field_min_inliers, field_min_inlier_fraction, field_inlier_m, field_inlier_deg, field_max_residual_m,
-/// field_max_residual_deg, field_min_spread_m, field_min_spread_ratio, field_pair_max_dt_us. kInvalidConfig for an
+/// field_max_residual_deg, field_min_spread_m, field_max_scale_error, field_pair_max_dt_us. kInvalidConfig for an
 /// unknown key, a malformed value, or no intrinsics.
 [[nodiscard]] Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& setup);
 

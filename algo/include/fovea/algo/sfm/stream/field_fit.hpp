@@ -17,17 +17,20 @@
 
 namespace fovea::sfm::stream {
 
-/// When a fit counts as metric, and how it is found.
+/// When a fit counts as metric, and how it is found. The gates are wide because a lone tag a few metres away
+/// gives camera centres off by decimetres (the simulator's drive-by: 0.05-0.7 m, one 1.4 m flip); the fit's own
+/// error shrinks with the number of pairs, which the scale-error rule accounts for.
 struct FieldFitOptions {
   int max_pairs = 64;               ///< ring of the newest pairs
-  int min_inliers = 8;              ///< fewer inlier pairs: arbitrary
+  int min_inliers = 10;             ///< fewer inlier pairs: arbitrary
   double min_inlier_fraction = 0.5; ///< of the pairs in the ring
-  double inlier_m = 0.25;           ///< a pair is an inlier when its camera centre lands within this ...
-  double inlier_deg = 6.0;          ///< ... and its rotation within this
-  double max_residual_m = 0.12;     ///< RMS centre residual of the inliers must be under this ...
-  double max_residual_deg = 3.0;    ///< ... and the RMS rotation residual under this
-  double min_spread_m = 0.4;        ///< inlier field centres' RMS distance from their centroid (a baseline) ...
-  double min_spread_ratio = 4.0;    ///< ... and at least this x residual_m (scale is known to ~1/ratio)
+  double inlier_m = 0.5;            ///< a pair is an inlier when its camera centre lands within this ...
+  double inlier_deg = 10.0;         ///< ... and its rotation within this
+  double max_residual_m = 0.35;     ///< RMS centre residual of the inliers must be under this ...
+  double max_residual_deg = 6.0;    ///< ... and the RMS rotation residual under this
+  double min_spread_m = 0.3;        ///< inlier field centres' RMS distance from their centroid (a baseline) ...
+  /// ... and the expected relative scale error, residual_m / sqrt(inliers) / spread_m, under this.
+  double max_scale_error = 0.1;
   double rotation_weight = 1.0;     ///< weight of the rotations against the normalised centres in the fit
   int hypotheses = 96;              ///< two-pair hypotheses tried (all pairs of pairs when fewer)
 };
@@ -42,6 +45,7 @@ struct FieldFit {
   double residual_m = 0;    ///< RMS centre residual of the inliers (field metres)
   double residual_deg = 0;  ///< RMS rotation residual of the inliers
   double spread_m = 0;      ///< RMS distance of the inlier field centres from their centroid
+  double scale_error = 0;   ///< expected relative scale error: residual_m / sqrt(inliers) / spread_m
 
   /// T_field_camera of a map pose under this fit.
   [[nodiscard]] geo::Pose3d apply(const geo::Pose3d& T_map_camera) const {
@@ -185,7 +189,7 @@ class FieldFitter {
     const FieldFitOptions& o = options_;
     best.metric = best.inliers >= o.min_inliers && best.inliers >= o.min_inlier_fraction * n &&
                   best.residual_m <= o.max_residual_m && best.residual_deg <= o.max_residual_deg &&
-                  best.spread_m >= o.min_spread_m && best.spread_m >= o.min_spread_ratio * best.residual_m;
+                  best.spread_m >= o.min_spread_m && best.scale_error <= o.max_scale_error;
     return best;
   }
 
@@ -247,6 +251,7 @@ class FieldFitter {
     f.residual_m = std::sqrt(sm / n);
     f.residual_deg = std::sqrt(sd / n);
     f.spread_m = std::sqrt(spread / n);
+    f.scale_error = f.spread_m > 0 ? f.residual_m / std::sqrt(static_cast<double>(n)) / f.spread_m : 1e300;
   }
 
   FieldFitOptions options_;
