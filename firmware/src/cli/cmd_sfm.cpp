@@ -24,6 +24,7 @@ int runSfm(SfmCliOptions& o) {
   o.run.images = o.images;
   o.run.out = o.out;
   if (o.focal_px != 0) o.run.focal_px = o.focal_px;
+  o.run.features.tiles_y = o.run.features.tiles_x;  // --feature-tiles N: N x N
   if (o.features == "orb") {
     o.run.features.kind = ::fovea::sfm::FeatureKind::kOrb;
   } else if (o.features == "sift") {
@@ -72,6 +73,10 @@ Command addSfmCommand(CLI::App& app) {
   sub->add_option("--features", o->features, "sift (default) or orb")->capture_default_str();
   sub->add_option("--max-features", o->run.features.max_features, "features per image (spread over an 8x6 grid)")
       ->capture_default_str();
+  sub->add_option("--feature-tiles", o->run.features.tiles_x,
+                  "SIFT runs on N x N overlapping tiles (bounds its scale-space memory; 1: the whole image at once)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8));
   sub->add_option("--pairs", o->pairs, "auto (exhaustive up to 40 images, else sequential), exhaustive, sequential")
       ->capture_default_str();
   sub->add_option("--overlap", o->run.overlap, "sequential matching: each image with the next N (wrapping around)")

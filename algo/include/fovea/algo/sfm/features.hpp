@@ -27,9 +27,19 @@ struct FeatureOptions {
   int grid_rows = 6;        ///< its share (max_features / cells, times 2 when neighbours have fewer) strongest
   int detect_factor = 3;    ///< detect this many times max_features before spreading
   double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
+  /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
+  /// keypoints of its own part: OpenCV's SIFT holds a float scale space of the 2x upsampled input (~70 MB at
+  /// 640x480), so tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 169 -> 121 MB on
+  /// templeSparseRing and the orbit, docs/SFM.md). Descriptors are computed per tile too; a keypoint near a
+  /// tile's edge sees the margin, not the whole image, so the coarsest scales differ slightly from one pass.
+  int tiles_x = 2;
+  int tiles_y = 2;
+  int tile_margin_px = 64;
 };
 
-/// Keypoints (pixels, as detected: undistort before mapping) and their descriptors (one row each).
+/// Keypoints (pixels, as detected: undistort before mapping) and their descriptors (one row each, CV_8U: ORB's
+/// 32 bytes; SIFT's 128 values, which OpenCV saturates to 0..255 in its float output anyway, so uint8 holds the
+/// same descriptor in a quarter of the memory).
 struct ImageFeatures {
   std::vector<Eigen::Vector2d> px;
   cv::Mat descriptors;
@@ -49,10 +59,40 @@ struct ImageFeatures {
   if (options.kind == FeatureKind::kOrb) {
     detector = cv::ORB::create(detect_n, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 10);
   } else {
-    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6);
+    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6, CV_8U);
   }
-  std::vector<cv::KeyPoint> all;
-  detector->detect(gray, all);
+  if (options.tiles_x <= 0 || options.tiles_y <= 0 || options.tile_margin_px < 0) {
+    return fail(Errc::kInvalidConfig, "feature tiles must be positive and the margin not negative");
+  }
+  // Tile t: its own part `cores[t]`, detected over `rois[t]` (the part grown by the margin, clipped).
+  // (ORB's pyramid is 8-bit and small: one pass.)
+  const bool tiled = options.kind == FeatureKind::kSift;
+  const int tiles_x = tiled ? options.tiles_x : 1, tiles_y = tiled ? options.tiles_y : 1;
+  std::vector<cv::Rect> cores, rois;
+  for (int ty = 0; ty < tiles_y; ++ty) {
+    for (int tx = 0; tx < tiles_x; ++tx) {
+      const int x0 = gray.cols * tx / tiles_x, x1 = gray.cols * (tx + 1) / tiles_x;
+      const int y0 = gray.rows * ty / tiles_y, y1 = gray.rows * (ty + 1) / tiles_y;
+      cores.emplace_back(x0, y0, x1 - x0, y1 - y0);
+      const int m = options.tile_margin_px;
+      const int rx0 = std::max(0, x0 - m), ry0 = std::max(0, y0 - m);
+      rois.emplace_back(rx0, ry0, std::min(gray.cols, x1 + m) - rx0, std::min(gray.rows, y1 + m) - ry0);
+    }
+  }
+  std::vector<cv::KeyPoint> all, tile_kps;
+  for (std::size_t t = 0; t < rois.size(); ++t) {
+    if (rois[t].width < 8 || rois[t].height < 8) continue;
+    tile_kps.clear();
+    detector->detect(gray(rois[t]), tile_kps);
+    for (cv::KeyPoint k : tile_kps) {
+      k.pt.x += static_cast<float>(rois[t].x);
+      k.pt.y += static_cast<float>(rois[t].y);
+      const int xi = static_cast<int>(std::floor(k.pt.x)), yi = static_cast<int>(std::floor(k.pt.y));
+      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, gray.cols - 1), std::clamp(yi, 0, gray.rows - 1)))) continue;
+      k.class_id = static_cast<int>(t);
+      all.push_back(k);
+    }
+  }
   // Spread: sort by response, give each cell an equal quota first, then fill with the strongest left over.
   std::sort(all.begin(), all.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
   const int cells = options.grid_cols * options.grid_rows;
@@ -77,7 +117,29 @@ struct ImageFeatures {
   }
   ImageFeatures out;
   out.binary = options.kind == FeatureKind::kOrb;
-  detector->compute(gray, kept, out.descriptors);
+  if (rois.size() == 1) {
+    detector->compute(gray, kept, out.descriptors);
+  } else {
+    // Per tile, in the tile's pixels; rows go back to `kept` order.
+    for (std::size_t t = 0; t < rois.size(); ++t) {
+      std::vector<cv::KeyPoint> mine;
+      std::vector<int> rows;
+      for (std::size_t k = 0; k < kept.size(); ++k) {
+        if (kept[k].class_id != static_cast<int>(t)) continue;
+        cv::KeyPoint local = kept[k];
+        local.pt.x -= static_cast<float>(rois[t].x);
+        local.pt.y -= static_cast<float>(rois[t].y);
+        mine.push_back(local);
+        rows.push_back(static_cast<int>(k));
+      }
+      if (mine.empty()) continue;
+      cv::Mat d;
+      detector->compute(gray(rois[t]), mine, d);
+      if (d.rows != static_cast<int>(rows.size())) return fail(Errc::kState, "the detector dropped keypoints of a tile");
+      if (out.descriptors.empty()) out.descriptors.create(static_cast<int>(kept.size()), d.cols, d.type());
+      for (std::size_t r = 0; r < rows.size(); ++r) d.row(static_cast<int>(r)).copyTo(out.descriptors.row(rows[r]));
+    }
+  }
   out.px.reserve(kept.size());
   for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x, k.pt.y);
   return out;
@@ -105,7 +167,8 @@ struct ImageFeatures {
   // Float descriptors: squared distances |a|^2 + |b|^2 - 2 a.b with the products by GEMM, then the two nearest
   // per row and the nearest per column in one pass: both directions of the mutual test from one distance
   // computation (OpenCV's brute-force matcher run twice was several times slower).
-  // SIFT's descriptors are float already: shared, not copied (convertTo to the same type copies, 3 MB a pair).
+  // Descriptors are held as uint8 for every image; a pair converts its two to float for the GEMM (1.5 MB each
+  // at 3000 features, freed with the pair).
   cv::Mat A = a.descriptors, B = b.descriptors;
   if (A.type() != CV_32F) a.descriptors.convertTo(A, CV_32F);
   if (B.type() != CV_32F) b.descriptors.convertTo(B, CV_32F);
