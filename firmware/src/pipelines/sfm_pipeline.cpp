@@ -253,6 +253,7 @@ class SfmPipeline final : public FramePipeline {
                         {"max_scale_error", f.max_scale_error},
                         {"pair_max_dt_us", field_.pair_max_dt_us}};
     out["T_robot_camera"] = hal::poseToJson(field_.T_robot_camera);
+    out["scale"] = field_.enabled ? "field_fit" : "arbitrary";  // "field_fit": each result says which it is
   }
 
   [[nodiscard]] const StreamMapper& mapper() const { return mapper_; }
