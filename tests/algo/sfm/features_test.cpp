@@ -1,0 +1,102 @@
+// Tests for fovea/algo/sfm/features.hpp on a synthetic textured image: SIFT on 2 x 2 tiles finds nearly the same
+// keypoints as one pass over the whole image, descriptors are uint8 rows (one per keypoint), every keypoint lies
+// in the image, a shifted copy of the image matches at the shift, and bad options are refused.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "fovea/algo/sfm/features.hpp"
+
+using fovea::sfm::detectFeatures;
+using fovea::sfm::FeatureOptions;
+using fovea::sfm::matchFeatures;
+
+namespace {
+
+// Blobs and lines of random grey levels on a mid-grey ground, lightly blurred: corners and blobs at many scales.
+cv::Mat texturedImage(int w, int h, unsigned seed) {
+  cv::Mat img(h, w, CV_8UC1, cv::Scalar(128));
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> x(0, w - 1), y(0, h - 1), r(2, 14), g(0, 255);
+  for (int k = 0; k < 400; ++k) cv::circle(img, {x(rng), y(rng)}, r(rng), cv::Scalar(g(rng)), cv::FILLED);
+  for (int k = 0; k < 60; ++k) cv::line(img, {x(rng), y(rng)}, {x(rng), y(rng)}, cv::Scalar(g(rng)), 2);
+  cv::GaussianBlur(img, img, {0, 0}, 0.8);
+  return img;
+}
+
+}  // namespace
+
+TEST_CASE("tiled SIFT finds the keypoints of one pass, uint8 descriptors, within the image", "[algo][sfm]") {
+  const cv::Mat img = texturedImage(320, 240, 5);
+  FeatureOptions one;
+  one.max_features = 600;
+  one.tiles_x = one.tiles_y = 1;
+  FeatureOptions tiled = one;
+  tiled.tiles_x = tiled.tiles_y = 2;
+  tiled.tile_margin_px = 32;
+  auto a = detectFeatures(img, one);
+  auto b = detectFeatures(img, tiled);
+  REQUIRE(a);
+  REQUIRE(b);
+  REQUIRE(b->px.size() > 300);
+  REQUIRE(b->px.size() <= 600);
+  for (const auto* f : {&*a, &*b}) {
+    CHECK(f->descriptors.type() == CV_8UC1);
+    CHECK(f->descriptors.cols == 128);
+    CHECK(f->descriptors.rows == static_cast<int>(f->px.size()));
+    for (const Eigen::Vector2d& p : f->px) {
+      CHECK(p.x() >= -0.5);
+      CHECK(p.x() <= img.cols - 0.5);
+      CHECK(p.y() >= -0.5);
+      CHECK(p.y() <= img.rows - 0.5);
+    }
+  }
+  // Most tiled keypoints are one-pass keypoints (the coarsest scales near tile edges may differ).
+  int same = 0;
+  for (const Eigen::Vector2d& p : b->px) {
+    for (const Eigen::Vector2d& q : a->px) {
+      if ((p - q).norm() < 0.1) {
+        ++same;
+        break;
+      }
+    }
+  }
+  CHECK(same >= static_cast<int>(0.8 * static_cast<double>(b->px.size())));
+}
+
+TEST_CASE("tiled SIFT features of a shifted image match at the shift", "[algo][sfm]") {
+  const cv::Mat img = texturedImage(336, 256, 9);
+  const cv::Mat a_img = img(cv::Rect(0, 0, 320, 240)).clone();
+  const cv::Mat b_img = img(cv::Rect(7, 5, 320, 240)).clone();  // b(x, y) = a(x + 7, y + 5)
+  FeatureOptions o;
+  o.max_features = 500;
+  auto a = detectFeatures(a_img, o);
+  auto b = detectFeatures(b_img, o);
+  REQUIRE(a);
+  REQUIRE(b);
+  const auto matches = matchFeatures(*a, *b, 0.8);
+  REQUIRE(matches.size() > 100);
+  int at_shift = 0;
+  for (const auto& m : matches) {
+    const Eigen::Vector2d d = a->px[static_cast<std::size_t>(m.a)] - b->px[static_cast<std::size_t>(m.b)];
+    at_shift += (std::abs(d.x() - 7) < 0.5 && std::abs(d.y() - 5) < 0.5) ? 1 : 0;
+  }
+  CHECK(at_shift >= static_cast<int>(0.9 * static_cast<double>(matches.size())));
+}
+
+TEST_CASE("feature detection refuses bad tiles and non-grey images", "[algo][sfm]") {
+  const cv::Mat img = texturedImage(64, 48, 1);
+  FeatureOptions o;
+  o.tiles_x = 0;
+  auto r = detectFeatures(img, o);
+  REQUIRE_FALSE(r);
+  CHECK(r.error().code == fovea::Errc::kInvalidConfig);
+  o.tiles_x = 2;
+  o.tile_margin_px = -1;
+  REQUIRE_FALSE(detectFeatures(img, o));
+  cv::Mat colour(48, 64, CV_8UC3, cv::Scalar(1, 2, 3));
+  auto c = detectFeatures(colour, FeatureOptions{});
+  REQUIRE_FALSE(c);
+  CHECK(c.error().code == fovea::Errc::kInvalidArgument);
+}
