@@ -29,8 +29,8 @@ struct FeatureOptions {
   double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
   /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
   /// keypoints of its own part: OpenCV's SIFT holds a float scale space of the 2x upsampled input (~70 MB at
-  /// 640x480), so tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 169 -> 121 MB on
-  /// templeSparseRing and the orbit, docs/SFM.md). Descriptors are computed per tile too; a keypoint near a
+  /// 640x480), so tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 102 -> 53 MB on
+  /// templeSparseRing, docs/SFM.md). Descriptors are computed per tile too; a keypoint near a
   /// tile's edge sees the margin, not the whole image, so the coarsest scales differ slightly from one pass.
   int tiles_x = 2;
   int tiles_y = 2;
