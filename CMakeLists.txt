@@ -13,6 +13,11 @@ endif()
 option(FOVEA_BUILD_TESTS "Build the Catch2 test executables" ON)
 option(FOVEA_ASSERTS "Enable FOVEA_ASSERT invariant checks" OFF)
 option(FOVEA_FUZZ "Build only the libFuzzer targets in fuzz/ (clang-14: preset host-fuzz)" OFF)
+# Batches of 8 sources per compiler run for fovea_hal, fovea_fw and fovea (CMake's unity build): their headers
+# (Eigen, OpenCV, CLI11, nlohmann-json) are parsed once per batch instead of once per file, which is most of the
+# compile time. On in host-release (the demo's cold build on a fresh machine) and the cross presets; off where
+# people edit and rebuild one file (host-debug, the sanitizers). Tests are never batched.
+option(FOVEA_UNITY_BUILD "Compile fovea_hal, fovea_fw and fovea in batches of 8 sources" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)

@@ -31,3 +31,8 @@ endif()
 function(fovea_target target)
   target_link_libraries(${target} PRIVATE fovea_warnings fovea_options)
 endfunction()
+
+# A target FOVEA_UNITY_BUILD batches (see CMakeLists.txt).
+function(fovea_unity_target target)
+  set_target_properties(${target} PROPERTIES UNITY_BUILD ${FOVEA_UNITY_BUILD} UNITY_BUILD_BATCH_SIZE 8)
+endfunction()

@@ -20,6 +20,10 @@ target_link_libraries(fovea_fw PUBLIC fovea_hal fovea_algo opencv_aruco
   PkgConfig::turbojpeg PkgConfig::libexif Threads::Threads)
 target_compile_definitions(fovea_fw PUBLIC FOVEA_VERSION="${PROJECT_VERSION}")
 fovea_target(fovea_fw)
+fovea_unity_target(fovea_fw)
+# The NT4 client's Boost.Beast handlers hold types of its anonymous namespace, which GCC refuses in a
+# batch (-Wsubobject-linkage): it compiles alone.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/nt4/client.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 # The CLI: one file per subcommand (src/cli/cmd_<name>.cpp), each registering itself (see commands.hpp).
 file(GLOB FOVEA_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/*.cpp)
@@ -27,4 +31,5 @@ add_executable(fovea src/main.cpp ${FOVEA_CLI_SOURCES})
 target_include_directories(fovea PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(fovea PRIVATE fovea_fw CLI11::CLI11)
 fovea_target(fovea)
+fovea_unity_target(fovea)
 install(TARGETS fovea RUNTIME DESTINATION bin)

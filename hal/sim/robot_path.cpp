@@ -1,5 +1,6 @@
 // Robot paths: preset waypoints, path files, Catmull-Rom sampling.
 #include "fovea/hal/sim/robot_path.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -14,7 +15,6 @@
 namespace fovea::hal::sim {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 
 // Catmull-Rom interpolation between p1 and p2 at u in [0, 1] (uniform parametrisation).
 double catmullRom(double p0, double p1, double p2, double p3, double u) {
@@ -68,11 +68,11 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
   if (!(duration_s > 0)) return fail(Errc::kInvalidArgument, "path duration must be positive");
   if (name == "drive-by") {
     return fromWaypoints(name, duration_s,
-                         {{0.00, 1.70, 2.20, 40 * kDeg},
-                          {0.35, 2.00, 3.60, 10 * kDeg},
-                          {0.55, 2.25, 4.70, 75 * kDeg},
-                          {0.80, 2.60, 5.60, 170 * kDeg},
-                          {1.00, 2.20, 6.60, 200 * kDeg}});
+                         {{0.00, 1.70, 2.20, 40 * geo::kRadPerDeg},
+                          {0.35, 2.00, 3.60, 10 * geo::kRadPerDeg},
+                          {0.55, 2.25, 4.70, 75 * geo::kRadPerDeg},
+                          {0.80, 2.60, 5.60, 170 * geo::kRadPerDeg},
+                          {1.00, 2.20, 6.60, 200 * geo::kRadPerDeg}});
   }
   if (name == "orbit") {
     RobotPath path;
@@ -91,7 +91,7 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
     constexpr int kKeys = 17;
     for (int i = 0; i < kKeys; ++i) {
       const double a = 2 * std::numbers::pi * i / (kKeys - 1);
-      path.keys.push_back({duration_s * i / (kKeys - 1), 5.5, 2.4, 8 * kDeg * std::sin(a)});
+      path.keys.push_back({duration_s * i / (kKeys - 1), 5.5, 2.4, 8 * geo::kRadPerDeg * std::sin(a)});
     }
     return path;
   }
@@ -117,7 +117,7 @@ std::vector<SceneNote> presetNotes(std::string_view name) {
       const double d = 0.5 + 0.5 * row;
       for (int k = -1; k <= 1; ++k) {
         const double lateral = 0.7 * k + ((row % 2) != 0 ? 0.35 : 0.0);
-        if (std::abs(std::atan2(lateral, d)) > 28 * kDeg) continue;
+        if (std::abs(std::atan2(lateral, d)) > 28 * geo::kRadPerDeg) continue;
         notes.push_back({id++, x0 + d, y0 + lateral});
       }
     }
@@ -136,7 +136,7 @@ std::vector<SceneNote> presetNotes(std::string_view name) {
       const double d = 0.5 + 0.5 * row;
       for (int k = -3; k <= 3; ++k) {
         const double lateral = 2.1 * k + 0.7 * (row % 3);
-        if (std::abs(std::atan2(lateral, d)) > 30 * kDeg) continue;
+        if (std::abs(std::atan2(lateral, d)) > 30 * geo::kRadPerDeg) continue;
         notes.push_back({id++, x0 + d, y0 + lateral});
       }
     }

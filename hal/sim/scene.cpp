@@ -1,5 +1,6 @@
 // Builds the simulated 2024 Crescendo field: tags from libapriltag's codes, posts, field elements, distractors.
 #include "fovea/hal/sim/scene.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag16h5.h>
@@ -13,7 +14,6 @@
 namespace fovea::hal::sim {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 
 // A libapriltag family, created and destroyed with its matching functions.
 struct Family {
@@ -177,9 +177,9 @@ Expected<Scene> buildCrescendoScene(const geo::FieldLayout& layout, const SceneO
     scene.stripes.push_back({3.4, 6.25, 5.2, 6.25, 0.0254, red_tape});
     scene.stripes.push_back({1.2, 2.4, 1.2, 3.6, 0.0254, red_tape});
     scene.stripes.push_back({6.4, 0.6, 6.4, 3.6, 0.0254, red_tape});
-    addRobot(scene, 4.3, 6.9, 20 * kDeg, Albedo{40, 40, 200});    // red bumper: hue about 0
-    addRobot(scene, 7.6, 3.1, -35 * kDeg, Albedo{30, 70, 225});   // orange-red bumper: hue about 6, in a note's range
-    addRobot(scene, 1.2, 1.4, 75 * kDeg, Albedo{40, 45, 205});
+    addRobot(scene, 4.3, 6.9, 20 * geo::kRadPerDeg, Albedo{40, 40, 200});    // red bumper: hue about 0
+    addRobot(scene, 7.6, 3.1, -35 * geo::kRadPerDeg, Albedo{30, 70, 225});   // orange-red bumper: hue about 6, in a note's range
+    addRobot(scene, 1.2, 1.4, 75 * geo::kRadPerDeg, Albedo{40, 45, 205});
     const Albedo skin{140, 170, 225};  // OpenCV HSV about (11, 96, 225): inside the seed's note range
     const Albedo skin2{120, 150, 205};
     scene.blobs.push_back({{scene.room_min_m.x() + 0.15, 2.6, 1.15}, {0.08, 0.09, 0.11}, skin});

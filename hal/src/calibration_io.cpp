@@ -68,14 +68,6 @@ Status setDistortion(geo::CameraIntrinsics& k, const std::vector<double>& coeffi
   return {};
 }
 
-Expected<geo::DistortionModel> modelFromName(std::string_view name) {
-  for (auto m : {geo::DistortionModel::kNone, geo::DistortionModel::kRadTan5, geo::DistortionModel::kRational8,
-                 geo::DistortionModel::kThinPrism12, geo::DistortionModel::kTilted14}) {
-    if (name == geo::modelName(m)) return m;
-  }
-  return fail(Errc::kBadInput, "unknown distortion model");
-}
-
 }  // namespace
 
 const char* calibrationSourceName(CalibrationSource source) {
@@ -110,7 +102,7 @@ Expected<Calibration> parseFoveaCalibration(const Json& document, std::string_vi
   }
   auto model_name = root.string("model");
   if (!model_name) return std::unexpected(model_name.error());
-  auto model = modelFromName(*model_name);
+  auto model = geo::modelFromName(*model_name);
   if (!model) {
     return std::unexpected(root.errorAt("model", "unknown distortion model (none, radtan5, rational8, "
                                                  "thinprism12, tilted14)"));

@@ -15,11 +15,11 @@
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/hal/image_file.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 namespace fovea::hal {
 namespace {
 
-constexpr double kDegToRad = std::numbers::pi / 180.0;
 
 // Reads an array of `n` finite numbers at member `key` of `where` into `out`.
 Status readNumbers(const json::Where& where, std::string_view key, double* out, std::size_t n) {
@@ -36,15 +36,6 @@ Status readNumbers(const json::Where& where, std::string_view key, double* out, 
     out[i] = v.get<double>();
   }
   return {};
-}
-
-Expected<geo::DistortionModel> modelFromName(std::string_view name) {
-  if (name == "none") return geo::DistortionModel::kNone;
-  if (name == "radtan5") return geo::DistortionModel::kRadTan5;
-  if (name == "rational8") return geo::DistortionModel::kRational8;
-  if (name == "thinprism12") return geo::DistortionModel::kThinPrism12;
-  if (name == "tilted14") return geo::DistortionModel::kTilted14;
-  return fail(Errc::kBadInput, "unknown distortion model");
 }
 
 // Parses one integer field of a CSV line; `what` names the column for the message.
@@ -163,7 +154,7 @@ Expected<RecordingCamera> parseCameraJson(const json::Json& document, std::strin
   if (root.has("model")) {
     auto model_name = root.string("model");
     if (!model_name) return std::unexpected(model_name.error());
-    auto model = modelFromName(*model_name);
+    auto model = geo::modelFromName(*model_name);
     if (!model) {
       return std::unexpected(
           root.errorAt("model", "unknown distortion model (none, radtan5, rational8, thinprism12, tilted14)"));
@@ -188,8 +179,8 @@ Expected<RecordingCamera> parseCameraJson(const json::Json& document, std::strin
     camera.has_mount_rpy = true;
     camera.has_mounting = true;
     camera.T_robot_camera = geo::T_robot_cameraFromMount(camera.mount[0], camera.mount[1], camera.mount[2],
-                                                         camera.mount[3] * kDegToRad, camera.mount[4] * kDegToRad,
-                                                         camera.mount[5] * kDegToRad);
+                                                         camera.mount[3] * geo::kRadPerDeg, camera.mount[4] * geo::kRadPerDeg,
+                                                         camera.mount[5] * geo::kRadPerDeg);
   }
   if (root.has("T_robot_camera")) {
     auto where = root.member("T_robot_camera");

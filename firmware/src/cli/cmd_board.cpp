@@ -7,7 +7,7 @@
 #include "fovea/fw/board.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_board {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string board = "host-sim";
@@ -50,6 +50,6 @@ Command addBoardCommand(CLI::App& app) {
 
 const Registration kRegistration{"board", &addBoardCommand};
 
-}  // namespace
+}  // namespace cmd_board
 
 }  // namespace fovea::fw::cli

@@ -12,7 +12,7 @@
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_calibrate {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string pattern;
@@ -206,6 +206,6 @@ Command addCalibrateCommand(CLI::App& app) {
 
 const Registration kRegistration{"calibrate", &addCalibrateCommand};
 
-}  // namespace
+}  // namespace cmd_calibrate
 
 }  // namespace fovea::fw::cli

@@ -11,7 +11,7 @@
 #include "fovea/hal/v4l2/v4l2_device.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_devices {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string camera;  // one identity instead of all nodes
@@ -100,5 +100,5 @@ Command addDevicesCommand(CLI::App& app) {
 
 const Registration kRegistration{"devices", &addDevicesCommand};
 
-}  // namespace
+}  // namespace cmd_devices
 }  // namespace fovea::fw::cli

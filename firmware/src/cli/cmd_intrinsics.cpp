@@ -12,7 +12,7 @@
 #include "fovea/hal/calibration_io.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_intrinsics {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   int width = 0;
@@ -105,6 +105,6 @@ Command addIntrinsicsCommand(CLI::App& app) {
 
 const Registration kRegistration{"intrinsics", &addIntrinsicsCommand};
 
-}  // namespace
+}  // namespace cmd_intrinsics
 
 }  // namespace fovea::fw::cli

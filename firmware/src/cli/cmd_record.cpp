@@ -19,7 +19,7 @@
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_record {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string board = "host-sim";
@@ -198,7 +198,7 @@ Command addRecordCommand(CLI::App& app) {
 
 const Registration kRegistration{"record", &addRecordCommand};
 
-}  // namespace
+}  // namespace cmd_record
 }  // namespace fovea::fw::cli
 
 #endif  // __has_include("fovea/hal/recording.hpp")

@@ -11,7 +11,7 @@
 #include "replay/replay_loop.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_replay {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   ReplayRequest request;
@@ -116,6 +116,6 @@ Command addReplayCommand(CLI::App& app) {
 
 const Registration kRegistration{"replay", &addReplayCommand};
 
-}  // namespace
+}  // namespace cmd_replay
 
 }  // namespace fovea::fw::cli

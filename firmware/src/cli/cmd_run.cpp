@@ -11,7 +11,7 @@
 #include "fovea/fw/daemon/daemon.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_run {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string board = "host-sim";
@@ -112,5 +112,5 @@ Command addRunCommand(CLI::App& app) {
 
 const Registration kRegistration{"run", &addRunCommand};
 
-}  // namespace
+}  // namespace cmd_run
 }  // namespace fovea::fw::cli

@@ -13,7 +13,7 @@
 #include "score/score.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_score {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string results;
@@ -101,6 +101,6 @@ Command addScoreCommand(CLI::App& app) {
 
 const Registration kRegistration{"score", &addScoreCommand};
 
-}  // namespace
+}  // namespace cmd_score
 
 }  // namespace fovea::fw::cli

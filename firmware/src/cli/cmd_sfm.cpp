@@ -12,7 +12,7 @@
 #include "sfm/offline_sfm.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_sfm {  // named after the file, not anonymous (commands.hpp)
 
 struct SfmCliOptions {
   sfm::OfflineSfmOptions run;
@@ -174,6 +174,6 @@ Command addSfmScoreCommand(CLI::App& app) {
 const Registration kSfmRegistration{"sfm", &addSfmCommand};
 const Registration kSfmScoreRegistration{"sfm-score", &addSfmScoreCommand};
 
-}  // namespace
+}  // namespace cmd_sfm
 
 }  // namespace fovea::fw::cli

@@ -16,7 +16,7 @@
 #include "fovea/hal/sim/simulate.hpp"
 
 namespace fovea::fw::cli {
-namespace {
+namespace cmd_sim {  // named after the file, not anonymous (commands.hpp)
 
 struct Options {
   std::string scene = "crescendo";
@@ -242,6 +242,6 @@ Command addSimCommand(CLI::App& app) {
 
 const Registration kRegistration{"sim", &addSimCommand};
 
-}  // namespace
+}  // namespace cmd_sim
 
 }  // namespace fovea::fw::cli

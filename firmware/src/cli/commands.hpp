@@ -21,7 +21,9 @@ using CommandFactory = Command (*)(CLI::App& app);
 /// Registers a subcommand at static-initialisation time. Each cmd_<name>.cpp has one:
 ///   const fovea::fw::cli::Registration kRegistration{"board", &addBoardCommand};
 /// The CLI sources are compiled into the executable itself (not a static library), so no registration is
-/// dropped by the linker. Commands appear in --help sorted by name.
+/// dropped by the linker. Commands appear in --help sorted by name. Each file keeps its Options, run() and
+/// kRegistration in a namespace named after it (cmd_board, ...), not an anonymous one: host-release compiles
+/// the subcommands in batches (CMAKE_UNITY_BUILD), where those names must not meet.
 struct Registration {
   Registration(const char* name, CommandFactory factory);
 };

@@ -14,11 +14,11 @@
 #include "fovea/hal/clock.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/recording.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 namespace fovea::fw {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 constexpr std::size_t kAlign = alignof(std::max_align_t);
 
 std::size_t alignUp(std::size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
@@ -27,7 +27,7 @@ std::size_t alignUp(std::size_t n) { return (n + kAlign - 1) / kAlign * kAlign; 
 std::string resultKey(std::string_view pipeline) { return pipeline == "note" ? "notes" : std::string(pipeline); }
 
 Expected<geo::CameraIntrinsics> intrinsicsFor(const Board& board, const BoardCamera& cam) {
-  if (cam.calibration.empty()) return geo::intrinsicsFromHfov(cam.width_px, cam.height_px, cam.hfov_deg * kDeg);
+  if (cam.calibration.empty()) return geo::intrinsicsFromHfov(cam.width_px, cam.height_px, cam.hfov_deg * geo::kRadPerDeg);
   auto calibration = hal::loadCalibration(resolveBoardPath(board, cam.calibration));
   if (!calibration) return std::unexpected(calibration.error());
   const auto& k = calibration->intrinsics;
@@ -108,7 +108,7 @@ class Daemon::Sink final : public FrameSink {
                            : nt4::InputSlot::Sample{};
     if (sample.valid && sample.count >= 1) {
       inputs.has_yaw = true;
-      inputs.yaw_rad = sample.values[0] * kDeg;
+      inputs.yaw_rad = sample.values[0] * geo::kRadPerDeg;
       const std::int64_t server_now = daemon_.publisher_->serverOffsetUs() + hal::monotonicUs();
       inputs.age_us = sample.server_time_us > 0 ? server_now - sample.server_time_us : 0;
     }
@@ -191,8 +191,8 @@ Status Daemon::build() {
     setup.camera_name = cfg.name;
     setup.intrinsics = runtime->intrinsics;
     setup.T_robot_camera = geo::T_robot_cameraFromMount(cfg.mount.x_m, cfg.mount.y_m, cfg.mount.z_m,
-                                                        cfg.mount.roll_deg * kDeg, cfg.mount.pitch_deg * kDeg,
-                                                        cfg.mount.yaw_deg * kDeg);
+                                                        cfg.mount.roll_deg * geo::kRadPerDeg, cfg.mount.pitch_deg * geo::kRadPerDeg,
+                                                        cfg.mount.yaw_deg * geo::kRadPerDeg);
     setup.layout = &layout_;
     std::vector<std::unique_ptr<FramePipeline>> pipelines;
     std::size_t slot_bytes = alignUp(sizeof(FrameRecord));

@@ -9,11 +9,11 @@
 #include <numbers>
 
 #include "nt4/le_bytes.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 namespace fovea::fw::nt4 {
 namespace {
 
-constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
 /// WPILib's Transform3d: Translation3d (x, y, z) then Rotation3d's Quaternion (w, x, y, z), doubles.
 void putTransform(LeWriter& w, const Transform3& t) {
@@ -129,9 +129,9 @@ void toLimelightSpace(const Transform3& T, std::span<double, 6> out) {
   fromMatrix(multiply(multiply(c, toMatrix(T)), transpose(c)), r);
   double roll = 0, pitch = 0, yaw = 0;
   rollPitchYaw(r, roll, pitch, yaw);
-  out[3] = roll * kDegPerRad;
-  out[4] = pitch * kDegPerRad;
-  out[5] = yaw * kDegPerRad;
+  out[3] = roll * geo::kDegPerRad;
+  out[4] = pitch * geo::kDegPerRad;
+  out[5] = yaw * geo::kDegPerRad;
 }
 
 // ---- PhotonVision ----
@@ -244,9 +244,9 @@ std::size_t limelightBotpose(const CameraSnapshot& s, LimelightOrigin origin, co
   out[0] = x;
   out[1] = y;
   out[2] = s.T_field_robot.z_m;
-  out[3] = roll * kDegPerRad;
-  out[4] = pitch * kDegPerRad;
-  out[5] = yaw * kDegPerRad;
+  out[3] = roll * geo::kDegPerRad;
+  out[4] = pitch * geo::kDegPerRad;
+  out[5] = yaw * geo::kDegPerRad;
   out[6] = static_cast<double>(s.capture_latency_us + s.processing_latency_us) / 1000.0;
   out[7] = static_cast<double>(n);
   // Tag span: the largest distance between two tags, from their camera-frame positions (rigid, so the same

@@ -8,37 +8,10 @@
 #include <string>
 #include <type_traits>
 
+#include "pipelines/pipeline_options.hpp"
+
 namespace fovea::fw {
 namespace {
-
-// Parses a comma-separated list of numbers of exactly `count` entries (count 0: any number, at least one).
-template <class T>
-bool parseList(std::string_view text, std::vector<T>& out, std::size_t count) {
-  out.clear();
-  std::size_t start = 0;
-  while (start <= text.size()) {
-    const std::size_t comma = text.find(',', start);
-    const std::string_view item = text.substr(start, comma == std::string_view::npos ? text.size() - start : comma - start);
-    T value{};
-    const auto* first = item.data();
-    const auto* last = item.data() + item.size();
-    while (first < last && *first == ' ') ++first;
-    const auto res = std::from_chars(first, last, value);
-    if (res.ec != std::errc() || res.ptr != last) return false;
-    if constexpr (std::is_floating_point_v<T>) {
-      if (!std::isfinite(value)) return false;
-    }
-    out.push_back(value);
-    if (comma == std::string_view::npos) break;
-    start = comma + 1;
-  }
-  return count == 0 ? !out.empty() : out.size() == count;
-}
-
-std::unexpected<Error> badValue(const std::string& key, const std::string& value, const char* expected) {
-  return std::unexpected(makeError(Errc::kInvalidConfig, "bad value for a note option", "note.%s=%s: expected %s",
-                                   key.c_str(), value.c_str(), expected));
-}
 
 const char* methodName(note::PlacementMethod m) {
   switch (m) {
@@ -114,17 +87,17 @@ Status applyNoteOptions(const std::vector<std::pair<std::string, std::string>>& 
   for (const auto& [raw_key, value] : options) {
     const std::string key = raw_key.rfind("note.", 0) == 0 ? raw_key.substr(5) : raw_key;
     const auto one_int = [&](int& field) -> Status {
-      if (!parseList(value, ints, 1)) return badValue(key, value, "an integer");
+      if (!parseOptionList(value, ints, 1)) return badOptionValue("note", key, value, "an integer");
       field = ints[0];
       return {};
     };
     const auto one_real = [&](double& field) -> Status {
-      if (!parseList(value, reals, 1)) return badValue(key, value, "a number");
+      if (!parseOptionList(value, reals, 1)) return badOptionValue("note", key, value, "a number");
       field = reals[0];
       return {};
     };
     if (key == "hsv_low" || key == "hsv_high") {
-      if (!parseList(value, ints, 3)) return badValue(key, value, "three integers H,S,V (H 0-179, S and V 0-255)");
+      if (!parseOptionList(value, ints, 3)) return badOptionValue("note", key, value, "three integers H,S,V (H 0-179, S and V 0-255)");
       if (key == "hsv_low") {
         c.hsv.h_low = ints[0]; c.hsv.s_low = ints[1]; c.hsv.v_low = ints[2];
       } else {
@@ -134,27 +107,27 @@ Status applyNoteOptions(const std::vector<std::pair<std::string, std::string>>& 
       if (value == "none") c.blur = note::BlurMode::kNone;
       else if (value == "majority") c.blur = note::BlurMode::kMajority;
       else if (value == "clean") c.blur = note::BlurMode::kClean;
-      else return badValue(key, value, "none, majority or clean");
+      else return badOptionValue("note", key, value, "none, majority or clean");
     } else if (key == "ring_correction" || key == "reject_border") {
       bool& field = key == "ring_correction" ? c.ring_correction : c.reject_border;
       if (value == "true" || value == "1") field = true;
       else if (value == "false" || value == "0") field = false;
-      else return badValue(key, value, "true or false");
+      else return badOptionValue("note", key, value, "true or false");
     } else if (key == "exclude_rect" || key == "exclude_poly") {
       // The first exclusion option replaces the board's list; later ones add to it.
       if (!cleared_exclusions) { c.exclusion_count = 0; cleared_exclusions = true; }
-      if (c.exclusion_count >= note::kMaxExclusions) return badValue(key, value, "at most 8 exclusion regions");
+      if (c.exclusion_count >= note::kMaxExclusions) return badOptionValue("note", key, value, "at most 8 exclusion regions");
       note::ExclusionRegion region;
       if (key == "exclude_rect") {
-        if (!parseList(value, reals, 4) || reals[2] < 0 || reals[3] < 0) {
-          return badValue(key, value, "x,y,width,height in pixels (width and height >= 0)");
+        if (!parseOptionList(value, reals, 4) || reals[2] < 0 || reals[3] < 0) {
+          return badOptionValue("note", key, value, "x,y,width,height in pixels (width and height >= 0)");
         }
         region = note::rectangleRegion(static_cast<float>(reals[0]), static_cast<float>(reals[1]),
                                        static_cast<float>(reals[2]), static_cast<float>(reals[3]));
       } else {
-        if (!parseList(value, reals, 0) || reals.size() % 2 != 0 || reals.size() < 6 ||
+        if (!parseOptionList(value, reals, 0) || reals.size() % 2 != 0 || reals.size() < 6 ||
             reals.size() > 2 * note::ExclusionRegion::kMaxVertices) {
-          return badValue(key, value, "x0,y0,x1,y1,x2,y2,... (3 to 16 vertices, pixels)");
+          return badOptionValue("note", key, value, "x0,y0,x1,y1,x2,y2,... (3 to 16 vertices, pixels)");
         }
         region.vertex_count = static_cast<int>(reals.size() / 2);
         for (std::size_t i = 0; i < reals.size(); ++i) region.xy[i] = static_cast<float>(reals[i]);

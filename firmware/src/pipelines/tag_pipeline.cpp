@@ -13,40 +13,11 @@
 #include <string>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/algo/geometry/units.hpp"
+#include "pipelines/pipeline_options.hpp"
 
 namespace fovea::fw {
 namespace {
-
-std::unexpected<Error> badValue(const std::string& key, const std::string& value, const char* expected) {
-  return std::unexpected(makeError(Errc::kInvalidConfig, "bad value for a tags option", "tags.%s=%s: expected %s",
-                                   key.c_str(), value.c_str(), expected));
-}
-
-bool parseDouble(const std::string& text, double& out) {
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  const auto res = std::from_chars(first, last, out);
-  return res.ec == std::errc() && res.ptr == last && std::isfinite(out);
-}
-
-bool parseInt(const std::string& text, int& out) {
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  const auto res = std::from_chars(first, last, out);
-  return res.ec == std::errc() && res.ptr == last;
-}
-
-bool parseBool(const std::string& text, bool& out) {
-  if (text == "true" || text == "1" || text == "on") {
-    out = true;
-    return true;
-  }
-  if (text == "false" || text == "0" || text == "off") {
-    out = false;
-    return true;
-  }
-  return false;
-}
 
 /// Largest frame the conversion buffer holds when the camera has no calibration to give its size.
 constexpr int kMaxUncalibratedWidth = 1920;
@@ -70,7 +41,6 @@ nt4::Transform3 transform3(const geo::Pose3d& T) {
   return {T.t.x(), T.t.y(), T.t.z(), q[0], q[1], q[2], q[3]};
 }
 
-constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 
 nlohmann::json poseJson(const SnapPose& p) {
   return {{"t", {p.t[0], p.t[1], p.t[2]}}, {"q", {p.q[0], p.q[1], p.q[2], p.q[3]}}};
@@ -102,11 +72,39 @@ constexpr const char* searchName(Search s) {
   return "full";
 }
 
+/// Why a frame was searched as it was ("search_reason" in the result's counts): what to tune when full scans
+/// eat the CPU (docs/TAGS.md).
+enum class SearchReason : std::uint8_t {
+  kRoiOff,           ///< full: ROI mode off, no calibration or no layout
+  kPeriodic,         ///< full: roi_full_every came round
+  kNoPose,           ///< full: no fresh pose of this camera's, and no fresh shared pose ruling every tag out
+  kSharedPose,       ///< full: only another camera's pose, and it puts tags in view (regions need our own)
+  kTooManyRegions,   ///< full: more predicted regions than roi_max_regions
+  kFewerTags,        ///< full after regions: the regions found fewer tags than the frame before
+  kOwnPose,          ///< regions: predicted from this camera's own recent pose
+  kNoTagInView,      ///< none: a fresh pose (own or shared) puts no tag in view
+};
+
+constexpr const char* searchReasonName(SearchReason r) {
+  switch (r) {
+    case SearchReason::kRoiOff: return "roi-off";
+    case SearchReason::kPeriodic: return "periodic";
+    case SearchReason::kNoPose: return "no-pose";
+    case SearchReason::kSharedPose: return "shared-pose";
+    case SearchReason::kTooManyRegions: return "too-many-regions";
+    case SearchReason::kFewerTags: return "fewer-tags";
+    case SearchReason::kOwnPose: return "own-pose";
+    case SearchReason::kNoTagInView: return "no-tag-in-view";
+  }
+  return "roi-off";
+}
+
 struct SnapHeader {
   std::int32_t detection_count;
   std::int32_t aim_count;
   std::int32_t regions;  // ROI mode: regions searched (0: a full scan)
   Search search;
+  SearchReason search_reason;
   tags::DetectionCounts counts;
   bool field_valid;
   bool field_has_alternative;
@@ -179,7 +177,10 @@ class TagPipeline final : public FramePipeline {
       }
       // Fewer tags than the frame before (one left its region, or the prediction is off): scan the whole
       // frame now rather than wait for the next full scan.
-      if (detections_.size() < last_detection_count_) search_ = Search::kFull;
+      if (detections_.size() < last_detection_count_) {
+        search_ = Search::kFull;
+        search_reason_ = SearchReason::kFewerTags;
+      }
     }
     if (search_ == Search::kFull) {
       zarray_t* raw = detector_.detectRaw(*gray);
@@ -251,6 +252,7 @@ class TagPipeline final : public FramePipeline {
     h.counts = counts_;
     h.regions = search_ == Search::kRegions ? static_cast<std::int32_t>(regions_.size()) : 0;
     h.search = search_;
+    h.search_reason = search_reason_;
     h.field_valid = field_.valid;
     if (field_.valid) {
       h.field_has_alternative = field_.has_alternative;
@@ -378,7 +380,8 @@ class TagPipeline final : public FramePipeline {
                      {"rejected_unknown_id", c.rejected_unknown_id},
                      {"dropped_capacity", c.dropped_capacity},
                      {"regions", h.regions},
-                     {"search", searchName(h.search)}};
+                     {"search", searchName(h.search)},
+                     {"search_reason", searchReasonName(h.search_reason)}};
   }
 
   void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }
@@ -413,12 +416,12 @@ class TagPipeline final : public FramePipeline {
       t.area_percent = image_area_px > 0 ? 100.0 * 0.5 * std::abs(twice_area) / image_area_px : 0.0;
       // In-image rotation of the tag's bottom edge (corner 0 to 1), counter-clockwise positive as seen.
       const geo::Vec2<double> edge = d.corners_px[1] - d.corners_px[0];
-      t.skew_deg = std::atan2(-edge.y(), edge.x()) * kRadToDeg;
+      t.skew_deg = std::atan2(-edge.y(), edge.x()) * geo::kDegPerRad;
       if (calibrated_) {
         // Azimuth and elevation of the ray through the undistorted centre.
         if (auto xy = geo::undistortNormalized<double>(intrinsics_, d.center_px); xy) {
-          t.tx_deg = std::atan(xy->x()) * kRadToDeg;
-          t.ty_deg = std::atan2(-xy->y(), std::hypot(1.0, xy->x())) * kRadToDeg;
+          t.tx_deg = std::atan(xy->x()) * geo::kDegPerRad;
+          t.ty_deg = std::atan2(-xy->y(), std::hypot(1.0, xy->x())) * geo::kDegPerRad;
         }
       }
       const tags::TagObservation* o = i < observations_.size() ? &observations_[i] : nullptr;
@@ -495,20 +498,25 @@ class TagPipeline final : public FramePipeline {
   /// which spares a camera facing no tag its full scans. A full scan otherwise: mode off, no such pose, a full
   /// scan due, or more regions than allowed.
   Search planSearch(std::int64_t capture_us, int width, int height) {
+    const auto result = [this](Search s, SearchReason why) {
+      search_reason_ = why;
+      return s;
+    };
     const tags::RoiConfig& c = config_.roi;
-    if (!c.enabled || !calibrated_ || layout_ == nullptr) return Search::kFull;
-    if (frames_since_full_ + 1 >= c.full_every) return Search::kFull;
+    if (!c.enabled || !calibrated_ || layout_ == nullptr) return result(Search::kFull, SearchReason::kRoiOff);
+    if (frames_since_full_ + 1 >= c.full_every) return result(Search::kFull, SearchReason::kPeriodic);
     const auto skip_age_us = static_cast<std::int64_t>(c.skip_max_age_s * 1e6);
     if (last_valid_ && capture_us - last_capture_us_ <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
-      if (!predictRegions(last_T_field_robot_, width, height)) return Search::kFull;
-      if (!regions_.empty()) return Search::kRegions;
-      if (capture_us - last_capture_us_ <= skip_age_us) return Search::kNone;
+      if (!predictRegions(last_T_field_robot_, width, height)) return result(Search::kFull, SearchReason::kTooManyRegions);
+      if (!regions_.empty()) return result(Search::kRegions, SearchReason::kOwnPose);
+      if (capture_us - last_capture_us_ <= skip_age_us) return result(Search::kNone, SearchReason::kNoTagInView);
     }
     if (c.shared_pose && robot_.has_pose && capture_us - robot_.pose_capture_us <= skip_age_us &&
-        predictRegions(robot_.T_field_robot, width, height) && regions_.empty()) {
-      return Search::kNone;
+        predictRegions(robot_.T_field_robot, width, height)) {
+      if (regions_.empty()) return result(Search::kNone, SearchReason::kNoTagInView);
+      return result(Search::kFull, SearchReason::kSharedPose);
     }
-    return Search::kFull;
+    return result(Search::kFull, SearchReason::kNoPose);
   }
 
   bool predictRegions(const geo::Pose3d& T_field_robot, int width, int height) {
@@ -570,6 +578,7 @@ class TagPipeline final : public FramePipeline {
   FixedVector<PixelRect> regions_;
   int frames_since_full_ = 0;  // frames searched by regions, or not searched, since the last full scan
   Search search_ = Search::kFull;  // this frame's; with kRegions, regions_ holds the regions searched
+  SearchReason search_reason_ = SearchReason::kRoiOff;
   std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};
@@ -614,85 +623,85 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     auto& est = c.estimator;
     if (key == "family") {
       auto family = tags::parseTagFamily(value);
-      if (!family) return badValue(key, value, "36h11 or 16h5");
+      if (!family) return badOptionValue("tags", key, value, "36h11 or 16h5");
       det.family = *family;
     } else if (key == "bits_corrected") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..3");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 0..3");
       det.bits_corrected = i;
     } else if (key == "threads") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer >= 1");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer >= 1");
       det.threads = i;
     } else if (key == "decimate") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 1");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number >= 1");
       det.decimate = static_cast<float>(d);
     } else if (key == "sigma") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 0 (pixels)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number >= 0 (pixels)");
       det.sigma = static_cast<float>(d);
     } else if (key == "refine_edges") {
-      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      if (!parseOptionBool(value, b)) return badOptionValue("tags", key, value, "true or false");
       det.refine_edges = b;
     } else if (key == "sharpening") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 0");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number >= 0");
       det.sharpening = d;
     } else if (key == "max_hamming") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..bits_corrected");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 0..bits_corrected");
       det.max_hamming = i;
     } else if (key == "min_decision_margin") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number");
       det.min_decision_margin = static_cast<float>(d);
     } else if (key == "edge_margin_px") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 0 (pixels)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number >= 0 (pixels)");
       det.edge_margin_px = d;
     } else if (key == "capacity") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 1..4096");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 1..4096");
       det.capacity = i;
     } else if (key == "tag_size_m") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number > 0 (metres)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (metres)");
       est.tag_size_m = d;
     } else if (key == "ambiguity_threshold") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number in (0, 1]");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number in (0, 1]");
       est.ambiguity_threshold = d;
     } else if (key == "huber_px") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number > 0 (pixels)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.huber_px = d;
     } else if (key == "corner_sigma_px") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number > 0 (pixels)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.corner_sigma_px = d;
     } else if (key == "outlier_tag_px") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number > 0 (pixels)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.outlier_tag_px = d;
     } else if (key == "filter_by_layout") {
-      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      if (!parseOptionBool(value, b)) return badOptionValue("tags", key, value, "true or false");
       c.filter_by_layout = b;
     } else if (key == "prior_max_age_s") {
-      if (!parseDouble(value, d) || d < 0) return badValue(key, value, "a number >= 0 (seconds)");
+      if (!parseOptionNumber(value, d) || d < 0) return badOptionValue("tags", key, value, "a number >= 0 (seconds)");
       c.prior_max_age_s = d;
     } else if (key == "roi") {
-      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      if (!parseOptionBool(value, b)) return badOptionValue("tags", key, value, "true or false");
       c.roi.enabled = b;
     } else if (key == "roi_full_every") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 1..1000 (frames)");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 1..1000 (frames)");
       c.roi.full_every = i;
     } else if (key == "roi_margin") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number 0..10 (fraction of the tag's size)");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number 0..10 (fraction of the tag's size)");
       c.roi.margin = d;
     } else if (key == "roi_min_margin_px") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..1000 (pixels)");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 0..1000 (pixels)");
       c.roi.min_margin_px = i;
     } else if (key == "roi_decimate") {
-      if (!parseDouble(value, d)) return badValue(key, value, "a number >= 1");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number >= 1");
       c.roi.decimate = static_cast<float>(d);
     } else if (key == "roi_max_regions") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 1..64");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 1..64");
       c.roi.max_regions = i;
     } else if (key == "roi_min_tag_px") {
-      if (!parseInt(value, i)) return badValue(key, value, "an integer 0..1000");
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 0..1000");
       c.roi.min_tag_px = i;
     } else if (key == "roi_shared_pose") {
-      if (!parseBool(value, b)) return badValue(key, value, "true or false");
+      if (!parseOptionBool(value, b)) return badOptionValue("tags", key, value, "true or false");
       c.roi.shared_pose = b;
     } else if (key == "roi_skip_max_age_s") {
-      if (!parseDouble(value, d)) return badValue(key, value, "seconds 0..10");
+      if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "seconds 0..10");
       c.roi.skip_max_age_s = d;
     } else if (key == "aim") {
       c.aim_targets.clear();
@@ -706,7 +715,7 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
         } else if (item == "speaker_red") {
           c.aim_targets.push_back(tags::speaker2024(true));
         } else {
-          return badValue(key, value, "none, or a comma list of speaker_blue, speaker_red");
+          return badOptionValue("tags", key, value, "none, or a comma list of speaker_blue, speaker_red");
         }
         if (comma == std::string::npos) break;
         start = comma + 1;

@@ -199,7 +199,10 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   // time (measured: docs/SFM.md).
   {
     auto read = hal::readImageFile((*files)[0].string());
-    if (!read) return std::unexpected(read.error());
+    if (!read) {
+      return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s (%s)",
+                                       (*files)[0].string().c_str(), read.error().message));
+    }
     const cv::Mat& first = *read;
     int w = first.cols, h = first.rows;
     if (o.max_image_size > 0 && std::max(w, h) > o.max_image_size) {
@@ -223,7 +226,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       const fs::path& f = (*files)[i];
       auto read = hal::readImageFile(f.string());
       if (!read) {
-        errors[i] = read.error();
+        errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
         failed[i] = 1;
         continue;
       }

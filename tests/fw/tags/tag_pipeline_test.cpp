@@ -386,6 +386,12 @@ std::string searchOf(fw::FramePipeline& p) {
   return out["counts"]["search"].get<std::string>();
 }
 
+std::string reasonOf(fw::FramePipeline& p) {
+  nlohmann::json out;
+  p.resultJson(out);
+  return out["counts"]["search_reason"].get<std::string>();
+}
+
 std::size_t detectionsOf(fw::FramePipeline& p) {
   nlohmann::json out;
   p.resultJson(out);
@@ -404,7 +410,7 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
   SECTION("a fresh pose with no tag in view: not searched, except the full scan every 4th frame") {
     auto p = fw::makeTagPipeline(scene.setup);
     REQUIRE(p.has_value());
-    std::vector<std::string> searches;
+    std::vector<std::string> searches, reasons;
     std::vector<std::size_t> found;
     for (int i = 0; i < 4; ++i) {
       const std::int64_t t_us = i * 33'333;
@@ -415,14 +421,17 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
       (*p)->setRobotInputs(inputs);
       REQUIRE((*p)->process(scene.frame(t_us)).has_value());
       searches.push_back(searchOf(**p));
+      reasons.push_back(reasonOf(**p));
       found.push_back(detectionsOf(**p));
     }
     CHECK(searches == std::vector<std::string>{"none", "none", "none", "full"});
+    CHECK(reasons == std::vector<std::string>{"no-tag-in-view", "no-tag-in-view", "no-tag-in-view", "periodic"});
     // The tags really are in the image: the full scan finds both, the skipped frames report none.
     CHECK(found == std::vector<std::size_t>{0, 0, 0, 2});
     // Its own pose now says where the tags are: regions, whatever the shared pose says.
     REQUIRE((*p)->process(scene.frame(4 * 33'333)).has_value());
     CHECK(searchOf(**p) == "regions");
+    CHECK(reasonOf(**p) == "own-pose");
     CHECK(detectionsOf(**p) == 2);
   }
 
@@ -432,10 +441,11 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
       std::int64_t age_us;
       bool shared;
       bool away;
+      const char* reason;
     };
-    for (const Case c : {Case{"stale (0.2 s > roi_skip_max_age_s 0.1)", 200'000, true, true},
-                         Case{"roi_shared_pose=false", 20'000, false, true},
-                         Case{"tags in view", 20'000, true, false}}) {
+    for (const Case c : {Case{"stale (0.2 s > roi_skip_max_age_s 0.1)", 200'000, true, true, "no-pose"},
+                         Case{"roi_shared_pose=false", 20'000, false, true, "no-pose"},
+                         Case{"tags in view", 20'000, true, false, "shared-pose"}}) {
       INFO(c.what);
       fw::PipelineSetup setup = scene.setup;
       if (!c.shared) setup.options.emplace_back("roi_shared_pose", "false");
@@ -451,6 +461,7 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
       (*p)->setRobotInputs(inputs);
       REQUIRE((*p)->process(scene.frame(1'000'000)).has_value());
       CHECK(searchOf(**p) == "full");
+      CHECK(reasonOf(**p) == c.reason);
       CHECK(detectionsOf(**p) == 2);
     }
   }
@@ -484,6 +495,7 @@ TEST_CASE("ROI mode falls back to a full scan when the regions find fewer tags, 
   nlohmann::json out;
   (*p)->resultJson(out);
   CHECK(out["counts"]["search"] == "full");
+  CHECK(out["counts"]["search_reason"] == "fewer-tags");
   CHECK(out["counts"]["regions"] == 0);
   CHECK(out["detections"].empty());
 }

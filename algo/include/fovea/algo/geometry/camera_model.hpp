@@ -58,6 +58,15 @@ constexpr const char* modelName(DistortionModel model) {
   return "unknown";
 }
 
+/// The model modelName() spells `name` (kBadInput for any other name).
+[[nodiscard]] inline Expected<DistortionModel> modelFromName(std::string_view name) {
+  for (auto m : {DistortionModel::kNone, DistortionModel::kRadTan5, DistortionModel::kRational8,
+                 DistortionModel::kThinPrism12, DistortionModel::kTilted14}) {
+    if (name == modelName(m)) return m;
+  }
+  return fail(Errc::kBadInput, "unknown distortion model");
+}
+
 /// A calibrated camera at one resolution: size in pixels, focal lengths and principal point in pixels
 /// (OpenCV's convention: pixel centres at integer coordinates), and distortion coefficients.
 struct CameraIntrinsics {
