@@ -30,6 +30,7 @@ fovea_target(fovea_video)
 add_dependencies(fovea_hal fovea_video)
 install(TARGETS fovea_video LIBRARY DESTINATION lib/fovea)
 fovea_target(fovea_hal)
+fovea_unity_target(fovea_hal)
 # The simulator's renderer traces about a million rays per 1280x720 frame: optimised in debug builds too, so
 # debug-build tests that render full-size frames (tests/fw/note) take seconds per frame, not twenty.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/renderer.cpp PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Debug>:-O2>")
