@@ -81,8 +81,10 @@ enum class SearchReason : std::uint8_t {
   kSharedPose,       ///< full: only another camera's pose, and it puts tags in view (regions need our own)
   kTooManyRegions,   ///< full: more predicted regions than roi_max_regions
   kFewerTags,        ///< full after regions: the regions found fewer tags than the frame before
-  kOwnPose,          ///< regions: predicted from this camera's own recent pose
+  kOwnPose,          ///< regions: predicted from this camera's own recent pose (and where tags were last frame)
+  kSeenTags,         ///< regions: no fresh pose of ours, but tags were seen last frame: searched where they were
   kNoTagInView,      ///< none: a fresh pose (own or shared) puts no tag in view
+  kIdle,             ///< none: no fresh pose, the last full scans found nothing (roi_idle_every)
 };
 
 constexpr const char* searchReasonName(SearchReason r) {
@@ -94,7 +96,9 @@ constexpr const char* searchReasonName(SearchReason r) {
     case SearchReason::kTooManyRegions: return "too-many-regions";
     case SearchReason::kFewerTags: return "fewer-tags";
     case SearchReason::kOwnPose: return "own-pose";
+    case SearchReason::kSeenTags: return "seen-tags";
     case SearchReason::kNoTagInView: return "no-tag-in-view";
+    case SearchReason::kIdle: return "idle";
   }
   return "roi-off";
 }
@@ -139,6 +143,7 @@ class TagPipeline final : public FramePipeline {
         observations_(static_cast<std::size_t>(config_.detector.capacity)),
         solver_(config_.detector.capacity, 1),
         regions_(static_cast<std::size_t>(config_.roi.max_regions)),
+        seen_boxes_(static_cast<std::size_t>(config_.detector.capacity)),
         aims_(config_.aim_targets.size()) {
     const int w = calibrated_ ? intrinsics_.width_px : kMaxUncalibratedWidth;
     const int h = calibrated_ ? intrinsics_.height_px : kMaxUncalibratedHeight;
@@ -187,10 +192,12 @@ class TagPipeline final : public FramePipeline {
       detector_.collect(raw, gray->width(), gray->height(), filter, detections_, counts_);
       tags::TagDetector::release(raw);
       frames_since_full_ = 0;
+      empty_full_scans_ = detections_.empty() ? empty_full_scans_ + 1 : 0;
     } else {
       ++frames_since_full_;
     }
     last_detection_count_ = detections_.size();
+    rememberSeenTags();
     if (!calibrated_) return {};
     tags::solveTagPoses(intrinsics_, detections_.span(), layout_, config_.estimator.tag_size_m, observations_);
     if (layout_ != nullptr) {
@@ -484,6 +491,7 @@ class TagPipeline final : public FramePipeline {
            {"roi_skip_max_age_s", config_.roi.skip_max_age_s},
            {"roi_shared_pose", config_.roi.shared_pose},
            {"roi_min_tag_px", config_.roi.min_tag_px},
+           {"roi_idle_every", config_.roi.idle_every},
            {"calibrated", calibrated_},
            {"layout", layout_ != nullptr ? nlohmann::json(layout_->name) : nlohmann::json(nullptr)}};
     nlohmann::json targets = nlohmann::json::array();
@@ -506,17 +514,46 @@ class TagPipeline final : public FramePipeline {
     if (!c.enabled || !calibrated_ || layout_ == nullptr) return result(Search::kFull, SearchReason::kRoiOff);
     if (frames_since_full_ + 1 >= c.full_every) return result(Search::kFull, SearchReason::kPeriodic);
     const auto skip_age_us = static_cast<std::int64_t>(c.skip_max_age_s * 1e6);
+    const std::span<const PixelRect> seen(seen_boxes_.data(), seen_boxes_.size());
     if (last_valid_ && capture_us - last_capture_us_ <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
-      if (!predictRegions(last_T_field_robot_, width, height)) return result(Search::kFull, SearchReason::kTooManyRegions);
+      // Where the pose says the tags are, and where tags were last frame (a pose can be off or going stale).
+      if (!predictRegions(last_T_field_robot_, width, height) ||
+          !tags::addSeenTagRegions(seen, width, height, c, regions_)) {
+        return result(Search::kFull, SearchReason::kTooManyRegions);
+      }
       if (!regions_.empty()) return result(Search::kRegions, SearchReason::kOwnPose);
       if (capture_us - last_capture_us_ <= skip_age_us) return result(Search::kNone, SearchReason::kNoTagInView);
+    }
+    if (!seen.empty()) {
+      regions_.clear();
+      if (!tags::addSeenTagRegions(seen, width, height, c, regions_)) {
+        return result(Search::kFull, SearchReason::kTooManyRegions);
+      }
+      return result(Search::kRegions, SearchReason::kSeenTags);
     }
     if (c.shared_pose && robot_.has_pose && capture_us - robot_.pose_capture_us <= skip_age_us &&
         predictRegions(robot_.T_field_robot, width, height)) {
       if (regions_.empty()) return result(Search::kNone, SearchReason::kNoTagInView);
       return result(Search::kFull, SearchReason::kSharedPose);
     }
+    if (empty_full_scans_ >= 2 && frames_since_full_ + 1 < c.idle_every) return result(Search::kNone, SearchReason::kIdle);
     return result(Search::kFull, SearchReason::kNoPose);
+  }
+
+  /// The bounding boxes of this frame's detections, for the next frame's regions (addSeenTagRegions).
+  void rememberSeenTags() {
+    seen_boxes_.clear();
+    for (const tags::TagDetection& d : detections_) {
+      double x0 = d.corners_px[0].x(), y0 = d.corners_px[0].y(), x1 = x0, y1 = y0;
+      for (const auto& p : d.corners_px) {
+        x0 = std::min(x0, p.x());
+        y0 = std::min(y0, p.y());
+        x1 = std::max(x1, p.x());
+        y1 = std::max(y1, p.y());
+      }
+      (void)seen_boxes_.push_back(PixelRect{static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
+                                            static_cast<int>(std::ceil(x1 - x0)), static_cast<int>(std::ceil(y1 - y0))});
+    }
   }
 
   bool predictRegions(const geo::Pose3d& T_field_robot, int width, int height) {
@@ -576,6 +613,8 @@ class TagPipeline final : public FramePipeline {
   tags::CameraTags view_;  // this frame's observations, for the daemon's fusion (empty until solved)
   tags::FieldSolver solver_;
   FixedVector<PixelRect> regions_;
+  FixedVector<PixelRect> seen_boxes_;  // the last frame's detections' boxes (rememberSeenTags)
+  int empty_full_scans_ = 0;           // full scans in a row that found no tag (roi_idle_every)
   int frames_since_full_ = 0;  // frames searched by regions, or not searched, since the last full scan
   Search search_ = Search::kFull;  // this frame's; with kRegions, regions_ holds the regions searched
   SearchReason search_reason_ = SearchReason::kRoiOff;
@@ -697,6 +736,9 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     } else if (key == "roi_min_tag_px") {
       if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 0..1000");
       c.roi.min_tag_px = i;
+    } else if (key == "roi_idle_every") {
+      if (!parseOptionNumber(value, i)) return badOptionValue("tags", key, value, "an integer 1..1000");
+      c.roi.idle_every = i;
     } else if (key == "roi_shared_pose") {
       if (!parseOptionBool(value, b)) return badOptionValue("tags", key, value, "true or false");
       c.roi.shared_pose = b;

@@ -500,6 +500,48 @@ TEST_CASE("ROI mode falls back to a full scan when the regions find fewer tags, 
   CHECK(out["detections"].empty());
 }
 
+TEST_CASE("ROI mode searches where tags were last frame when no fresh pose says where they are", "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "100"}};
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  REQUIRE((*p)->process(scene.frame(0)).has_value());
+  CHECK(reasonOf(**p) == "no-pose");
+  REQUIRE(detectionsOf(**p) == 2);
+  // Two seconds later its own pose is too old to predict from (prior_max_age_s), but the tags seen last frame
+  // are searched where they were, and found there.
+  REQUIRE((*p)->process(scene.frame(2'000'000)).has_value());
+  CHECK(searchOf(**p) == "regions");
+  CHECK(reasonOf(**p) == "seen-tags");
+  CHECK(detectionsOf(**p) == 2);
+}
+
+TEST_CASE("ROI mode with nothing in view and no pose scans every roi_idle_every frames", "[fw][tags]") {
+  SmallScene scene;
+  const cv::Mat blank(scene.gray.rows, scene.gray.cols, CV_8UC1, cv::Scalar(90));
+  auto run = [&](const char* idle_every) {
+    scene.setup.options = {{"roi", "true"}, {"roi_idle_every", idle_every}};
+    auto p = fw::makeTagPipeline(scene.setup);
+    REQUIRE(p.has_value());
+    std::vector<std::string> reasons;
+    for (int i = 0; i < 8; ++i) {
+      hal::Frame frame;
+      frame.planes = grayPlanes(
+          GrayView(blank.ptr<std::uint8_t>(), blank.cols, blank.rows, static_cast<std::ptrdiff_t>(blank.step)));
+      frame.info.capture_us = i * 33'333;
+      REQUIRE((*p)->process(frame).has_value());
+      reasons.push_back(searchOf(**p) + "/" + reasonOf(**p));
+    }
+    return reasons;
+  };
+  // Two empty full scans, then one frame in three.
+  CHECK(run("3") == std::vector<std::string>{"full/no-pose", "full/no-pose", "none/idle", "none/idle", "full/no-pose",
+                                             "none/idle", "none/idle", "full/no-pose"});
+  CHECK(run("1") == std::vector<std::string>(8, "full/no-pose"));
+  scene.setup.options = {{"roi_idle_every", "0"}};
+  CHECK(errorOf(scene.setup).find("roi_idle_every") != std::string::npos);
+}
+
 TEST_CASE("Tags predicted smaller than roi_min_tag_px are not predicted", "[fw][tags]") {
   SmallScene scene;
   const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <span>
 
 #include "fovea/algo/core/error.hpp"
 #include "fovea/algo/core/fixed_vector.hpp"
@@ -32,6 +33,10 @@ struct RoiConfig {
   int min_tag_px = 12;
   /// The skip may also come from the newest robot pose of any camera (the daemon shares it), not only this one's.
   bool shared_pose = true;
+  /// With no fresh pose at all, once two full scans in a row found no tag, only every this many frames is
+  /// scanned (1: every frame): six cameras facing nothing would otherwise all run libapriltag's dearest call on
+  /// every frame. A tag coming into such a view is found at most idle_every - 1 frames later.
+  int idle_every = 3;
 
   friend bool operator==(const RoiConfig&, const RoiConfig&) = default;
 };
@@ -50,6 +55,9 @@ struct RoiConfig {
   if (!(c.decimate >= 1.0F) || !std::isfinite(c.decimate)) {
     return std::unexpected(
         makeError(Errc::kInvalidConfig, "tags.roi_decimate must be >= 1", "%g", static_cast<double>(c.decimate)));
+  }
+  if (c.idle_every < 1 || c.idle_every > 1000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_idle_every must be 1..1000", "%d", c.idle_every));
   }
   if (c.max_regions < 1 || c.max_regions > 64) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "tags.roi_max_regions must be 1..64", "%d", c.max_regions));
@@ -75,6 +83,42 @@ struct RoiConfig {
   return {x0, y0, x1 - x0, y1 - y0};
 }
 
+/// Grows the box [x0, x1] x [y0, y1] (a tag's corners) by the margins, clamps it to the frame, and adds it to
+/// `out`, merged with every box it touches (so no tag is searched, or found, twice). A box that is only a sliver
+/// of the frame is dropped. False when more than `out`'s capacity or `config.max_regions` would be needed.
+inline bool addTagRegion(double x0, double y0, double x1, double y1, int width, int height, const RoiConfig& config,
+                         FixedVector<PixelRect>& out) {
+  const double grow = std::max(config.margin * std::max(x1 - x0, y1 - y0), static_cast<double>(config.min_margin_px));
+  const int bx0 = static_cast<int>(std::floor(std::max(0.0, x0 - grow)));
+  const int by0 = static_cast<int>(std::floor(std::max(0.0, y0 - grow)));
+  const int bx1 = static_cast<int>(std::ceil(std::min(static_cast<double>(width), x1 + grow + 1)));
+  const int by1 = static_cast<int>(std::ceil(std::min(static_cast<double>(height), y1 + grow + 1)));
+  if (bx1 - bx0 < 8 || by1 - by0 < 8) return true;  // outside the frame (or a sliver of it)
+  PixelRect box{bx0, by0, bx1 - bx0, by1 - by0};
+  // Merge with every box it touches, repeatedly (a merged box may reach further ones).
+  bool merged = true;
+  while (merged) {
+    merged = false;
+    for (std::size_t j = 0; j < out.size(); ++j) {
+      if (touches(box, out[j])) {
+        box = unite(box, out[j]);
+        out[j] = out.back();
+        out.pop_back();
+        merged = true;
+        break;
+      }
+    }
+  }
+  return static_cast<int>(out.size()) < config.max_regions && out.push_back(box);
+}
+
+/// Full resolution over more than a quarter of the frame costs more than a decimated full scan.
+[[nodiscard]] inline bool regionsWorthIt(const FixedVector<PixelRect>& regions, int width, int height) {
+  std::int64_t area_px = 0;
+  for (const PixelRect& r : regions) area_px += static_cast<std::int64_t>(r.width) * r.height;
+  return 4 * area_px <= static_cast<std::int64_t>(width) * height;
+}
+
 /// The boxes of a `width` x `height` frame where the layout's tags project from `T_field_camera` (OpenCV camera
 /// frame): each facing tag in front of the camera with a corner in the image, its corners' bounding box grown by
 /// the margins, clamped to the frame; overlapping boxes merged (so no tag is searched, or found, twice); tags
@@ -90,7 +134,6 @@ inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d&
   // back out there and would put them anywhere in the image.
   const double max_xn = 1.5 * std::max(k.cx, width - 1 - k.cx) / k.fx;
   const double max_yn = 1.5 * std::max(k.cy, height - 1 - k.cy) / k.fy;
-  std::int64_t area_px = 0;
   for (const geo::FieldTag& tag : layout.tags) {
     // Facing the camera: the tag's +X (out of its face) points toward the camera's side.
     const geo::Vec3<double> to_camera = T_field_camera.t - tag.T_field_tag.t;
@@ -111,32 +154,21 @@ inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d&
     }
     if (behind || !std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) continue;
     if (std::max(x1 - x0, y1 - y0) < config.min_tag_px) continue;  // too small to detect
-    const double grow = std::max(config.margin * std::max(x1 - x0, y1 - y0), static_cast<double>(config.min_margin_px));
-    const int bx0 = static_cast<int>(std::floor(std::max(0.0, x0 - grow)));
-    const int by0 = static_cast<int>(std::floor(std::max(0.0, y0 - grow)));
-    const int bx1 = static_cast<int>(std::ceil(std::min(static_cast<double>(width), x1 + grow + 1)));
-    const int by1 = static_cast<int>(std::ceil(std::min(static_cast<double>(height), y1 + grow + 1)));
-    if (bx1 - bx0 < 8 || by1 - by0 < 8) continue;  // outside the frame (or a sliver of it)
-    PixelRect box{bx0, by0, bx1 - bx0, by1 - by0};
-    // Merge with every box it touches, repeatedly (a merged box may reach further ones).
-    bool merged = true;
-    while (merged) {
-      merged = false;
-      for (std::size_t j = 0; j < out.size(); ++j) {
-        if (touches(box, out[j])) {
-          box = unite(box, out[j]);
-          out[j] = out.back();
-          out.pop_back();
-          merged = true;
-          break;
-        }
-      }
-    }
-    if (static_cast<int>(out.size()) >= config.max_regions || !out.push_back(box)) return false;
+    if (!addTagRegion(x0, y0, x1, y1, width, height, config, out)) return false;
   }
-  // Full resolution over more than a quarter of the frame costs more than a decimated full scan.
-  for (const PixelRect& r : out) area_px += static_cast<std::int64_t>(r.width) * r.height;
-  return 4 * area_px <= static_cast<std::int64_t>(width) * height;
+  return regionsWorthIt(out, width, height);
+}
+
+/// Adds the boxes of tags seen in the last frame (their corners' bounding boxes, `boxes`) to `out`, grown by
+/// the margins and merged like predicted ones: at 30 fps a tag is found next where it was last, whether or
+/// not a pose came of it (a lone tag whose pose was refused, a pose gone stale) and whatever a wrong pose
+/// predicts. Same return as predictTagRegions.
+inline bool addSeenTagRegions(std::span<const PixelRect> boxes, int width, int height, const RoiConfig& config,
+                              FixedVector<PixelRect>& out) {
+  for (const PixelRect& b : boxes) {
+    if (!addTagRegion(b.x, b.y, b.x + b.width, b.y + b.height, width, height, config, out)) return false;
+  }
+  return regionsWorthIt(out, width, height);
 }
 
 }  // namespace fovea::tags
