@@ -15,6 +15,7 @@
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/sfm_io.hpp"
+#include "pipelines/pipeline_options.hpp"
 
 namespace fovea::fw {
 namespace {
@@ -27,21 +28,6 @@ using sfm::stream::StreamFrameResult;
 using sfm::stream::StreamMapper;
 using sfm::stream::StreamOptions;
 using sfm::stream::TrackingState;
-
-std::unexpected<Error> badValue(const std::string& key, const std::string& value, const char* expected) {
-  return std::unexpected(makeError(Errc::kInvalidConfig, "bad value for an sfm option", "sfm.%s=%s: expected %s",
-                                   key.c_str(), value.c_str(), expected));
-}
-
-template <class T>
-bool parseOne(const std::string& text, T& out) {
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  const auto res = std::from_chars(first, last, out);
-  if (res.ec != std::errc() || res.ptr != last) return false;
-  if constexpr (std::is_floating_point_v<T>) return std::isfinite(out);
-  return true;
-}
 
 struct FramePose {
   std::int64_t position = 0;
@@ -347,25 +333,25 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
         {"field_max_residual_deg", &fit_options.max_residual_deg}, {"field_min_spread_m", &fit_options.min_spread_m},
         {"field_max_scale_error", &fit_options.max_scale_error}};
     if (auto it = ints.find(key); it != ints.end()) {
-      if (!parseOne(value, *it->second)) return badValue(key, value, "an integer");
+      if (!parseOptionNumber(value, *it->second)) return badOptionValue("sfm", key, value, "an integer");
     } else if (key == "field_pairs" || key == "field_min_inliers") {
-      if (!parseOne(value, key == "field_pairs" ? fit_options.max_pairs : fit_options.min_inliers)) {
-        return badValue(key, value, "an integer");
+      if (!parseOptionNumber(value, key == "field_pairs" ? fit_options.max_pairs : fit_options.min_inliers)) {
+        return badOptionValue("sfm", key, value, "an integer");
       }
     } else if (key == "field_pair_max_dt_us") {
-      if (!parseOne(value, pair_max_dt_us) || pair_max_dt_us < 0) return badValue(key, value, "microseconds >= 0");
+      if (!parseOptionNumber(value, pair_max_dt_us) || pair_max_dt_us < 0) return badOptionValue("sfm", key, value, "microseconds >= 0");
     } else if (key == "field_fit") {
-      if (value != "true" && value != "false") return badValue(key, value, "true or false");
+      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
       field_fit = value == "true";
     } else if (auto d = doubles.find(key); d != doubles.end()) {
-      if (!parseOne(value, *d->second) || *d->second < 0) return badValue(key, value, "a number >= 0");
+      if (!parseOptionNumber(value, *d->second) || *d->second < 0) return badOptionValue("sfm", key, value, "a number >= 0");
     } else if (key == "keyframe_fraction") {
-      if (!parseOne(value, options.keyframe_fraction) || options.keyframe_fraction <= 0 ||
+      if (!parseOptionNumber(value, options.keyframe_fraction) || options.keyframe_fraction <= 0 ||
           options.keyframe_fraction > 1) {
-        return badValue(key, value, "a number in (0, 1]");
+        return badOptionValue("sfm", key, value, "a number in (0, 1]");
       }
     } else if (key == "hfov_deg") {
-      if (!parseOne(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badValue(key, value, "degrees in (1, 179)");
+      if (!parseOptionNumber(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badOptionValue("sfm", key, value, "degrees in (1, 179)");
     } else {
       return std::unexpected(makeError(Errc::kInvalidConfig, "unknown sfm option (see docs/SFM.md)", "sfm.%s",
                                        key.c_str()));
