@@ -9,7 +9,7 @@ export CCACHE_DIR=${CCACHE_DIR:-$FOVEA_CACHE/ccache}
 # Paths relative to the checkout and no working-directory hash: a fresh clone elsewhere (CI) hits the same cache.
 export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$FOVEA_ROOT}
 export CCACHE_NOHASHDIR=${CCACHE_NOHASHDIR:-1}
-export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-8G}
+export CCACHE_MAXSIZE=${CCACHE_MAXSIZE:-5G}  # every preset of a full run fits (measured 4.3 GB)
 
 say()  { printf '[fovea] %s\n' "$*"; }
 die()  { printf '[fovea] error: %s\n' "$*" >&2; exit 1; }
