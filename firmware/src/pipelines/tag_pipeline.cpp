@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <type_traits>
+#include <utility>
 #include <vector>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -78,13 +79,14 @@ enum class SearchReason : std::uint8_t {
   kRoiOff,           ///< full: ROI mode off, no calibration or no layout
   kPeriodic,         ///< full: roi_full_every came round
   kNoPose,           ///< full: no fresh pose of this camera's, and no fresh shared pose ruling every tag out
-  kSharedPose,       ///< full: only another camera's pose, and it puts tags in view (regions need our own)
+  kSharedPose,       ///< regions: only another camera's pose, and it puts tags in view
+  kSharedPoseMissed, ///< full: such regions found no tag in the last two frames (then idle as with no pose)
   kTooManyRegions,   ///< full: more predicted regions than roi_max_regions
-  kFewerTags,        ///< full after regions: the regions found fewer tags than the frame before
+  kFewerTags,        ///< full after regions: a tag seen last frame away from the edges was not found again
   kOwnPose,          ///< regions: predicted from this camera's own recent pose (and where tags were last frame)
   kSeenTags,         ///< regions: no fresh pose of ours, but tags were seen last frame: searched where they were
   kNoTagInView,      ///< none: a fresh pose (own or shared) puts no tag in view
-  kIdle,             ///< none: no fresh pose, the last full scans found nothing (roi_idle_every)
+  kIdle,             ///< none: no (useful) pose, the last two full scans found nothing (roi_idle_every)
 };
 
 constexpr const char* searchReasonName(SearchReason r) {
@@ -93,6 +95,7 @@ constexpr const char* searchReasonName(SearchReason r) {
     case SearchReason::kPeriodic: return "periodic";
     case SearchReason::kNoPose: return "no-pose";
     case SearchReason::kSharedPose: return "shared-pose";
+    case SearchReason::kSharedPoseMissed: return "shared-pose-missed";
     case SearchReason::kTooManyRegions: return "too-many-regions";
     case SearchReason::kFewerTags: return "fewer-tags";
     case SearchReason::kOwnPose: return "own-pose";
@@ -143,7 +146,10 @@ class TagPipeline final : public FramePipeline {
         observations_(static_cast<std::size_t>(config_.detector.capacity)),
         solver_(config_.detector.capacity, 1),
         regions_(static_cast<std::size_t>(config_.roi.max_regions)),
+        seen_(static_cast<std::size_t>(config_.detector.capacity)),
+        seen_before_(static_cast<std::size_t>(config_.detector.capacity)),
         seen_boxes_(static_cast<std::size_t>(config_.detector.capacity)),
+        seen_ids_(static_cast<std::size_t>(config_.detector.capacity)),
         aims_(config_.aim_targets.size()) {
     const int w = calibrated_ ? intrinsics_.width_px : kMaxUncalibratedWidth;
     const int h = calibrated_ ? intrinsics_.height_px : kMaxUncalibratedHeight;
@@ -180,12 +186,16 @@ class TagPipeline final : public FramePipeline {
         detector_.collectRegion(raw, r, gray->width(), gray->height(), filter, detections_, counts_);
         tags::TagDetector::release(raw);
       }
-      // Fewer tags than the frame before (one left its region, or the prediction is off): scan the whole
-      // frame now rather than wait for the next full scan.
-      if (detections_.size() < last_detection_count_) {
+      // A tag seen last frame away from the frame's edges is missing (it left its region, or the prediction
+      // is off): scan the whole frame now rather than wait for the next full scan. One that was at an edge
+      // has most likely left the view, which a full scan would not bring back.
+      if (lostTagInView(frame.info.capture_us, gray->width(), gray->height())) {
         search_ = Search::kFull;
         search_reason_ = SearchReason::kFewerTags;
       }
+      // Regions from another camera's pose that find nothing: after two such frames, full scans until this
+      // camera sees a tag (that pose, or this camera's T_robot_camera, may be off).
+      if (search_reason_ == SearchReason::kSharedPose) shared_misses_ = detections_.empty() ? shared_misses_ + 1 : 0;
     }
     if (search_ == Search::kFull) {
       zarray_t* raw = detector_.detectRaw(*gray);
@@ -196,8 +206,8 @@ class TagPipeline final : public FramePipeline {
     } else {
       ++frames_since_full_;
     }
-    last_detection_count_ = detections_.size();
-    rememberSeenTags();
+    if (!detections_.empty()) shared_misses_ = 0;
+    rememberSeenTags(frame.info.capture_us);
     if (!calibrated_) return {};
     tags::solveTagPoses(intrinsics_, detections_.span(), layout_, config_.estimator.tag_size_m, observations_);
     if (layout_ != nullptr) {
@@ -501,10 +511,11 @@ class TagPipeline final : public FramePipeline {
 
  private:
   /// How this frame is searched in ROI mode (docs/TAGS.md). Regions come from this camera's own recent field
-  /// pose (its tags, its flips). A frame is not searched at all when a fresh pose (roi_skip_max_age_s) puts no
-  /// tag in view: its own, or the newest of any camera (RobotInputs, shared by the daemon; roi_shared_pose),
-  /// which spares a camera facing no tag its full scans. A full scan otherwise: mode off, no such pose, a full
-  /// scan due, or more regions than allowed.
+  /// pose (its tags, its flips) and the last frame's detections; with neither, from the newest pose of any
+  /// camera (RobotInputs, shared by the daemon; roi_shared_pose) while those regions keep finding tags. A
+  /// frame is not searched at all when a fresh pose (roi_skip_max_age_s) puts no tag in view, which spares a
+  /// camera facing no tag its full scans. A full scan otherwise: mode off, no such pose, a full scan due, or
+  /// more regions than allowed.
   Search planSearch(std::int64_t capture_us, int width, int height) {
     const auto result = [this](Search s, SearchReason why) {
       search_reason_ = why;
@@ -514,11 +525,12 @@ class TagPipeline final : public FramePipeline {
     if (!c.enabled || !calibrated_ || layout_ == nullptr) return result(Search::kFull, SearchReason::kRoiOff);
     if (frames_since_full_ + 1 >= c.full_every) return result(Search::kFull, SearchReason::kPeriodic);
     const auto skip_age_us = static_cast<std::int64_t>(c.skip_max_age_s * 1e6);
-    const std::span<const PixelRect> seen(seen_boxes_.data(), seen_boxes_.size());
+    const std::span<const tags::SeenTag> seen(seen_.data(), seen_.size());
+    const double seen_dt_s = 1e-6 * static_cast<double>(capture_us - seen_capture_us_);
     if (last_valid_ && capture_us - last_capture_us_ <= static_cast<std::int64_t>(config_.prior_max_age_s * 1e6)) {
       // Where the pose says the tags are, and where tags were last frame (a pose can be off or going stale).
       if (!predictRegions(last_T_field_robot_, width, height) ||
-          !tags::addSeenTagRegions(seen, width, height, c, regions_)) {
+          !tags::addSeenTagRegions(seen, seen_dt_s, width, height, c, regions_)) {
         return result(Search::kFull, SearchReason::kTooManyRegions);
       }
       if (!regions_.empty()) return result(Search::kRegions, SearchReason::kOwnPose);
@@ -526,23 +538,41 @@ class TagPipeline final : public FramePipeline {
     }
     if (!seen.empty()) {
       regions_.clear();
-      if (!tags::addSeenTagRegions(seen, width, height, c, regions_)) {
+      if (!tags::addSeenTagRegions(seen, seen_dt_s, width, height, c, regions_)) {
         return result(Search::kFull, SearchReason::kTooManyRegions);
       }
       return result(Search::kRegions, SearchReason::kSeenTags);
     }
     if (c.shared_pose && robot_.has_pose && capture_us - robot_.pose_capture_us <= skip_age_us &&
-        predictRegions(robot_.T_field_robot, width, height)) {
+        predictRegions(robot_.T_field_robot, width, height, kSharedPoseMarginScale)) {
       if (regions_.empty()) return result(Search::kNone, SearchReason::kNoTagInView);
-      return result(Search::kFull, SearchReason::kSharedPose);
+      if (shared_misses_ < 2) return result(Search::kRegions, SearchReason::kSharedPose);
+      // The tags it predicts were not found in their regions: what is left is as if there were no pose.
+      if (empty_full_scans_ >= 2 && frames_since_full_ + 1 < c.idle_every) return result(Search::kNone, SearchReason::kIdle);
+      return result(Search::kFull, SearchReason::kSharedPoseMissed);
     }
     if (empty_full_scans_ >= 2 && frames_since_full_ + 1 < c.idle_every) return result(Search::kNone, SearchReason::kIdle);
     return result(Search::kFull, SearchReason::kNoPose);
   }
 
-  /// The bounding boxes of this frame's detections, for the next frame's regions (addSeenTagRegions).
-  void rememberSeenTags() {
+  /// True when a tag of the last frame that its image velocity keeps wholly inside the frame is not among this
+  /// frame's detections. One that it takes over the edge has left the view: a full scan would not find it.
+  bool lostTagInView(std::int64_t capture_us, int width, int height) const {
+    const double dt_s = 1e-6 * static_cast<double>(capture_us - seen_capture_us_);
+    for (const tags::SeenTag& t : seen_) {
+      const tags::SeenTag e = tags::extrapolated(t, dt_s);
+      if (e.x0_px < 0 || e.y0_px < 0 || e.x1_px > width || e.y1_px > height) continue;
+      bool found = false;
+      for (const tags::TagDetection& d : detections_) found = found || d.id == t.id;
+      if (!found) return true;
+    }
+    return false;
+  }
+
+  /// This frame's detections as SeenTags (boxes, and velocities from the frame before), for the next frame.
+  void rememberSeenTags(std::int64_t capture_us) {
     seen_boxes_.clear();
+    seen_ids_.clear();
     for (const tags::TagDetection& d : detections_) {
       double x0 = d.corners_px[0].x(), y0 = d.corners_px[0].y(), x1 = x0, y1 = y0;
       for (const auto& p : d.corners_px) {
@@ -551,14 +581,28 @@ class TagPipeline final : public FramePipeline {
         x1 = std::max(x1, p.x());
         y1 = std::max(y1, p.y());
       }
+      (void)seen_ids_.push_back(d.id);
       (void)seen_boxes_.push_back(PixelRect{static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
                                             static_cast<int>(std::ceil(x1 - x0)), static_cast<int>(std::ceil(y1 - y0))});
     }
+    std::swap(seen_, seen_before_);
+    tags::trackSeenTags(std::span<const PixelRect>(seen_boxes_.data(), seen_boxes_.size()),
+                        std::span<const int>(seen_ids_.data(), seen_ids_.size()),
+                        std::span<const tags::SeenTag>(seen_before_.data(), seen_before_.size()),
+                        1e-6 * static_cast<double>(capture_us - seen_capture_us_), kMaxVelocityAge_s, seen_);
+    seen_capture_us_ = capture_us;
   }
 
-  bool predictRegions(const geo::Pose3d& T_field_robot, int width, int height) {
+  /// Another camera's pose goes through two mountings (its T_robot_camera and ours) and may be a lone tag's:
+  /// its regions get twice the margins.
+  static constexpr double kSharedPoseMarginScale = 2.0;
+
+  bool predictRegions(const geo::Pose3d& T_field_robot, int width, int height, double margin_scale = 1.0) {
+    tags::RoiConfig roi = config_.roi;
+    roi.margin *= margin_scale;
+    roi.min_margin_px = static_cast<int>(roi.min_margin_px * margin_scale);
     return tags::predictTagRegions(intrinsics_, T_field_robot * T_robot_camera_, *layout_, config_.estimator.tag_size_m,
-                                   width, height, config_.roi, regions_);
+                                   width, height, roi, regions_);
   }
 
   /// The luma plane, or the frame converted to gray in the preallocated buffer.
@@ -613,12 +657,18 @@ class TagPipeline final : public FramePipeline {
   tags::CameraTags view_;  // this frame's observations, for the daemon's fusion (empty until solved)
   tags::FieldSolver solver_;
   FixedVector<PixelRect> regions_;
-  FixedVector<PixelRect> seen_boxes_;  // the last frame's detections' boxes (rememberSeenTags)
+  /// A velocity from frames further apart than this (a frame skipped, a camera stalled) is not used.
+  static constexpr double kMaxVelocityAge_s = 0.2;
+  FixedVector<tags::SeenTag> seen_;         // the last frame's detections (rememberSeenTags)
+  FixedVector<tags::SeenTag> seen_before_;  // the frame's before that, for the velocities
+  std::int64_t seen_capture_us_ = 0;        // capture time of seen_'s frame
+  FixedVector<PixelRect> seen_boxes_;       // scratch for rememberSeenTags
+  FixedVector<int> seen_ids_;               // scratch for rememberSeenTags
+  int shared_misses_ = 0;              // frames in a row whose shared-pose regions found no tag
   int empty_full_scans_ = 0;           // full scans in a row that found no tag (roi_idle_every)
   int frames_since_full_ = 0;  // frames searched by regions, or not searched, since the last full scan
   Search search_ = Search::kFull;  // this frame's; with kRegions, regions_ holds the regions searched
   SearchReason search_reason_ = SearchReason::kRoiOff;
-  std::size_t last_detection_count_ = 0;
   FixedVector<tags::AimSolution> aims_;
   tags::DetectionCounts counts_{};
   tags::FieldPose field_{};

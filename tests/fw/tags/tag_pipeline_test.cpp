@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 
 #include "algo/tags/tag_render.hpp"
@@ -398,6 +399,36 @@ std::size_t detectionsOf(fw::FramePipeline& p) {
   return out["detections"].size();
 }
 
+/// The image boxes of SmallScene's tags 7 and 8.
+std::array<cv::Rect, 2> tagBoxes(const SmallScene& scene) {
+  const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);
+  const geo::Pose3d T_field_camera = test::lookingAt(mid + geo::Vec3<double>(2.0, 1.4, 0.0), mid);
+  std::array<cv::Rect, 2> boxes;
+  for (int i = 0; i < 2; ++i) {
+    const auto corners = test::projectTag(scene.setup.intrinsics,
+                                          T_field_camera.inverse() * scene.layout.find(7 + i)->T_field_tag, 0.1651);
+    std::vector<cv::Point2f> pts;
+    for (const auto& c : corners) pts.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
+    boxes[static_cast<std::size_t>(i)] = cv::boundingRect(pts);
+  }
+  return boxes;
+}
+
+/// The scene's image moved right by dx_px (left when negative), the background filling in.
+cv::Mat shiftedImage(const cv::Mat& gray, int dx_px) {
+  const cv::Mat move = (cv::Mat_<double>(2, 3) << 1, 0, dx_px, 0, 1, 0);
+  cv::Mat out;
+  cv::warpAffine(gray, out, move, gray.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(90));
+  return out;
+}
+
+hal::Frame frameOf(const cv::Mat& m, std::int64_t capture_us) {
+  hal::Frame f;
+  f.planes = grayPlanes(GrayView(m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step)));
+  f.info.capture_us = capture_us;
+  return f;
+}
+
 }  // namespace
 
 TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, and still scans fully every N frames",
@@ -435,17 +466,18 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
     CHECK(detectionsOf(**p) == 2);
   }
 
-  SECTION("a stale shared pose, sharing off, or a shared pose with tags in view: full scans") {
+  SECTION("a stale shared pose or sharing off: full scans; a shared pose with tags in view: its regions") {
     struct Case {
       const char* what;
       std::int64_t age_us;
       bool shared;
       bool away;
+      const char* search;
       const char* reason;
     };
-    for (const Case c : {Case{"stale (0.2 s > roi_skip_max_age_s 0.1)", 200'000, true, true, "no-pose"},
-                         Case{"roi_shared_pose=false", 20'000, false, true, "no-pose"},
-                         Case{"tags in view", 20'000, true, false, "shared-pose"}}) {
+    for (const Case c : {Case{"stale (0.2 s > roi_skip_max_age_s 0.1)", 200'000, true, true, "full", "no-pose"},
+                         Case{"roi_shared_pose=false", 20'000, false, true, "full", "no-pose"},
+                         Case{"tags in view", 20'000, true, false, "regions", "shared-pose"}}) {
       INFO(c.what);
       fw::PipelineSetup setup = scene.setup;
       if (!c.shared) setup.options.emplace_back("roi_shared_pose", "false");
@@ -460,7 +492,7 @@ TEST_CASE("ROI mode skips frames a fresh shared robot pose puts no tag in view, 
       inputs.pose_capture_us = 1'000'000 - c.age_us;
       (*p)->setRobotInputs(inputs);
       REQUIRE((*p)->process(scene.frame(1'000'000)).has_value());
-      CHECK(searchOf(**p) == "full");
+      CHECK(searchOf(**p) == c.search);
       CHECK(reasonOf(**p) == c.reason);
       CHECK(detectionsOf(**p) == 2);
     }
@@ -498,6 +530,128 @@ TEST_CASE("ROI mode falls back to a full scan when the regions find fewer tags, 
   CHECK(out["counts"]["search_reason"] == "fewer-tags");
   CHECK(out["counts"]["regions"] == 0);
   CHECK(out["detections"].empty());
+}
+
+TEST_CASE("ROI mode gives up a shared pose's regions after two frames that find nothing there", "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "100"}};
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  // Another camera's pose puts tags 7 and 8 in view, but the frames are blank: the regions find nothing.
+  const geo::Vec3<double> mid = 0.5 * (scene.layout.find(7)->T_field_tag.t + scene.layout.find(8)->T_field_tag.t);
+  const geo::Pose3d T_field_camera = test::lookingAt(mid + geo::Vec3<double>(2.0, 1.4, 0.0), mid);
+  const cv::Mat blank(scene.gray.rows, scene.gray.cols, CV_8UC1, cv::Scalar(90));
+  std::vector<std::string> searches, reasons;
+  std::vector<std::size_t> found;
+  for (int i = 0; i < 8; ++i) {
+    const std::int64_t t_us = 1'000'000 + i * 33'333;
+    fw::RobotInputs inputs;
+    inputs.has_pose = true;
+    inputs.T_field_robot = T_field_camera * scene.setup.T_robot_camera.inverse();
+    inputs.pose_capture_us = t_us - 10'000;
+    (*p)->setRobotInputs(inputs);
+    hal::Frame frame = scene.frame(t_us);
+    if (i < 6) {
+      frame.planes = grayPlanes(
+          GrayView(blank.ptr<std::uint8_t>(), blank.cols, blank.rows, static_cast<std::ptrdiff_t>(blank.step)));
+    }
+    REQUIRE((*p)->process(frame).has_value());
+    searches.push_back(searchOf(**p));
+    reasons.push_back(reasonOf(**p));
+    found.push_back(detectionsOf(**p));
+  }
+  // Two misses, then full scans (a wrong pose or mounting must not hide tags), idle after two empty ones as
+  // with no pose (roi_idle_every 3), until this camera sees the tags itself; its own pose then gives the regions.
+  CHECK(searches == std::vector<std::string>{"regions", "regions", "full", "full", "none", "none", "full", "regions"});
+  CHECK(reasons == std::vector<std::string>{"shared-pose", "shared-pose", "shared-pose-missed", "shared-pose-missed",
+                                            "idle", "idle", "shared-pose-missed", "own-pose"});
+  CHECK(found == std::vector<std::size_t>{0, 0, 0, 0, 0, 0, 2, 2});
+}
+
+TEST_CASE("ROI mode does not scan the whole frame for a tag its velocity took out of the frame", "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "100"}};
+  // The image shifted so that the right tag nearly touches the right edge.
+  const std::array<cv::Rect, 2> boxes = tagBoxes(scene);
+  const std::size_t right = boxes[0].x > boxes[1].x ? 0 : 1;
+  const int shift_px = scene.gray.cols - 6 - (boxes[right].x + boxes[right].width);
+  REQUIRE(shift_px > 0);
+  REQUIRE(boxes[1 - right].x + boxes[1 - right].width < boxes[right].x - 30);
+  const cv::Mat at_edge = shiftedImage(scene.gray, shift_px);
+  cv::Mat gone = at_edge.clone();
+  const cv::Rect right_box(boxes[right].x + shift_px - 12, 0, scene.gray.cols, scene.gray.rows);
+  gone(right_box & cv::Rect(0, 0, gone.cols, gone.rows)).setTo(cv::Scalar(90));
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  // Moving right at 30 px a frame, the right tag reaches the edge; next frame it is gone.
+  REQUIRE((*p)->process(frameOf(shiftedImage(scene.gray, shift_px - 30), 0)).has_value());
+  REQUIRE(detectionsOf(**p) == 2);
+  REQUIRE((*p)->process(frameOf(at_edge, 33'333)).has_value());
+  REQUIRE(detectionsOf(**p) == 2);
+  // Its velocity takes it over the edge: the regions find the other one, and that is all.
+  REQUIRE((*p)->process(frameOf(gone, 66'666)).has_value());
+  CHECK(searchOf(**p) == "regions");
+  CHECK(detectionsOf(**p) == 1);
+  // The left one, well inside the frame, vanishing too is a miss: the whole frame is scanned.
+  const cv::Mat blank(scene.gray.rows, scene.gray.cols, CV_8UC1, cv::Scalar(90));
+  REQUIRE((*p)->process(frameOf(blank, 99'999)).has_value());
+  CHECK(searchOf(**p) == "full");
+  CHECK(reasonOf(**p) == "fewer-tags");
+}
+
+TEST_CASE("ROI mode follows tags that move across the image at their last velocity", "[fw][tags]") {
+  SmallScene scene;
+  scene.setup.options = {{"roi", "true"}, {"roi_full_every", "100"}};
+  const std::array<cv::Rect, 2> boxes = tagBoxes(scene);
+  const int left_px = std::min(boxes[0].x, boxes[1].x);
+  const int right_px = scene.gray.cols - std::max(boxes[0].x + boxes[0].width, boxes[1].x + boxes[1].width);
+  // 45 px per frame, more than the ~24 px margins: toward the side with room for four steps.
+  const int step_px = right_px > left_px ? 45 : -45;
+  REQUIRE(std::max(left_px, right_px) > 4 * 45 + 4);
+  auto p = fw::makeTagPipeline(scene.setup);
+  REQUIRE(p.has_value());
+  std::vector<std::string> plan;
+  std::vector<std::size_t> found;
+  for (int i = 0; i < 5; ++i) {
+    const cv::Mat image = shiftedImage(scene.gray, i * step_px);
+    REQUIRE((*p)->process(frameOf(image, i * 33'333)).has_value());
+    plan.push_back(searchOf(**p) + "/" + reasonOf(**p));
+    found.push_back(detectionsOf(**p));
+  }
+  // Frame 1: the tags moved past their regions, found by the fallback scan; from frame 2 on their velocity
+  // (45 px a frame) takes the regions to them.
+  CHECK(plan == std::vector<std::string>{"full/no-pose", "full/fewer-tags", "regions/own-pose", "regions/own-pose",
+                                         "regions/own-pose"});
+  CHECK(found == std::vector<std::size_t>{2, 2, 2, 2, 2});
+}
+
+TEST_CASE("Seen tags carry their image velocity into the next frame's regions", "[fw][tags]") {
+  const PixelRect before_box{100, 50, 40, 40}, now_box{130, 50, 40, 40};
+  const int id = 7;
+  FixedVector<tags::SeenTag> before(4), now(4);
+  tags::trackSeenTags(std::span(&before_box, 1), std::span(&id, 1), {}, 0.0, 0.2, before);
+  REQUIRE(before.size() == 1);
+  CHECK(before[0].vx_px_per_s == 0);
+  // 30 px in 1/30 s: 900 px/s to the right.
+  tags::trackSeenTags(std::span(&now_box, 1), std::span(&id, 1), std::span<const tags::SeenTag>(before.data(), 1),
+                      1.0 / 30, 0.2, now);
+  REQUIRE(now.size() == 1);
+  CHECK(now[0].vx_px_per_s == Approx(900));
+  CHECK(now[0].vy_px_per_s == Approx(0).margin(1e-9));
+  CHECK(tags::extrapolated(now[0], 1.0 / 30).x0_px == Approx(160));
+  // The region covers where it was and where it goes, grown by the margins (24 px here).
+  tags::RoiConfig config;
+  config.margin = 0;
+  config.min_margin_px = 24;
+  FixedVector<PixelRect> regions(4);
+  REQUIRE(tags::addSeenTagRegions(std::span<const tags::SeenTag>(now.data(), 1), 1.0 / 30, 640, 480, config, regions));
+  REQUIRE(regions.size() == 1);
+  CHECK(regions[0].x == 130 - 24);
+  CHECK(regions[0].x + regions[0].width == 200 + 24 + 1);
+  // A velocity from frames too far apart (a stall) is not kept.
+  tags::trackSeenTags(std::span(&now_box, 1), std::span(&id, 1), std::span<const tags::SeenTag>(before.data(), 1),
+                      0.5, 0.2, now);
+  CHECK(now[0].vx_px_per_s == 0);
 }
 
 TEST_CASE("ROI mode searches where tags were last frame when no fresh pose says where they are", "[fw][tags]") {

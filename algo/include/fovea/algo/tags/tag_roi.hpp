@@ -159,14 +159,62 @@ inline bool predictTagRegions(const geo::CameraIntrinsics& k, const geo::Pose3d&
   return regionsWorthIt(out, width, height);
 }
 
-/// Adds the boxes of tags seen in the last frame (their corners' bounding boxes, `boxes`) to `out`, grown by
-/// the margins and merged like predicted ones: at 30 fps a tag is found next where it was last, whether or
-/// not a pose came of it (a lone tag whose pose was refused, a pose gone stale) and whatever a wrong pose
-/// predicts. Same return as predictTagRegions.
-inline bool addSeenTagRegions(std::span<const PixelRect> boxes, int width, int height, const RoiConfig& config,
-                              FixedVector<PixelRect>& out) {
-  for (const PixelRect& b : boxes) {
-    if (!addTagRegion(b.x, b.y, b.x + b.width, b.y + b.height, width, height, config, out)) return false;
+/// A tag seen in a frame: its corners' bounding box and how fast that box moved in the image (from the same tag
+/// in the frame before; zero when it was not there).
+struct SeenTag {
+  int id = -1;
+  double x0_px = 0, y0_px = 0, x1_px = 0, y1_px = 0;
+  double vx_px_per_s = 0, vy_px_per_s = 0;
+};
+
+/// The tags of a frame (`boxes`, `ids`) as SeenTags, with velocities from `before` (the previous frame's, `dt_s`
+/// earlier; none when dt_s is not in (0, max_dt_s]: a velocity from a stale frame predicts nothing).
+inline void trackSeenTags(std::span<const PixelRect> boxes, std::span<const int> ids, std::span<const SeenTag> before,
+                          double dt_s, double max_dt_s, FixedVector<SeenTag>& out) {
+  out.clear();
+  for (std::size_t i = 0; i < boxes.size() && i < ids.size(); ++i) {
+    SeenTag t;
+    t.id = ids[i];
+    t.x0_px = boxes[i].x;
+    t.y0_px = boxes[i].y;
+    t.x1_px = boxes[i].x + boxes[i].width;
+    t.y1_px = boxes[i].y + boxes[i].height;
+    if (dt_s > 0 && dt_s <= max_dt_s) {
+      for (const SeenTag& b : before) {
+        if (b.id != t.id) continue;
+        t.vx_px_per_s = 0.5 * ((t.x0_px + t.x1_px) - (b.x0_px + b.x1_px)) / dt_s;
+        t.vy_px_per_s = 0.5 * ((t.y0_px + t.y1_px) - (b.y0_px + b.y1_px)) / dt_s;
+        break;
+      }
+    }
+    (void)out.push_back(t);
+  }
+}
+
+/// Where `t` is expected `dt_s` after it was seen, moving on at its image velocity.
+[[nodiscard]] inline SeenTag extrapolated(const SeenTag& t, double dt_s) {
+  SeenTag e = t;
+  const double dx = t.vx_px_per_s * dt_s, dy = t.vy_px_per_s * dt_s;
+  e.x0_px += dx;
+  e.x1_px += dx;
+  e.y0_px += dy;
+  e.y1_px += dy;
+  return e;
+}
+
+/// Adds, for each tag seen `dt_s` ago (the last frame's), the box covering both where it was and where its
+/// velocity takes it, grown by the margins and merged like predicted ones: at 30 fps a tag is found next near
+/// where it was, whether or not a pose came of it (a lone tag whose pose was refused) and whatever a stale or
+/// wrong pose predicts; a wrong velocity (a robot that stopped) still leaves where it was covered. Same return
+/// as predictTagRegions.
+inline bool addSeenTagRegions(std::span<const SeenTag> seen, double dt_s, int width, int height,
+                              const RoiConfig& config, FixedVector<PixelRect>& out) {
+  for (const SeenTag& t : seen) {
+    const SeenTag e = extrapolated(t, dt_s);
+    if (!addTagRegion(std::min(t.x0_px, e.x0_px), std::min(t.y0_px, e.y0_px), std::max(t.x1_px, e.x1_px),
+                      std::max(t.y1_px, e.y1_px), width, height, config, out)) {
+      return false;
+    }
   }
   return regionsWorthIt(out, width, height);
 }
