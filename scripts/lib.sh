@@ -19,16 +19,21 @@ as_root() {
   if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi
 }
 
-# Debian packages for building and testing on the host.
-FOVEA_HOST_PACKAGES=(
-  clang-14 libclang-rt-14-dev
+# Debian packages for building `fovea` on the host and running the demo (scripts/setup --minimal).
+FOVEA_BUILD_PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config file python3
-  libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev libv4l-dev catch2
+  libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev catch2
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libpng-dev libyuv-dev libexif-dev
-  libsystemd-dev
-  libceres-dev  # test-only: the SfM bundle adjuster's reference (tests/ceres/); never in the ARM sysroots
-  libmsgpack-cxx-dev python3-websockets python3-msgpack  # NT4 (python3-*: the tests/nt4 interop server)
+  libsystemd-dev libmsgpack-cxx-dev
 )
+# And for the tests (scripts/setup installs both): a fresh machine's demo spends a minute less in apt without them.
+FOVEA_TEST_PACKAGES=(
+  clang-14 libclang-rt-14-dev  # the libFuzzer targets (fuzz/)
+  libceres-dev  # the SfM bundle adjuster's reference (tests/ceres/); never in the ARM sysroots
+  python3-websockets python3-msgpack  # the tests/nt4 interop server
+  libv4l-dev
+)
+FOVEA_HOST_PACKAGES=("${FOVEA_BUILD_PACKAGES[@]}" "${FOVEA_TEST_PACKAGES[@]}")
 # Benchmark baselines (scripts/setup --bench; scripts/bench_sfm installs them when missing): COLMAP 3.8 for SfM,
 # valgrind for instruction counts. Not in the default set: the demo and the tests do not need them.
 FOVEA_BENCH_PACKAGES=(colmap valgrind)
