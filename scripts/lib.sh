@@ -25,6 +25,10 @@ FOVEA_BUILD_PACKAGES=(
   libopencv-dev libeigen3-dev libapriltag-dev libcamera-dev catch2
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libpng-dev libyuv-dev libexif-dev
   libsystemd-dev libmsgpack-cxx-dev
+  # OpenCV's cv::gemm (the offline SfM's descriptor matching) calls whichever libblas.so.3 is selected: Debian's
+  # reference BLAS, all that libopencv-dev pulls in, matched the demo's 180 pairs in 43.6 s, ATLAS in 6.0 s,
+  # OpenBLAS in 4.5 s (the same model).
+  libopenblas0-pthread
 )
 # And for the tests (scripts/setup installs both): a fresh machine's demo spends a minute less in apt without them.
 FOVEA_TEST_PACKAGES=(
