@@ -26,9 +26,10 @@ FOVEA_BUILD_PACKAGES=(
   libboost-dev nlohmann-json3-dev libcli11-dev libturbojpeg0-dev libjpeg62-turbo-dev libpng-dev libyuv-dev libexif-dev
   libsystemd-dev libmsgpack-cxx-dev
   # OpenCV's cv::gemm (the offline SfM's descriptor matching) calls whichever libblas.so.3 is selected: Debian's
-  # reference BLAS, all that libopencv-dev pulls in, matched the demo's 180 pairs in 43.6 s, ATLAS in 6.0 s,
-  # OpenBLAS in 4.5 s (the same model).
-  libopenblas0-pthread
+  # reference BLAS, all that libopencv-dev pulls in, matched the demo's 180 pairs in 43.6 s, ATLAS in 6.0 s
+  # (the same model). ATLAS rather than OpenBLAS: OpenBLAS matched templeSparseRing 2x faster with one thread
+  # but peaked 4 MB higher, its own threads fight the matcher's, and docs/SFM.md's figures are ATLAS's.
+  libatlas3-base
 )
 # And for the tests (scripts/setup installs both): a fresh machine's demo spends a minute less in apt without them.
 FOVEA_TEST_PACKAGES=(
