@@ -82,7 +82,7 @@ enum class SearchReason : std::uint8_t {
   kSharedPose,       ///< regions: only another camera's pose, and it puts tags in view
   kSharedPoseMissed, ///< full: such regions found no tag in the last two frames (then idle as with no pose)
   kTooManyRegions,   ///< full: more predicted regions than roi_max_regions
-  kFewerTags,        ///< full after regions: a tag seen last frame away from the edges was not found again
+  kFewerTags,        ///< full after regions: a tag of the last frame still in view by its velocity was not found
   kOwnPose,          ///< regions: predicted from this camera's own recent pose (and where tags were last frame)
   kSeenTags,         ///< regions: no fresh pose of ours, but tags were seen last frame: searched where they were
   kNoTagInView,      ///< none: a fresh pose (own or shared) puts no tag in view
@@ -148,8 +148,6 @@ class TagPipeline final : public FramePipeline {
         regions_(static_cast<std::size_t>(config_.roi.max_regions)),
         seen_(static_cast<std::size_t>(config_.detector.capacity)),
         seen_before_(static_cast<std::size_t>(config_.detector.capacity)),
-        seen_boxes_(static_cast<std::size_t>(config_.detector.capacity)),
-        seen_ids_(static_cast<std::size_t>(config_.detector.capacity)),
         aims_(config_.aim_targets.size()) {
     const int w = calibrated_ ? intrinsics_.width_px : kMaxUncalibratedWidth;
     const int h = calibrated_ ? intrinsics_.height_px : kMaxUncalibratedHeight;
@@ -186,16 +184,15 @@ class TagPipeline final : public FramePipeline {
         detector_.collectRegion(raw, r, gray->width(), gray->height(), filter, detections_, counts_);
         tags::TagDetector::release(raw);
       }
-      // A tag seen last frame away from the frame's edges is missing (it left its region, or the prediction
-      // is off): scan the whole frame now rather than wait for the next full scan. One that was at an edge
-      // has most likely left the view, which a full scan would not bring back.
+      // A tag of the last frame that its velocity keeps in view is missing (it left its region, or the
+      // prediction is off): scan the whole frame now rather than wait for the next full scan.
       if (lostTagInView(frame.info.capture_us, gray->width(), gray->height())) {
         search_ = Search::kFull;
         search_reason_ = SearchReason::kFewerTags;
       }
       // Regions from another camera's pose that find nothing: after two such frames, full scans until this
       // camera sees a tag (that pose, or this camera's T_robot_camera, may be off).
-      if (search_reason_ == SearchReason::kSharedPose) shared_misses_ = detections_.empty() ? shared_misses_ + 1 : 0;
+      if (search_reason_ == SearchReason::kSharedPose && detections_.empty()) ++shared_misses_;
     }
     if (search_ == Search::kFull) {
       zarray_t* raw = detector_.detectRaw(*gray);
@@ -206,7 +203,7 @@ class TagPipeline final : public FramePipeline {
     } else {
       ++frames_since_full_;
     }
-    if (!detections_.empty()) shared_misses_ = 0;
+    if (!detections_.empty()) shared_misses_ = 0;  // this camera sees tags: its own regions from here
     rememberSeenTags(frame.info.capture_us);
     if (!calibrated_) return {};
     tags::solveTagPoses(intrinsics_, detections_.span(), layout_, config_.estimator.tag_size_m, observations_);
@@ -543,16 +540,16 @@ class TagPipeline final : public FramePipeline {
       }
       return result(Search::kRegions, SearchReason::kSeenTags);
     }
+    SearchReason full_reason = SearchReason::kNoPose;
     if (c.shared_pose && robot_.has_pose && capture_us - robot_.pose_capture_us <= skip_age_us &&
         predictRegions(robot_.T_field_robot, width, height, kSharedPoseMarginScale)) {
       if (regions_.empty()) return result(Search::kNone, SearchReason::kNoTagInView);
       if (shared_misses_ < 2) return result(Search::kRegions, SearchReason::kSharedPose);
       // The tags it predicts were not found in their regions: what is left is as if there were no pose.
-      if (empty_full_scans_ >= 2 && frames_since_full_ + 1 < c.idle_every) return result(Search::kNone, SearchReason::kIdle);
-      return result(Search::kFull, SearchReason::kSharedPoseMissed);
+      full_reason = SearchReason::kSharedPoseMissed;
     }
     if (empty_full_scans_ >= 2 && frames_since_full_ + 1 < c.idle_every) return result(Search::kNone, SearchReason::kIdle);
-    return result(Search::kFull, SearchReason::kNoPose);
+    return result(Search::kFull, full_reason);
   }
 
   /// True when a tag of the last frame that its image velocity keeps wholly inside the frame is not among this
@@ -571,24 +568,8 @@ class TagPipeline final : public FramePipeline {
 
   /// This frame's detections as SeenTags (boxes, and velocities from the frame before), for the next frame.
   void rememberSeenTags(std::int64_t capture_us) {
-    seen_boxes_.clear();
-    seen_ids_.clear();
-    for (const tags::TagDetection& d : detections_) {
-      double x0 = d.corners_px[0].x(), y0 = d.corners_px[0].y(), x1 = x0, y1 = y0;
-      for (const auto& p : d.corners_px) {
-        x0 = std::min(x0, p.x());
-        y0 = std::min(y0, p.y());
-        x1 = std::max(x1, p.x());
-        y1 = std::max(y1, p.y());
-      }
-      (void)seen_ids_.push_back(d.id);
-      (void)seen_boxes_.push_back(PixelRect{static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
-                                            static_cast<int>(std::ceil(x1 - x0)), static_cast<int>(std::ceil(y1 - y0))});
-    }
     std::swap(seen_, seen_before_);
-    tags::trackSeenTags(std::span<const PixelRect>(seen_boxes_.data(), seen_boxes_.size()),
-                        std::span<const int>(seen_ids_.data(), seen_ids_.size()),
-                        std::span<const tags::SeenTag>(seen_before_.data(), seen_before_.size()),
+    tags::trackSeenTags(detections_.span(), seen_before_.span(),
                         1e-6 * static_cast<double>(capture_us - seen_capture_us_), kMaxVelocityAge_s, seen_);
     seen_capture_us_ = capture_us;
   }
@@ -662,8 +643,6 @@ class TagPipeline final : public FramePipeline {
   FixedVector<tags::SeenTag> seen_;         // the last frame's detections (rememberSeenTags)
   FixedVector<tags::SeenTag> seen_before_;  // the frame's before that, for the velocities
   std::int64_t seen_capture_us_ = 0;        // capture time of seen_'s frame
-  FixedVector<PixelRect> seen_boxes_;       // scratch for rememberSeenTags
-  FixedVector<int> seen_ids_;               // scratch for rememberSeenTags
   int shared_misses_ = 0;              // frames in a row whose shared-pose regions found no tag
   int empty_full_scans_ = 0;           // full scans in a row that found no tag (roi_idle_every)
   int frames_since_full_ = 0;  // frames searched by regions, or not searched, since the last full scan

@@ -626,16 +626,26 @@ TEST_CASE("ROI mode follows tags that move across the image at their last veloci
 }
 
 TEST_CASE("Seen tags carry their image velocity into the next frame's regions", "[fw][tags]") {
-  const PixelRect before_box{100, 50, 40, 40}, now_box{130, 50, 40, 40};
-  const int id = 7;
+  // Tag 7 as a 40 px square at x 100, then at x 130 (corners in any order: the box is their extent).
+  const auto square = [](double x0_px) {
+    tags::TagDetection d;
+    d.id = 7;
+    d.corners_px = {geo::Vec2<double>(x0_px, 90), geo::Vec2<double>(x0_px + 40, 90), geo::Vec2<double>(x0_px + 40, 50),
+                    geo::Vec2<double>(x0_px, 50)};
+    return d;
+  };
+  const tags::TagDetection before_tag = square(100), now_tag = square(130);
   FixedVector<tags::SeenTag> before(4), now(4);
-  tags::trackSeenTags(std::span(&before_box, 1), std::span(&id, 1), {}, 0.0, 0.2, before);
+  tags::trackSeenTags(std::span(&before_tag, 1), {}, 0.0, 0.2, before);
   REQUIRE(before.size() == 1);
   CHECK(before[0].vx_px_per_s == 0);
   // 30 px in 1/30 s: 900 px/s to the right.
-  tags::trackSeenTags(std::span(&now_box, 1), std::span(&id, 1), std::span<const tags::SeenTag>(before.data(), 1),
-                      1.0 / 30, 0.2, now);
+  tags::trackSeenTags(std::span(&now_tag, 1), before.span(), 1.0 / 30, 0.2, now);
   REQUIRE(now.size() == 1);
+  CHECK(now[0].x0_px == 130);
+  CHECK(now[0].x1_px == 170);
+  CHECK(now[0].y0_px == 50);
+  CHECK(now[0].y1_px == 90);
   CHECK(now[0].vx_px_per_s == Approx(900));
   CHECK(now[0].vy_px_per_s == Approx(0).margin(1e-9));
   CHECK(tags::extrapolated(now[0], 1.0 / 30).x0_px == Approx(160));
@@ -644,13 +654,12 @@ TEST_CASE("Seen tags carry their image velocity into the next frame's regions", 
   config.margin = 0;
   config.min_margin_px = 24;
   FixedVector<PixelRect> regions(4);
-  REQUIRE(tags::addSeenTagRegions(std::span<const tags::SeenTag>(now.data(), 1), 1.0 / 30, 640, 480, config, regions));
+  REQUIRE(tags::addSeenTagRegions(now.span(), 1.0 / 30, 640, 480, config, regions));
   REQUIRE(regions.size() == 1);
   CHECK(regions[0].x == 130 - 24);
   CHECK(regions[0].x + regions[0].width == 200 + 24 + 1);
   // A velocity from frames too far apart (a stall) is not kept.
-  tags::trackSeenTags(std::span(&now_box, 1), std::span(&id, 1), std::span<const tags::SeenTag>(before.data(), 1),
-                      0.5, 0.2, now);
+  tags::trackSeenTags(std::span(&now_tag, 1), before.span(), 0.5, 0.2, now);
   CHECK(now[0].vx_px_per_s == 0);
 }
 

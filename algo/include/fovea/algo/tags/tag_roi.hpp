@@ -13,6 +13,7 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/field_layout.hpp"
 #include "fovea/algo/tags/ippe_square.hpp"
+#include "fovea/algo/tags/tag_detection.hpp"
 
 namespace fovea::tags {
 
@@ -167,18 +168,23 @@ struct SeenTag {
   double vx_px_per_s = 0, vy_px_per_s = 0;
 };
 
-/// The tags of a frame (`boxes`, `ids`) as SeenTags, with velocities from `before` (the previous frame's, `dt_s`
-/// earlier; none when dt_s is not in (0, max_dt_s]: a velocity from a stale frame predicts nothing).
-inline void trackSeenTags(std::span<const PixelRect> boxes, std::span<const int> ids, std::span<const SeenTag> before,
-                          double dt_s, double max_dt_s, FixedVector<SeenTag>& out) {
+/// A frame's detections as SeenTags (their corners' bounding boxes), with velocities from `before` (the previous
+/// frame's, `dt_s` earlier; none when dt_s is not in (0, max_dt_s]: a velocity from a stale frame predicts
+/// nothing). Allocation-free.
+inline void trackSeenTags(std::span<const TagDetection> detections, std::span<const SeenTag> before, double dt_s,
+                          double max_dt_s, FixedVector<SeenTag>& out) {
   out.clear();
-  for (std::size_t i = 0; i < boxes.size() && i < ids.size(); ++i) {
+  for (const TagDetection& d : detections) {
     SeenTag t;
-    t.id = ids[i];
-    t.x0_px = boxes[i].x;
-    t.y0_px = boxes[i].y;
-    t.x1_px = boxes[i].x + boxes[i].width;
-    t.y1_px = boxes[i].y + boxes[i].height;
+    t.id = d.id;
+    t.x0_px = t.x1_px = d.corners_px[0].x();
+    t.y0_px = t.y1_px = d.corners_px[0].y();
+    for (const auto& p : d.corners_px) {
+      t.x0_px = std::min(t.x0_px, p.x());
+      t.y0_px = std::min(t.y0_px, p.y());
+      t.x1_px = std::max(t.x1_px, p.x());
+      t.y1_px = std::max(t.y1_px, p.y());
+    }
     if (dt_s > 0 && dt_s <= max_dt_s) {
       for (const SeenTag& b : before) {
         if (b.id != t.id) continue;
