@@ -13,9 +13,14 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/field_layout.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
-#include "fovea/algo/tags/field_pose.hpp"
 #include "fovea/fw/nt4/snapshot.hpp"
 #include "fovea/hal/camera.hpp"
+
+// Only a pointer crosses this interface; the tag pipeline and the fusion include field_pose.hpp themselves
+// (it is the heaviest header here: ~7 s of compile per file that includes this one).
+namespace fovea::tags {
+struct CameraTags;
+}  // namespace fovea::tags
 
 namespace fovea::fw {
 

@@ -2,7 +2,8 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <span>
@@ -53,6 +54,59 @@ struct Ellipse {
   return e;
 }
 
+/// The cross product of two rows of a 3x3 matrix, as a column.
+[[nodiscard]] inline Eigen::Vector3d rowCross3(const Eigen::Matrix3d& m, int i, int j) {
+  return {m(i, 1) * m(j, 2) - m(i, 2) * m(j, 1), m(i, 2) * m(j, 0) - m(i, 0) * m(j, 2),
+          m(i, 0) * m(j, 1) - m(i, 1) * m(j, 0)};
+}
+
+/// The adjugate of a 3x3 matrix (its inverse times its determinant): m * adjugate3(m) = det(m) I.
+[[nodiscard]] inline Eigen::Matrix3d adjugate3(const Eigen::Matrix3d& m) {
+  Eigen::Matrix3d adj;
+  adj.col(0) = rowCross3(m, 1, 2);
+  adj.col(1) = rowCross3(m, 2, 0);
+  adj.col(2) = rowCross3(m, 0, 1);
+  return adj;
+}
+
+/// The real roots of the characteristic polynomial of a general 3x3 matrix, by the closed-form cubic (three
+/// real roots by the trigonometric form, one by Cardano's). Returns how many (1 or 3) are in `out`. A small
+/// closed form rather than Eigen::EigenSolver: that one template cost the note pipeline's compile ~9 s.
+[[nodiscard]] inline int realEigenvalues3(const Eigen::Matrix3d& m, std::array<double, 3>& out) {
+  // det(lambda I - m) = lambda^3 - t lambda^2 + c lambda - d.
+  const double t = m.trace();
+  const double c = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) + m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0) +
+                   m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1);
+  const double d = m.row(0).dot(rowCross3(m, 1, 2).transpose());
+  // lambda = x + t / 3 gives the depressed cubic x^3 + p x + q = 0.
+  const double p = c - t * t / 3.0;
+  const double q = -2.0 * t * t * t / 27.0 + t * c / 3.0 - d;
+  const double shift = t / 3.0;
+  const double disc = q * q / 4.0 + p * p * p / 27.0;
+  if (p < 0 && disc <= 0) {
+    const double r = 2.0 * std::sqrt(-p / 3.0);
+    const double arg = std::clamp(3.0 * q / (p * r), -1.0, 1.0);  // cos(3 phi)
+    const double phi = std::acos(arg) / 3.0;
+    for (int k = 0; k < 3; ++k) out[k] = shift + r * std::cos(phi - 2.0 * std::numbers::pi * k / 3.0);
+    return 3;
+  }
+  const double sq = std::sqrt(std::max(disc, 0.0));
+  out[0] = shift + std::cbrt(-q / 2.0 + sq) + std::cbrt(-q / 2.0 - sq);
+  return 1;
+}
+
+/// A unit vector spanning the null space of a (numerically) rank-2 3x3 matrix: the largest cross product of two
+/// of its rows. False when the matrix is (close to) zero.
+[[nodiscard]] inline bool nullVector3(const Eigen::Matrix3d& m, Eigen::Vector3d& out) {
+  const Eigen::Vector3d c01 = rowCross3(m, 0, 1), c02 = rowCross3(m, 0, 2), c12 = rowCross3(m, 1, 2);
+  const double n01 = c01.squaredNorm(), n02 = c02.squaredNorm(), n12 = c12.squaredNorm();
+  const Eigen::Vector3d& best = n01 >= n02 && n01 >= n12 ? c01 : (n02 >= n12 ? c02 : c12);
+  const double n = std::sqrt(std::max({n01, n02, n12}));
+  if (!(n > 0) || !std::isfinite(n)) return false;
+  out = best / n;
+  return true;
+}
+
 /// Direct least-squares ellipse fit to points in pixels: Fitzgibbon, Pilu and Fisher, "Direct least square fitting
 /// of ellipses" (PAMI 1999), in the numerically stable form of Halir and Flusser (WSCG 1998): the scatter matrix
 /// split into quadratic and linear parts, the 3x3 reduced eigenproblem M a1 = lambda a1 with the constraint
@@ -79,29 +133,38 @@ struct Ellipse {
     S2.noalias() += d1 * d2.transpose();
     S3.noalias() += d2 * d2.transpose();
   }
-  const Eigen::FullPivLU<Eigen::Matrix3d> lu(S3);
-  if (!lu.isInvertible()) return fail(Errc::kDegenerate, "ellipse fit: points are collinear");
-  const Eigen::Matrix3d T = -lu.inverse() * S2.transpose();
+  // S3 = sum of (x, y, 1)(x, y, 1)^T is singular exactly when the points are collinear.
+  const Eigen::Matrix3d S3_adj = adjugate3(S3);
+  const double S3_det = S3.row(0).dot(S3_adj.col(0));
+  const double S3_scale = S3.cwiseAbs().maxCoeff();
+  if (!(std::abs(S3_det) > 1e-12 * S3_scale * S3_scale * S3_scale)) {
+    return fail(Errc::kDegenerate, "ellipse fit: points are collinear");
+  }
+  const Eigen::Matrix3d T = -(S3_adj / S3_det) * S2.transpose();
   const Eigen::Matrix3d Mfull = S1 + S2 * T;
   // Premultiply by the inverse of the constraint matrix C1 = [0 0 2; 0 -1 0; 2 0 0].
   Eigen::Matrix3d M;
   M.row(0) = Mfull.row(2) / 2.0;
   M.row(1) = -Mfull.row(1);
   M.row(2) = Mfull.row(0) / 2.0;
-  const Eigen::EigenSolver<Eigen::Matrix3d> solver(M, true);
-  if (solver.info() != Eigen::Success) return fail(Errc::kDegenerate, "ellipse fit: eigen decomposition failed");
+  // M's eigenvalues are real in exact arithmetic (it comes from a symmetric-definite pencil), and exactly one
+  // eigenvector meets the ellipse constraint 4 A C - B^2 > 0.
+  std::array<double, 3> lambdas{};
+  const int n_real = realEigenvalues3(M, lambdas);
   int best = -1;
   double best_cond = 0;
-  for (int i = 0; i < 3; ++i) {
-    const Eigen::Vector3d v = solver.eigenvectors().col(i).real();
+  Eigen::Vector3d a1;
+  for (int i = 0; i < n_real; ++i) {
+    Eigen::Vector3d v;
+    if (!nullVector3(M - lambdas[i] * Eigen::Matrix3d::Identity(), v)) continue;
     const double cond = 4 * v[0] * v[2] - v[1] * v[1];
     if (cond > best_cond) {
       best_cond = cond;
       best = i;
+      a1 = v;
     }
   }
   if (best < 0) return fail(Errc::kDegenerate, "ellipse fit: no elliptic solution");
-  const Eigen::Vector3d a1 = solver.eigenvectors().col(best).real();
   const Eigen::Vector3d a2 = T * a1;
   // Undo the normalisation: substitute x' = s (x - mx), y' = s (y - my).
   const double A = a1[0] * s * s, B = a1[1] * s * s, C = a1[2] * s * s;

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -11,6 +10,7 @@
 #include <span>
 
 #include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/geometry/symmetric_eigen.hpp"
 #include "fovea/algo/sfm/reprojection.hpp"
 
 namespace fovea::sfm {
@@ -86,8 +86,7 @@ TriangulatedPoint<S> triangulateDlt(std::span<const TriangulationView<S>> views,
     r1 /= std::max(r1.norm(), std::numeric_limits<S>::min());
     AtA.noalias() += r0.transpose() * r0 + r1.transpose() * r1;
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<S, 4, 4>> eig(AtA);
-  const Eigen::Matrix<S, 4, 1> X = eig.eigenvectors().col(0);
+  const Eigen::Matrix<S, 4, 1> X = geo::smallestEigenvectorSymmetric<S, 4>(AtA);
   using std::abs;
   if (!(abs(X(3)) > S(1e-12) * X.template head<3>().norm()) || !X.allFinite()) {
     out.status = TriangulationStatus::kDegenerate;
