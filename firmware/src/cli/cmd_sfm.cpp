@@ -126,11 +126,11 @@ int runScore(const ScoreCliOptions& o) {
   constexpr double kDeg = 180 / std::numbers::pi;
   std::printf(
       "fovea sfm-score: registered %d/%d (correct %d: within %.1f %% of the radius and %.1f deg), ATE %.4g (%.3f %% "
-      "of radius %.4g), rotation error mean %.4f deg max %.4f deg, RPE %.4g / %.4f deg over %d pairs, reprojection RMSE "
+      "of radius %.4g), rotation error mean %.4f deg max %.4f deg (%.4f deg with the rotations aligned alone), RPE %.4g / %.4f deg over %d pairs, reprojection RMSE "
       "%.3f px over %d observations, %d points, mean track length %.2f\n",
       t.registered, t.images, t.correct, 100 * rule.max_position_fraction, o.max_rotation_deg, t.ate_rmse_m,
-      100 * t.ate_fraction, t.radius_m, t.rotation_mean_rad * kDeg, t.rotation_max_rad * kDeg, t.rpe_translation_rmse_m,
-      t.rpe_rotation_mean_rad * kDeg, t.rpe_pairs, s->reprojection_rmse_px, s->observations, s->points,
+      100 * t.ate_fraction, t.radius_m, t.rotation_mean_rad * kDeg, t.rotation_max_rad * kDeg,
+      t.rotation_mean_rotations_aligned_rad * kDeg, t.rpe_translation_rmse_m, t.rpe_rotation_mean_rad * kDeg, t.rpe_pairs, s->reprojection_rmse_px, s->observations, s->points,
       s->mean_track_length);
   if (!o.json.empty()) {
     hal::json::Json doc = {{"images", t.images},
@@ -141,6 +141,7 @@ int runScore(const ScoreCliOptions& o) {
                       {"ate_fraction", t.ate_fraction},
                       {"rotation_mean_deg", t.rotation_mean_rad * kDeg},
                       {"rotation_max_deg", t.rotation_max_rad * kDeg},
+                      {"rotation_mean_rotations_aligned_deg", t.rotation_mean_rotations_aligned_rad * kDeg},
                       {"rpe_translation_rmse", t.rpe_translation_rmse_m},
                       {"rpe_rotation_mean_deg", t.rpe_rotation_mean_rad * kDeg},
                       {"reprojection_rmse_px", s->reprojection_rmse_px},

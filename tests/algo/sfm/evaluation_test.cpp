@@ -81,3 +81,28 @@ TEST_CASE("trajectory score aligns, applies the registration rule and measures A
   REQUIRE(score->rpe_pairs == 9);  // consecutive correct images: 0-1-2-3, 3-5 (4 lost), 5-6, 6-8, 8-9-10-11
   REQUIRE(score->rpe_translation_rmse_m < 0.05);
 }
+
+TEST_CASE("rotation error with the rotations aligned alone leaves out the centre fit's tilt", "[algo][sfm]") {
+  // Truth: 16 cameras on a 1 m circle in the z = 0 plane. Estimate: exact rotations, centres with a 5 mm height
+  // error that varies as cos(angle), i.e. a plane tilted by atan(0.005) = 0.286 deg. The centre alignment takes
+  // that tilt and puts it on every camera's rotation; the rotations-only alignment does not.
+  const int n = 16;
+  std::vector<Pose3d> truth, est;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * 3.14159265358979 * i / n;
+    const Pose3d T_w_c(fovea::sfm::so3Exp<double>(Eigen::Vector3d(0.3, 0, a)), Eigen::Vector3d(std::cos(a), std::sin(a), 0));
+    truth.push_back(T_w_c);
+    Pose3d E = T_w_c;
+    E.t.z() += 0.005 * std::cos(a);
+    est.push_back(E);
+  }
+  std::vector<std::uint8_t> registered(n, 1), correct(n);
+  std::vector<Eigen::Vector3d> a(n), b(n);
+  const auto score = fovea::sfm::scoreTrajectory(est, truth, registered, {}, a, b, correct);
+  REQUIRE(score.has_value());
+  REQUIRE(score->correct == n);
+  const double deg = 3.14159265358979 / 180;
+  REQUIRE(score->rotation_mean_rad == Approx(0.286 * deg).epsilon(0.02));
+  REQUIRE(score->rotation_mean_rotations_aligned_rad < 1e-7);  // acos near 1: ~1e-8 of rounding
+  REQUIRE(score->ate_rmse_m < 2e-5);  // the tilted fit puts the centres back on the circle (5 mm -> 6 um)
+}

@@ -84,6 +84,12 @@ struct TrajectoryScore {
   double ate_fraction = 0;       ///< ate_rmse_m / radius_m
   double rotation_mean_rad = 0;  ///< mean rotation error over the correct images, after alignment
   double rotation_max_rad = 0;
+  /// Mean rotation error over the correct images after the one rotation that best aligns the estimated
+  /// rotations alone (orthogonal Procrustes on them). The alignment above is fitted on camera centres, so a few
+  /// millimetres of centre error on a near-planar path (an orbit) tilt it and add the same error to every
+  /// camera's rotation; this figure leaves that tilt out and measures the rotation estimates themselves.
+  /// Reported beside rotation_mean_rad, which the rule and the targets use.
+  double rotation_mean_rotations_aligned_rad = 0;
   double rpe_translation_rmse_m = 0;  ///< relative pose error between consecutive correct images (truth order)
   double rpe_rotation_mean_rad = 0;
   int rpe_pairs = 0;
@@ -174,6 +180,21 @@ struct TrajectoryScore {
   score.ate_rmse_m = std::sqrt(sum_sq / score.correct);
   score.ate_fraction = score.radius_m > 0 ? score.ate_rmse_m / score.radius_m : 0;
   score.rotation_mean_rad = rot_sum / score.correct;
+  // argmin over rotations Q of sum ||R_truth_i - Q R_est_i||_F^2: Q = U V^T of sum R_truth_i R_est_i^T.
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (correct_out[i]) M.noalias() += truth_T_world_camera[i].R * est_T_world_camera[i].R.transpose();
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix3d> rot_svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Vector3d rot_diag(1, 1, 1);
+  if (rot_svd.matrixU().determinant() * rot_svd.matrixV().determinant() < 0) rot_diag(2) = -1;
+  Sim3 rotations_only;
+  rotations_only.R = rot_svd.matrixU() * rot_diag.asDiagonal() * rot_svd.matrixV().transpose();
+  double rot_only_sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (correct_out[i]) rot_only_sum += rotationError(rotations_only, i);
+  }
+  score.rotation_mean_rotations_aligned_rad = rot_only_sum / score.correct;
   double rpe_sq = 0, rpe_rot = 0;
   std::size_t prev = n;
   for (std::size_t i = 0; i < n; ++i) {
