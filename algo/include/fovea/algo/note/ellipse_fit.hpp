@@ -151,8 +151,7 @@ struct Ellipse {
   // eigenvector meets the ellipse constraint 4 A C - B^2 > 0.
   std::array<double, 3> lambdas{};
   const int n_real = realEigenvalues3(M, lambdas);
-  int best = -1;
-  double best_cond = 0;
+  double best_cond = 0;  // stays 0 when no eigenvector is elliptic
   Eigen::Vector3d a1;
   for (int i = 0; i < n_real; ++i) {
     Eigen::Vector3d v;
@@ -160,11 +159,10 @@ struct Ellipse {
     const double cond = 4 * v[0] * v[2] - v[1] * v[1];
     if (cond > best_cond) {
       best_cond = cond;
-      best = i;
       a1 = v;
     }
   }
-  if (best < 0) return fail(Errc::kDegenerate, "ellipse fit: no elliptic solution");
+  if (!(best_cond > 0)) return fail(Errc::kDegenerate, "ellipse fit: no elliptic solution");
   const Eigen::Vector3d a2 = T * a1;
   // Undo the normalisation: substitute x' = s (x - mx), y' = s (y - my).
   const double A = a1[0] * s * s, B = a1[1] * s * s, C = a1[2] * s * s;

@@ -23,6 +23,16 @@ struct Sim3 {
   [[nodiscard]] Eigen::Vector3d operator*(const Eigen::Vector3d& p) const { return scale * (R * p) + t; }
 };
 
+/// The rotation R that maximises trace(R^T m), i.e. the least-squares rotation of an orthogonal Procrustes
+/// problem whose correlation matrix is m: U diag(1, 1, det(U V^T)) V^T from m's SVD (the sign guard keeps it a
+/// rotation, not a reflection; Umeyama 1991, eq. 39).
+[[nodiscard]] inline Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& m) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Vector3d d(1, 1, 1);
+  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) d(2) = -1;
+  return svd.matrixU() * d.asDiagonal() * svd.matrixV().transpose();
+}
+
 /// The similarity (or rigid motion when `with_scale` is false) that best maps src[i] onto dst[i] in least
 /// squares: Umeyama, "Least-squares estimation of transformation parameters between two point patterns",
 /// PAMI 1991, eqs. 40-42 (with the reflection guard of eq. 39). Points where use[i] == 0 are ignored (an
@@ -54,12 +64,10 @@ struct Sim3 {
   cov /= n;
   var_x /= n;
   if (!(var_x > 1e-300)) return fail(Errc::kDegenerate, "alignment source points coincide");
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Vector3d s_diag(1, 1, 1);
-  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) s_diag(2) = -1;
   Sim3 out;
-  out.R = svd.matrixU() * s_diag.asDiagonal() * svd.matrixV().transpose();
-  out.scale = with_scale ? svd.singularValues().dot(s_diag) / var_x : 1.0;
+  out.R = nearestRotation(cov);
+  // trace(R^T cov) is eq. 42's tr(D S): the singular values with the sign guard's flip.
+  out.scale = with_scale ? (out.R.transpose() * cov).trace() / var_x : 1.0;
   out.t = mu_y - out.scale * (out.R * mu_x);
   return out;
 }
@@ -180,16 +188,13 @@ struct TrajectoryScore {
   score.ate_rmse_m = std::sqrt(sum_sq / score.correct);
   score.ate_fraction = score.radius_m > 0 ? score.ate_rmse_m / score.radius_m : 0;
   score.rotation_mean_rad = rot_sum / score.correct;
-  // argmin over rotations Q of sum ||R_truth_i - Q R_est_i||_F^2: Q = U V^T of sum R_truth_i R_est_i^T.
-  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  // argmin over rotations Q of sum ||R_truth_i - Q R_est_i||_F^2: the nearest rotation to sum R_truth_i R_est_i^T.
+  Eigen::Matrix3d rotation_correlation = Eigen::Matrix3d::Zero();
   for (std::size_t i = 0; i < n; ++i) {
-    if (correct_out[i]) M.noalias() += truth_T_world_camera[i].R * est_T_world_camera[i].R.transpose();
+    if (correct_out[i]) rotation_correlation.noalias() += truth_T_world_camera[i].R * est_T_world_camera[i].R.transpose();
   }
-  const Eigen::JacobiSVD<Eigen::Matrix3d> rot_svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Vector3d rot_diag(1, 1, 1);
-  if (rot_svd.matrixU().determinant() * rot_svd.matrixV().determinant() < 0) rot_diag(2) = -1;
   Sim3 rotations_only;
-  rotations_only.R = rot_svd.matrixU() * rot_diag.asDiagonal() * rot_svd.matrixV().transpose();
+  rotations_only.R = nearestRotation(rotation_correlation);
   double rot_only_sum = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (correct_out[i]) rot_only_sum += rotationError(rotations_only, i);

@@ -5,7 +5,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -84,10 +83,7 @@ inline bool fitSimilarity(const std::vector<geo::Pose3d>& map, const std::vector
   }
   if (!(vx > 1e-18) || !(vy > 1e-18)) return false;
   const Eigen::Matrix3d M = cov / std::sqrt(vx * vy) + rotation_weight * rot / n;
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Vector3d d(1, 1, 1);
-  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) d(2) = -1;  // a rotation, not a reflection
-  out.R = svd.matrixU() * d.asDiagonal() * svd.matrixV().transpose();
+  out.R = nearestRotation(M);
   const double s = (cov.transpose() * out.R).trace() / vx;  // sum dy . R dx / sum |dx|^2
   if (!(s > 0)) return false;
   out.scale = s;
