@@ -467,10 +467,11 @@ void Daemon::printHealth(bool final_summary) {
                 static_cast<unsigned long long>(st.core.values_replaced), static_cast<double>(st.latency_p99_us) / 1000.0);
     const nt4::tsp::ClientStatus ts = publisher_->tspStatus();
     if (ts.pings_sent > 0) {
-      std::printf("fovea %s: tsp %s  offset %lld us rtt %lld us  pings %llu pongs %llu dropped %llu\n", tag,
+      std::printf("fovea %s: tsp %s  offset %lld us rtt %lld us  pings %llu pongs %llu (kernel-stamped %llu) dropped %llu\n", tag,
                   ts.synced ? "synced" : "not synced", static_cast<long long>(ts.offset_us),
                   static_cast<long long>(ts.rtt_us), static_cast<unsigned long long>(ts.pings_sent),
-                  static_cast<unsigned long long>(ts.pongs_received), static_cast<unsigned long long>(ts.pongs_dropped));
+                  static_cast<unsigned long long>(ts.pongs_received), static_cast<unsigned long long>(ts.kernel_stamped),
+                  static_cast<unsigned long long>(ts.pongs_dropped));
     }
   }
   std::fflush(stdout);

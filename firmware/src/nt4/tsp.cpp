@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <ctime>
 
 #include "fovea/hal/clock.hpp"
 #include "nt4/le_bytes.hpp"
@@ -33,10 +34,51 @@ int openSocket(const ClientOptions& options) {
     }
   }
   freeaddrinfo(found);
+  if (fd >= 0) enableReceiveStamps(fd);  // without them the estimate falls back to recv's return time
   return fd;
 }
 
+std::int64_t clockUs(clockid_t clock) {
+  timespec ts{};
+  clock_gettime(clock, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000 + ts.tv_nsec / 1'000;
+}
+
 }  // namespace
+
+bool enableReceiveStamps(int fd) {
+  const int on = 1;
+  return setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on) == 0;
+}
+
+Received receiveStamped(int fd, std::span<std::uint8_t> buffer) {
+  iovec io{buffer.data(), buffer.size()};
+  alignas(cmsghdr) std::array<char, CMSG_SPACE(sizeof(timespec))> control{};
+  msghdr msg{};
+  msg.msg_iov = &io;
+  msg.msg_iovlen = 1;
+  msg.msg_control = control.data();
+  msg.msg_controllen = control.size();
+  Received r;
+  r.bytes = recvmsg(fd, &msg, 0);
+  // Both clocks read back to back, right after the read: their difference maps the kernel's stamp.
+  const std::int64_t realtime_now_us = clockUs(CLOCK_REALTIME);
+  r.arrived_us = hal::monotonicUs();
+  if (r.bytes < 0) return r;
+  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+    if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
+    timespec stamp{};
+    std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
+    const std::int64_t stamp_us = static_cast<std::int64_t>(stamp.tv_sec) * 1'000'000 + stamp.tv_nsec / 1'000;
+    const std::int64_t lag_us = realtime_now_us - stamp_us;
+    // A negative lag, or one over a second, means the wall clock moved between the two reads: keep recv's time.
+    if (lag_us >= 0 && lag_us < 1'000'000) {
+      r.arrived_us -= lag_us;
+      r.kernel_stamped = true;
+    }
+  }
+  return r;
+}
 
 void encodePing(std::uint64_t client_local_us, std::span<std::uint8_t, kPingBytes> out) {
   LeWriter w(out);
@@ -119,12 +161,12 @@ void Client::run() {
     const int timeout_ms = static_cast<int>(std::max<std::int64_t>(1, (next_ping_us - hal::monotonicUs()) / 1000));
     if (poll(fds, fd >= 0 ? 2 : 1, timeout_ms) <= 0 || fd < 0 || (fds[1].revents & (POLLIN | POLLERR)) == 0) continue;
     std::array<std::uint8_t, 64> buffer{};
-    const ssize_t n = recv(fd, buffer.data(), buffer.size(), 0);
-    const std::int64_t arrived_us = hal::monotonicUs();
-    if (n < 0) {  // e.g. ECONNREFUSED from an ICMP port-unreachable: nobody listens yet
+    const Received got = receiveStamped(fd, buffer);
+    if (got.bytes < 0) {  // e.g. ECONNREFUSED from an ICMP port-unreachable: nobody listens yet
       continue;
     }
-    const auto pong = decodePong(std::span<const std::uint8_t>(buffer.data(), static_cast<std::size_t>(n)));
+    const std::int64_t arrived_us = got.arrived_us;
+    const auto pong = decodePong(std::span<const std::uint8_t>(buffer.data(), static_cast<std::size_t>(got.bytes)));
     std::lock_guard lock(mutex_);
     // The spec: a pong that does not answer the ping in flight is dropped (late, duplicated or forged).
     if (!pong || pong->client_local_us != in_flight_us || !estimator.add(*pong, arrived_us)) {
@@ -133,7 +175,8 @@ void Client::run() {
     }
     in_flight_us = 0;
     ++status_.pongs_received;
-    status_.synced = true;
+    if (got.kernel_stamped) ++status_.kernel_stamped;
+    status_.synced = estimator.synced();
     status_.offset_us = estimator.offsetUs();
     status_.rtt_us = estimator.rttUs();
     status_.last_pong_local_us = arrived_us;

@@ -51,12 +51,14 @@ TEST_CASE("TSP offset: lowest RTT of the window, and a server clock jump is foll
   CHECK(e.offsetUs() == 1000);
   CHECK(e.rttUs() == 400);
   CHECK_FALSE(e.add({9000, 0}, 8000));  // arrived before it was sent
+  CHECK_FALSE(e.synced());  // two pongs: not yet trusted
   // The server reboots: its clock now reads local - 50 s. After a window of slower samples the old best leaves.
   const std::int64_t jumped = -50'000'000;
   for (std::size_t i = 0; i < tsp::OffsetEstimator::kWindow; ++i) {
     const std::int64_t sent = 100'000 + static_cast<std::int64_t>(i) * 10'000;
     REQUIRE(e.add({static_cast<std::uint64_t>(sent), static_cast<std::uint64_t>(sent + 300 + jumped)}, sent + 600));
   }
+  CHECK(e.synced());
   CHECK(e.offsetUs() == jumped);
   CHECK(e.rttUs() == 600);
 }
@@ -116,6 +118,38 @@ TEST_CASE("TSP client syncs to a loopback TimeSyncServer within 1 ms", "[nt4][ts
   CHECK(std::abs(st.offset_us - server_ahead_us) < 1000);
   CHECK(st.rtt_us < 1000 * 50);
   CHECK(st.last_pong_local_us > 0);
+  CHECK(st.kernel_stamped == st.pongs_received);
+}
+
+TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the reader woke", "[nt4][tsp]") {
+  // A reader that wakes 40 ms late (a busy coprocessor) must still see the datagram's true arrival: with
+  // recv's return time instead, Cristian's algorithm would be 20 ms off.
+  const int rx = socket(AF_INET, SOCK_DGRAM, 0);
+  const int tx = socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(rx >= 0);
+  REQUIRE(tx >= 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(bind(rx, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+  socklen_t len = sizeof addr;
+  REQUIRE(getsockname(rx, reinterpret_cast<sockaddr*>(&addr), &len) == 0);
+  REQUIRE(tsp::enableReceiveStamps(rx));
+  const std::array<std::uint8_t, 3> hello = {1, 2, 3};
+  const std::int64_t sent_us = fovea::hal::monotonicUs();
+  REQUIRE(sendto(tx, hello.data(), hello.size(), 0, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 3);
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  std::array<std::uint8_t, 16> buffer{};
+  const tsp::Received got = tsp::receiveStamped(rx, buffer);
+  const std::int64_t read_us = fovea::hal::monotonicUs();
+  close(rx);
+  close(tx);
+  REQUIRE(got.bytes == 3);
+  CHECK(buffer[2] == 3);
+  REQUIRE(got.kernel_stamped);
+  CHECK(got.arrived_us >= sent_us - 1000);  // the two clocks' mapping is good to well under a millisecond
+  CHECK(got.arrived_us - sent_us < 10'000);
+  CHECK(read_us - got.arrived_us > 30'000);
 }
 
 TEST_CASE("TSP client with nobody listening keeps pinging and stays unsynced", "[nt4][tsp]") {

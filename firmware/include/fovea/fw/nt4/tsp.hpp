@@ -43,9 +43,13 @@ struct Pong {
 class OffsetEstimator {
  public:
   static constexpr std::size_t kWindow = 8;
+  /// Pongs needed before the offset is used (400 ms of the fast pings). The first replies come while the robot's
+  /// server is busiest (every topic announced at once); one slow pong alone ruled for 100 ms in a CI run and put
+  /// the packed capture times 1.2 ms off. Until then the NT4 sync stands in.
+  static constexpr std::size_t kSyncPongs = 4;
   /// Adds a pong that arrived at `now_local_us`; false when it is not plausible (arrived before it was sent).
   bool add(const Pong& pong, std::int64_t now_local_us);
-  [[nodiscard]] bool synced() const { return count_ > 0; }
+  [[nodiscard]] bool synced() const { return count_ >= kSyncPongs; }
   /// server time = local time + offset
   [[nodiscard]] std::int64_t offsetUs() const { return offset_us_; }
   [[nodiscard]] std::int64_t rttUs() const { return rtt_us_; }
@@ -78,7 +82,23 @@ struct ClientStatus {
   std::uint64_t pings_sent = 0;
   std::uint64_t pongs_received = 0;
   std::uint64_t pongs_dropped = 0;      ///< malformed, or not the answer to the ping in flight
+  std::uint64_t kernel_stamped = 0;     ///< pongs timed by the kernel's receive stamp (the rest: by recv's return)
 };
+
+/// A datagram read from `fd` (made by openSocket, SO_TIMESTAMPNS on) and when it reached the socket, on the
+/// local CLOCK_MONOTONIC. The arrival is the kernel's receive stamp, not the time the reading thread woke: on a
+/// busy 2-core coprocessor the wake-up can lag by milliseconds, and Cristian's algorithm would take half of that
+/// lag as clock offset. The kernel stamps in CLOCK_REALTIME; it is moved to CLOCK_MONOTONIC by the two clocks'
+/// difference read right after the read (exact unless the wall clock is stepped in between, which the caller's
+/// plausibility check catches; then recv's return time is used).
+struct Received {
+  long bytes = -1;              ///< recv's result: -1 on error (errno set)
+  std::int64_t arrived_us = 0;  ///< CLOCK_MONOTONIC
+  bool kernel_stamped = false;
+};
+[[nodiscard]] Received receiveStamped(int fd, std::span<std::uint8_t> buffer);
+/// Turns on the kernel's receive stamps on a datagram socket; false when the kernel refuses.
+bool enableReceiveStamps(int fd);
 
 /// One thread with one UDP socket; never touches the capture threads. Errors (host not found, network down)
 /// are retried every period and counted, never fatal: a robot may come up after the coprocessor.
