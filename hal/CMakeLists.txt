@@ -1,16 +1,12 @@
 # fovea_hal: cameras and I/O behind interfaces. Shared code in src/, each backend in its own folder
-# (sim/, replay/, v4l2/, libcamera/); sources are found by folder so adding a file needs no edit here.
+# (sim/, replay/, v4l2/; libcamera/ is a module, below); sources are found by folder so adding a file needs no
+# edit here.
 file(GLOB_RECURSE FOVEA_HAL_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/v4l2/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/decode/*.cpp)
-# The libcamera backend exists only where libcamera is found (Debian ships 0.0.3; see docs/CAMERAS.md).
-if(libcamera_FOUND)
-  file(GLOB_RECURSE FOVEA_HAL_LIBCAMERA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/libcamera/*.cpp)
-  list(APPEND FOVEA_HAL_SOURCES ${FOVEA_HAL_LIBCAMERA_SOURCES})
-endif()
 add_library(fovea_hal STATIC ${FOVEA_HAL_SOURCES})
 add_library(fovea::hal ALIAS fovea_hal)
 target_include_directories(fovea_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -29,6 +25,22 @@ target_include_directories(fovea_video PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 fovea_target(fovea_video)
 add_dependencies(fovea_hal fovea_video)
 install(TARGETS fovea_video LIBRARY DESTINATION lib/fovea)
+# The libcamera backend is fovea_libcamera.so, loaded only when a board has a libcamera camera
+# (src/libcamera_module.cpp): libcamera's closure (gnutls, p11-kit, lttng-ust, libdw, ...) is ~5 MB of RSS in
+# every process otherwise. Built where libcamera is found (Debian ships 0.0.3; docs/CAMERAS.md). It carries its
+# own copies of the two small hal files its camera needs, not fovea_hal.
+if(libcamera_FOUND)
+  file(GLOB FOVEA_HAL_LIBCAMERA_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/libcamera/*.cpp)
+  add_library(fovea_libcamera MODULE ${FOVEA_HAL_LIBCAMERA_SOURCES}
+    ${CMAKE_CURRENT_SOURCE_DIR}/src/camera.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/clock.cpp)
+  set_target_properties(fovea_libcamera PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib/fovea)
+  # algo's plain types only (Error, ImageView): its include path, not its OpenCV and Eigen link line.
+  target_include_directories(fovea_libcamera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/algo/include)
+  target_link_libraries(fovea_libcamera PRIVATE PkgConfig::libcamera)
+  fovea_target(fovea_libcamera)
+  add_dependencies(fovea_hal fovea_libcamera)
+  install(TARGETS fovea_libcamera LIBRARY DESTINATION lib/fovea)
+endif()
 fovea_target(fovea_hal)
 fovea_unity_target(fovea_hal)
 # The simulator's renderer traces about a million rays per 1280x720 frame: optimised in debug builds too, so
@@ -38,7 +50,3 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/renderer.cpp PROPERT
 # MJPG decoding uses the libjpeg API (an arena memory manager: no allocation per frame); TurboJPEG's compressor
 # makes the test and benchmark frames.
 target_link_libraries(fovea_hal PUBLIC PkgConfig::turbojpeg PRIVATE PkgConfig::libjpeg)
-if(libcamera_FOUND)
-  target_link_libraries(fovea_hal PUBLIC PkgConfig::libcamera)
-  target_compile_definitions(fovea_hal PUBLIC FOVEA_HAVE_LIBCAMERA=1)
-endif()

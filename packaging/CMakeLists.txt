@@ -31,6 +31,11 @@ set(CPACK_DEBIAN_PACKAGE_DEPENDS
     "libc6 (>= 2.36), libstdc++6 (>= 12), libopencv-core406, libopencv-imgproc406, libopencv-calib3d406, \
 libopencv-features2d406, libopencv-videoio406, libopencv-contrib406, libapriltag3, \
 libjpeg62-turbo, libturbojpeg0, libpng16-16, libexif12, adduser")
+# The libcamera module (/usr/lib/fovea/fovea_libcamera.so, for CSI cameras) needs Debian 12's libcamera; fovea
+# itself does not map it.
+if(TARGET fovea_libcamera)
+  string(APPEND CPACK_DEBIAN_PACKAGE_DEPENDS ", libcamera0.0.3")
+endif()
 # conffiles: dpkg keeps the user's edits of the board file across upgrades.
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_CURRENT_SOURCE_DIR}/postinst;${CMAKE_CURRENT_SOURCE_DIR}/prerm;${CMAKE_CURRENT_SOURCE_DIR}/conffiles")

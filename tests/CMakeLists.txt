@@ -38,6 +38,11 @@ fovea_add_test_binary(fovea_hal_tests hal fovea_hal)
 fovea_add_test_binary(fovea_fw_tests fw fovea_fw)
 # Firmware tests also reach the private headers of the composition root (pipelines, calib, cli helpers).
 target_include_directories(fovea_fw_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/src)
+# Built where libcamera is found (hal/CMakeLists.txt): the tests that load it say when it is absent.
+if(TARGET fovea_libcamera)
+  target_compile_definitions(fovea_hal_tests PRIVATE FOVEA_TEST_LIBCAMERA_MODULE=1)
+  target_compile_definitions(fovea_fw_tests PRIVATE FOVEA_TEST_LIBCAMERA_MODULE=1)
+endif()
 
 # Optional, host only: fovea's bundle adjuster checked against Ceres (libceres-dev is a test-only dependency,
 # absent from the ARM sysroots, where this builds nothing and the algo tests say so).

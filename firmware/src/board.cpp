@@ -147,6 +147,18 @@ Expected<BoardCamera> parseCamera(const Where& where) {
       }
     }
   }
+  if (cam.backend == "libcamera") {
+    if (!libcameraPixelFormat(cam)) {
+      return std::unexpected(where.errorAt(
+          "pixel_format", "libcamera cameras take GREY, YUYV, NV12, YU12 or BGR3; BGR3 (or none) with the note pipeline"));
+    }
+    for (const auto& [key, value] : cam.controls) {
+      if (!isLibcameraControl(key)) {
+        return std::unexpected(where.object("controls")->errorAt(
+            key, "libcamera cameras take the controls ExposureTime (us) and AnalogueGain"));
+      }
+    }
+  }
   auto sets = nt4::parseTopicSets(where);
   if (!sets) return std::unexpected(sets.error());
   cam.nt4 = std::move(*sets);
@@ -194,6 +206,21 @@ Expected<BoardNt4> parseNt4(const Where& root, const std::string& board_name) {
 }
 
 }  // namespace
+
+std::optional<std::string> libcameraPixelFormat(const BoardCamera& camera) {
+  const bool colour = std::find(camera.pipelines.begin(), camera.pipelines.end(), "note") != camera.pipelines.end();
+  if (camera.pixel_format == "MJPG") return colour ? "RGB888" : "YUV420";  // the default: no CSI pipeline gives MJPG
+  if (camera.pixel_format == "BGR3") return "RGB888";  // DRM's RGB888 is B, G, R in memory
+  if (colour) return std::nullopt;
+  static constexpr std::pair<const char*, const char*> kNames[] = {
+      {"GREY", "R8"}, {"YUYV", "YUYV"}, {"NV12", "NV12"}, {"YU12", "YUV420"}};
+  for (const auto& [fourcc, name] : kNames) {
+    if (camera.pixel_format == fourcc) return name;
+  }
+  return std::nullopt;
+}
+
+bool isLibcameraControl(std::string_view name) { return name == "ExposureTime" || name == "AnalogueGain"; }
 
 Expected<Board> parseBoard(const hal::json::Json& document, std::string_view origin) {
   const Where root(origin, document);

@@ -32,10 +32,42 @@ const FormatMap kFormats[] = {
     {"RGB888", lc::formats::RGB888, PixelFormat::kBgr8},
 };
 
+// libcamera allows one CameraManager per process (constructing a second is fatal: it aborts). Every camera and
+// the lister share this one, started by the first user and stopped when the last lets go. A new one waits until
+// the old one, released on another thread, is gone.
+std::mutex g_manager_mutex;
+std::condition_variable g_manager_gone;
+std::weak_ptr<lc::CameraManager> g_manager;
+bool g_manager_alive = false;
+
+Expected<std::shared_ptr<lc::CameraManager>> sharedManager() {
+  std::shared_ptr<lc::CameraManager> failed;  // declared first: released after the lock
+  std::unique_lock lock(g_manager_mutex);
+  if (auto running = g_manager.lock()) return running;
+  g_manager_gone.wait(lock, [] { return !g_manager_alive; });
+  g_manager_alive = true;
+  std::shared_ptr<lc::CameraManager> manager(new lc::CameraManager, [](lc::CameraManager* m) {
+    m->stop();
+    delete m;
+    {
+      std::lock_guard inner(g_manager_mutex);
+      g_manager_alive = false;
+    }
+    g_manager_gone.notify_all();
+  });
+  if (const int rc = manager->start(); rc != 0) {
+    failed = std::move(manager);
+    lock.unlock();
+    return std::unexpected(makeError(Errc::kIo, "libcamera camera manager did not start", "error %d", rc));
+  }
+  g_manager = manager;
+  return manager;
+}
+
 }  // namespace
 
 struct LibcameraCamera::Impl {
-  std::unique_ptr<lc::CameraManager> manager;
+  std::shared_ptr<lc::CameraManager> manager;
   std::shared_ptr<lc::Camera> camera;
   std::unique_ptr<lc::CameraConfiguration> configuration;
   std::unique_ptr<lc::FrameBufferAllocator> allocator;
@@ -92,13 +124,10 @@ const std::string& LibcameraCamera::cameraId() const {
 CameraStats LibcameraCamera::stats() const { return impl_ ? impl_->stats : saved_stats_; }
 
 Expected<std::vector<std::string>> listLibcameraCameras() {
-  lc::CameraManager manager;
-  if (const int rc = manager.start(); rc != 0) {
-    return std::unexpected(makeError(Errc::kIo, "libcamera camera manager did not start", "error %d", rc));
-  }
+  auto manager = sharedManager();
+  if (!manager) return std::unexpected(manager.error());
   std::vector<std::string> ids;
-  for (const auto& camera : manager.cameras()) ids.push_back(camera->id());
-  manager.stop();
+  for (const auto& camera : (*manager)->cameras()) ids.push_back(camera->id());
   return ids;
 }
 
@@ -120,10 +149,9 @@ Status LibcameraCamera::open() {
   auto impl = std::make_unique<Impl>();
   impl->stats = saved_stats_;  // counters span reopens
   impl->fovea_format = format->fovea;
-  impl->manager = std::make_unique<lc::CameraManager>();
-  if (const int rc = impl->manager->start(); rc != 0) {
-    return std::unexpected(makeError(Errc::kIo, "libcamera camera manager did not start", "error %d", rc));
-  }
+  auto manager = sharedManager();
+  if (!manager) return std::unexpected(manager.error());
+  impl->manager = std::move(*manager);
   auto cameras = impl->manager->cameras();
   if (config_.camera_id.empty()) {
     if (!cameras.empty()) impl->camera = cameras.front();
@@ -218,6 +246,11 @@ Status LibcameraCamera::start() {
   controls.set(lc::controls::AeEnable, config_.exposure_us <= 0);
   if (config_.exposure_us > 0) controls.set(lc::controls::ExposureTime, static_cast<std::int32_t>(config_.exposure_us));
   if (config_.analogue_gain > 0) controls.set(lc::controls::AnalogueGain, config_.analogue_gain);
+  if (config_.fps > 0 && impl_->camera->controls().count(&lc::controls::FrameDurationLimits) != 0) {
+    // Both limits at one frame period: the AGC then trades exposure, not frame rate.
+    const auto period_us = static_cast<std::int64_t>(1e6 / config_.fps);
+    controls.set(lc::controls::FrameDurationLimits, lc::Span<const std::int64_t, 2>({period_us, period_us}));
+  }
   if (impl_->camera->start(&controls) != 0) return fail(Errc::kIo, "libcamera could not start the camera");
   impl_->started = true;
   impl_->have_sequence = false;
@@ -338,7 +371,7 @@ void LibcameraCamera::close() {
   if (impl_->acquired) impl_->camera->release();
   impl_->configuration.reset();
   impl_->camera.reset();
-  impl_->manager->stop();
+  impl_->manager.reset();  // the last camera out stops the manager
   saved_stats_ = impl_->stats;
   impl_.reset();
 }

@@ -1,13 +1,7 @@
 // Finds and loads fovea_video.so once (see video_reader.hpp), then opens videos through it.
 #include "fovea/hal/replay/video_reader.hpp"
 
-#include <dlfcn.h>
-#include <unistd.h>
-
-#include <climits>
-#include <cstdlib>
-#include <filesystem>
-#include <mutex>
+#include "fovea/hal/module.hpp"
 
 namespace fovea::hal {
 namespace {
@@ -17,29 +11,11 @@ struct Module {
   std::string path, error;
 };
 
-std::string defaultModulePath() {
-  char exe[PATH_MAX] = {};
-  const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-  if (n <= 0) return "fovea_video.so";
-  const std::filesystem::path dir = std::filesystem::path(std::string(exe, static_cast<std::size_t>(n))).parent_path();
-  return (dir / ".." / "lib" / "fovea" / "fovea_video.so").lexically_normal().string();
-}
-
 // Loaded once and never unloaded: readers' code (their destructors too) lives in the module.
 const Module& module() {
   static const Module loaded = [] {
-    Module m;
-    const char* env = std::getenv("FOVEA_VIDEO_MODULE");
-    m.path = env != nullptr && env[0] != '\0' ? env : defaultModulePath();
-    void* handle = ::dlopen(m.path.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (handle == nullptr) {
-      const char* why = ::dlerror();
-      m.error = why != nullptr ? why : "dlopen failed";
-      return m;
-    }
-    m.open = reinterpret_cast<VideoOpenFunction>(::dlsym(handle, kVideoOpenSymbol));
-    if (m.open == nullptr) m.error = std::string("no ") + kVideoOpenSymbol + " in the module";
-    return m;
+    const LoadedModule m = loadModule(modulePath("FOVEA_VIDEO_MODULE", "fovea_video.so"), kVideoOpenSymbol);
+    return Module{reinterpret_cast<VideoOpenFunction>(m.entry), m.path, m.error};
   }();
   return loaded;
 }

@@ -1,5 +1,6 @@
 // The libcamera device test run inside the VM against vimc (built out of tree): the camera is found, one stream
 // configured, 10 frames captured with increasing SensorTimestamps. Prints a closing "FOVEA-DEVTEST" line.
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <string>
@@ -41,7 +42,7 @@ int main() {
     }
   }
   lc::LibcameraCamera camera({.name = "vimc", .camera_id = id, .pixel_format = "RGB888", .width_px = 640,
-                              .height_px = 480, .buffer_count = 4, .exposure_us = 0, .analogue_gain = 0.0F});
+                              .height_px = 480, .fps = 30, .buffer_count = 4, .exposure_us = 0, .analogue_gain = 0.0F});
   auto opened = camera.open();
   if (!opened) std::printf("  open: %s\n", describe(opened.error()).c_str());
   check(opened.has_value(), "open: acquire, configure one RGB888 stream, allocate buffers and requests");
@@ -80,6 +81,10 @@ int main() {
                 static_cast<unsigned long long>(camera.stats().driver_drops));
     check(frames == 10, "10 frames captured");
     check(increasing, "SensorTimestamp increasing");
+    // libcamera allows one CameraManager per process (a second aborts): listing while streaming shares it.
+    auto again = lc::listLibcameraCameras();
+    check(again && std::find(again->begin(), again->end(), camera.cameraId()) != again->end(),
+          "cameras listed while one streams (one shared CameraManager)");
     camera.stop();
     camera.close();
   }

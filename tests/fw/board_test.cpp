@@ -170,3 +170,36 @@ TEST_CASE("Per-camera pipeline options are read as text in file order", "[fw][bo
         "test.json: $.cameras[0].options.tags.x");
   CHECK(withOptions(R"([1])") == "expected an object | test.json: $.cameras[0].options (found an array)");
 }
+
+TEST_CASE("libcamera cameras: pixel formats by fourcc name, their controls, errors naming the JSON path",
+          "[fw][board][libcamera]") {
+  const auto board = [](const std::string& extra, const std::string& pipelines) {
+    std::string camera = kCamera;
+    camera.replace(camera.find("\"sim\""), 5, "\"libcamera\"");
+    camera.replace(camera.find("[\"tags\"]"), 8, pipelines);
+    camera.insert(camera.size() - 1, extra);
+    return std::string(R"({"name":"x","cameras":[)") + camera + "]}";
+  };
+  const auto format = [&](const std::string& extra, const std::string& pipelines) {
+    auto doc = fovea::hal::json::parse(board(extra, pipelines), "test.json");
+    REQUIRE(doc.has_value());
+    auto parsed = fovea::fw::parseBoard(*doc, "test.json");
+    REQUIRE(parsed.has_value());
+    return fovea::fw::libcameraPixelFormat(parsed->cameras[0]).value_or("none");
+  };
+  // The default follows the pipelines: colour for notes, YUV420's Y plane for tags.
+  CHECK(format("", R"(["tags"])") == "YUV420");
+  CHECK(format("", R"(["tags","note"])") == "RGB888");
+  CHECK(format(R"(,"pixel_format":"GREY")", R"(["tags"])") == "R8");
+  CHECK(format(R"(,"pixel_format":"YU12")", R"(["sfm"])") == "YUV420");
+  CHECK(format(R"(,"pixel_format":"BGR3")", R"(["note"])") == "RGB888");
+  CHECK(format(R"(,"controls":{"ExposureTime":8000,"AnalogueGain":4})", R"(["tags"])") == "YUV420");
+  CHECK(errorOf(board(R"(,"pixel_format":"GREY")", R"(["note"])")) ==
+        "libcamera cameras take GREY, YUYV, NV12, YU12 or BGR3; BGR3 (or none) with the note pipeline | "
+        "test.json: $.cameras[0].pixel_format");
+  CHECK(errorOf(board(R"(,"pixel_format":"H264")", R"(["tags"])")).find("$.cameras[0].pixel_format") !=
+        std::string::npos);
+  CHECK(errorOf(board(R"(,"controls":{"exposure_time_absolute":100})", R"(["tags"])")) ==
+        "libcamera cameras take the controls ExposureTime (us) and AnalogueGain | "
+        "test.json: $.cameras[0].controls.exposure_time_absolute");
+}

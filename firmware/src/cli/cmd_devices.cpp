@@ -1,13 +1,15 @@
 // `fovea devices`: every V4L2 capture node with its identity (by-path port, model), formats, sizes, rates and
-// controls; with --board, which board camera each one is.
+// controls; with --libcamera, libcamera's cameras (CSI sensors) by id; with --board, which board camera each is.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
 
 #include "cli/commands.hpp"
 #include "fovea/fw/board.hpp"
+#include "fovea/hal/libcamera/libcamera_module.hpp"
 #include "fovea/hal/v4l2/v4l2_device.hpp"
 
 namespace fovea::fw::cli {
@@ -18,11 +20,46 @@ struct Options {
   std::string board;   // name board cameras next to the nodes they resolve to
   bool brief = false;
   bool no_controls = false;
+  bool libcamera = false;  // libcamera's cameras instead of V4L2 nodes
 };
+
+// libcamera's cameras (through the fovea_libcamera module) and the board's libcamera cameras among them.
+int listLibcamera(const Board& board) {
+  auto ids = hal::libcam::listCameras();
+  if (!ids) {
+    printError("devices", ids.error());
+    return 1;
+  }
+  if (ids->empty()) std::printf("no libcamera cameras\n");
+  for (const auto& id : *ids) {
+    std::printf("libcamera camera %s\n", id.c_str());
+    for (const auto& cam : board.cameras) {
+      if (cam.backend == "libcamera" && cam.identity == id) {
+        std::printf("  board camera '%s' of %s\n", cam.name.c_str(), board.name.c_str());
+      }
+    }
+  }
+  for (const auto& cam : board.cameras) {
+    const bool first = cam.identity.starts_with("libcamera:");  // no id: the first camera libcamera lists
+    if (cam.backend != "libcamera") continue;
+    if (first) {
+      std::printf("board camera '%s' of %s: %s\n", cam.name.c_str(), board.name.c_str(),
+                  ids->empty() ? "not connected (no libcamera camera)" : ("the first, " + ids->front()).c_str());
+    } else if (std::find(ids->begin(), ids->end(), cam.identity) == ids->end()) {
+      std::printf("board camera '%s' of %s: not connected (%s)\n", cam.name.c_str(), board.name.c_str(),
+                  cam.identity.c_str());
+    }
+  }
+  return 0;
+}
 
 int run(const Options& options) {
   namespace v4l2 = hal::v4l2;
   std::vector<std::string> nodes;
+  if (options.libcamera && !options.camera.empty()) {
+    std::fprintf(stderr, "fovea devices: --camera names a V4L2 node; with --libcamera every camera is listed\n");
+    return 2;
+  }
   if (!options.camera.empty()) {
     auto node = v4l2::resolveNode(options.camera);
     if (!node) {
@@ -43,6 +80,7 @@ int run(const Options& options) {
     }
     board = std::move(*loaded);
   }
+  if (options.libcamera) return listLibcamera(board);
   if (nodes.empty()) {
     std::printf("no V4L2 capture devices (/dev/video*)\n");
   }
@@ -90,11 +128,13 @@ int run(const Options& options) {
 Command addDevicesCommand(CLI::App& app) {
   auto options = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand(
-      "devices", "List V4L2 cameras: identity (port, by-path, model), formats, sizes, frame rates, controls");
+      "devices", "List V4L2 cameras: identity (port, by-path, model), formats, sizes, frame rates, controls; "
+                 "or libcamera's cameras by id");
   sub->add_option("--camera", options->camera, "only this camera: /dev/videoN, a /dev/v4l/by-path or by-id name");
   sub->add_option("--board", options->board, "board file or built-in board: say which board camera each node is");
   sub->add_flag("--brief", options->brief, "one line per camera");
   sub->add_flag("--no-controls", options->no_controls, "leave out the control list");
+  sub->add_flag("--libcamera", options->libcamera, "list libcamera's cameras (CSI sensors) by id instead");
   return {sub, [options] { return run(*options); }};
 }
 

@@ -11,6 +11,7 @@
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/libcamera/libcamera_module.hpp"
 #include "fovea/hal/replay/replay_camera.hpp"
 #include "fovea/hal/sim/simulate.hpp"
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
@@ -34,6 +35,33 @@ Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
   config.output = needsColour(camera) ? hal::v4l2::FrameOutput::kBgr : hal::v4l2::FrameOutput::kGray;
   for (const auto& [name, value] : camera.controls) config.controls.push_back({name, value});
   return std::make_unique<hal::v4l2::V4l2Camera>(std::move(config));
+}
+
+// A libcamera camera through the fovea_libcamera module; controls by libcamera's names.
+Expected<std::unique_ptr<hal::Camera>> makeLibcamera(const BoardCamera& camera) {
+  hal::libcam::LibcameraConfig config;
+  config.name = camera.name;
+  config.camera_id = camera.identity.starts_with("libcamera:") ? "" : camera.identity;  // the default: the first
+  const auto format = libcameraPixelFormat(camera);  // parseBoard checked it; a board built in code may not be
+  if (!format) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "pixel format not available from this libcamera camera",
+                                     "camera %s: %s", camera.name.c_str(), camera.pixel_format.c_str()));
+  }
+  config.pixel_format = *format;
+  config.width_px = camera.width_px;
+  config.height_px = camera.height_px;
+  config.fps = camera.fps;
+  config.buffer_count = camera.buffers;
+  for (const auto& [name, value] : camera.controls) {
+    if (name == "ExposureTime") config.exposure_us = static_cast<int>(value);
+    if (name == "AnalogueGain") config.analogue_gain = static_cast<float>(value);
+    if (!isLibcameraControl(name)) {
+      return std::unexpected(makeError(Errc::kInvalidConfig, "control not available on libcamera cameras",
+                                       "camera %s: %s (ExposureTime in us, AnalogueGain)", camera.name.c_str(),
+                                       name.c_str()));
+    }
+  }
+  return hal::libcam::makeCamera(config);
 }
 
 // A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped,
@@ -120,7 +148,8 @@ Expected<std::unique_ptr<hal::Camera>> makeBoardCamera(const Board& board, const
   if (camera.backend == "v4l2") return makeV4l2(camera);
   if (camera.backend == "replay") return makeReplay(resolveBoardPath(board, camera.source), camera);
   if (camera.backend == "sim") return makeSim(board, camera, intrinsics);
-  return std::unexpected(makeError(Errc::kUnsupported, "camera backend not available in this build yet",
+  if (camera.backend == "libcamera") return makeLibcamera(camera);
+  return std::unexpected(makeError(Errc::kUnsupported, "camera backend not available in this build",
                                    "camera %s: backend %s", camera.name.c_str(), camera.backend.c_str()));
 }
 

@@ -1,6 +1,7 @@
 // Board definitions: which cameras a board has, how they are mounted, what runs on each. Loaded from JSON data.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -73,6 +74,14 @@ struct Board {
 /// A path from a board file (calibration, layout, replay source) resolved against the board file's folder.
 /// Absolute paths, "builtin:" names and paths of built-in boards (relative to the working directory) stay as they are.
 [[nodiscard]] std::string resolveBoardPath(const Board& board, const std::string& path);
+
+/// The libcamera pixel format a libcamera camera's entry asks for (docs/BOARDS.md): the board's fourcc names
+/// GREY, YUYV, NV12, YU12 and BGR3 map to libcamera's R8, YUYV, NV12, YUV420 and RGB888; the default (MJPG) picks
+/// RGB888 where the note pipeline runs (it needs colour), else YUV420 (tags and SfM read its Y plane in place).
+/// nullopt for any other name, or a format without colour on a camera that runs the note pipeline.
+[[nodiscard]] std::optional<std::string> libcameraPixelFormat(const BoardCamera& camera);
+/// The controls libcamera cameras take from a board: ExposureTime (us) and AnalogueGain.
+[[nodiscard]] bool isLibcameraControl(std::string_view name);
 
 /// Reads a board file.
 [[nodiscard]] Expected<Board> loadBoard(const std::string& path);

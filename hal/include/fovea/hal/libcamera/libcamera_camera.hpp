@@ -1,4 +1,5 @@
-// A libcamera camera (a Pi CSI sensor, vimc in the device-test VM) as a fovea Camera; built when libcamera is found.
+// A libcamera camera (a Pi CSI sensor, vimc in the device-test VM) as a fovea Camera. Built into
+// fovea_libcamera.so when libcamera is found; fovea reaches it through libcamera_module.hpp.
 #pragma once
 
 #include <cstdint>
@@ -9,19 +10,9 @@
 
 #include "fovea/algo/core/error.hpp"
 #include "fovea/hal/camera.hpp"
+#include "fovea/hal/libcamera/libcamera_config.hpp"
 
 namespace fovea::hal::libcam {
-
-struct LibcameraConfig {
-  std::string name{};       ///< the board's name for the camera
-  std::string camera_id{};  ///< libcamera's id ("/base/axi/pcie@120000/rp1/i2c@88000/imx296@1a"); empty: the first
-  std::string pixel_format = "YUV420";  ///< libcamera name: R8 (grey), YUYV, NV12, YUV420, RGB888 (B,G,R in memory)
-  int width_px = 1280;
-  int height_px = 720;
-  int buffer_count = 4;       ///< requests and buffers; each request is reused for the camera's life
-  int exposure_us = 0;        ///< 0: auto exposure (AeEnable); else manual ExposureTime
-  float analogue_gain = 0.0F; ///< 0: left to the AGC; else AnalogueGain
-};
 
 /// What libcamera actually configured (validate() may adjust size, format and buffer count).
 struct LibcameraMode {
@@ -68,7 +59,7 @@ class LibcameraCamera final : public Camera {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Ids of the cameras libcamera sees (starts and stops a CameraManager). Allocates.
+/// Ids of the cameras libcamera sees (through the process's one CameraManager). Allocates.
 [[nodiscard]] Expected<std::vector<std::string>> listLibcameraCameras();
 
 }  // namespace fovea::hal::libcam
