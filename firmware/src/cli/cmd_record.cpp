@@ -1,7 +1,5 @@
-// `fovea record`: captures N frames from a board's live camera into a recording directory (docs/RECORDING.md).
-// The recording writer (hal/include/fovea/hal/recording.hpp, helper "sim") is built alongside; until it is in the
-// tree this file compiles to nothing and `fovea record` does not exist.
-#if __has_include("fovea/hal/recording.hpp")
+// `fovea record`: captures N frames from a board's live camera (V4L2 or libcamera) into a recording directory
+// (docs/RECORDING.md).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,6 +12,7 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/board.hpp"
+#include "fovea/fw/daemon/camera_factory.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
@@ -62,10 +61,16 @@ int run(const Options& options) {
                                    options.camera.c_str(), board->name.c_str()));
     return 2;
   }
-  if (cam->backend != "v4l2") {
-    printError("record", makeError(Errc::kUnsupported, "fovea record reads v4l2 cameras (use `fovea sim` for "
-                                   "simulated ones)", "camera '%s' has backend %s", cam->name.c_str(),
+  const bool libcamera = cam->backend == "libcamera";
+  if (cam->backend != "v4l2" && !libcamera) {
+    printError("record", makeError(Errc::kUnsupported, "fovea record reads v4l2 and libcamera cameras (use `fovea "
+                                   "sim` for simulated ones)", "camera '%s' has backend %s", cam->name.c_str(),
                                    cam->backend.c_str()));
+    return 2;
+  }
+  if (libcamera && !options.pixel_format.empty()) {
+    printError("record", makeError(Errc::kInvalidConfig, "--format is for V4L2 cameras: a libcamera camera gives "
+                                   "BGR, or with --gray its Y plane", "camera '%s'", cam->name.c_str()));
     return 2;
   }
 
@@ -112,16 +117,45 @@ int run(const Options& options) {
   const double mount[6] = {m.x_m, m.y_m, m.z_m, m.roll_deg, m.pitch_deg, m.yaw_deg};
   std::copy(std::begin(mount), std::end(mount), meta.mount);
 
-  hal::v4l2::V4l2Camera camera(config);
-  if (auto opened = camera.open(); !opened) {
-    printError("record", opened.error());
-    return 1;
-  }
-  for (const auto& line : camera.log()) std::fprintf(stderr, "fovea record: %s: %s\n", cam->name.c_str(), line.c_str());
-  if (camera.mode().width_px != cam->width_px || camera.mode().height_px != cam->height_px) {
-    printError("record", makeError(Errc::kUnsupported, "the camera runs another size than the board says",
-                                   "%dx%d", camera.mode().width_px, camera.mode().height_px));
-    return 1;
+  std::unique_ptr<hal::Camera> camera;
+  if (libcamera) {
+    // Through the daemon's factory (the fovea_libcamera module): RGB888 (B, G, R bytes) or YUV420 for its Y plane.
+    BoardCamera asked = *cam;
+    asked.pipelines.clear();
+    asked.pixel_format = options.gray ? "YU12" : "BGR3";
+    if (options.buffers > 0) asked.buffers = options.buffers;
+    for (const auto& c : config.controls) {
+      if (!isLibcameraControl(c.name)) {
+        printError("record", makeError(Errc::kInvalidConfig, "libcamera cameras take the controls ExposureTime (us) "
+                                       "and AnalogueGain", "--control %s", c.name.c_str()));
+        return 2;
+      }
+    }
+    asked.controls.clear();
+    for (const auto& c : config.controls) asked.controls.emplace_back(c.name, c.value);
+    auto made = makeBoardCamera(*board, asked, meta.intrinsics);
+    if (!made) {
+      printError("record", made.error());
+      return 1;
+    }
+    camera = std::move(*made);
+    if (auto opened = camera->open(); !opened) {
+      printError("record", opened.error());
+      return 1;
+    }
+  } else {
+    auto v4l2 = std::make_unique<hal::v4l2::V4l2Camera>(config);
+    if (auto opened = v4l2->open(); !opened) {
+      printError("record", opened.error());
+      return 1;
+    }
+    for (const auto& line : v4l2->log()) std::fprintf(stderr, "fovea record: %s: %s\n", cam->name.c_str(), line.c_str());
+    if (v4l2->mode().width_px != cam->width_px || v4l2->mode().height_px != cam->height_px) {
+      printError("record", makeError(Errc::kUnsupported, "the camera runs another size than the board says",
+                                     "%dx%d", v4l2->mode().width_px, v4l2->mode().height_px));
+      return 1;
+    }
+    camera = std::move(v4l2);
   }
   hal::RecordingWriter writer;
   const auto format =
@@ -130,7 +164,7 @@ int run(const Options& options) {
     printError("record", opened.error());
     return 1;
   }
-  if (auto started = camera.start(); !started) {
+  if (auto started = camera->start(); !started) {
     printError("record", started.error());
     return 1;
   }
@@ -138,13 +172,18 @@ int run(const Options& options) {
   int written = 0;
   int corrupt = 0;
   while (written < options.frames) {
-    auto lease = camera.acquire(options.timeout_ms);
+    auto lease = camera->acquire(options.timeout_ms);
     if (!lease) {
       if (lease.error().code == Errc::kBadInput && ++corrupt < 100) continue;  // a corrupt frame: dropped, counted
       printError("record", lease.error());
       break;
     }
     const auto& frame = lease->frame();
+    if (frame.planes.width_px != cam->width_px || frame.planes.height_px != cam->height_px) {  // libcamera may adjust
+      printError("record", makeError(Errc::kUnsupported, "the camera runs another size than the board says",
+                                     "%dx%d", frame.planes.width_px, frame.planes.height_px));
+      break;
+    }
     if (first_sequence < 0) first_sequence = static_cast<std::int64_t>(frame.info.sequence);
     // Index = driver sequence since the first frame: frames the driver dropped show as gaps (docs/RECORDING.md).
     const std::int64_t index = static_cast<std::int64_t>(frame.info.sequence) - first_sequence;
@@ -160,12 +199,12 @@ int run(const Options& options) {
                      .exposure_us = frame.info.exposure_us, .gain = frame.info.gain});
     ++written;
   }
-  camera.stop();
+  camera->stop();
   if (auto closed = writer.close(); !closed) {
     printError("record", closed.error());
     return 1;
   }
-  const auto stats = camera.stats();
+  const auto stats = camera->stats();
   std::printf("recorded %d frames of '%s' into %s (driver drops %llu, corrupt %llu, timeouts %llu)\n", written,
               cam->name.c_str(), options.out.c_str(), static_cast<unsigned long long>(stats.driver_drops),
               static_cast<unsigned long long>(stats.corrupt_frames), static_cast<unsigned long long>(stats.timeouts));
@@ -174,7 +213,7 @@ int run(const Options& options) {
 
 Command addRecordCommand(CLI::App& app) {
   auto options = std::make_shared<Options>();
-  CLI::App* sub = app.add_subcommand("record", "Record frames from a board's V4L2 camera into a recording directory");
+  CLI::App* sub = app.add_subcommand("record", "Record frames from a board's V4L2 or libcamera camera into a recording directory");
   sub->add_option("--board", options->board, "board file (board.json) or built-in board name")->capture_default_str();
   sub->add_option("--camera", options->camera, "the board's name for the camera")->required();
   sub->add_option("--frames", options->frames, "frames to record")->capture_default_str()->check(CLI::Range(1, 1000000));
@@ -182,7 +221,7 @@ Command addRecordCommand(CLI::App& app) {
   sub->add_option("--format", options->pixel_format,
                   "camera pixel format (MJPG, YUYV, GREY, NV12); default: the board's pixel_format");
   sub->add_flag("--gray", options->gray, "record the luma plane only (gray8) instead of BGR");
-  sub->add_option("--buffers", options->buffers, "V4L2 mmap buffers; default: the board's buffers")
+  sub->add_option("--buffers", options->buffers, "driver buffers; default: the board's buffers")
       ->check(CLI::Range(2, 16));
   sub->add_option("--timeout-ms", options->timeout_ms, "wait per frame before giving up")->capture_default_str();
   sub->add_option("--control", options->controls,
@@ -200,5 +239,3 @@ const Registration kRegistration{"record", &addRecordCommand};
 
 }  // namespace cmd_record
 }  // namespace fovea::fw::cli
-
-#endif  // __has_include("fovea/hal/recording.hpp")
