@@ -260,7 +260,7 @@ void applyOrientation(cv::Mat& image, int orientation) {
 }
 
 Status decodeJpeg(std::span<const std::uint8_t> bytes, const ImageReadOptions& options, cv::Mat& out,
-                  std::string_view name) {
+                  std::string_view name, ImageFileInfo& info) {
   const TjHandle tj(tjInitDecompress());
   if (tj.h == nullptr) return std::unexpected(makeError(Errc::kIo, "cannot start the JPEG decoder"));
   int width = 0, height = 0, subsampling = 0, colourspace = 0;
@@ -281,17 +281,28 @@ Status decodeJpeg(std::span<const std::uint8_t> bytes, const ImageReadOptions& o
     return std::unexpected(makeError(Errc::kUnsupported, "CMYK JPEG is not supported (grey or colour only)", "%.*s",
                                      static_cast<int>(name.size()), name.data()));
   }
-  out.create(height, width, want_gray ? CV_8UC1 : CV_8UC3);
-  if (tjDecompress2(tj.h, src, size, out.data, width, static_cast<int>(out.step[0]), height,
+  // The coarsest DCT scale whose longer side still reaches min_long_side_px (TurboJPEG rounds scaled sizes up).
+  int denominator = 1;
+  while (options.min_long_side_px > 0 && denominator < 8 &&
+         (std::max(width, height) + 2 * denominator - 1) / (2 * denominator) >= options.min_long_side_px) {
+    denominator *= 2;
+  }
+  info.scale_denominator = denominator;
+  const int out_width = (width + denominator - 1) / denominator, out_height = (height + denominator - 1) / denominator;
+  out.create(out_height, out_width, want_gray ? CV_8UC1 : CV_8UC3);
+  if (tjDecompress2(tj.h, src, size, out.data, out_width, static_cast<int>(out.step[0]), out_height,
                     want_gray ? TJPF_GRAY : TJPF_BGR, TJFLAG_ACCURATEDCT) != 0 &&
       tjGetErrorCode(tj.h) != TJERR_WARNING) {  // a warning (e.g. extra bytes) still gave the whole picture
     out.release();
     return std::unexpected(makeError(Errc::kBadInput, "JPEG cannot be decoded", "%.*s: %s",
                                      static_cast<int>(name.size()), name.data(), tjGetErrorStr2(tj.h)));
   }
-  if (options.apply_exif_orientation && options.mode != ImageMode::kUnchanged) {
-    applyOrientation(out, exifOrientation(bytes));
-  }
+  const bool orient = options.apply_exif_orientation && options.mode != ImageMode::kUnchanged;
+  const int orientation = orient ? exifOrientation(bytes) : 1;
+  if (orient) applyOrientation(out, orientation);
+  const bool turned = orientation >= 5 && orientation <= 8;  // a quarter turn swaps the sides
+  info.source_width_px = turned ? height : width;
+  info.source_height_px = turned ? width : height;
   return {};
 }
 
@@ -390,11 +401,12 @@ std::string lowerExtension(std::string_view file_name) {
 }  // namespace
 
 Status decodeImage(std::span<const std::uint8_t> bytes, const ImageReadOptions& options, cv::Mat& out,
-                   std::string_view name) {
+                   std::string_view name, ImageFileInfo* info) {
   Status decoded;
+  ImageFileInfo scaled;  // set by the JPEG decoder, which alone scales
   switch (sniff(bytes)) {
     case Format::kPng: decoded = decodePng(bytes, options, out, name); break;
-    case Format::kJpeg: decoded = decodeJpeg(bytes, options, out, name); break;
+    case Format::kJpeg: decoded = decodeJpeg(bytes, options, out, name, scaled); break;
     case Format::kPnm: decoded = decodePnm(bytes, options, out, name); break;
     case Format::kUnknown: {
       out.release();
@@ -415,10 +427,13 @@ Status decodeImage(std::span<const std::uint8_t> bytes, const ImageReadOptions& 
     return decoded;
   }
   toMode(out, options.mode);
+  if (info != nullptr) {
+    *info = scaled.source_width_px > 0 ? scaled : ImageFileInfo{out.cols, out.rows, 1};  // only JPEG sets it
+  }
   return {};
 }
 
-Expected<cv::Mat> readImageFile(const std::string& path, const ImageReadOptions& options) {
+Expected<cv::Mat> readImageFile(const std::string& path, const ImageReadOptions& options, ImageFileInfo* info) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (f == nullptr) {
     return std::unexpected(makeError(Errc::kIo, "cannot open image", "%s: %s", path.c_str(), std::strerror(errno)));
@@ -438,7 +453,7 @@ Expected<cv::Mat> readImageFile(const std::string& path, const ImageReadOptions&
     return std::unexpected(makeError(Errc::kBadInput, "image file is over 1 GiB", "%s", path.c_str()));
   }
   cv::Mat image;
-  FOVEA_TRY(decodeImage(bytes, options, image, path));
+  FOVEA_TRY(decodeImage(bytes, options, image, path, info));
   return image;
 }
 

@@ -147,6 +147,37 @@ TEST_CASE("A JPEG's EXIF orientation is applied for grey and colour reads, as cv
   }
 }
 
+TEST_CASE("A JPEG decodes at a DCT scale that keeps the asked size, as cv::IMREAD_REDUCED_* does", "[image]") {
+  const cv::Mat original = randomImage(203, 301, CV_8UC3, 5);  // odd sizes: scaled sides round up
+  const auto bytes = encodeWithOpenCv(".jpg", original, {cv::IMWRITE_JPEG_QUALITY, 92});
+  struct Case {
+    int min_long_side_px, denominator, cv_flag;
+  };
+  for (const Case c : {Case{0, 1, cv::IMREAD_COLOR}, Case{301, 1, cv::IMREAD_COLOR}, Case{150, 2, cv::IMREAD_REDUCED_COLOR_2},
+                       Case{151, 2, cv::IMREAD_REDUCED_COLOR_2}, Case{76, 4, cv::IMREAD_REDUCED_COLOR_4},
+                       Case{20, 8, cv::IMREAD_REDUCED_COLOR_8}}) {
+    INFO("min_long_side_px " << c.min_long_side_px);
+    cv::Mat ours;
+    ImageFileInfo info;
+    REQUIRE(decodeImage(bytes, {.mode = ImageMode::kBgr, .min_long_side_px = c.min_long_side_px}, ours, "t", &info)
+                .has_value());
+    CHECK(info.scale_denominator == c.denominator);
+    CHECK(info.source_width_px == 301);
+    CHECK(info.source_height_px == 203);
+    CHECK(ours.cols == (301 + c.denominator - 1) / c.denominator);
+    CHECK(ours.rows == (203 + c.denominator - 1) / c.denominator);
+    CHECK(std::max(ours.cols, ours.rows) >= c.min_long_side_px);
+    CHECK(maxDiff(ours, cv::imdecode(bytes, c.cv_flag)) == 0);  // the same libjpeg-turbo scaling underneath
+  }
+  // PNG ignores the hint and reports its own size.
+  cv::Mat png;
+  ImageFileInfo info;
+  REQUIRE(decodeImage(encodeWithOpenCv(".png", original), {.min_long_side_px = 20}, png, "t", &info).has_value());
+  CHECK(png.cols == 301);
+  CHECK(info.scale_denominator == 1);
+  CHECK(info.source_width_px == 301);
+}
+
 TEST_CASE("PGM and PPM read as OpenCV reads them and round-trip", "[image]") {
   const auto dir = tempDir("pnm");
   for (const int type : {CV_8UC1, CV_8UC3, CV_16UC1, CV_16UC3}) {

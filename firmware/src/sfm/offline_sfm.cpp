@@ -31,7 +31,6 @@ struct LoadedImage {
   ::fovea::sfm::ImageFeatures features;
   std::vector<std::array<std::uint8_t, 3>> rgb;  ///< colour under each keypoint
   int width_px = 0, height_px = 0;               ///< after downscaling
-  int source_width_px = 0, source_height_px = 0;
 };
 
 Expected<geo::CameraIntrinsics> resolveIntrinsics(const OfflineSfmOptions& o, const fs::path& first, int width,
@@ -197,14 +196,21 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   // each detection parallel inside OpenCV: SIFT's scale space of one 640x480 image (upsampled 2x, 6 Gaussian and
   // 5 DoG float layers per octave) is ~70 MB, which two images at once doubled in the peak RSS, for no gain in
   // time (measured: docs/SFM.md).
+  // With --max-image-size a JPEG decodes at the coarsest DCT scale that still reaches it (ImageReadOptions):
+  // most of a large photo's decode time and memory, for the same resize to the working size after.
+  hal::ImageReadOptions read_options;
+  read_options.min_long_side_px = std::max(0, o.max_image_size);
+  int source_w = 0, source_h = 0;  // the first photo's full size: every photo must have it
   {
-    auto read = hal::readImageFile((*files)[0].string());
+    hal::ImageFileInfo info;
+    auto read = hal::readImageFile((*files)[0].string(), read_options, &info);
     if (!read) {
       return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s (%s)",
                                        (*files)[0].string().c_str(), read.error().message));
     }
-    const cv::Mat& first = *read;
-    int w = first.cols, h = first.rows;
+    source_w = info.source_width_px;
+    source_h = info.source_height_px;
+    int w = source_w, h = source_h;
     if (o.max_image_size > 0 && std::max(w, h) > o.max_image_size) {
       const double sc = static_cast<double>(o.max_image_size) / std::max(w, h);
       w = static_cast<int>(std::lround(w * sc));
@@ -224,7 +230,8 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     for (int ii = range.start; ii < range.end; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const fs::path& f = (*files)[i];
-      auto read = hal::readImageFile(f.string());
+      hal::ImageFileInfo info;
+      auto read = hal::readImageFile(f.string(), read_options, &info);
       if (!read) {
         errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
         failed[i] = 1;
@@ -232,24 +239,20 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       }
       cv::Mat bgr = std::move(*read);
       LoadedImage& im = images[i];
-      im.source_width_px = bgr.cols;
-      im.source_height_px = bgr.rows;
-      if (o.max_image_size > 0 && std::max(bgr.cols, bgr.rows) > o.max_image_size) {
-        const double sc = static_cast<double>(o.max_image_size) / std::max(bgr.cols, bgr.rows);
+      if (info.source_width_px != source_w || info.source_height_px != source_h) {
+        errors[i] = makeError(Errc::kBadInput, "photos differ in size (one camera, one size)", "%s is %dx%d, %s is %dx%d",
+                              f.filename().string().c_str(), info.source_width_px, info.source_height_px,
+                              result.names[0].c_str(), source_w, source_h);
+        failed[i] = 1;
+        continue;
+      }
+      if (bgr.cols != input.width_px || bgr.rows != input.height_px) {  // --max-image-size
         cv::Mat small;
-        cv::resize(bgr, small, cv::Size(static_cast<int>(std::lround(bgr.cols * sc)), static_cast<int>(std::lround(bgr.rows * sc))),
-                   0, 0, cv::INTER_AREA);
+        cv::resize(bgr, small, cv::Size(input.width_px, input.height_px), 0, 0, cv::INTER_AREA);
         bgr = small;
       }
       im.width_px = bgr.cols;
       im.height_px = bgr.rows;
-      if (bgr.cols != input.width_px || bgr.rows != input.height_px) {
-        errors[i] = makeError(Errc::kBadInput, "photos differ in size (one camera, one size)", "%s is %dx%d, %s is %dx%d",
-                              f.filename().string().c_str(), bgr.cols, bgr.rows, result.names[0].c_str(), input.width_px,
-                              input.height_px);
-        failed[i] = 1;
-        continue;
-      }
       cv::Mat gray;
       cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
       auto feats = ::fovea::sfm::detectFeatures(gray, o.features);

@@ -36,16 +36,29 @@ struct ImageReadOptions {
   /// A header claiming more pixels is refused before any pixel memory is taken (a 40-byte file can claim
   /// 16384x16384).
   std::int64_t max_pixels = kMaxImagePixels;
+  /// JPEG only: decode at 1/2, 1/4 or 1/8 size (TurboJPEG's DCT scaling) when the result's longer side is still at
+  /// least this many pixels; 0: full size. For callers that shrink the picture anyway (`fovea sfm
+  /// --max-image-size`): a 3072x2048 photo decodes at 1536x1024 in about a third of the time and a quarter of the
+  /// memory. Other formats decode at full size.
+  int min_long_side_px = 0;
+};
+
+/// What readImageFile decoded from: the picture's full size (after EXIF orientation) and the DCT scale used.
+struct ImageFileInfo {
+  int source_width_px = 0, source_height_px = 0;
+  int scale_denominator = 1;  ///< 1, 2, 4 or 8
 };
 
 /// Decodes an encoded image (the format is found from its first bytes) into `out`, reusing out's memory when it
 /// already has the size and type. `name` is used in error messages (a file name). Errors: kBadInput for a
 /// corrupt, truncated or oversized image, kUnsupported for a format fovea does not read (named).
 [[nodiscard]] Status decodeImage(std::span<const std::uint8_t> bytes, const ImageReadOptions& options, cv::Mat& out,
-                                 std::string_view name);
+                                 std::string_view name, ImageFileInfo* info = nullptr);
 
 /// Reads and decodes an image file (kIo when it cannot be read; else decodeImage's errors).
-[[nodiscard]] Expected<cv::Mat> readImageFile(const std::string& path, const ImageReadOptions& options = {});
+/// `info`, when given, gets the full size and scale (see min_long_side_px).
+[[nodiscard]] Expected<cv::Mat> readImageFile(const std::string& path, const ImageReadOptions& options = {},
+                                              ImageFileInfo* info = nullptr);
 
 /// Writes `image` (8-bit 1/3/4 channels; PNG and PGM/PPM also 16-bit) in the format its extension names: .png,
 /// .jpg/.jpeg (quality 1..100, 4:2:0 chroma as cv::imwrite), .pgm (1 channel), .ppm (3 channels). The file is
