@@ -1,5 +1,7 @@
 // `fovea sfm`: offline incremental SfM over a folder of photos; `fovea sfm-score`: a COLMAP text model (fovea's
 // or COLMAP's) against ground truth (docs/SFM.md).
+#include <malloc.h>
+
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -43,6 +45,11 @@ int runSfm(SfmCliOptions& o) {
     printError("sfm", makeError(Errc::kInvalidConfig, "unknown --pairs (auto, exhaustive, sequential)", "%s", o.pairs.c_str()));
     return 2;
   }
+  // SIFT's scale space is a few dozen float layers of 1-5 MB per tile, made and freed for every image. glibc
+  // raises its mmap threshold to the largest block freed (up to 32 MB), so after the first image those layers come
+  // from the heap and its per-thread arenas, which keep the pages: the peak RSS carries that. A fixed 1 MB threshold
+  // (setting it turns the raising off) hands each layer back when freed (docs/SFM.md "Peak memory").
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
   auto result = sfm::runOfflineSfm(o.run);
   if (!result) {
     printError("sfm", result.error());
