@@ -18,6 +18,20 @@
 
 using namespace fovea::fw::nt4;
 
+namespace {
+
+// qemu-user does not pass SO_TIMESTAMPNS through (the cross areas run these tests under it); Linux does. There
+// the client times pongs at recv's return, and these tests say the kernel-stamp half was skipped.
+bool kernelStampsAvailable() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  const bool ok = fd >= 0 && tsp::enableReceiveStamps(fd);
+  if (fd >= 0) close(fd);
+  if (!ok) WARN("SKIPPED the kernel receive stamp checks: this platform refuses SO_TIMESTAMPNS (qemu-user?)");
+  return ok;
+}
+
+}  // namespace
+
 TEST_CASE("TSP ping and pong wire format", "[nt4][tsp]") {
   std::array<std::uint8_t, tsp::kPingBytes> ping{};
   tsp::encodePing(0x0102030405060708ULL, ping);
@@ -118,12 +132,13 @@ TEST_CASE("TSP client syncs to a loopback TimeSyncServer within 1 ms", "[nt4][ts
   CHECK(std::abs(st.offset_us - server_ahead_us) < 1000);
   CHECK(st.rtt_us < 1000 * 50);
   CHECK(st.last_pong_local_us > 0);
-  CHECK(st.kernel_stamped == st.pongs_received);
+  CHECK(st.kernel_stamped == (kernelStampsAvailable() ? st.pongs_received : 0));
 }
 
 TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the reader woke", "[nt4][tsp]") {
   // A reader that wakes 40 ms late (a busy coprocessor) must still see the datagram's true arrival: with
   // recv's return time instead, Cristian's algorithm would be 20 ms off.
+  if (!kernelStampsAvailable()) return;
   const int rx = socket(AF_INET, SOCK_DGRAM, 0);
   const int tx = socket(AF_INET, SOCK_DGRAM, 0);
   REQUIRE(rx >= 0);
