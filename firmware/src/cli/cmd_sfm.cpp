@@ -45,11 +45,11 @@ int runSfm(SfmCliOptions& o) {
     printError("sfm", makeError(Errc::kInvalidConfig, "unknown --pairs (auto, exhaustive, sequential)", "%s", o.pairs.c_str()));
     return 2;
   }
-  // SIFT's scale space is a few dozen float layers of 1-5 MB per tile, made and freed for every image. glibc
-  // raises its mmap threshold to the largest block freed (up to 32 MB), so after the first image those layers come
-  // from the heap and its per-thread arenas, which keep the pages: the peak RSS carries that. A fixed 1 MB threshold
-  // (setting it turns the raising off) hands each layer back when freed (docs/SFM.md "Peak memory").
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  // One malloc arena: OpenCV's worker threads each got their own, and each arena kept its own high-water mark of
+  // SIFT's scale-space layers, so the peak RSS held one per thread. Measured on the orbit set (docs/SFM.md "Peak
+  // memory"): 1.6-3.2 MB less, no slower. A fixed 1 MB mmap threshold took 5 MB off but doubled the run time
+  // (every layer mapped and zeroed afresh).
+  mallopt(M_ARENA_MAX, 1);
   auto result = sfm::runOfflineSfm(o.run);
   if (!result) {
     printError("sfm", result.error());
