@@ -25,19 +25,33 @@ CameraWorker::~CameraWorker() {
   join();
 }
 
-Status CameraWorker::start() {
+Status CameraWorker::start(std::optional<Error>* absent) {
   if (pipelines_.size() > static_cast<std::size_t>(FrameRecord::kMaxPipelines)) {
     return std::unexpected(makeError(Errc::kCapacity, "too many pipelines on one camera", "%s: %zu (max %d)",
                                      name_.c_str(), pipelines_.size(), FrameRecord::kMaxPipelines));
   }
-  FOVEA_TRY(camera_->open());
-  FOVEA_TRY(camera_->start());
+  Status opened = camera_->open();
+  if (opened) opened = camera_->start();
+  bool waiting = false;
+  if (!opened) {
+    const Errc code = opened.error().code;
+    const bool not_there = code == Errc::kNotFound || code == Errc::kIo || code == Errc::kDeviceLost ||
+                           code == Errc::kTimeout;
+    if (!not_there || config_.max_frames != 0) return opened;
+    if (absent != nullptr) *absent = opened.error();
+    camera_->close();
+    waiting = true;
+  }
   {
     std::lock_guard lock(mutex_);
-    health_.connected = true;
+    health_.connected = !waiting;
+    if (waiting) ++health_.disconnects;
     health_.window_start_us = health_.last_progress_us = hal::monotonicUs();
   }
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this, waiting] {
+    if (waiting) reconnect();  // opens it with backoff; returns at once when stopped
+    run();
+  });
   return {};
 }
 
@@ -149,7 +163,11 @@ void CameraWorker::reconnect() {
   camera_->close();
   int wait_ms = config_.reconnect_initial_ms;
   while (!stop_.load()) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(wait_ms));
+    // In slices, so a stop (SIGTERM: exit within 1 s) does not wait out a whole backoff step.
+    for (int slept_ms = 0; slept_ms < wait_ms && !stop_.load(); slept_ms += 50) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::min(50, wait_ms - slept_ms)));
+    }
+    if (stop_.load()) break;
     auto opened = camera_->open();
     if (opened && camera_->start()) {
       std::lock_guard lock(mutex_);

@@ -288,7 +288,12 @@ Status Daemon::start() {
     }
   }
   for (auto& cam : cameras_) {
-    auto started = cam->worker->start();
+    std::optional<Error> absent;
+    auto started = cam->worker->start(&absent);
+    if (started && absent) {  // the others run; this one is retried with backoff
+      std::fprintf(stderr, "fovea run: camera %s: %s (%s); waiting for it\n", cam->config.name.c_str(),
+                   absent->message, absent->context.data());
+    }
     if (!started) {
       Error e = started.error();
       std::fprintf(stderr, "fovea run: camera %s: %s (%s)\n", cam->config.name.c_str(), e.message, e.context.data());
@@ -433,9 +438,11 @@ void Daemon::printHealth(bool final_summary) {
   const double cpu_pct = wall_s > 0 ? 100.0 * (process.cpu_seconds - last_cpu_s_) / wall_s : 0;
   const char* tag = final_summary ? "summary" : "health";
   for (const auto& l : lines) {
+    // In the final summary a camera that never delivered a frame (absent the whole run) is DOWN, not done.
+    const char* state = final_summary ? (l.frames > 0 ? "done" : "DOWN") : (l.connected ? "up  " : "DOWN");
     std::printf("fovea %s: %-10s %s %6.1f fps  latency p50 %6.2f ms p99 %6.2f ms  frames %llu  drops queue %llu "
                 "driver %llu  bad %llu  errors %llu  disconnects %llu reconnects %llu  stuck %llu restarts %llu\n",
-                tag, l.camera.c_str(), final_summary ? "done" : (l.connected ? "up  " : "DOWN"), l.fps, static_cast<double>(l.p50_us) / 1000.0,
+                tag, l.camera.c_str(), state, l.fps, static_cast<double>(l.p50_us) / 1000.0,
                 static_cast<double>(l.p99_us) / 1000.0, static_cast<unsigned long long>(l.frames),
                 static_cast<unsigned long long>(l.queue_drops), static_cast<unsigned long long>(l.driver_drops),
                 static_cast<unsigned long long>(l.bad_frames), static_cast<unsigned long long>(l.pipeline_errors),

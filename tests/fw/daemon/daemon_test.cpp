@@ -100,3 +100,48 @@ TEST_CASE("A board whose pipeline cannot be built is refused at start-up with it
   REQUIRE_FALSE(daemon.has_value());
   CHECK(std::string(daemon.error().message) == "tag size must be positive");
 }
+
+TEST_CASE("A camera missing at start-up is waited for while the others run; a bounded run refuses it", "[fw][daemon]") {
+  fovea::fw::RunOptions options;
+  options.duration_s = 1.0;
+  options.quiet = true;
+  fovea::test::FakeCamera* late = nullptr;
+  auto cameras = [&](const fovea::fw::BoardCamera& cam, const fovea::geo::CameraIntrinsics&)
+      -> fovea::Expected<std::unique_ptr<fovea::hal::Camera>> {
+    auto camera = std::make_unique<fovea::test::FakeCamera>(cam.width_px, cam.height_px);
+    camera->period_us = 10'000;  // 100 fps
+    if (cam.name == "late") {
+      camera->absent_opens = 3;  // plugged in after ~350 ms of backoff (50 + 100 + 200 ms)
+      late = camera.get();
+    }
+    return camera;
+  };
+  auto pipelines = [](std::string_view name, const fovea::fw::PipelineSetup&)
+      -> fovea::Expected<std::unique_ptr<fovea::fw::FramePipeline>> {
+    return std::make_unique<fovea::test::CountingPipeline>(std::string(name));
+  };
+  const auto board = fovea::test::smallBoard("late-test", {"steady", "late"});
+  auto daemon = fovea::fw::Daemon::create(board, options, cameras, pipelines);
+  REQUIRE(daemon.has_value());
+  REQUIRE((*daemon)->start().has_value());
+  CHECK((*daemon)->run(nullptr, {}) == 0);
+  const auto health = (*daemon)->healthLines();
+  REQUIRE(health.size() == 2);
+  CHECK(health[0].frames > 50);  // the steady camera ran from the start
+  CHECK(health[0].disconnects == 0);
+  CHECK(health[1].frames > 10);  // the late one came and ran
+  CHECK(health[1].frames < health[0].frames);
+  CHECK(health[1].disconnects == 1);
+  CHECK(health[1].reconnects == 1);
+  REQUIRE(late != nullptr);
+  CHECK(late->opens == 4);
+
+  // With --frames N a missing camera would never deliver its N: start-up says so instead.
+  options.duration_s = 0;
+  options.frames = 20;
+  auto bounded = fovea::fw::Daemon::create(board, options, cameras, pipelines);
+  REQUIRE(bounded.has_value());
+  const auto started = (*bounded)->start();
+  REQUIRE_FALSE(started.has_value());
+  CHECK(started.error().code == fovea::Errc::kNotFound);
+}

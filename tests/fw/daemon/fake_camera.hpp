@@ -24,10 +24,15 @@ class FakeCamera final : public hal::Camera {
   std::atomic<int> lose_at{-1};
   std::atomic<int> failed_reopens{0};
   std::atomic<int> opens{0};
+  std::atomic<int> absent_opens{0};  ///< open() fails kNotFound this many times first (unplugged at boot)
 
   [[nodiscard]] std::string_view name() const override { return "fake"; }
   [[nodiscard]] Status open() override {
     ++opens;
+    if (absent_opens.load() > 0) {
+      --absent_opens;
+      return fail(Errc::kNotFound, "fake camera not plugged in");
+    }
     if (lost_ && failed_reopens.load() > 0) {
       --failed_reopens;
       return fail(Errc::kDeviceLost, "fake device absent");

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -78,9 +79,11 @@ class CameraWorker {
   CameraWorker& operator=(const CameraWorker&) = delete;
   ~CameraWorker();
 
-  /// Opens and starts the camera, then the thread. A camera that cannot be opened is an error here (at start-up
-  /// the board is wrong); once running, losses are retried forever.
-  [[nodiscard]] Status start();
+  /// Opens and starts the camera, then its thread. A camera that is not there (kNotFound, kIo, kDeviceLost,
+  /// kTimeout: unplugged at boot, or busy) is waited for with the reconnect backoff, as if lost later, and the
+  /// error is returned in `absent` for the caller to report; unless max_frames is set (a bounded run would wait
+  /// forever). Other errors (a mode or format the camera does not have) fail start().
+  [[nodiscard]] Status start(std::optional<Error>* absent = nullptr);
   void requestStop() { stop_.store(true); }
   /// Asks for the camera to be closed and reopened before the next frame (after a stuck pipeline: whatever the
   /// driver queued meanwhile is stale). Any thread; the camera thread acts on it once its frame is done.
