@@ -101,7 +101,7 @@ TEST_CASE("A board whose pipeline cannot be built is refused at start-up with it
   CHECK(std::string(daemon.error().message) == "tag size must be positive");
 }
 
-TEST_CASE("A camera missing at start-up is waited for while the others run; a bounded run refuses it", "[fw][daemon]") {
+TEST_CASE("A camera missing at start-up is waited for while the others run, and a bounded run refuses it", "[fw][daemon]") {
   fovea::fw::RunOptions options;
   options.duration_s = 1.0;
   options.quiet = true;
