@@ -124,14 +124,7 @@ int run(const Options& options) {
     asked.pipelines.clear();
     asked.pixel_format = options.gray ? "YU12" : "BGR3";
     if (options.buffers > 0) asked.buffers = options.buffers;
-    for (const auto& c : config.controls) {
-      if (!isLibcameraControl(c.name)) {
-        printError("record", makeError(Errc::kInvalidConfig, "libcamera cameras take the controls ExposureTime (us) "
-                                       "and AnalogueGain", "--control %s", c.name.c_str()));
-        return 2;
-      }
-    }
-    asked.controls.clear();
+    asked.controls.clear();  // the board's and --control's, in order; the factory refuses non-libcamera names
     for (const auto& c : config.controls) asked.controls.emplace_back(c.name, c.value);
     auto made = makeBoardCamera(*board, asked, meta.intrinsics);
     if (!made) {

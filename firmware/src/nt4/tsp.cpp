@@ -38,12 +38,6 @@ int openSocket(const ClientOptions& options) {
   return fd;
 }
 
-std::int64_t clockUs(clockid_t clock) {
-  timespec ts{};
-  clock_gettime(clock, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000 + ts.tv_nsec / 1'000;
-}
-
 }  // namespace
 
 bool enableReceiveStamps(int fd) {
@@ -62,7 +56,7 @@ Received receiveStamped(int fd, std::span<std::uint8_t> buffer) {
   Received r;
   r.bytes = recvmsg(fd, &msg, 0);
   // Both clocks read back to back, right after the read: their difference maps the kernel's stamp.
-  const std::int64_t realtime_now_us = clockUs(CLOCK_REALTIME);
+  const std::int64_t realtime_now_us = hal::realtimeUs();
   r.arrived_us = hal::monotonicUs();
   if (r.bytes < 0) return r;
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {

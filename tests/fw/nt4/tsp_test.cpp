@@ -30,6 +30,19 @@ bool kernelStampsAvailable() {
   return ok;
 }
 
+// A UDP socket bound to an ephemeral loopback port, whose address `addr` gets.
+int boundLoopbackSocket(sockaddr_in& addr) {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(fd >= 0);
+  addr = {};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+  socklen_t len = sizeof addr;
+  REQUIRE(getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0);
+  return fd;
+}
+
 }  // namespace
 
 TEST_CASE("TSP ping and pong wire format", "[nt4][tsp]") {
@@ -78,14 +91,8 @@ TEST_CASE("TSP offset: lowest RTT of the window, and a server clock jump is foll
 }
 
 TEST_CASE("TSP client syncs to a loopback TimeSyncServer within 1 ms", "[nt4][tsp]") {
-  const int server = socket(AF_INET, SOCK_DGRAM, 0);
-  REQUIRE(server >= 0);
   sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  REQUIRE(bind(server, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
-  socklen_t len = sizeof addr;
-  REQUIRE(getsockname(server, reinterpret_cast<sockaddr*>(&addr), &len) == 0);
+  const int server = boundLoopbackSocket(addr);
   const std::int64_t server_ahead_us = 5'000'000;
   std::atomic<bool> done{false};
   std::atomic<int> answered{0};
@@ -139,16 +146,10 @@ TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the re
   // A reader that wakes 40 ms late (a busy coprocessor) must still see the datagram's true arrival: with
   // recv's return time instead, Cristian's algorithm would be 20 ms off.
   if (!kernelStampsAvailable()) return;
-  const int rx = socket(AF_INET, SOCK_DGRAM, 0);
-  const int tx = socket(AF_INET, SOCK_DGRAM, 0);
-  REQUIRE(rx >= 0);
-  REQUIRE(tx >= 0);
   sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  REQUIRE(bind(rx, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
-  socklen_t len = sizeof addr;
-  REQUIRE(getsockname(rx, reinterpret_cast<sockaddr*>(&addr), &len) == 0);
+  const int rx = boundLoopbackSocket(addr);
+  const int tx = socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(tx >= 0);
   REQUIRE(tsp::enableReceiveStamps(rx));
   const std::array<std::uint8_t, 3> hello = {1, 2, 3};
   const std::int64_t sent_us = fovea::hal::monotonicUs();
