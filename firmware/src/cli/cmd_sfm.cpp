@@ -84,6 +84,14 @@ Command addSfmCommand(CLI::App& app) {
                   "SIFT runs on N x N overlapping tiles (bounds its scale-space memory; 1: the whole image at once)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
+  sub->add_option("--sift-first-octave", o->run.features.sift_first_octave,
+                  "-1: SIFT on the image upsampled 2x (COLMAP's default); 0: on the image itself, ~3x faster, fewer fine-scale features")
+      ->capture_default_str()
+      ->check(CLI::Range(-1, 0));
+  sub->add_option("--sift-contrast", o->run.features.sift_contrast,
+                  "SIFT's contrast threshold (OpenCV's default 0.04 finds few features on plain objects)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--pairs", o->pairs, "auto (exhaustive up to 40 images, else sequential), exhaustive, sequential")
       ->capture_default_str();
   sub->add_option("--overlap", o->run.overlap, "sequential matching: each image with the next N (wrapping around)")

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstring>
 #include <ctime>
+#include <limits>
 
 #include "fovea/hal/clock.hpp"
 #include "nt4/le_bytes.hpp"
@@ -38,6 +39,24 @@ int openSocket(const ClientOptions& options) {
   return fd;
 }
 
+// The wall clock at monotonic time `monotonic_us` (a moment just past), from the tightest of three
+// monotonic-realtime-monotonic reads: a thread preempted mid-read would otherwise skew the mapping by the
+// preemption.
+std::int64_t realtimeAt(std::int64_t monotonic_us) {
+  std::int64_t best_width_us = std::numeric_limits<std::int64_t>::max();
+  std::int64_t realtime_minus_monotonic_us = 0;
+  for (int attempt = 0; attempt < 3 && best_width_us > 20; ++attempt) {
+    const std::int64_t before_us = hal::monotonicUs();
+    const std::int64_t realtime_us = hal::realtimeUs();
+    const std::int64_t after_us = hal::monotonicUs();
+    if (after_us - before_us < best_width_us) {
+      best_width_us = after_us - before_us;
+      realtime_minus_monotonic_us = realtime_us - (before_us + after_us) / 2;
+    }
+  }
+  return monotonic_us + realtime_minus_monotonic_us;
+}
+
 }  // namespace
 
 bool enableReceiveStamps(int fd) {
@@ -55,10 +74,9 @@ Received receiveStamped(int fd, std::span<std::uint8_t> buffer) {
   msg.msg_controllen = control.size();
   Received r;
   r.bytes = recvmsg(fd, &msg, 0);
-  // Both clocks read back to back, right after the read: their difference maps the kernel's stamp.
-  const std::int64_t realtime_now_us = hal::realtimeUs();
   r.arrived_us = hal::monotonicUs();
   if (r.bytes < 0) return r;
+  const std::int64_t realtime_now_us = realtimeAt(r.arrived_us);
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
     if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
     timespec stamp{};

@@ -322,6 +322,12 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
             ::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)], heads[static_cast<std::size_t>(pair.j)], o.ratio).size());
       }
     });
+    if (o.verbose) {
+      for (std::size_t k = 0; k < candidates.size(); ++k) {
+        std::fprintf(stderr, "fovea sfm: shortlist %s - %s: %d matches\n", result.names[static_cast<std::size_t>(candidates[k].i)].c_str(),
+                     result.names[static_cast<std::size_t>(candidates[k].j)].c_str(), quick_count[k]);
+      }
+    }
     // A pair is matched in full when its shortlist count is among the shortlist_neighbours best of either
     // image, or at least shortlist_min_matches.
     for (int i = 0; i < n; ++i) {

@@ -1,5 +1,6 @@
 // Tests for fovea/algo/sfm/features.hpp on a synthetic textured image: SIFT on 2 x 2 tiles finds nearly the same
-// keypoints as one pass over the whole image, descriptors are uint8 rows (one per keypoint), every keypoint lies
+// keypoints as one pass over the whole image, keypoints sit on blob centres to 0.05 px at either first octave,
+// descriptors are uint8 rows (one per keypoint), every keypoint lies
 // in the image, a shifted copy of the image matches at the shift, and bad options are refused.
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -25,7 +26,65 @@ cv::Mat texturedImage(int w, int h, unsigned seed) {
   return img;
 }
 
+// Gaussian blobs (sigma 2.5 px) on a 40 px grid, each centre jittered to a random sub-pixel position (`centres`).
+cv::Mat blobImage(int w, int h, std::vector<Eigen::Vector2d>& centres) {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> jitter(-5, 5);
+  for (int gy = 30; gy < h - 20; gy += 40) {
+    for (int gx = 30; gx < w - 20; gx += 40) centres.emplace_back(gx + jitter(rng), gy + jitter(rng));
+  }
+  cv::Mat f(h, w, CV_32F, cv::Scalar(0.5));
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      for (const Eigen::Vector2d& c : centres) {
+        const double r2 = (Eigen::Vector2d(static_cast<double>(x), static_cast<double>(y)) - c).squaredNorm();
+        if (r2 < 400) f.at<float>(y, x) += static_cast<float>(0.4 * std::exp(-r2 / (2 * 2.5 * 2.5)));
+      }
+    }
+  }
+  cv::Mat img;
+  f.convertTo(img, CV_8U, 255);
+  return img;
+}
+
 }  // namespace
+
+TEST_CASE("SIFT keypoints sit on the blob centres, at either first octave", "[algo][sfm]") {
+  // OpenCV's SIFT alone puts every keypoint +0.25 px off in x and y (a principal point error for the whole
+  // model); detectFeatures corrects it, and its first-octave-0 path must agree with the -1 one.
+  std::vector<Eigen::Vector2d> centres;
+  const cv::Mat img = blobImage(320, 240, centres);
+  for (const int octave : {-1, 0}) {
+    FeatureOptions o;
+    o.max_features = 2000;
+    o.tiles_x = o.tiles_y = 1;
+    o.sift_first_octave = octave;
+    auto f = detectFeatures(img, o);
+    REQUIRE(f);
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int found = 0;
+    for (const Eigen::Vector2d& c : centres) {
+      double best = 2.0;
+      Eigen::Vector2d at = c;
+      for (const Eigen::Vector2d& p : f->px) {
+        if ((p - c).norm() < best) {
+          best = (p - c).norm();
+          at = p;
+        }
+      }
+      if (best < 2.0) {
+        sum += at - c;
+        ++found;
+      }
+    }
+    INFO("first octave " << octave << ": " << found << " of " << centres.size() << " blobs, mean offset "
+                         << (sum / std::max(1, found)).transpose() << " px");
+    REQUIRE(found >= static_cast<int>(0.9 * static_cast<double>(centres.size())));
+    const Eigen::Vector2d mean = sum / found;
+    CHECK(std::abs(mean.x()) < 0.05);
+    CHECK(std::abs(mean.y()) < 0.05);
+  }
+}
 
 TEST_CASE("tiled SIFT finds the keypoints of one pass, uint8 descriptors, within the image", "[algo][sfm]") {
   const cv::Mat img = texturedImage(320, 240, 5);
@@ -95,6 +154,11 @@ TEST_CASE("feature detection refuses bad tiles and non-grey images", "[algo][sfm
   o.tiles_x = 2;
   o.tile_margin_px = -1;
   REQUIRE_FALSE(detectFeatures(img, o));
+  o.tile_margin_px = 8;
+  o.sift_first_octave = 1;
+  auto octave = detectFeatures(img, o);
+  REQUIRE_FALSE(octave);
+  CHECK(octave.error().code == fovea::Errc::kInvalidConfig);
   cv::Mat colour(48, 64, CV_8UC3, cv::Scalar(1, 2, 3));
   auto c = detectFeatures(colour, FeatureOptions{});
   REQUIRE_FALSE(c);

@@ -152,8 +152,11 @@ TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the re
   REQUIRE(tx >= 0);
   REQUIRE(tsp::enableReceiveStamps(rx));
   const std::array<std::uint8_t, 3> hello = {1, 2, 3};
-  const std::int64_t sent_us = fovea::hal::monotonicUs();
+  // Loopback delivery is stamped inside sendto, so the stamp must fall between these two reads. Bounding it by
+  // both sides keeps the check true when a loaded CI machine preempts this thread around the send.
+  const std::int64_t before_send_us = fovea::hal::monotonicUs();
   REQUIRE(sendto(tx, hello.data(), hello.size(), 0, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 3);
+  const std::int64_t after_send_us = fovea::hal::monotonicUs();
   std::this_thread::sleep_for(std::chrono::milliseconds(40));
   std::array<std::uint8_t, 16> buffer{};
   const tsp::Received got = tsp::receiveStamped(rx, buffer);
@@ -163,9 +166,12 @@ TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the re
   REQUIRE(got.bytes == 3);
   CHECK(buffer[2] == 3);
   REQUIRE(got.kernel_stamped);
-  CHECK(got.arrived_us >= sent_us - 1000);  // the two clocks' mapping is good to well under a millisecond
-  CHECK(got.arrived_us - sent_us < 10'000);
-  CHECK(read_us - got.arrived_us > 30'000);
+  INFO("send window " << before_send_us << ".." << after_send_us << " us, stamp " << got.arrived_us << ", read "
+                      << read_us);
+  // The two clocks' mapping is good to well under a millisecond.
+  CHECK(got.arrived_us >= before_send_us - 1000);
+  CHECK(got.arrived_us <= after_send_us + 1000);
+  CHECK(read_us - got.arrived_us > 30'000);  // recv's own return time would fail this: it is 40 ms later
 }
 
 TEST_CASE("TSP client with nobody listening keeps pinging and stays unsynced", "[nt4][tsp]") {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
 #include <limits>
 #include <vector>
 
@@ -35,6 +36,11 @@ struct FeatureOptions {
   int tiles_x = 2;
   int tiles_y = 2;
   int tile_margin_px = 64;
+  /// SIFT's first octave, as COLMAP names it: -1 (Lowe's, OpenCV's and COLMAP's default) builds the scale space
+  /// on the image upsampled 2x; 0 on the image itself, which is a quarter of the pixels (~3x faster, a quarter of
+  /// the memory) and gives up the finest-scale keypoints. OpenCV has no switch for it, so 0 runs OpenCV's SIFT
+  /// on the image halved by area averaging: its upsampled first octave is then the image's own resolution.
+  int sift_first_octave = -1;
 };
 
 /// Keypoints (pixels, as detected: undistort before mapping) and their descriptors (one row each, CV_8U: ORB's
@@ -64,6 +70,18 @@ struct ImageFeatures {
   if (options.tiles_x <= 0 || options.tiles_y <= 0 || options.tile_margin_px < 0) {
     return fail(Errc::kInvalidConfig, "feature tiles must be positive and the margin not negative");
   }
+  if (options.sift_first_octave != -1 && options.sift_first_octave != 0) {
+    return fail(Errc::kInvalidConfig, "SIFT's first octave must be -1 or 0");
+  }
+  // `src` is what the detector sees: the image, or for a first octave of 0 its exact half (an odd last row or
+  // column is left out so that every output pixel averages 2 x 2 input pixels).
+  const bool halved = options.kind == FeatureKind::kSift && options.sift_first_octave == 0;
+  cv::Mat src = gray;
+  if (halved) {
+    if (gray.cols < 16 || gray.rows < 16) return fail(Errc::kInvalidArgument, "image too small for SIFT at octave 0");
+    cv::resize(gray(cv::Rect(0, 0, gray.cols & ~1, gray.rows & ~1)), src, cv::Size(gray.cols / 2, gray.rows / 2), 0, 0,
+               cv::INTER_AREA);
+  }
   // Tile t: its own part `cores[t]`, detected over `rois[t]` (the part grown by the margin, clipped).
   // (ORB's pyramid is 8-bit and small: one pass.)
   const bool tiled = options.kind == FeatureKind::kSift;
@@ -71,24 +89,24 @@ struct ImageFeatures {
   std::vector<cv::Rect> cores, rois;
   for (int ty = 0; ty < tiles_y; ++ty) {
     for (int tx = 0; tx < tiles_x; ++tx) {
-      const int x0 = gray.cols * tx / tiles_x, x1 = gray.cols * (tx + 1) / tiles_x;
-      const int y0 = gray.rows * ty / tiles_y, y1 = gray.rows * (ty + 1) / tiles_y;
+      const int x0 = src.cols * tx / tiles_x, x1 = src.cols * (tx + 1) / tiles_x;
+      const int y0 = src.rows * ty / tiles_y, y1 = src.rows * (ty + 1) / tiles_y;
       cores.emplace_back(x0, y0, x1 - x0, y1 - y0);
       const int m = options.tile_margin_px;
       const int rx0 = std::max(0, x0 - m), ry0 = std::max(0, y0 - m);
-      rois.emplace_back(rx0, ry0, std::min(gray.cols, x1 + m) - rx0, std::min(gray.rows, y1 + m) - ry0);
+      rois.emplace_back(rx0, ry0, std::min(src.cols, x1 + m) - rx0, std::min(src.rows, y1 + m) - ry0);
     }
   }
   std::vector<cv::KeyPoint> all, tile_kps;
   for (std::size_t t = 0; t < rois.size(); ++t) {
     if (rois[t].width < 8 || rois[t].height < 8) continue;
     tile_kps.clear();
-    detector->detect(gray(rois[t]), tile_kps);
+    detector->detect(src(rois[t]), tile_kps);
     for (cv::KeyPoint k : tile_kps) {
       k.pt.x += static_cast<float>(rois[t].x);
       k.pt.y += static_cast<float>(rois[t].y);
       const int xi = static_cast<int>(std::floor(k.pt.x)), yi = static_cast<int>(std::floor(k.pt.y));
-      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, gray.cols - 1), std::clamp(yi, 0, gray.rows - 1)))) continue;
+      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, src.cols - 1), std::clamp(yi, 0, src.rows - 1)))) continue;
       k.class_id = static_cast<int>(t);
       all.push_back(k);
     }
@@ -101,8 +119,8 @@ struct ImageFeatures {
   std::vector<cv::KeyPoint> kept, rest;
   kept.reserve(static_cast<std::size_t>(options.max_features));
   for (const cv::KeyPoint& k : all) {
-    const int cx = std::clamp(static_cast<int>(k.pt.x * options.grid_cols / gray.cols), 0, options.grid_cols - 1);
-    const int cy = std::clamp(static_cast<int>(k.pt.y * options.grid_rows / gray.rows), 0, options.grid_rows - 1);
+    const int cx = std::clamp(static_cast<int>(k.pt.x * options.grid_cols / src.cols), 0, options.grid_cols - 1);
+    const int cy = std::clamp(static_cast<int>(k.pt.y * options.grid_rows / src.rows), 0, options.grid_rows - 1);
     int& u = used[static_cast<std::size_t>(cy * options.grid_cols + cx)];
     if (u < quota) {
       ++u;
@@ -118,7 +136,7 @@ struct ImageFeatures {
   ImageFeatures out;
   out.binary = options.kind == FeatureKind::kOrb;
   if (rois.size() == 1) {
-    detector->compute(gray, kept, out.descriptors);
+    detector->compute(src, kept, out.descriptors);
   } else {
     // Per tile, in the tile's pixels; rows go back to `kept` order.
     for (std::size_t t = 0; t < rois.size(); ++t) {
@@ -134,14 +152,21 @@ struct ImageFeatures {
       }
       if (mine.empty()) continue;
       cv::Mat d;
-      detector->compute(gray(rois[t]), mine, d);
+      detector->compute(src(rois[t]), mine, d);
       if (d.rows != static_cast<int>(rows.size())) return fail(Errc::kState, "the detector dropped keypoints of a tile");
       if (out.descriptors.empty()) out.descriptors.create(static_cast<int>(kept.size()), d.cols, d.type());
       for (std::size_t r = 0; r < rows.size(); ++r) d.row(static_cast<int>(r)).copyTo(out.descriptors.row(rows[r]));
     }
   }
+  // OpenCV's SIFT reports a keypoint at half its first octave's pixel coordinate, but that octave's pixel u is
+  // the source's (u + 0.5) / 2 - 0.5 (pixel centres at integers): every SIFT keypoint is 0.25 px right of and
+  // below where it is, which is a principal point off by that much, ~0.03 deg of rotation per camera at
+  // f = 460 px. Measured on Gaussian blobs at known sub-pixel centres (features_test.cpp): +0.251 px before this
+  // correction. On the halved image the same bias and the halving's own half pixel cancel: full = 2 * pt.
+  const double scale = halved ? 2.0 : 1.0;
+  const double shift = options.kind != FeatureKind::kSift ? 0.0 : halved ? 0.0 : -0.25;
   out.px.reserve(kept.size());
-  for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x, k.pt.y);
+  for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x * scale + shift, k.pt.y * scale + shift);
   return out;
 }
 
