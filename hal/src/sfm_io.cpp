@@ -306,6 +306,40 @@ Expected<std::vector<TumPose>> readTum(const std::filesystem::path& path) {
   return poses;
 }
 
+Expected<FeatureTracks> readFeatureTracks(const std::filesystem::path& path) {
+  auto lines = dataLines(path, false);
+  if (!lines) return std::unexpected(lines.error());
+  FeatureTracks tracks;
+  const double missing = std::nan("");
+  for (const auto& [number, line] : *lines) {
+    const auto f = fields(line);
+    if (f.size() % 2 != 0) return badLine("tracks: expected x y pairs (an even count of numbers)", path, number);
+    const int frames = static_cast<int>(f.size() / 2);
+    if (frames == 0) return badLine("tracks: a line without observations", path, number);
+    std::vector<Eigen::Vector2d> track(static_cast<std::size_t>(frames));
+    for (int k = 0; k < frames; ++k) {
+      double x = 0, y = 0;
+      if (!parseDouble(f[2 * static_cast<std::size_t>(k)], x) || !parseDouble(f[2 * static_cast<std::size_t>(k) + 1], y)) {
+        return badLine("tracks: not a number", path, number);
+      }
+      // -1 -1 is "not seen" (OpenCV's convention); a single -1 beside a real coordinate is a broken file.
+      if ((x == -1.0) != (y == -1.0)) return badLine("tracks: half-missing observation (one of x, y is -1)", path, number);
+      track[static_cast<std::size_t>(k)] = x == -1.0 ? Eigen::Vector2d(missing, missing) : Eigen::Vector2d(x, y);
+    }
+    tracks.frames = std::max(tracks.frames, frames);
+    tracks.px.push_back(std::move(track));
+  }
+  if (tracks.px.empty()) return badLine("tracks: no track in the file", path, 0);
+  // A line that ends early is unseen in the frames after its end, as OpenCV's own reader of this format has it
+  // (its desktop_tracks.txt sample ends in such a line); the count is reported.
+  for (auto& track : tracks.px) {
+    if (static_cast<int>(track.size()) == tracks.frames) continue;
+    ++tracks.short_tracks;
+    track.resize(static_cast<std::size_t>(tracks.frames), Eigen::Vector2d(missing, missing));
+  }
+  return tracks;
+}
+
 Status writePly(const std::filesystem::path& path, const SfmModel& model) {
   std::ofstream out(path);
   if (!out) return ioError("cannot write file", path);

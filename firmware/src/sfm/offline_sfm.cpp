@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calib/exif_focal.hpp"
+#include "sfm/model_output.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/image_file.hpp"
 
@@ -85,71 +86,6 @@ Expected<geo::CameraIntrinsics> resolveIntrinsics(const OfflineSfmOptions& o, co
   return *k;
 }
 
-hal::SfmModel toModel(const ::fovea::sfm::Reconstruction& r, const ::fovea::sfm::MapperInput& in,
-                      const std::vector<LoadedImage>& images, const std::vector<std::string>& names) {
-  hal::SfmModel model;
-  hal::SfmCamera cam;
-  cam.id = 1;
-  cam.model = "PINHOLE";
-  cam.width_px = in.width_px;
-  cam.height_px = in.height_px;
-  cam.params = {in.K.fx_px, in.K.fy_px, in.K.cx_px, in.K.cy_px};
-  model.cameras.push_back(cam);
-  // Point ids 1.. in track order; image ids 1.. in name order.
-  std::vector<std::int64_t> point_id(static_cast<std::size_t>(r.trackCount()), -1);
-  std::int64_t next_id = 1;
-  for (int t = 0; t < r.trackCount(); ++t) {
-    if (r.has_point[static_cast<std::size_t>(t)]) point_id[static_cast<std::size_t>(t)] = next_id++;
-  }
-  std::vector<int> image_id(static_cast<std::size_t>(r.imageCount()), 0);
-  for (int i = 0; i < r.imageCount(); ++i) {
-    if (!r.registered[static_cast<std::size_t>(i)]) continue;
-    hal::SfmImage im;
-    im.id = static_cast<std::uint32_t>(i + 1);
-    image_id[static_cast<std::size_t>(i)] = i + 1;
-    im.name = names[static_cast<std::size_t>(i)];
-    im.T_camera_world = r.T_camera_world[static_cast<std::size_t>(i)];
-    const auto& kps = in.keypoints_px[static_cast<std::size_t>(i)];
-    im.points2d_px = kps;
-    im.point3d_ids.assign(kps.size(), -1);
-    for (std::size_t f = 0; f < kps.size(); ++f) {
-      const int t = r.feature_track[static_cast<std::size_t>(r.node_offset[static_cast<std::size_t>(i)]) + f];
-      if (t < 0 || !r.has_point[static_cast<std::size_t>(t)]) continue;
-      // Only inlier observations point at the point (COLMAP's images.txt and points3D.txt agree).
-      for (int e = r.track_begin[static_cast<std::size_t>(t)]; e < r.track_begin[static_cast<std::size_t>(t) + 1]; ++e) {
-        const auto& el = r.elements[static_cast<std::size_t>(e)];
-        if (el.image == i && el.feature == static_cast<int>(f) && el.inlier) im.point3d_ids[f] = point_id[static_cast<std::size_t>(t)];
-      }
-    }
-    model.images.push_back(std::move(im));
-  }
-  for (int t = 0; t < r.trackCount(); ++t) {
-    if (!r.has_point[static_cast<std::size_t>(t)]) continue;
-    hal::SfmPoint p;
-    p.id = static_cast<std::uint64_t>(point_id[static_cast<std::size_t>(t)]);
-    p.p_world = r.points[static_cast<std::size_t>(t)];
-    double err = 0;
-    std::array<double, 3> rgb{};
-    for (int e = r.track_begin[static_cast<std::size_t>(t)]; e < r.track_begin[static_cast<std::size_t>(t) + 1]; ++e) {
-      const auto& el = r.elements[static_cast<std::size_t>(e)];
-      if (!el.inlier) continue;
-      p.track.push_back({static_cast<std::uint32_t>(image_id[static_cast<std::size_t>(el.image)]),
-                         static_cast<std::uint32_t>(el.feature)});
-      err += ::fovea::sfm::reprojectionResidual<double>(
-                 in.K, r.T_camera_world[static_cast<std::size_t>(el.image)], p.p_world,
-                 in.keypoints_px[static_cast<std::size_t>(el.image)][static_cast<std::size_t>(el.feature)])
-                 .norm();
-      const auto& c = images[static_cast<std::size_t>(el.image)].rgb[static_cast<std::size_t>(el.feature)];
-      for (int k = 0; k < 3; ++k) rgb[static_cast<std::size_t>(k)] += c[static_cast<std::size_t>(k)];
-    }
-    const double n = static_cast<double>(p.track.size());
-    p.error_px = n > 0 ? err / n : 0;
-    for (int k = 0; k < 3; ++k) p.rgb[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(std::lround(rgb[static_cast<std::size_t>(k)] / std::max(1.0, n)));
-    model.points.push_back(std::move(p));
-  }
-  return model;
-}
-
 }  // namespace
 
 Expected<std::vector<fs::path>> listImages(const fs::path& folder) {
@@ -201,9 +137,12 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   hal::ImageReadOptions read_options;
   read_options.min_long_side_px = std::max(0, o.max_image_size);
   int source_w = 0, source_h = 0;  // the first photo's full size: every photo must have it
+  // The first photo, decoded once: its size fixes the intrinsics, then its features are detected like the rest.
+  std::optional<Expected<cv::Mat>> first_photo;
+  hal::ImageFileInfo first_info;
   {
-    hal::ImageFileInfo info;
-    auto read = hal::readImageFile((*files)[0].string(), read_options, &info);
+    hal::ImageFileInfo& info = first_info;
+    auto& read = first_photo.emplace(hal::readImageFile((*files)[0].string(), read_options, &info));
     if (!read) {
       return std::unexpected(makeError(Errc::kBadInput, "cannot decode image", "%s (%s)",
                                        (*files)[0].string().c_str(), read.error().message));
@@ -230,8 +169,8 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     for (int ii = range.start; ii < range.end; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
       const fs::path& f = (*files)[i];
-      hal::ImageFileInfo info;
-      auto read = hal::readImageFile(f.string(), read_options, &info);
+      hal::ImageFileInfo info = first_info;
+      auto read = i == 0 ? std::move(*first_photo) : hal::readImageFile(f.string(), read_options, &info);
       if (!read) {
         errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
         failed[i] = 1;
@@ -373,16 +312,10 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   result.stats = ::fovea::sfm::reconstructionStats(*rec, input);
   if (result.stats.registered < 2) return fail(Errc::kDegenerate, "no model: fewer than two images registered");
   // Outputs.
-  const hal::SfmModel model = toModel(*rec, input, images, result.names);
-  if (auto w = hal::writeColmapText(model, o.out); !w) return std::unexpected(w.error());
-  if (auto w = hal::writePly(o.out / "points.ply", model); !w) return std::unexpected(w.error());
-  std::vector<hal::TumPose> tum;
-  for (int i = 0; i < rec->imageCount(); ++i) {
-    if (!rec->registered[static_cast<std::size_t>(i)]) continue;
-    // The timestamp is the image's index in name order (photos have no capture clock here).
-    tum.push_back({static_cast<double>(i), rec->T_camera_world[static_cast<std::size_t>(i)].inverse()});
-  }
-  if (auto w = hal::writeTum(o.out / "trajectory.tum", tum); !w) return std::unexpected(w.error());
+  const auto colour = [&images](int image, int feature) {
+    return images[static_cast<std::size_t>(image)].rgb[static_cast<std::size_t>(feature)];
+  };
+  if (auto w = writeModel(*rec, input, colour, result.names, o.out); !w) return std::unexpected(w.error());
   result.wall_s = secondsSince(t_start);
   return result;
 }

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -70,6 +71,21 @@ struct TumPose {
 [[nodiscard]] Status writeTum(const std::filesystem::path& path, const std::vector<TumPose>& poses);
 /// Reads a TUM file ('#' comments and blank lines skipped); kBadInput naming the line for malformed rows.
 [[nodiscard]] Expected<std::vector<TumPose>> readTum(const std::filesystem::path& path);
+
+/// 2D feature tracks over a sequence of frames, as OpenCV's SfM module writes them (its samples'
+/// `desktop_tracks.txt`): one line per track, `x y` per frame in pixels, `-1 -1` where the track is not seen.
+struct FeatureTracks {
+  int frames = 0;        ///< the longest line's
+  int short_tracks = 0;  ///< lines with fewer frames: unseen after their end
+  /// [track][frame]: the observation, or NaN where the track is not seen
+  std::vector<std::vector<Eigen::Vector2d>> px;
+  [[nodiscard]] bool seen(std::size_t track, std::size_t frame) const { return !std::isnan(px[track][frame].x()); }
+};
+/// Reads a tracks file. kBadInput naming the line for an odd count of numbers, an empty line of numbers, a
+/// non-number, a half-missing observation (one of x, y is -1), or no track at all. A line shorter than the
+/// longest is unseen in the frames after its end (OpenCV's reader of the format does the same), counted in
+/// short_tracks.
+[[nodiscard]] Expected<FeatureTracks> readFeatureTracks(const std::filesystem::path& path);
 
 /// Writes the model's points as an ASCII PLY (x y z as double, red green blue as uchar).
 [[nodiscard]] Status writePly(const std::filesystem::path& path, const SfmModel& model);

@@ -61,6 +61,7 @@ struct MapperOptions {
   int min_verified_matches = 25;      ///< a pair with fewer essential inliers is dropped
   double min_init_angle_rad = 3.0 * 3.14159265358979323846 / 180;  ///< median parallax of the initial pair
   int init_candidates = 12;           ///< pairs (most inliers first) tried as the initial pair
+  int min_init_points = 15;           ///< points the initial pair must triangulate
   PnpOptions pnp{3.0, 0.9999, 1000, 20, 20, RobustLoss<double>{LossKind::kHuber, 1.0}};
   double min_pnp_inlier_ratio = 0.2;  ///< of the 2D-3D matches; below is "not registered"
   int max_registration_attempts = 3;  ///< per image
@@ -373,8 +374,8 @@ class IncrementalMapper {
     r_.has_point.assign(static_cast<std::size_t>(tracks), 0);
   }
 
-  // The initial pair: of the verified pairs with most inliers, the first whose two-view reconstruction has a
-  // median parallax of at least min_init_angle_rad; ties broken by the number of triangulated points.
+  // The initial pair: of the init_candidates verified pairs with most inliers, the one whose two-view
+  // reconstruction triangulates most points with a median parallax of at least min_init_angle_rad.
   Status initialize() {
     std::vector<int> order(verified_.size());
     std::iota(order.begin(), order.end(), 0);
@@ -384,16 +385,19 @@ class IncrementalMapper {
     int best = -1, best_score = 0;
     geo::Pose3d best_T;
     double best_angle = 0;
-    const int tries = std::min<int>(opt_.init_candidates, static_cast<int>(order.size()));
+    // The best of the first init_candidates pairs; when none of them has the parallax (a slow sequence, whose
+    // pairs with most inliers are neighbours), the first pair further down that has it.
+    const int candidates = static_cast<int>(order.size());
+    const int first_tries = std::min(opt_.init_candidates, candidates);
     std::vector<Eigen::Vector2d> p1, p2;
     std::vector<std::uint8_t> accepted;
     std::vector<Eigen::Vector3d> pts;
     TwoViewOptions tv;
     tv.threshold_px = opt_.verify_threshold_px;
     tv.min_inliers = opt_.min_verified_matches;
-    tv.min_triangulated = std::max(15, opt_.min_verified_matches / 2);
+    tv.min_triangulated = std::max(opt_.min_init_points, opt_.min_verified_matches / 2);
     tv.gates = opt_.gates;
-    for (int k = 0; k < tries; ++k) {
+    for (int k = 0; k < candidates && (k < first_tries || best < 0); ++k) {
       const Verified& v = verified_[static_cast<std::size_t>(order[static_cast<std::size_t>(k)])];
       p1.clear();
       p2.clear();
@@ -425,7 +429,7 @@ class IncrementalMapper {
     r_.T_camera_world[static_cast<std::size_t>(v.i)] = geo::Pose3d();
     r_.T_camera_world[static_cast<std::size_t>(v.j)] = best_T;
     triangulateImage(v.j);
-    if (r_.pointCount() < 15) {
+    if (r_.pointCount() < opt_.min_init_points) {
       return std::unexpected(makeError(Errc::kDegenerate, "the initial pair triangulates too few points",
                                        "%d points", r_.pointCount()));
     }
@@ -484,9 +488,10 @@ class IncrementalMapper {
     std::vector<std::uint8_t> inl(p.size(), 0);
     auto pose = registerPnp(p, px, in_.K, opt_.pnp, inl);
     if (opt_.log) {
-      char line[160];
-      std::snprintf(line, sizeof line, "register image %d: %zu 2D-3D matches, %d inliers%s", image, p.size(),
-                    pose ? pose->inliers : 0, pose ? "" : " (PnP failed)");
+      char line[400];  // the reason's context is at most Error::kContextCapacity
+      std::snprintf(line, sizeof line, "register image %d: %zu 2D-3D matches, %d inliers%s%s%s%s%s", image, p.size(),
+                    pose ? pose->inliers : 0, pose ? "" : " (", pose ? "" : pose.error().message,
+                    pose ? "" : ": ", pose ? "" : pose.error().contextView().data(), pose ? "" : ")");
       opt_.log(line);
     }
     if (!pose) return false;
