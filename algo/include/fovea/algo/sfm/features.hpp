@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
+#include "fovea/algo/sfm/descriptor_dots.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
 namespace fovea::sfm {
@@ -211,13 +212,36 @@ struct ImageFeatures {
   // Blocks of rows bound the distance matrix held at once (256 x cols floats, 3 MB at 3000 features) instead
   // of rows x cols (36 MB), so parallel pairs do not add tens of MB each to the peak memory.
   constexpr int kBlockRows = 256;
+  // The products: fovea's AVX2 kernel where the CPU has it, else cv::gemm (the same bits: descriptor_dots.hpp).
+  const bool own_kernel = descriptorDotsAvx2Available();
+  DescriptorPanels panels;
+  std::vector<float> block;
+  std::size_t block_stride = 0;
+  if (own_kernel) {
+    packDescriptorPanels(B, panels);
+    block_stride = static_cast<std::size_t>(panels.paddedRows());
+    block.resize(static_cast<std::size_t>(std::min(rows, kBlockRows)) * block_stride);
+  }
   cv::Mat dots;
   for (int r0 = 0; r0 < rows; r0 += kBlockRows) {
     const int r1 = std::min(rows, r0 + kBlockRows);
-    cv::gemm(A.rowRange(r0, r1), B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+    if (own_kernel) {
+      descriptorDotsAvx2(A.rowRange(r0, r1), panels, -2.0f, block.data(), block_stride);
+    } else {
+      cv::gemm(A.rowRange(r0, r1), B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+    }
     for (int r = r0; r < r1; ++r) {
-      float* d = dots.ptr<float>(r - r0);
+      float* d = own_kernel ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
       const float nr = na.at<float>(r);
+#if FOVEA_DESCRIPTOR_DOTS_AVX2
+      if (own_kernel) {
+        const RowNearest near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
+        row_arg[static_cast<std::size_t>(r)] = near.arg;
+        row_ok[static_cast<std::size_t>(r)] =
+            (near.arg >= 0 && std::max(near.best, 0.0f) <= ratio2 * std::max(near.second, 0.0f)) ? 1 : 0;
+        continue;
+      }
+#endif
       // Squared distances in place (vectorisable), then the scans.
       for (int c = 0; c < cols; ++c) d[c] += nr + nbv[static_cast<std::size_t>(c)];
       float b1 = std::numeric_limits<float>::max(), b2 = b1;

@@ -1,0 +1,95 @@
+// Tests for fovea/algo/sfm/descriptor_dots.hpp: the AVX2 kernel gives cv::gemm's bits for SIFT-like (0..255)
+// descriptors, for every row remainder (1-5 rows past a multiple of 6) and a padded last panel; the AVX2
+// nearest-neighbour scan gives the scalar scan's nearest, second nearest and column nearest, ties included.
+#include <catch2/catch.hpp>
+#include <limits>
+#include <vector>
+#include <opencv2/core.hpp>
+
+#include "fovea/algo/sfm/descriptor_dots.hpp"
+
+using fovea::sfm::DescriptorPanels;
+
+TEST_CASE("the descriptor-product kernel equals cv::gemm bit for bit", "[algo][sfm]") {
+  if (!fovea::sfm::descriptorDotsAvx2Available()) {
+    WARN("SKIPPED: this CPU has no AVX2 + FMA (or is not x86-64): matching uses cv::gemm, nothing to compare");
+    return;
+  }
+  cv::RNG rng(11);
+  for (const int a_rows : {1, 5, 6, 13, 256}) {
+    for (const int b_rows : {1, 16, 45}) {
+      cv::Mat a8(a_rows, 128, CV_8U), b8(b_rows, 128, CV_8U);
+      rng.fill(a8, cv::RNG::UNIFORM, 0, 256);
+      rng.fill(b8, cv::RNG::UNIFORM, 0, 256);
+      cv::Mat A, B, expected;
+      a8.convertTo(A, CV_32F);
+      b8.convertTo(B, CV_32F);
+      cv::gemm(A, B, -2.0, cv::noArray(), 0.0, expected, cv::GEMM_2_T);
+      DescriptorPanels panels;
+      fovea::sfm::packDescriptorPanels(B, panels);
+      REQUIRE(panels.paddedRows() >= b_rows);
+      REQUIRE(panels.paddedRows() % 16 == 0);
+      std::vector<float> out(static_cast<std::size_t>(a_rows) * static_cast<std::size_t>(panels.paddedRows()), 1e30f);
+      fovea::sfm::descriptorDotsAvx2(A, panels, -2.0f, out.data(), static_cast<std::size_t>(panels.paddedRows()));
+      int differ = 0;
+      for (int r = 0; r < a_rows; ++r) {
+        for (int c = 0; c < b_rows; ++c) {
+          differ += out[static_cast<std::size_t>(r * panels.paddedRows() + c)] != expected.at<float>(r, c) ? 1 : 0;
+        }
+        for (int c = b_rows; c < panels.paddedRows(); ++c) {  // the padding's products are zero
+          differ += out[static_cast<std::size_t>(r * panels.paddedRows() + c)] != 0.0f ? 1 : 0;
+        }
+      }
+      INFO(a_rows << " x " << b_rows);
+      CHECK(differ == 0);
+    }
+  }
+}
+
+TEST_CASE("the AVX2 nearest-neighbour scan equals the scalar scan, ties included", "[algo][sfm]") {
+  if (!fovea::sfm::descriptorDotsAvx2Available()) {
+    WARN("SKIPPED: this CPU has no AVX2 + FMA (or is not x86-64): matching scans in scalar code");
+    return;
+  }
+#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the scan exists only in x86-64 builds)
+  cv::RNG rng(5);
+  for (const int cols : {1, 7, 8, 29, 300}) {
+    // Small integer distances, so equal values (ties) are common.
+    std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max()), ref_best = col_best;
+    std::vector<int> col_arg(static_cast<std::size_t>(cols), -1), ref_arg = col_arg;
+    std::vector<float> norms_b(static_cast<std::size_t>(cols));
+    for (float& n : norms_b) n = static_cast<float>(rng.uniform(0, 20));
+    int differ = 0;
+    for (int row = 0; row < 40; ++row) {
+      std::vector<float> dots(static_cast<std::size_t>(cols));
+      for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
+      const float norm_a = static_cast<float>(rng.uniform(0, 20));
+      const auto got = fovea::sfm::scanRowAvx2(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
+      float b1 = std::numeric_limits<float>::max(), b2 = b1;
+      int arg = -1;
+      for (int c = 0; c < cols; ++c) {
+        const auto cc = static_cast<std::size_t>(c);
+        const float dist = dots[cc] + (norm_a + norms_b[cc]);
+        if (dist < b2) {
+          if (dist < b1) {
+            b2 = b1;
+            b1 = dist;
+            arg = c;
+          } else {
+            b2 = dist;
+          }
+        }
+        if (dist < ref_best[cc]) {
+          ref_best[cc] = dist;
+          ref_arg[cc] = row;
+        }
+      }
+      differ += (got.best != b1 || got.second != b2 || got.arg != arg) ? 1 : 0;
+    }
+    INFO(cols << " columns");
+    CHECK(differ == 0);
+    CHECK(col_best == ref_best);
+    CHECK(col_arg == ref_arg);
+  }
+#endif
+}
