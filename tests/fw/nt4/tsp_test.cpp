@@ -151,26 +151,34 @@ TEST_CASE("TSP pongs are timed by the kernel's receive stamp, not by when the re
   const int tx = socket(AF_INET, SOCK_DGRAM, 0);
   REQUIRE(tx >= 0);
   REQUIRE(tsp::enableReceiveStamps(rx));
+  // Linux turns arrival stamping on lazily: the first socket that asks schedules work that flips a static key,
+  // and until it has run (tens of ms on a loaded CI machine: CI saw it) a datagram is stamped when recvmsg
+  // reads it instead. So the measurement is repeated until one datagram is stamped at its arrival; a client
+  // that ignored the stamp would never be, and fails. Loopback delivery is stamped inside sendto, so the stamp
+  // must fall between clock reads on both sides of the send.
   const std::array<std::uint8_t, 3> hello = {1, 2, 3};
-  // Loopback delivery is stamped inside sendto, so the stamp must fall between these two reads. Bounding it by
-  // both sides keeps the check true when a loaded CI machine preempts this thread around the send.
-  const std::int64_t before_send_us = fovea::hal::monotonicUs();
-  REQUIRE(sendto(tx, hello.data(), hello.size(), 0, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 3);
-  const std::int64_t after_send_us = fovea::hal::monotonicUs();
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
   std::array<std::uint8_t, 16> buffer{};
-  const tsp::Received got = tsp::receiveStamped(rx, buffer);
-  const std::int64_t read_us = fovea::hal::monotonicUs();
+  bool stamped_at_arrival = false;
+  std::int64_t before_send_us = 0, after_send_us = 0, read_us = 0;
+  tsp::Received got;
+  for (int attempt = 0; attempt < 25 && !stamped_at_arrival; ++attempt) {
+    before_send_us = fovea::hal::monotonicUs();
+    REQUIRE(sendto(tx, hello.data(), hello.size(), 0, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 3);
+    after_send_us = fovea::hal::monotonicUs();
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+    got = tsp::receiveStamped(rx, buffer);
+    read_us = fovea::hal::monotonicUs();
+    REQUIRE(got.bytes == 3);
+    CHECK(buffer[2] == 3);
+    REQUIRE(got.kernel_stamped);
+    // The two clocks' mapping is good to well under a millisecond.
+    stamped_at_arrival = got.arrived_us >= before_send_us - 1000 && got.arrived_us <= after_send_us + 1000;
+  }
   close(rx);
   close(tx);
-  REQUIRE(got.bytes == 3);
-  CHECK(buffer[2] == 3);
-  REQUIRE(got.kernel_stamped);
   INFO("send window " << before_send_us << ".." << after_send_us << " us, stamp " << got.arrived_us << ", read "
                       << read_us);
-  // The two clocks' mapping is good to well under a millisecond.
-  CHECK(got.arrived_us >= before_send_us - 1000);
-  CHECK(got.arrived_us <= after_send_us + 1000);
+  CHECK(stamped_at_arrival);
   CHECK(read_us - got.arrived_us > 30'000);  // recv's own return time would fail this: it is 40 ms later
 }
 
