@@ -65,26 +65,10 @@ TEST_CASE("the AVX2 nearest-neighbour scan equals the scalar scan, ties included
       for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
       const float norm_a = static_cast<float>(rng.uniform(0, 20));
       const auto got = fovea::sfm::scanRowAvx2(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
-      float b1 = std::numeric_limits<float>::max(), b2 = b1;
-      int arg = -1;
-      for (int c = 0; c < cols; ++c) {
-        const auto cc = static_cast<std::size_t>(c);
-        const float dist = dots[cc] + (norm_a + norms_b[cc]);
-        if (dist < b2) {
-          if (dist < b1) {
-            b2 = b1;
-            b1 = dist;
-            arg = c;
-          } else {
-            b2 = dist;
-          }
-        }
-        if (dist < ref_best[cc]) {
-          ref_best[cc] = dist;
-          ref_arg[cc] = row;
-        }
-      }
-      differ += (got.best != b1 || got.second != b2 || got.arg != arg) ? 1 : 0;
+      // The reference: the scalar scan matchFeatures uses without AVX2, over every column.
+      auto ref = fovea::sfm::rowNearestStart();
+      fovea::sfm::scanRowScalar(dots.data(), 0, cols, norm_a, norms_b.data(), ref_best.data(), ref_arg.data(), row, ref);
+      differ += (got.best != ref.best || got.second != ref.second || got.arg != ref.arg) ? 1 : 0;
     }
     INFO(cols << " columns");
     CHECK(differ == 0);

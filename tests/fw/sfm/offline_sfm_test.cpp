@@ -6,31 +6,19 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
-#include <random>
 #include <string>
 
 #include "sfm/offline_sfm.hpp"
 #include "support/data.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using fovea::Errc;
+using fovea::test::TempDir;
 using fovea::fw::sfm::OfflineSfmOptions;
 using fovea::fw::sfm::runOfflineSfm;
 
 namespace {
-
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name) {
-    path = fs::temp_directory_path() / ("fovea_sfm_test_" + name + "_" + std::to_string(std::random_device{}()));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 cv::Mat noiseImage(int w, int h, std::uint32_t seed) {
   cv::Mat m(h, w, CV_8UC3);
@@ -54,7 +42,7 @@ bool says(const fovea::Error& e, const char* text) { return std::strstr(e.messag
 }  // namespace
 
 TEST_CASE("fovea sfm names each bad input", "[fw][sfm]") {
-  TempDir dir("bad");
+  TempDir dir("sfm_bad");
   const fs::path out = dir.path / "out";
   SECTION("missing folder") {
     auto r = runOfflineSfm(optionsFor(dir.path / "nope", out));
@@ -121,7 +109,7 @@ TEST_CASE("fovea sfm names each bad input", "[fw][sfm]") {
 
 TEST_CASE("fovea sfm registers templeSparseRing by the scoring rule", "[.][sfm-data]") {
   FOVEA_REQUIRE_DATA(set, "middlebury-templeSparseRing");
-  TempDir dir("temple");
+  TempDir dir("sfm_temple");
   const fs::path cal = dir.path / "temple.json";
   std::ofstream(cal) << R"({"format": "fovea-camera", "width": 640, "height": 480, "fx": 1520.4, "fy": 1525.9,
                           "cx": 302.32, "cy": 246.87, "model": "none", "distortion": []})";

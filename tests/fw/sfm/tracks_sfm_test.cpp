@@ -15,26 +15,15 @@
 #include "sfm/offline_sfm.hpp"
 #include "sfm/tracks_sfm.hpp"
 #include "support/data.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using fovea::Errc;
+using fovea::test::TempDir;
 using fovea::fw::sfm::runTracksSfm;
 using fovea::fw::sfm::TracksSfmOptions;
 
 namespace {
-
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name) {
-    path = fs::temp_directory_path() / ("fovea_tracks_test_" + name + "_" + std::to_string(std::random_device{}()));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 bool says(const fovea::Error& e, const char* text) { return std::strstr(e.message, text) != nullptr; }
 
@@ -89,7 +78,7 @@ TracksSfmOptions optionsFor(const fs::path& tracks, const fs::path& out) {
 }  // namespace
 
 TEST_CASE("fovea sfm-tracks reconstructs a synthetic sequence from its tracks alone", "[fw][sfm]") {
-  TempDir dir("synthetic");
+  TempDir dir("tracks_synthetic");
   const auto truth_poses = writeSyntheticTracks(dir.path / "tracks.txt");
   auto r = runTracksSfm(optionsFor(dir.path / "tracks.txt", dir.path / "out"));
   REQUIRE(r);
@@ -122,7 +111,7 @@ TEST_CASE("fovea sfm-tracks reconstructs a synthetic sequence from its tracks al
 }
 
 TEST_CASE("the tracks reader and fovea sfm-tracks name each bad input", "[fw][sfm]") {
-  TempDir dir("bad");
+  TempDir dir("tracks_bad");
   const fs::path f = dir.path / "t.txt", out = dir.path / "out";
   SECTION("odd count of numbers") {
     writeText(f, "1 2 3 4\n1 2 3\n");
@@ -195,7 +184,7 @@ TEST_CASE("the tracks reader and fovea sfm-tracks name each bad input", "[fw][sf
 
 TEST_CASE("fovea sfm-tracks reconstructs OpenCV's backyard sample", "[fw][sfm]") {
   FOVEA_REQUIRE_DATA(samples, "opencv-sfm-samples/backyard_tracks.txt");
-  TempDir dir("backyard");
+  TempDir dir("tracks_backyard");
   TracksSfmOptions o = optionsFor(samples, dir.path / "out");
   o.focal_px = 1914;  // the tutorial's intrinsics (f 1914, principal point 640, 360)
   o.principal_point_px = Eigen::Vector2d(640, 360);

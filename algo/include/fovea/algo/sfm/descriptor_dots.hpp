@@ -46,6 +46,41 @@ inline void packDescriptorPanels(const cv::Mat& B, DescriptorPanels& out) {
   }
 }
 
+/// The two nearest of one row, and that row's share of every column's nearest.
+struct RowNearest {
+  float best = 0, second = 0;
+  int arg = -1;
+};
+
+/// Continues the scan of row `row` over columns [from, cols) of the products (`dots`, -2 a.b): distances
+/// dots[c] + norm_a + norms_b[c] lower `near` (the row's two smallest and the first column of the smallest) and
+/// col_best[c] / col_arg[c] where this row is strictly nearer. From 0 with near = {max, max, -1} it is the
+/// whole scan (matchFeatures without AVX2); scanRowAvx2 ends with it on the columns past its last eight.
+inline void scanRowScalar(const float* dots, int from, int cols, float norm_a, const float* norms_b, float* col_best,
+                          int* col_arg, int row, RowNearest& near) {
+  for (int c = from; c < cols; ++c) {
+    const float dist = dots[c] + (norm_a + norms_b[c]);
+    if (dist < near.second) {
+      if (dist < near.best) {
+        near.second = near.best;
+        near.best = dist;
+        near.arg = c;
+      } else {
+        near.second = dist;
+      }
+    }
+    if (dist < col_best[c]) {
+      col_best[c] = dist;
+      col_arg[c] = row;
+    }
+  }
+}
+
+/// A row's scan before its first column.
+inline RowNearest rowNearestStart() {
+  return {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), -1};
+}
+
 #if FOVEA_DESCRIPTOR_DOTS_AVX2
 /// True when this CPU runs the AVX2 + FMA kernel.
 inline bool descriptorDotsAvx2Available() {
@@ -125,17 +160,11 @@ inline void descriptorDotsAvx2(const cv::Mat& A_rows, const DescriptorPanels& B,
   std::copy(rows_out.begin(), rows_out.begin() + static_cast<std::ptrdiff_t>(left * out_stride),
             out + static_cast<std::size_t>(r) * out_stride);
 }
-/// The two nearest of one row, and that row's share of every column's nearest.
-struct RowNearest {
-  float best = 0, second = 0;
-  int arg = -1;
-};
-
 /// Scans row `row` of the products (`dots`, -2 a.b for the first `cols` columns): distances dots[c] + norm_a +
 /// norms_b[c]; returns the row's two smallest and the first column holding the smallest, and lowers
 /// col_best[c] / sets col_arg[c] = row where this row is strictly nearer. The same results as matchFeatures'
 /// scalar scan, ties included (first occurrence wins): eight lanes each keep their own first-best, merged by
-/// value then index, and the columns past the last multiple of eight continue the scalar scan from there.
+/// value then index, and the columns past the last multiple of eight go through scanRowScalar.
 __attribute__((target("avx2,fma"))) inline RowNearest scanRowAvx2(const float* dots, int cols, float norm_a,
                                                                    const float* norms_b, float* col_best, int* col_arg,
                                                                    int row) {
@@ -163,7 +192,7 @@ __attribute__((target("avx2,fma"))) inline RowNearest scanRowAvx2(const float* d
   _mm256_store_ps(lane_b1, b1);
   _mm256_store_ps(lane_b2, b2);
   _mm256_store_si256(reinterpret_cast<__m256i*>(lane_a1), a1);
-  RowNearest out{kMax, kMax, -1};
+  RowNearest out = rowNearestStart();
   int chosen = -1;
   for (int l = 0; l < 8; ++l) {
     if (lane_a1[l] < 0) continue;
@@ -177,22 +206,7 @@ __attribute__((target("avx2,fma"))) inline RowNearest scanRowAvx2(const float* d
     out.second = std::min(out.second, lane_b2[l]);
     if (l != chosen && lane_a1[l] >= 0) out.second = std::min(out.second, lane_b1[l]);
   }
-  for (int c = vec_cols; c < cols; ++c) {
-    const float dist = dots[c] + (norm_a + norms_b[c]);
-    if (dist < out.second) {
-      if (dist < out.best) {
-        out.second = out.best;
-        out.best = dist;
-        out.arg = c;
-      } else {
-        out.second = dist;
-      }
-    }
-    if (dist < col_best[c]) {
-      col_best[c] = dist;
-      col_arg[c] = row;
-    }
-  }
+  scanRowScalar(dots, vec_cols, cols, norm_a, norms_b, col_best, col_arg, row, out);
   return out;
 }
 #else

@@ -165,7 +165,7 @@ struct ImageFeatures {
   // f = 460 px. Measured on Gaussian blobs at known sub-pixel centres (features_test.cpp): +0.251 px before this
   // correction. On the halved image the same bias and the halving's own half pixel cancel: full = 2 * pt.
   const double scale = halved ? 2.0 : 1.0;
-  const double shift = options.kind != FeatureKind::kSift ? 0.0 : halved ? 0.0 : -0.25;
+  const double shift = options.kind == FeatureKind::kSift && !halved ? -0.25 : 0.0;
   out.px.reserve(kept.size());
   for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x * scale + shift, k.pt.y * scale + shift);
   return out;
@@ -233,37 +233,14 @@ struct ImageFeatures {
     for (int r = r0; r < r1; ++r) {
       float* d = own_kernel ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
       const float nr = na.at<float>(r);
-#if FOVEA_DESCRIPTOR_DOTS_AVX2
-      if (own_kernel) {
-        const RowNearest near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
-        row_arg[static_cast<std::size_t>(r)] = near.arg;
-        row_ok[static_cast<std::size_t>(r)] =
-            (near.arg >= 0 && std::max(near.best, 0.0f) <= ratio2 * std::max(near.second, 0.0f)) ? 1 : 0;
-        continue;
-      }
+      RowNearest near = rowNearestStart();
+#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 scan exists only in x86-64 builds)
+      if (own_kernel) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
 #endif
-      // Squared distances in place (vectorisable), then the scans.
-      for (int c = 0; c < cols; ++c) d[c] += nr + nbv[static_cast<std::size_t>(c)];
-      float b1 = std::numeric_limits<float>::max(), b2 = b1;
-      int arg = -1;
-      for (int c = 0; c < cols; ++c) {
-        const float dist = d[c];
-        if (dist < b2) {
-          if (dist < b1) {
-            b2 = b1;
-            b1 = dist;
-            arg = c;
-          } else {
-            b2 = dist;
-          }
-        }
-        if (dist < col_best[static_cast<std::size_t>(c)]) {
-          col_best[static_cast<std::size_t>(c)] = dist;
-          col_arg[static_cast<std::size_t>(c)] = r;
-        }
-      }
-      row_arg[static_cast<std::size_t>(r)] = arg;
-      row_ok[static_cast<std::size_t>(r)] = (arg >= 0 && std::max(b1, 0.0f) <= ratio2 * std::max(b2, 0.0f)) ? 1 : 0;
+      if (!own_kernel) scanRowScalar(d, 0, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r, near);
+      row_arg[static_cast<std::size_t>(r)] = near.arg;
+      row_ok[static_cast<std::size_t>(r)] =
+          (near.arg >= 0 && std::max(near.best, 0.0f) <= ratio2 * std::max(near.second, 0.0f)) ? 1 : 0;
     }
   }
   for (int r = 0; r < rows; ++r) {
