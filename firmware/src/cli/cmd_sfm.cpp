@@ -50,6 +50,11 @@ int runSfm(SfmCliOptions& o) {
   // memory"): 1.6-3.2 MB less, no slower. A fixed 1 MB mmap threshold took 5 MB off but doubled the run time
   // (every layer mapped and zeroed afresh).
   mallopt(M_ARENA_MAX, 1);
+  // A fixed 8 MB mmap threshold: blocks that big (the bundle adjuster's Jacobian blocks, re-sized as the model
+  // grows) are mapped and go back to the kernel when freed. glibc's default raises its threshold after the first
+  // large free, and a freed 10-20 MB block in the middle of the heap then stays resident under the next one. SIFT's
+  // tile layers (2-5 MB) stay below it, reused from the heap. Drive-by, 40 images: peak 52.0 -> 48.1 MB, no slower.
+  mallopt(M_MMAP_THRESHOLD, 8 << 20);
   auto result = sfm::runOfflineSfm(o.run);
   if (!result) {
     printError("sfm", result.error());

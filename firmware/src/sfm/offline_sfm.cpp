@@ -5,10 +5,14 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <malloc.h>
+#include <mutex>
+#include <optional>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "calib/exif_focal.hpp"
+#include "sfm/descriptor_store.hpp"
 #include "sfm/model_output.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/image_file.hpp"
@@ -26,6 +30,15 @@ bool isImageFile(const fs::path& p) {
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" ||
          ext == ".ppm" || ext == ".pgm";
+}
+
+// Hands the heap's free pages back to the kernel. glibc keeps freed chunks resident (the SIFT scale spaces,
+// the descriptors once matched), and the next phase's allocations fall elsewhere, so without this each phase's
+// peak stacks on the last one's leftovers. Called between phases, never per pair.
+void returnFreedMemory() {
+#ifdef __GLIBC__
+  malloc_trim(0);
+#endif
 }
 
 struct LoadedImage {
@@ -123,6 +136,11 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   if (o.out.empty()) return fail(Errc::kInvalidConfig, "no output folder (--out DIR)");
   // Features, image by image (decoding is the only per-image memory; the colour image is dropped after).
   std::vector<LoadedImage> images(files->size());
+  auto store = DescriptorStore::create(static_cast<int>(files->size()));
+  if (!store) return std::unexpected(store.error());
+  // Shortlist heads: the first shortlist_features descriptors of each image, kept in memory (64 KB per image).
+  std::vector<::fovea::sfm::ImageFeatures> heads(files->size());
+  const bool shortlist = o.shortlist_features > 0;
   geo::CameraIntrinsics K;
   ::fovea::sfm::MapperInput input;
   input.keypoints_px.resize(files->size());
@@ -212,6 +230,18 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
         auto u = geo::undistortPixel<double>(K, p);
         kps.push_back(u ? *u : p);
       }
+      std::vector<Eigen::Vector2d>().swap(im.features.px);  // the undistorted copy above is what the mapper reads
+      if (auto put = store->put(ii, im.features.descriptors); !put) {
+        errors[i] = put.error();
+        failed[i] = 1;
+        continue;
+      }
+      if (shortlist) {
+        heads[i].binary = im.features.binary;
+        heads[i].descriptors =
+            im.features.descriptors.rowRange(0, std::min(im.features.descriptors.rows, o.shortlist_features)).clone();
+      }
+      im.features.descriptors.release();
     }
   };
   const cv::Range all_images(0, static_cast<int>(files->size()));
@@ -225,6 +255,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     if (o.verbose) std::fprintf(stderr, "fovea sfm: %s: %zu features\n", result.names[i].c_str(), input.keypoints_px[i].size());
   }
   result.features_s = secondsSince(t_start);
+  returnFreedMemory();
   // Candidate pairs and matching.
   const auto t_match = Clock::now();
   const int n = static_cast<int>(files->size());
@@ -242,15 +273,6 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   // Shortlist (vocabulary-free): match the first shortlist_features of each image (the strongest, spread by the
   // grid quota) for every candidate pair, then match in full only the pairs that score well there. A pair left
   // out costs (shortlist / max_features)^2 of a full match.
-  std::vector<::fovea::sfm::ImageFeatures> heads(images.size());
-  const bool shortlist = o.shortlist_features > 0;
-  if (shortlist) {
-    for (std::size_t i = 0; i < images.size(); ++i) {
-      const auto& f = images[i].features;
-      heads[i].binary = f.binary;
-      heads[i].descriptors = f.descriptors.rowRange(0, std::min(f.descriptors.rows, o.shortlist_features));
-    }
-  }
   std::vector<std::uint8_t> full(candidates.size(), shortlist ? 0 : 1);
   std::vector<int> quick_count(candidates.size(), 0);
   if (shortlist) {
@@ -280,25 +302,49 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       }
     }
   }
+  // Each worker reads a pair's two descriptor sets from the store; candidates run image-major, so the first
+  // image's set is read once per run of pairs.
+  std::mutex read_error_mutex;
+  std::optional<Error> read_error;
+  const bool binary = o.features.kind == ::fovea::sfm::FeatureKind::kOrb;
   cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
+    ::fovea::sfm::ImageFeatures fa, fb;
+    fa.binary = fb.binary = binary;
+    int have_a = -1;
     for (int k = range.start; k < range.end; ++k) {
       if (!full[static_cast<std::size_t>(k)]) continue;
       auto& pair = candidates[static_cast<std::size_t>(k)];
-      pair.matches = ::fovea::sfm::matchFeatures(images[static_cast<std::size_t>(pair.i)].features,
-                                                 images[static_cast<std::size_t>(pair.j)].features, o.ratio);
+      Status read = pair.i == have_a ? Status{} : store->get(pair.i, fa.descriptors);
+      if (read) {
+        have_a = pair.i;
+        read = store->get(pair.j, fb.descriptors);
+      }
+      if (!read) {
+        have_a = -1;
+        const std::lock_guard lock(read_error_mutex);
+        if (!read_error) read_error = read.error();
+        continue;
+      }
+      pair.matches = ::fovea::sfm::matchFeatures(fa, fb, o.ratio);
     }
   });
+  if (read_error) return std::unexpected(*read_error);
   result.matched_pairs = static_cast<int>(std::count(full.begin(), full.end(), std::uint8_t{1}));
   for (auto& pair : candidates) {
     if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
   }
+  *store = DescriptorStore();  // the mapper reads keypoints and matches only
+  heads.clear();
+  returnFreedMemory();
   result.matching_s = secondsSince(t_match);
   const auto t_map = Clock::now();
   ::fovea::sfm::MapperOptions mapper_options = o.mapper;
   if (o.verbose) mapper_options.log = [](const char* line) { std::fprintf(stderr, "fovea sfm: %s\n", line); };
-  ::fovea::sfm::IncrementalMapper mapper(input, mapper_options);
-  auto rec = mapper.reconstruct();
+  // The mapper (and its bundle adjuster's storage) is gone before the model is written.
+  auto rec = ::fovea::sfm::IncrementalMapper(input, mapper_options).reconstruct();
   if (!rec) return std::unexpected(rec.error());
+  std::vector<::fovea::sfm::ImagePair>().swap(input.pairs);
+  returnFreedMemory();
   if (o.verbose) {
     for (const auto& ps : rec->pair_stats) {
       std::fprintf(stderr, "fovea sfm: pair %s - %s: %d matches, %d essential inliers\n", result.names[static_cast<std::size_t>(ps.i)].c_str(),

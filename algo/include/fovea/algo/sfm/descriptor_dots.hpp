@@ -34,15 +34,25 @@ struct DescriptorPanels {
 };
 
 /// Packs the rows of a CV_32F matrix (rows x dims) into panels.
-inline void packDescriptorPanels(const cv::Mat& B, DescriptorPanels& out) {
+template <class T>
+void packDescriptorPanelsOf(const cv::Mat& B, DescriptorPanels& out) {
   out.rows = B.rows;
   out.dims = B.cols;
   out.panels = (B.rows + 15) / 16;
   out.values.assign(static_cast<std::size_t>(out.panels) * 16 * static_cast<std::size_t>(B.cols), 0.0f);
   for (int r = 0; r < B.rows; ++r) {
-    const float* src = B.ptr<float>(r);
+    const T* src = B.ptr<T>(r);
     float* panel = out.values.data() + static_cast<std::size_t>(r / 16) * 16 * static_cast<std::size_t>(B.cols);
-    for (int k = 0; k < B.cols; ++k) panel[static_cast<std::size_t>(k) * 16 + static_cast<std::size_t>(r % 16)] = src[k];
+    for (int k = 0; k < B.cols; ++k) panel[static_cast<std::size_t>(k) * 16 + static_cast<std::size_t>(r % 16)] = static_cast<float>(src[k]);
+  }
+}
+
+/// Packs B's rows (CV_32F, or CV_8U read as their float values: no float copy of B needed) into panels.
+inline void packDescriptorPanels(const cv::Mat& B, DescriptorPanels& out) {
+  if (B.type() == CV_8U) {
+    packDescriptorPanelsOf<std::uint8_t>(B, out);
+  } else {
+    packDescriptorPanelsOf<float>(B, out);
   }
 }
 

@@ -171,6 +171,25 @@ struct ImageFeatures {
   return out;
 }
 
+/// Squared norm of each descriptor row, in float. uint8 rows (SIFT as held) sum exactly in integers: 128 x
+/// 255^2 is below 2^24, so the float is the exact value any summation order would give.
+inline void descriptorSquaredNorms(const cv::Mat& D, std::vector<float>& out) {
+  out.resize(static_cast<std::size_t>(D.rows));
+  for (int r = 0; r < D.rows; ++r) {
+    if (D.type() == CV_8U) {
+      const std::uint8_t* p = D.ptr<std::uint8_t>(r);
+      std::int32_t sum = 0;
+      for (int k = 0; k < D.cols; ++k) sum += static_cast<std::int32_t>(p[k]) * p[k];
+      out[static_cast<std::size_t>(r)] = static_cast<float>(sum);
+    } else {
+      const float* p = D.ptr<float>(r);
+      float sum = 0;
+      for (int k = 0; k < D.cols; ++k) sum += p[k] * p[k];
+      out[static_cast<std::size_t>(r)] = sum;
+    }
+  }
+}
+
 /// Matches descriptors of two images: nearest neighbour by Hamming or L2 distance with Lowe's ratio test
 /// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature).
 [[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
@@ -193,46 +212,45 @@ struct ImageFeatures {
   // Float descriptors: squared distances |a|^2 + |b|^2 - 2 a.b with the products by GEMM, then the two nearest
   // per row and the nearest per column in one pass: both directions of the mutual test from one distance
   // computation (OpenCV's brute-force matcher run twice was several times slower).
-  // Descriptors are held as uint8 for every image; a pair converts its two to float for the GEMM (1.5 MB each
-  // at 3000 features, freed with the pair).
-  cv::Mat A = a.descriptors, B = b.descriptors;
-  if (A.type() != CV_32F) a.descriptors.convertTo(A, CV_32F);
-  if (B.type() != CV_32F) b.descriptors.convertTo(B, CV_32F);
-  cv::Mat na, nb;
-  cv::reduce(A.mul(A), na, 1, cv::REDUCE_SUM);
-  cv::reduce(B.mul(B), nb, 1, cv::REDUCE_SUM);
-  const int rows = A.rows, cols = B.rows;
-  std::vector<float> nbv(static_cast<std::size_t>(cols));
-  for (int c = 0; c < cols; ++c) nbv[static_cast<std::size_t>(c)] = nb.at<float>(c);
+  // Descriptors are held as uint8. A pair holds, per worker: B packed in float panels (1.5 MB at 3000
+  // features), one block of A's rows in float and the block's products (96 rows: 1.2 MB), so two workers
+  // add ~5 MB to the peak, not the ~20 MB of whole float copies and their squared temporaries.
+  const int rows = a.descriptors.rows, cols = b.descriptors.rows;
+  std::vector<float> nav, nbv;
+  descriptorSquaredNorms(a.descriptors, nav);
+  descriptorSquaredNorms(b.descriptors, nbv);
   std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
   std::vector<int> col_arg(static_cast<std::size_t>(cols), -1);
   std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
   std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
-  // Blocks of rows bound the distance matrix held at once (256 x cols floats, 3 MB at 3000 features) instead
-  // of rows x cols (36 MB), so parallel pairs do not add tens of MB each to the peak memory.
-  constexpr int kBlockRows = 256;
+  // Blocks of rows bound the products held at once (a multiple of the kernel's six rows).
+  constexpr int kBlockRows = 96;
   // The products: fovea's AVX2 kernel where the CPU has it, else cv::gemm (the same bits: descriptor_dots.hpp).
   const bool own_kernel = descriptorDotsAvx2Available();
   DescriptorPanels panels;
+  cv::Mat B;  // B in float, for cv::gemm only
   std::vector<float> block;
   std::size_t block_stride = 0;
   if (own_kernel) {
-    packDescriptorPanels(B, panels);
+    packDescriptorPanels(b.descriptors, panels);
     block_stride = static_cast<std::size_t>(panels.paddedRows());
     block.resize(static_cast<std::size_t>(std::min(rows, kBlockRows)) * block_stride);
+  } else {
+    b.descriptors.convertTo(B, CV_32F);
   }
-  cv::Mat dots;
+  cv::Mat A_block, dots;
   for (int r0 = 0; r0 < rows; r0 += kBlockRows) {
     const int r1 = std::min(rows, r0 + kBlockRows);
+    a.descriptors.rowRange(r0, r1).convertTo(A_block, CV_32F);
     if (own_kernel) {
-      descriptorDotsAvx2(A.rowRange(r0, r1), panels, -2.0f, block.data(), block_stride);
+      descriptorDotsAvx2(A_block, panels, -2.0f, block.data(), block_stride);
     } else {
-      cv::gemm(A.rowRange(r0, r1), B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+      cv::gemm(A_block, B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
     }
     for (int r = r0; r < r1; ++r) {
       float* d = own_kernel ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
-      const float nr = na.at<float>(r);
+      const float nr = nav[static_cast<std::size_t>(r)];
       RowNearest near = rowNearestStart();
 #if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 scan exists only in x86-64 builds)
       if (own_kernel) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);

@@ -192,10 +192,6 @@ class IncrementalMapper {
     }
     buildTracks();
     if (auto init = initialize(); !init) return std::unexpected(init.error());
-    auto ba = BundleAdjuster<double>::create(
-        {n_images, std::max(1, r_.trackCount()), std::max(1, static_cast<int>(r_.elements.size()))});
-    if (!ba) return std::unexpected(ba.error());
-    ba_ = std::move(*ba);
     globalBundleAdjust();
     int last_global = 2;
     // Next-best-view: register the image that sees the most (and best spread) triangulated points; retry
@@ -676,8 +672,36 @@ class IncrementalMapper {
 
   // Bundle adjustment over the cameras with variable[image] == 1 and the points `use_point`, every other
   // registered camera that sees those points held fixed; `fix_image` is held fixed too (the gauge).
+  // The adjuster's storage follows the model: sized for exactly this problem, re-created only when a problem
+  // outgrows it (at most once per adjustment; a few milliseconds each). Sizing it once for every track and
+  // element of the input held ~20 MB of Jacobian blocks on a 40-image set whose model uses half of them, and
+  // headroom costs as much at the last global adjustment, where the peak RSS is.
+  void reserveAdjuster(int points, int observations) {
+    if (points <= ba_capacity_.max_points && observations <= ba_capacity_.max_observations) return;
+    ba_ = BundleAdjuster<double>();  // the old storage goes before the new is taken
+    const BundleAdjusterCapacity cap{r_.imageCount(), std::max(points, ba_capacity_.max_points),
+                                     std::max(observations, ba_capacity_.max_observations)};
+    // Cannot fail: the sizes are positive and the camera count was checked in reconstruct().
+    if (auto ba = BundleAdjuster<double>::create(cap)) {
+      ba_ = std::move(*ba);
+      ba_capacity_ = cap;
+    }
+  }
+
   void bundleAdjust(const std::vector<std::uint8_t>& variable, const std::vector<std::uint8_t>& use_point, int fix_image,
                     int iterations) {
+    int need_points = 0, need_observations = 0;
+    for (int t = 0; t < r_.trackCount(); ++t) {
+      if (!use_point[static_cast<std::size_t>(t)] || !r_.has_point[static_cast<std::size_t>(t)]) continue;
+      ++need_points;
+      for (int e = r_.track_begin[static_cast<std::size_t>(t)]; e < r_.track_begin[static_cast<std::size_t>(t) + 1]; ++e) {
+        const TrackElement& el = r_.elements[static_cast<std::size_t>(e)];
+        need_observations += el.inlier && r_.registered[static_cast<std::size_t>(el.image)] ? 1 : 0;
+      }
+    }
+    if (need_points == 0) return;
+    reserveAdjuster(need_points, need_observations);
+    if (need_points > ba_capacity_.max_points) return;
     ba_.clear();
     std::vector<int> cam_index(static_cast<std::size_t>(r_.imageCount()), -1);
     std::vector<int> obs_track, obs_elem;
@@ -787,6 +811,7 @@ class IncrementalMapper {
   std::vector<Verified> verified_;
   std::vector<int> attempts_;
   BundleAdjuster<double> ba_;
+  BundleAdjusterCapacity ba_capacity_{0, 0, 0};  ///< of ba_'s storage; none until the first adjustment
   std::vector<TriangulationView<double>> views_;
   std::vector<int> view_elems_;
 };
