@@ -43,7 +43,7 @@ struct Timed {
   std::vector<std::vector<double>> bucket_kf, bucket_track;
   std::vector<int> bucket_landmarks, bucket_keyframes;
   std::vector<geo::Pose3d> est, truth;
-  int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0;
+  int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0, new_landmarks = 0, multiview_landmarks = 0;
   std::size_t arena = 0;
 };
 
@@ -79,6 +79,8 @@ int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrins
     if (r.state == TrackingState::kLost) ++t.lost;
     if (r.used_fallback) ++t.fallbacks;
     t.retired += r.retired_keyframes;
+    t.new_landmarks += r.new_landmarks;
+    t.multiview_landmarks += r.multiview_landmarks;
     if (r.state == TrackingState::kTracking) {
       (r.keyframe ? t.kf_ms : t.track_ms).push_back(ms);
       (r.keyframe ? t.bucket_kf : t.bucket_track)[b].push_back(ms);
@@ -141,6 +143,8 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                            {"map_resets", t.resets},
                            {"pnp_fallbacks", t.fallbacks},
                            {"retired_keyframes", t.retired},
+                           {"new_landmarks", t.new_landmarks},
+                           {"multiview_landmarks", t.multiview_landmarks},
                            {"arena_bytes", t.arena},
                            {"score_final_map", score},
                            {"curve_bucket_frames", 100},

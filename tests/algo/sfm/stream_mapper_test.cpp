@@ -119,6 +119,57 @@ TEST_CASE("streaming SfM allocates nothing per frame after start-up", "[algo][sf
   CHECK(counted_frames - counted_keyframes > 15);
 }
 
+TEST_CASE("streaming SfM triangulates slow-parallax tracks from every keyframe they crossed", "[algo][sfm][stream][nomalloc]") {
+  // A slow slide with a keyframe every second frame: consecutive keyframes are under the 1 degree gate, so a
+  // new landmark waits and is then triangulated from its birth, the keyframes in between and the newest.
+  test::StreamScene scene;
+  scene.speed_m = 0.012;
+  StreamOptions o = optionsFor();
+  o.max_keyframe_interval = 2;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), o);
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  std::vector<geo::Pose3d> est, truth;
+  int multiview = 0, created = 0, counted = 0;
+  constexpr int kFrames = 60;
+  for (int i = 0; i < kFrames; ++i) {
+    scene.render(i, gray);
+    StreamFrameResult r;
+    const bool count = mapper->state() == TrackingState::kTracking;
+    test::AllocCounts counts;
+    {
+      test::AllocGuard guard;
+      REQUIRE(mapper->process(view(gray, scene), i, r));
+      counts = guard.counts();
+    }
+    CHECK(r.state != TrackingState::kLost);
+    if (count && !r.used_fallback) {
+      INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
+      CHECK(counts.allocations == 0);
+      ++counted;
+    }
+    multiview += r.multiview_landmarks;
+    created += r.new_landmarks;
+    if (r.state == TrackingState::kTracking) {
+      est.push_back(r.T_world_camera);
+      truth.push_back(scene.T_world_camera(i));
+    }
+  }
+  INFO("landmarks created after initialisation " << created << ", from 3+ keyframes " << multiview);
+  CHECK(counted > 30);
+  CHECK(multiview > 20);
+  const std::size_t n = est.size();
+  std::vector<Eigen::Vector3d> se(n), st(n);
+  std::vector<std::uint8_t> reg(n, 1), correct(n, 0);
+  auto score = scoreTrajectory(est, truth, reg, RegistrationRule{}, se, st, correct);
+  REQUIRE(score);
+  // The path is 0.6 m long (radius 0.19 m), so the bounds are looser in fractions than above: measured 3.2 %
+  // (2.9 % with two-view landmarks), 46 / 49 correct by the 5 %-of-radius rule.
+  INFO("ATE " << score->ate_rmse_m << " m over radius " << score->radius_m << " m, correct " << score->correct << "/" << n);
+  CHECK(score->correct >= static_cast<int>(0.9 * static_cast<double>(n)));
+  CHECK(score->ate_fraction < 0.045);
+}
+
 TEST_CASE("streaming SfM retires the oldest keyframes and stays inside its pools", "[algo][sfm][stream]") {
   test::StreamScene scene;
   scene.speed_m = 0.07;

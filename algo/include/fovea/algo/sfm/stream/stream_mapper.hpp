@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -83,6 +84,7 @@ struct StreamFrameResult {
   int landmarks = 0;
   int map_id = 0;              ///< increments at every re-initialisation (a new map with its own frame and scale)
   int new_landmarks = 0;       ///< created at this keyframe
+  int multiview_landmarks = 0; ///< of those, triangulated from three or more keyframes
   int retired_keyframes = 0;   ///< at this frame
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (allocates)
@@ -234,6 +236,15 @@ class StreamMapper {
   [[nodiscard]] TrackingState state() const { return state_; }
 
  private:
+  /// A keyframe a track without a landmark passed through: where it was seen there.
+  struct TrackView {
+    Eigen::Vector2d px = Eigen::Vector2d::Zero();
+    int kf = -1;
+    std::uint32_t uid = 0;
+  };
+  /// Keyframes between a track's birth and its triangulation that it keeps, newest last: the landmark is
+  /// triangulated from all of them and observed in each (multi-view, not only the two ends).
+  static constexpr int kTrackMidViews = 3;
   struct Track {
     Eigen::Vector2f raw = Eigen::Vector2f::Zero();  ///< distorted pixel in the current frame
     Eigen::Vector2d px = Eigen::Vector2d::Zero();   ///< undistorted
@@ -241,6 +252,8 @@ class StreamMapper {
     int landmark = -1;
     int birth_kf = -1;        ///< keyframe slot where the track started (-1 during initialisation)
     std::uint32_t birth_uid = 0;
+    TrackView mid[kTrackMidViews];
+    int mid_count = 0;
     std::uint8_t gray = 0;
   };
   struct Keyframe {
@@ -327,6 +340,7 @@ class StreamMapper {
       t.landmark = -1;
       t.birth_kf = slot;
       t.birth_uid = uid;
+      t.mid_count = 0;
       t.gray = grayAt(pyr, t.raw);
     }
   }
@@ -420,6 +434,7 @@ class StreamMapper {
         t.birth_kf = k1;  // its first frame is not a keyframe slot: start again here
         t.birth_uid = keyframes_[static_cast<std::size_t>(k1)].uid;
         t.birth_px = t.px;
+        t.mid_count = 0;
       }
       tracks_[static_cast<std::size_t>(kept++)] = t;
     }
@@ -551,18 +566,40 @@ class StreamMapper {
         addObservation(k, t.landmark, t.px);
         continue;
       }
-      const bool birth_alive = t.birth_kf >= 0 && keyframes_[static_cast<std::size_t>(t.birth_kf)].used &&
-                               keyframes_[static_cast<std::size_t>(t.birth_kf)].uid == t.birth_uid;
-      if (!birth_alive) {
+      if (!keyframeAlive(t.birth_kf, t.birth_uid)) {
         t.birth_kf = k;
         t.birth_uid = kf.uid;
         t.birth_px = t.px;
+        t.mid_count = 0;
         continue;
       }
+      // Multi-view: the birth keyframe, the keyframes in between that are still in the map, and this one.
       const Keyframe& b = keyframes_[static_cast<std::size_t>(t.birth_kf)];
-      const TriangulationView<double> views[2] = {{b.T_cw, K_, t.birth_px}, {T, K_, t.px}};
-      const TriangulatedPoint<double> tp = triangulateDlt<double>(views, options_.gates);
-      if (tp.status == TriangulationStatus::kSmallAngle) continue;  // more parallax at a later keyframe
+      std::size_t nv = 0;
+      tri_views_[nv++] = {b.T_cw, K_, t.birth_px};
+      for (int m = 0; m < t.mid_count; ++m) {
+        if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) {
+          tri_views_[nv++] = {keyframes_[static_cast<std::size_t>(t.mid[m].kf)].T_cw, K_, t.mid[m].px};
+        }
+      }
+      tri_views_[nv++] = {T, K_, t.px};
+      TriangulatedPoint<double> tp = triangulateDlt<double>(std::span(tri_views_).first(nv), options_.gates);
+      bool with_mids = nv > 2;
+      if (with_mids && tp.status == TriangulationStatus::kLargeReprojection) {
+        // One bad middle view (a KLT slip since corrected) must not cost the track: the two ends alone.
+        const TriangulationView<double> ends[2] = {tri_views_[0], tri_views_[nv - 1]};
+        tp = triangulateDlt<double>(ends, options_.gates);
+        with_mids = false;
+      }
+      if (tp.status == TriangulationStatus::kSmallAngle) {
+        // More parallax at a later keyframe; this one is kept as a middle view (the newest kTrackMidViews).
+        if (t.mid_count == kTrackMidViews) {
+          for (int m = 1; m < kTrackMidViews; ++m) t.mid[m - 1] = t.mid[m];
+          --t.mid_count;
+        }
+        t.mid[t.mid_count++] = TrackView{t.px, k, kf.uid};
+        continue;
+      }
       if (!tp.ok() || b.obs_count >= cap_.max_features) {
         t.landmark = -2;  // inconsistent track: drop it
         continue;
@@ -570,9 +607,16 @@ class StreamMapper {
       const int lm = newLandmark(tp.p_world, t.gray);
       if (lm < 0) continue;
       addObservation(t.birth_kf, lm, t.birth_px);
+      if (with_mids) {
+        for (int m = 0; m < t.mid_count; ++m) {
+          if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) addObservation(t.mid[m].kf, lm, t.mid[m].px);
+        }
+      }
       addObservation(k, lm, t.px);
       t.landmark = lm;
+      t.mid_count = 0;
       ++out.new_landmarks;
+      out.multiview_landmarks += with_mids ? 1 : 0;
     }
     compactTracks();
     localBundleAdjustment(2, out);
@@ -583,6 +627,10 @@ class StreamMapper {
     for (int i = 0; i < track_count_; ++i) with_landmark += tracks_[static_cast<std::size_t>(i)].landmark >= 0 ? 1 : 0;
     keyframes_[static_cast<std::size_t>(k)].tracked_inliers = with_landmark;
     last_kf_frame_ = frame_index;
+  }
+
+  [[nodiscard]] bool keyframeAlive(int slot, std::uint32_t uid) const {
+    return slot >= 0 && keyframes_[static_cast<std::size_t>(slot)].used && keyframes_[static_cast<std::size_t>(slot)].uid == uid;
   }
 
   int addKeyframe(const geo::Pose3d& T_cw, std::int64_t frame_index) {
@@ -772,6 +820,7 @@ class StreamMapper {
   std::vector<std::uint8_t> use_, accepted_;
   std::vector<int> index_;
   std::vector<double> scratch_d_;
+  std::array<TriangulationView<double>, kTrackMidViews + 2> tri_views_{};
 
   BundleAdjuster<double> ba_;
   std::vector<int> ba_obs_kf_, ba_obs_slot_, ba_point_lm_, ba_cam_kf_;
