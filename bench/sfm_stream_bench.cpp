@@ -5,7 +5,7 @@
 // Rows compare the medians with the targets (keyframe <= 30 ms, non-keyframe <= 10 ms); there is no
 // external baseline for a streaming mapper here.
 //   fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] [--sim RECORDING --sim-hfov-deg D]
-//                          [--curve FILE.csv]
+//                          [--curve FILE.csv] [--ba-scalar float|double]  (default: this build's, float on ARM)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -47,10 +47,10 @@ struct Timed {
   std::size_t arena = 0;
 };
 
-template <class Frames>
-int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
-                Timed& t, std::FILE* curve) {
-  auto mapper = sfm::stream::StreamMapper::create(cap, K);
+template <class BaS, class Frames>
+int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
+                    Timed& t, std::FILE* curve) {
+  auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K);
   if (!mapper) {
     std::fprintf(stderr, "sfm_stream_bench: %s\n", mapper.error().message);
     return 1;
@@ -109,6 +109,16 @@ int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrins
   return 0;
 }
 
+// The local bundle adjustment in float (the ARM targets' build) or double (the host's).
+bool g_ba_float = FOVEA_SFM_STREAM_BA_FLOAT != 0;
+
+template <class Frames>
+int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
+                Timed& t, std::FILE* curve) {
+  return g_ba_float ? runSequenceWith<float>(cap, K, frames, frame, t, curve)
+                    : runSequenceWith<double>(cap, K, frames, frame, t, curve);
+}
+
 nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, const Timed& t) {
   nlohmann::json score = nullptr;
   const std::size_t n = t.est.size();
@@ -138,6 +148,7 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
   const double tr = t.track_ms.empty() ? 0 : bench::median(t.track_ms);
   nlohmann::json common = {{"peak_rss_mb", peakRssMb()},
                            {"inputs", inputs},
+                           {"ba_scalar", g_ba_float ? "float" : "double"},
                            {"frames", t.frames},
                            {"lost_frames", t.lost},
                            {"map_resets", t.resets},
@@ -191,9 +202,16 @@ int main(int argc, char** argv) {
     else if (a == "--sim") sim_dir = next();
     else if (a == "--sim-hfov-deg") sim_hfov_deg = std::atof(next().c_str());
     else if (a == "--curve") curve_path = next();
-    else {
+    else if (a == "--ba-scalar") {
+      const std::string v = next();
+      if (v != "float" && v != "double") {
+        std::fprintf(stderr, "sfm_stream_bench: --ba-scalar is float or double, not '%s'\n", v.c_str());
+        return 2;
+      }
+      g_ba_float = v == "float";
+    } else {
       std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
-                           "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv]\n");
+                           "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double]\n");
       return 2;
     }
   }

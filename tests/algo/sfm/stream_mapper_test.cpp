@@ -39,9 +39,12 @@ GrayView view(const std::vector<std::uint8_t>& gray, const test::StreamScene& sc
 
 }  // namespace
 
-TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic sequence", "[algo][sfm][stream]") {
+// Both scalars of the local bundle adjustment: float is what the ARM targets run (StreamBaScalar), double the
+// host; the same bounds hold for both.
+TEMPLATE_TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic sequence", "[algo][sfm][stream]", float,
+                   double) {
   const test::StreamScene scene;
-  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor());
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
   std::vector<geo::Pose3d> est, truth;
@@ -89,9 +92,10 @@ TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic sequence"
   CHECK(worst < 0.6 * kDeg);
 }
 
-TEST_CASE("streaming SfM allocates nothing per frame after start-up", "[algo][sfm][stream][nomalloc]") {
+TEMPLATE_TEST_CASE("streaming SfM allocates nothing per frame after start-up", "[algo][sfm][stream][nomalloc]", float,
+                   double) {
   const test::StreamScene scene;
-  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor());
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
   int counted_frames = 0, counted_keyframes = 0;

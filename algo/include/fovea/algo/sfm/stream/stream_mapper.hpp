@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <limits>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
@@ -96,12 +97,28 @@ struct StreamKeyframeView {
   geo::Pose3d T_camera_world;
 };
 
-class StreamMapper {
+/// The local bundle adjustment's scalar on this build: float on the ARM targets, double on the host
+/// (`-DFOVEA_SFM_STREAM_BA_FLOAT=0|1` overrides). The "float on target": half the bytes of every 6x6, 6x3
+/// and 3x3 block, and NEON's four float lanes; the host runs double, and the tests run both
+/// (stream_mapper_test.cpp: the same sequence, the same accuracy bounds).
+#ifndef FOVEA_SFM_STREAM_BA_FLOAT
+#if defined(__aarch64__) || defined(__arm__)
+#define FOVEA_SFM_STREAM_BA_FLOAT 1
+#else
+#define FOVEA_SFM_STREAM_BA_FLOAT 0
+#endif
+#endif
+using StreamBaScalar = std::conditional_t<FOVEA_SFM_STREAM_BA_FLOAT != 0, float, double>;
+
+/// The mapper; BaS is the local bundle adjustment's scalar (everything else is double: poses, landmarks,
+/// triangulation and per-frame PnP).
+template <class BaS>
+class BasicStreamMapper {
  public:
-  StreamMapper() = default;
+  BasicStreamMapper() = default;
 
   /// Takes every pool. kInvalidConfig for non-positive sizes or a window larger than the keyframe pool.
-  [[nodiscard]] static Expected<StreamMapper> create(const StreamCapacity& cap, const geo::CameraIntrinsics& K,
+  [[nodiscard]] static Expected<BasicStreamMapper> create(const StreamCapacity& cap, const geo::CameraIntrinsics& K,
                                                      const StreamOptions& options = {}) {
     if (cap.width_px <= 0 || cap.height_px <= 0 || cap.max_keyframes < 3 || cap.max_landmarks < cap.max_features ||
         cap.max_features < 20 || cap.window_keyframes < 2 || cap.window_keyframes > cap.max_keyframes - 1 ||
@@ -112,11 +129,12 @@ class StreamMapper {
                                        cap.window_keyframes));
     }
     if (!(K.fx > 0 && K.fy > 0)) return fail(Errc::kInvalidConfig, "streaming SfM needs intrinsics (fx, fy > 0)");
-    StreamMapper m;
+    BasicStreamMapper m;
     m.cap_ = cap;
     m.options_ = options;
     m.intrinsics_ = K;
     m.K_ = Pinhole<double>{K.fx, K.fy, K.cx, K.cy};
+    m.K_ba_ = Pinhole<BaS>{static_cast<BaS>(K.fx), static_cast<BaS>(K.fy), static_cast<BaS>(K.cx), static_cast<BaS>(K.cy)};
     auto p0 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
     if (!p0) return std::unexpected(p0.error());
     auto p1 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
@@ -147,7 +165,7 @@ class StreamMapper {
     bc.max_cameras = ba_cams;
     bc.max_points = std::min(cap.max_landmarks, cap.window_keyframes * cap.max_features);
     bc.max_observations = ba_cams * cap.max_features;
-    auto ba = BundleAdjuster<double>::create(bc);
+    auto ba = BundleAdjuster<BaS>::create(bc);
     if (!ba) return std::unexpected(ba.error());
     m.ba_ = std::move(*ba);
     m.ba_obs_kf_.assign(static_cast<std::size_t>(bc.max_observations), 0);
@@ -713,7 +731,7 @@ class StreamMapper {
         if (!ob.enabled) continue;
         Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
         if (l.ba_stamp == stamp) continue;
-        auto p = ba_.addPoint(l.p);
+        auto p = ba_.addPoint(l.p.template cast<BaS>());
         if (!p) { l.ba_index = -1; l.ba_stamp = stamp; continue; }
         l.ba_stamp = stamp;
         l.ba_index = *p;
@@ -742,21 +760,21 @@ class StreamMapper {
     }
     out.ba_observations = n_obs;
     if (n_points == 0) return;
-    BaOptions<double> o;
+    BaOptions<BaS> o;
     o.max_iterations = options_.ba_iterations;
-    o.loss = RobustLoss<double>{LossKind::kHuber, options_.ba_huber_px};
+    o.loss = RobustLoss<BaS>{LossKind::kHuber, static_cast<BaS>(options_.ba_huber_px)};
     auto summary = ba_.solve(o);
     if (!summary) return;
     for (int c = 0; c < ba_.cameraCount(); ++c) {
-      if (!ba_.cameraFixed(c)) keyframes_[static_cast<std::size_t>(ba_cam_kf_[static_cast<std::size_t>(c)])].T_cw = ba_.pose(c);
+      if (!ba_.cameraFixed(c)) keyframes_[static_cast<std::size_t>(ba_cam_kf_[static_cast<std::size_t>(c)])].T_cw = ba_.pose(c).template cast<double>();
     }
     for (int p = 0; p < ba_.pointCount(); ++p) {
-      landmarks_[static_cast<std::size_t>(ba_point_lm_[static_cast<std::size_t>(p)])].p = ba_.point(p);
+      landmarks_[static_cast<std::size_t>(ba_point_lm_[static_cast<std::size_t>(p)])].p = ba_.point(p).template cast<double>();
     }
     // Outliers: keyframe observations beyond outlier_px are dropped; a landmark nobody sees any more is freed.
     for (int b = 0; b < ba_.observationCount(); ++b) {
       bool valid = false;
-      const Eigen::Vector2d r = ba_.residualPx(b, &valid);
+      const Eigen::Vector2d r = ba_.residualPx(b, &valid).template cast<double>();
       if (valid && r.norm() <= options_.outlier_px) continue;
       Observation& ob = obs_[obsIndex(ba_obs_kf_[static_cast<std::size_t>(b)], ba_obs_slot_[static_cast<std::size_t>(b)])];
       if (!ob.enabled) continue;
@@ -773,7 +791,7 @@ class StreamMapper {
 
   void addBaCamera(int slot, bool fixed, std::uint32_t stamp, int& n_obs) {
     Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
-    auto c = ba_.addCamera(k.T_cw, K_, fixed);
+    auto c = ba_.addCamera(k.T_cw.template cast<BaS>(), K_ba_, fixed);
     if (!c) return;
     ba_cam_kf_[static_cast<std::size_t>(*c)] = slot;
     for (int o = 0; o < k.obs_count; ++o) {
@@ -781,7 +799,7 @@ class StreamMapper {
       if (!ob.enabled) continue;
       const Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
       if (l.ba_stamp != stamp || l.ba_index < 0) continue;
-      auto id = ba_.addObservation(*c, l.ba_index, ob.px);
+      auto id = ba_.addObservation(*c, l.ba_index, ob.px.template cast<BaS>());
       if (!id) continue;
       ba_obs_kf_[static_cast<std::size_t>(*id)] = slot;
       ba_obs_slot_[static_cast<std::size_t>(*id)] = o;
@@ -793,6 +811,7 @@ class StreamMapper {
   StreamOptions options_{};
   geo::CameraIntrinsics intrinsics_{};
   Pinhole<double> K_{};
+  Pinhole<BaS> K_ba_{};
   Pyramid pyr_[2];
   int cur_ = 0;
   bool have_prev_ = false;
@@ -822,7 +841,7 @@ class StreamMapper {
   std::vector<double> scratch_d_;
   std::array<TriangulationView<double>, kTrackMidViews + 2> tri_views_{};
 
-  BundleAdjuster<double> ba_;
+  BundleAdjuster<BaS> ba_;
   std::vector<int> ba_obs_kf_, ba_obs_slot_, ba_point_lm_, ba_cam_kf_;
 
   TrackingState state_ = TrackingState::kInitialising;
@@ -833,5 +852,8 @@ class StreamMapper {
   bool have_velocity_ = false;
   int map_id_ = 0;
 };
+
+/// The mapper of this build (float bundle adjustment on the ARM targets).
+using StreamMapper = BasicStreamMapper<StreamBaScalar>;
 
 }  // namespace fovea::sfm::stream
