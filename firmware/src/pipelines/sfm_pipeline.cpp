@@ -226,6 +226,7 @@ class SfmPipeline final : public FramePipeline {
     out["max_keyframe_interval"] = o.max_keyframe_interval;
     out["record_frames"] = trajectory_.capacity();
     out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
+    out["ba_scalar"] = std::is_same_v<sfm::stream::StreamBaScalar, float> ? "float" : "double";
     const FieldFitOptions& f = field_.fitter.options();
     out["field_fit"] = {{"enabled", field_.enabled},
                         {"pairs", f.max_pairs},
@@ -319,6 +320,8 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
   FieldFitOptions fit_options;
   bool field_fit = true;
   std::int64_t pair_max_dt_us = 2000;
+  double arena_budget_mb = 0;
+  bool pools_given = false;
   for (const auto& [raw_key, value] : setup.options) {
     const std::string key = raw_key.rfind("sfm.", 0) == 0 ? raw_key.substr(4) : raw_key;
     const std::map<std::string, int*> ints = {
@@ -334,6 +337,11 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
         {"field_max_scale_error", &fit_options.max_scale_error}};
     if (auto it = ints.find(key); it != ints.end()) {
       if (!parseOptionNumber(value, *it->second)) return badOptionValue("sfm", key, value, "an integer");
+      pools_given = pools_given || key == "max_keyframes" || key == "max_landmarks";
+    } else if (key == "arena_budget_mb") {
+      if (!parseOptionNumber(value, arena_budget_mb) || !(arena_budget_mb > 0) || arena_budget_mb > 1e6) {
+        return badOptionValue("sfm", key, value, "megabytes > 0");
+      }
     } else if (key == "field_pairs" || key == "field_min_inliers") {
       if (!parseOptionNumber(value, key == "field_pairs" ? fit_options.max_pairs : fit_options.min_inliers)) {
         return badOptionValue("sfm", key, value, "an integer");
@@ -372,6 +380,17 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
                   "--set sfm.hfov_deg=<horizontal field of view>");
     }
     k = geo::intrinsicsFromHfov(k.width_px, k.height_px, hfov_deg * std::numbers::pi / 180.0);
+  }
+  if (arena_budget_mb > 0) {
+    // The board gives this camera's map a memory budget: the keyframe and landmark pools are the largest that fit.
+    if (pools_given) {
+      return fail(Errc::kInvalidConfig,
+                  "sfm.arena_budget_mb sizes max_keyframes and max_landmarks itself: give the budget or the pool "
+                  "sizes, not both");
+    }
+    auto sized = sfm::stream::capacityForArenaBudget(cap, static_cast<std::size_t>(arena_budget_mb * 1024 * 1024), options);
+    if (!sized) return std::unexpected(sized.error());
+    cap = *sized;
   }
   auto mapper = StreamMapper::create(cap, k, options);
   if (!mapper) return std::unexpected(mapper.error());

@@ -253,4 +253,33 @@ TEST_CASE("streaming SfM refuses a frame of the wrong size and bad capacities", 
   CHECK_FALSE(StreamMapper::create(capacityFor(scene), geo::CameraIntrinsics{}));
 }
 
+TEMPLATE_TEST_CASE("streaming SfM knows its arena before taking it, and fits pools to a budget", "[algo][sfm][stream]",
+                   float, double) {
+  const test::StreamScene scene;
+  StreamCapacity cap = capacityFor(scene);
+  for (const int keyframes : {8, 32, 200}) {
+    cap.max_keyframes = keyframes;
+    cap.max_landmarks = 100 * keyframes;
+    auto m = BasicStreamMapper<TestType>::create(cap, scene.intrinsics(), optionsFor());
+    REQUIRE(m);
+    CHECK(m->arenaBytes() == BasicStreamMapper<TestType>::arenaBytesFor(cap, optionsFor()));
+  }
+  const std::size_t budget = 3u << 20;
+  auto sized = capacityForArenaBudget<TestType>(capacityFor(scene), budget, optionsFor());
+  REQUIRE(sized);
+  INFO("keyframes " << sized->max_keyframes << ", landmarks " << sized->max_landmarks);
+  CHECK(sized->max_landmarks == 128 * sized->max_keyframes);
+  CHECK(BasicStreamMapper<TestType>::arenaBytesFor(*sized, optionsFor()) <= budget);
+  StreamCapacity one_more = *sized;
+  ++one_more.max_keyframes;
+  one_more.max_landmarks = 128 * one_more.max_keyframes;
+  CHECK(BasicStreamMapper<TestType>::arenaBytesFor(one_more, optionsFor()) > budget);
+  auto m = BasicStreamMapper<TestType>::create(*sized, scene.intrinsics(), optionsFor());
+  REQUIRE(m);
+  CHECK(m->arenaBytes() <= budget);
+  auto tiny = capacityForArenaBudget<TestType>(capacityFor(scene), 10'000, optionsFor());
+  REQUIRE_FALSE(tiny);
+  CHECK(tiny.error().code == Errc::kInvalidConfig);
+}
+
 }  // namespace fovea::sfm::stream

@@ -5,9 +5,11 @@
 #include <filesystem>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "algo/sfm/stream_scene.hpp"
+#include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/sfm_io.hpp"
 #include "pipelines/sfm_pipeline.hpp"
 #include "support/alloc_counter.hpp"
@@ -120,6 +122,45 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   CHECK(std::string(unknown.error().message).find("unknown sfm option") != std::string::npos);
   setup = setupFor(scene);
   setup.options.emplace_back("max_keyframes", "many");
+  CHECK_FALSE(makePipeline("sfm", setup));
+}
+
+TEST_CASE("sfm pipeline sizes its pools from an arena budget", "[fw][sfm]") {
+  const test::StreamScene scene;
+  PipelineSetup setup = setupFor(scene);
+  setup.options.emplace_back("arena_budget_mb", "2");
+  auto pipeline = makePipeline("sfm", setup);
+  REQUIRE(pipeline);
+  nlohmann::json config;
+  (*pipeline)->configJson(config);
+  INFO(config.dump());
+  const int keyframes = config["max_keyframes"].get<int>();
+  CHECK(keyframes > 8);
+  CHECK(config["max_landmarks"].get<int>() == 128 * keyframes);
+  // The field fitter's ring is outside the mapper's budget and small.
+  CHECK(config["arena_bytes"].get<std::size_t>() <= 2u * 1024 * 1024 + 64 * 1024);
+  CHECK(config["ba_scalar"] == (std::is_same_v<::fovea::sfm::stream::StreamBaScalar, float> ? "float" : "double"));
+  // Twice the budget, about twice the keyframes.
+  setup = setupFor(scene);
+  setup.options.emplace_back("arena_budget_mb", "4");
+  auto bigger = makePipeline("sfm", setup);
+  REQUIRE(bigger);
+  (*bigger)->configJson(config);
+  CHECK(config["max_keyframes"].get<int>() > 2 * keyframes - 8);
+
+  setup = setupFor(scene);
+  setup.options.emplace_back("arena_budget_mb", "0.05");
+  auto tiny = makePipeline("sfm", setup);
+  REQUIRE_FALSE(tiny);
+  CHECK(std::string(tiny.error().message).find("budget too small") != std::string::npos);
+  setup = setupFor(scene);
+  setup.options.emplace_back("arena_budget_mb", "2");
+  setup.options.emplace_back("max_keyframes", "20");
+  auto both = makePipeline("sfm", setup);
+  REQUIRE_FALSE(both);
+  CHECK(std::string(both.error().message).find("not both") != std::string::npos);
+  setup = setupFor(scene);
+  setup.options.emplace_back("arena_budget_mb", "-1");
   CHECK_FALSE(makePipeline("sfm", setup));
 }
 

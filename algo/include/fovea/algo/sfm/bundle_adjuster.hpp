@@ -248,10 +248,13 @@ class BundleAdjuster {
   }
 
   /// Bytes of storage this adjuster holds (problem and workspace), for the start-up arena report.
-  [[nodiscard]] std::size_t arenaBytes() const {
-    const auto nc = static_cast<std::size_t>(capacity_.max_cameras);
-    const auto np = static_cast<std::size_t>(capacity_.max_points);
-    const auto no = static_cast<std::size_t>(capacity_.max_observations);
+  [[nodiscard]] std::size_t arenaBytes() const { return arenaBytesFor(capacity_); }
+
+  /// What create(capacity) takes, without taking it (sizing pools to a memory budget).
+  [[nodiscard]] static std::size_t arenaBytesFor(const BundleAdjusterCapacity& capacity) {
+    const auto nc = static_cast<std::size_t>(capacity.max_cameras);
+    const auto np = static_cast<std::size_t>(capacity.max_points);
+    const auto no = static_cast<std::size_t>(capacity.max_observations);
     return nc * (sizeof(CameraSlot) + sizeof(int) + sizeof(Pose) + sizeof(Mat66) + sizeof(V6)) +
            np * (sizeof(PointSlot) + 2 * sizeof(Mat33) + 3 * sizeof(V3) + 1 + sizeof(int)) + sizeof(int) +
            no * (sizeof(ObservationSlot) + sizeof(int) + 1 + sizeof(Mat63)) +

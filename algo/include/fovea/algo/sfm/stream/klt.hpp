@@ -85,6 +85,14 @@ class Pyramid {
     return levelData(l)[static_cast<std::ptrdiff_t>(y) * width(l) + x];
   }
   [[nodiscard]] std::size_t bytes() const { return pixels_.size(); }
+  /// What create(width_px, height_px, levels) takes (0 when it would refuse).
+  [[nodiscard]] static std::size_t bytesFor(int width_px, int height_px, int levels) {
+    std::size_t total = 0;
+    for (int l = 0, w = width_px, h = height_px; l < levels; ++l, w /= 2, h /= 2) {
+      total += static_cast<std::size_t>(std::max(0, w)) * static_cast<std::size_t>(std::max(0, h));
+    }
+    return total;
+  }
 
   /// Bilinear sample of level l at (x, y); the caller keeps (x, y) inside [0, w-1) x [0, h-1).
   [[nodiscard]] float sample(int l, float x, float y) const {

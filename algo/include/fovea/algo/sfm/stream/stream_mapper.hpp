@@ -160,11 +160,8 @@ class BasicStreamMapper {
     m.index_.assign(nf, 0);
     m.accepted_.assign(nf, 0);
     m.scratch_d_.assign(nf, 0.0);
-    const int ba_cams = cap.window_keyframes + cap.max_fixed_keyframes;
-    BundleAdjusterCapacity bc;
-    bc.max_cameras = ba_cams;
-    bc.max_points = std::min(cap.max_landmarks, cap.window_keyframes * cap.max_features);
-    bc.max_observations = ba_cams * cap.max_features;
+    const BundleAdjusterCapacity bc = adjusterCapacity(cap);
+    const int ba_cams = bc.max_cameras;
     auto ba = BundleAdjuster<BaS>::create(bc);
     if (!ba) return std::unexpected(ba.error());
     m.ba_ = std::move(*ba);
@@ -179,6 +176,23 @@ class BasicStreamMapper {
 
   [[nodiscard]] const StreamCapacity& capacity() const { return cap_; }
   [[nodiscard]] const StreamOptions& options() const { return options_; }
+
+  /// What create(cap, K, options) takes, without taking it: arenaBytes() of the mapper it makes.
+  [[nodiscard]] static std::size_t arenaBytesFor(const StreamCapacity& cap, const StreamOptions& options = {}) {
+    const auto nf = static_cast<std::size_t>(std::max(0, cap.max_features));
+    const auto nk = static_cast<std::size_t>(std::max(0, cap.max_keyframes));
+    const auto nl = static_cast<std::size_t>(std::max(0, cap.max_landmarks));
+    const auto cells = static_cast<std::size_t>(std::max(0, options.corners.grid_cols * options.corners.grid_rows));
+    const BundleAdjusterCapacity bc = adjusterCapacity(cap);
+    return 2 * Pyramid::bytesFor(cap.width_px, cap.height_px, cap.pyramid_levels) + nf * sizeof(Track) +
+           nk * sizeof(Keyframe) + (2 * nk + nl) * sizeof(int) + nk * nf * sizeof(Observation) + nl * sizeof(Landmark) +
+           nf * sizeof(Eigen::Vector2f) + cells + nf * sizeof(Eigen::Vector3d) + 2 * nf * sizeof(Eigen::Vector2d) +
+           2 * nf + nf * sizeof(int) + nf * sizeof(double) +
+           (2 * static_cast<std::size_t>(bc.max_observations) + static_cast<std::size_t>(bc.max_points) +
+            static_cast<std::size_t>(bc.max_cameras)) *
+               sizeof(int) +
+           BundleAdjuster<BaS>::arenaBytesFor(bc);
+  }
 
   /// Bytes held by the pools, pyramids and the bundle adjuster (printed at start-up).
   [[nodiscard]] std::size_t arenaBytes() const {
@@ -296,6 +310,16 @@ class BasicStreamMapper {
     std::uint8_t gray = 0;
     bool used = false;
   };
+
+  // The local adjustment's problem: the window and its fixed observers, the window's points, every camera's
+  // observations.
+  [[nodiscard]] static BundleAdjusterCapacity adjusterCapacity(const StreamCapacity& cap) {
+    BundleAdjusterCapacity bc;
+    bc.max_cameras = cap.window_keyframes + cap.max_fixed_keyframes;
+    bc.max_points = std::min(cap.max_landmarks, cap.window_keyframes * cap.max_features);
+    bc.max_observations = bc.max_cameras * cap.max_features;
+    return bc;
+  }
 
   [[nodiscard]] std::size_t obsIndex(int slot, int o) const {
     return static_cast<std::size_t>(slot) * static_cast<std::size_t>(cap_.max_features) + static_cast<std::size_t>(o);
@@ -855,5 +879,35 @@ class BasicStreamMapper {
 
 /// The mapper of this build (float bundle adjustment on the ARM targets).
 using StreamMapper = BasicStreamMapper<StreamBaScalar>;
+
+/// The largest keyframe and landmark pools whose arena fits `budget_bytes` (a board's memory for this camera's
+/// map): max_keyframes from the smallest the window allows up, max_landmarks = landmarks_per_keyframe x that
+/// (the defaults' 8192 / 64), every other size as in `cap`. kInvalidConfig, naming the smallest arena, when even
+/// that does not fit.
+template <class BaS = StreamBaScalar>
+[[nodiscard]] Expected<StreamCapacity> capacityForArenaBudget(StreamCapacity cap, std::size_t budget_bytes,
+                                                              const StreamOptions& options = {},
+                                                              int landmarks_per_keyframe = 128) {
+  const auto sized = [&](int keyframes) {
+    StreamCapacity c = cap;
+    c.max_keyframes = keyframes;
+    c.max_landmarks = std::max(cap.max_features, keyframes * landmarks_per_keyframe);
+    return c;
+  };
+  int lo = std::max(3, cap.window_keyframes + 1);
+  const std::size_t smallest = BasicStreamMapper<BaS>::arenaBytesFor(sized(lo), options);
+  if (smallest > budget_bytes) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "sfm arena budget too small for the local window",
+                                     "%zu bytes given, %zu needed for %d keyframes of %d features at %dx%d",
+                                     budget_bytes, smallest, lo, cap.max_features, cap.width_px, cap.height_px));
+  }
+  int hi = 1 << 16;  // 65536 keyframes: far beyond any coprocessor's memory
+  if (BasicStreamMapper<BaS>::arenaBytesFor(sized(hi), options) <= budget_bytes) return sized(hi);
+  while (hi - lo > 1) {  // the arena grows with the keyframe count: the last count that fits
+    const int mid = lo + (hi - lo) / 2;
+    (BasicStreamMapper<BaS>::arenaBytesFor(sized(mid), options) <= budget_bytes ? lo : hi) = mid;
+  }
+  return sized(lo);
+}
 
 }  // namespace fovea::sfm::stream
