@@ -72,6 +72,8 @@ Command addSfmCommand(CLI::App& app) {
       "sfm", "Offline incremental structure from motion over a folder of photos: COLMAP text model, PLY, TUM (docs/SFM.md)");
   sub->add_option("images", o->images, "folder of photos (one camera, one size; name order is the sequence order)")
       ->required();
+  sub->footer("While matching, the descriptors are kept in an unlinked temporary file in $TMPDIR (else /tmp): about "
+              "0.4 MB per image at 3000 SIFT features, gone when fovea exits.");
   sub->add_option("--out", o->out, "output folder: cameras.txt, images.txt, points3D.txt, points.ply, trajectory.tum")
       ->required();
   auto* cal = sub->add_option("--calibration", o->run.calibration, "intrinsics file (fovea/PhotonVision JSON, OpenCV YAML)");
