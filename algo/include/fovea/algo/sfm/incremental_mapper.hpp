@@ -670,8 +670,6 @@ class IncrementalMapper {
     }
   }
 
-  // Bundle adjustment over the cameras with variable[image] == 1 and the points `use_point`, every other
-  // registered camera that sees those points held fixed; `fix_image` is held fixed too (the gauge).
   // The adjuster's storage follows the model: sized for exactly this problem, re-created only when a problem
   // outgrows it (at most once per adjustment; a few milliseconds each). Sizing it once for every track and
   // element of the input held ~20 MB of Jacobian blocks on a 40-image set whose model uses half of them, and
@@ -688,6 +686,8 @@ class IncrementalMapper {
     }
   }
 
+  // Bundle adjustment over the cameras with variable[image] == 1 and the points `use_point`, every other
+  // registered camera that sees those points held fixed; `fix_image` is held fixed too (the gauge).
   void bundleAdjust(const std::vector<std::uint8_t>& variable, const std::vector<std::uint8_t>& use_point, int fix_image,
                     int iterations) {
     int need_points = 0, need_observations = 0;
