@@ -17,27 +17,17 @@ std::string tempDirectory() {
   return t != nullptr && *t != '\0' ? t : "/tmp";
 }
 
-// pwrite/pread move at most what they were asked for; loop until all of it (or an error).
-bool writeAll(int fd, const std::uint8_t* p, std::size_t n, std::uint64_t at) {
+// pwrite/pread move at most what they were asked for; `io` (either of them) is called until all of it has
+// moved, or fails.
+template <class Io, class Byte>
+bool transferAll(Io io, int fd, Byte* p, std::size_t n, std::uint64_t at) {
   while (n > 0) {
-    const ssize_t w = ::pwrite(fd, p, n, static_cast<off_t>(at));
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) return false;
-    p += w;
-    n -= static_cast<std::size_t>(w);
-    at += static_cast<std::uint64_t>(w);
-  }
-  return true;
-}
-
-bool readAll(int fd, std::uint8_t* p, std::size_t n, std::uint64_t at) {
-  while (n > 0) {
-    const ssize_t r = ::pread(fd, p, n, static_cast<off_t>(at));
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    p += r;
-    n -= static_cast<std::size_t>(r);
-    at += static_cast<std::uint64_t>(r);
+    const ssize_t done = io(fd, p, n, static_cast<off_t>(at));
+    if (done < 0 && errno == EINTR) continue;
+    if (done <= 0) return false;
+    p += done;
+    n -= static_cast<std::size_t>(done);
+    at += static_cast<std::uint64_t>(done);
   }
   return true;
 }
@@ -88,7 +78,7 @@ Status DescriptorStore::put(int image, const cv::Mat& descriptors) {
     at = end_;
     end_ += n;
   }
-  if (n > 0 && !writeAll(fd_, d.data, n, at)) {
+  if (n > 0 && !transferAll(::pwrite, fd_, static_cast<const std::uint8_t*>(d.data), n, at)) {
     return std::unexpected(makeError(Errc::kIo, "cannot write descriptors to the temporary file",
                                      "%zu bytes in %s: %s (a full disk? set TMPDIR)", n, tempDirectory().c_str(),
                                      std::strerror(errno)));
@@ -109,7 +99,7 @@ Status DescriptorStore::get(int image, cv::Mat& out) const {
   }
   out.create(e.rows, e.cols, e.type);
   const std::size_t n = out.total() * out.elemSize();
-  if (n > 0 && !readAll(fd_, out.data, n, e.offset)) {
+  if (n > 0 && !transferAll(::pread, fd_, out.data, n, e.offset)) {
     return std::unexpected(makeError(Errc::kIo, "cannot read descriptors back from the temporary file", "image %d: %s",
                                      image, std::strerror(errno)));
   }

@@ -37,6 +37,16 @@ GrayView view(const std::vector<std::uint8_t>& gray, const test::StreamScene& sc
   return GrayView(gray.data(), scene.width_px, scene.height_px);
 }
 
+// Renders frame i and processes it, counting the heap allocations of process() alone.
+template <class Mapper>
+test::AllocCounts processCounted(Mapper& mapper, const test::StreamScene& scene, int i, std::vector<std::uint8_t>& gray,
+                                 StreamFrameResult& r) {
+  scene.render(i, gray);
+  test::AllocGuard guard;
+  REQUIRE(mapper.process(view(gray, scene), i, r));
+  return guard.counts();
+}
+
 }  // namespace
 
 // Both scalars of the local bundle adjustment: float is what the ARM targets run (StreamBaScalar), double the
@@ -100,16 +110,10 @@ TEMPLATE_TEST_CASE("streaming SfM allocates nothing per frame after start-up", "
   std::vector<std::uint8_t> gray;
   int counted_frames = 0, counted_keyframes = 0;
   for (int i = 0; i < 32; ++i) {
-    scene.render(i, gray);
     StreamFrameResult r;
     // Counted once tracking runs: initialisation's essential matrix (OpenCV) allocates by design.
     const bool count = mapper->state() == TrackingState::kTracking;
-    test::AllocCounts counts;
-    {
-      test::AllocGuard guard;
-      REQUIRE(mapper->process(view(gray, scene), i, r));
-      counts = guard.counts();
-    }
+    const test::AllocCounts counts = processCounted(*mapper, scene, i, gray, r);
     if (!count) continue;
     REQUIRE(r.state == TrackingState::kTracking);
     REQUIRE_FALSE(r.used_fallback);
@@ -137,15 +141,9 @@ TEST_CASE("streaming SfM triangulates slow-parallax tracks from every keyframe t
   int multiview = 0, created = 0, counted = 0;
   constexpr int kFrames = 60;
   for (int i = 0; i < kFrames; ++i) {
-    scene.render(i, gray);
     StreamFrameResult r;
     const bool count = mapper->state() == TrackingState::kTracking;
-    test::AllocCounts counts;
-    {
-      test::AllocGuard guard;
-      REQUIRE(mapper->process(view(gray, scene), i, r));
-      counts = guard.counts();
-    }
+    const test::AllocCounts counts = processCounted(*mapper, scene, i, gray, r);
     CHECK(r.state != TrackingState::kLost);
     if (count && !r.used_fallback) {
       INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
@@ -260,9 +258,23 @@ TEMPLATE_TEST_CASE("streaming SfM knows its arena before taking it, and fits poo
   for (const int keyframes : {8, 32, 200}) {
     cap.max_keyframes = keyframes;
     cap.max_landmarks = 100 * keyframes;
-    auto m = BasicStreamMapper<TestType>::create(cap, scene.intrinsics(), optionsFor());
+    // What the allocator hands create() is the arena (arenaBytes() is arenaBytesFor(), not a count of its own),
+    // give or take the containers' bookkeeping.
+    REQUIRE(test::allocCountingActive());
+    test::AllocCounts counts;
+    Expected<BasicStreamMapper<TestType>> m;
+    {
+      test::AllocGuard guard;
+      m = BasicStreamMapper<TestType>::create(cap, scene.intrinsics(), optionsFor());
+      counts = guard.counts();
+    }
     REQUIRE(m);
-    CHECK(m->arenaBytes() == BasicStreamMapper<TestType>::arenaBytesFor(cap, optionsFor()));
+    const std::size_t arena = BasicStreamMapper<TestType>::arenaBytesFor(cap, optionsFor());
+    INFO("keyframes " << keyframes << ": allocated " << counts.bytes << " bytes in " << counts.allocations
+                      << " calls, arena " << arena);
+    CHECK(m->arenaBytes() == arena);
+    CHECK(counts.bytes >= arena);
+    CHECK(counts.bytes <= arena + 4096);
   }
   const std::size_t budget = 3u << 20;
   auto sized = capacityForArenaBudget<TestType>(capacityFor(scene), budget, optionsFor());

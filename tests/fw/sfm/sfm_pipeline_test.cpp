@@ -3,9 +3,11 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <initializer_list>
 #include <random>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "algo/sfm/stream_scene.hpp"
@@ -127,9 +129,12 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
 
 TEST_CASE("sfm pipeline sizes its pools from an arena budget", "[fw][sfm]") {
   const test::StreamScene scene;
-  PipelineSetup setup = setupFor(scene);
-  setup.options.emplace_back("arena_budget_mb", "2");
-  auto pipeline = makePipeline("sfm", setup);
+  const auto with = [&](std::initializer_list<std::pair<const char*, const char*>> extra) {
+    PipelineSetup setup = setupFor(scene);
+    for (const auto& [key, value] : extra) setup.options.emplace_back(key, value);
+    return makePipeline("sfm", setup);
+  };
+  auto pipeline = with({{"arena_budget_mb", "2"}});
   REQUIRE(pipeline);
   nlohmann::json config;
   (*pipeline)->configJson(config);
@@ -141,27 +146,18 @@ TEST_CASE("sfm pipeline sizes its pools from an arena budget", "[fw][sfm]") {
   CHECK(config["arena_bytes"].get<std::size_t>() <= 2u * 1024 * 1024 + 64 * 1024);
   CHECK(config["ba_scalar"] == (std::is_same_v<::fovea::sfm::stream::StreamBaScalar, float> ? "float" : "double"));
   // Twice the budget, about twice the keyframes.
-  setup = setupFor(scene);
-  setup.options.emplace_back("arena_budget_mb", "4");
-  auto bigger = makePipeline("sfm", setup);
+  auto bigger = with({{"arena_budget_mb", "4"}});
   REQUIRE(bigger);
   (*bigger)->configJson(config);
   CHECK(config["max_keyframes"].get<int>() > 2 * keyframes - 8);
 
-  setup = setupFor(scene);
-  setup.options.emplace_back("arena_budget_mb", "0.05");
-  auto tiny = makePipeline("sfm", setup);
+  auto tiny = with({{"arena_budget_mb", "0.05"}});
   REQUIRE_FALSE(tiny);
   CHECK(std::string(tiny.error().message).find("budget too small") != std::string::npos);
-  setup = setupFor(scene);
-  setup.options.emplace_back("arena_budget_mb", "2");
-  setup.options.emplace_back("max_keyframes", "20");
-  auto both = makePipeline("sfm", setup);
+  auto both = with({{"arena_budget_mb", "2"}, {"max_keyframes", "20"}});
   REQUIRE_FALSE(both);
   CHECK(std::string(both.error().message).find("not both") != std::string::npos);
-  setup = setupFor(scene);
-  setup.options.emplace_back("arena_budget_mb", "-1");
-  CHECK_FALSE(makePipeline("sfm", setup));
+  CHECK_FALSE(with({{"arena_budget_mb", "-1"}}));
 }
 
 TEST_CASE("sfm pipeline without a map refuses to write one", "[fw][sfm]") {

@@ -33,7 +33,7 @@ struct DescriptorPanels {
   [[nodiscard]] int paddedRows() const { return panels * 16; }
 };
 
-/// Packs the rows of a CV_32F matrix (rows x dims) into panels.
+/// Packs the rows (rows x dims, element type T) of B into float panels.
 template <class T>
 void packDescriptorPanelsOf(const cv::Mat& B, DescriptorPanels& out) {
   out.rows = B.rows;

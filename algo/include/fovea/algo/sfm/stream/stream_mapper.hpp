@@ -134,7 +134,6 @@ class BasicStreamMapper {
     m.options_ = options;
     m.intrinsics_ = K;
     m.K_ = Pinhole<double>{K.fx, K.fy, K.cx, K.cy};
-    m.K_ba_ = Pinhole<BaS>{static_cast<BaS>(K.fx), static_cast<BaS>(K.fy), static_cast<BaS>(K.cx), static_cast<BaS>(K.cy)};
     auto p0 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
     if (!p0) return std::unexpected(p0.error());
     auto p1 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
@@ -161,14 +160,13 @@ class BasicStreamMapper {
     m.accepted_.assign(nf, 0);
     m.scratch_d_.assign(nf, 0.0);
     const BundleAdjusterCapacity bc = adjusterCapacity(cap);
-    const int ba_cams = bc.max_cameras;
     auto ba = BundleAdjuster<BaS>::create(bc);
     if (!ba) return std::unexpected(ba.error());
     m.ba_ = std::move(*ba);
     m.ba_obs_kf_.assign(static_cast<std::size_t>(bc.max_observations), 0);
     m.ba_obs_slot_.assign(static_cast<std::size_t>(bc.max_observations), 0);
     m.ba_point_lm_.assign(static_cast<std::size_t>(bc.max_points), 0);
-    m.ba_cam_kf_.assign(static_cast<std::size_t>(ba_cams), 0);
+    m.ba_cam_kf_.assign(static_cast<std::size_t>(bc.max_cameras), 0);
     m.resetMap();
     m.map_id_ = 0;
     return m;
@@ -194,16 +192,9 @@ class BasicStreamMapper {
            BundleAdjuster<BaS>::arenaBytesFor(bc);
   }
 
-  /// Bytes held by the pools, pyramids and the bundle adjuster (printed at start-up).
-  [[nodiscard]] std::size_t arenaBytes() const {
-    return pyr_[0].bytes() + pyr_[1].bytes() + tracks_.size() * sizeof(Track) + keyframes_.size() * sizeof(Keyframe) +
-           (kf_order_.size() + kf_free_.size() + lm_free_.size()) * sizeof(int) + obs_.size() * sizeof(Observation) +
-           landmarks_.size() * sizeof(Landmark) + corners_.size() * sizeof(Eigen::Vector2f) + occupied_.size() +
-           (p_world_.size()) * sizeof(Eigen::Vector3d) + (px_.size() + px2_.size()) * sizeof(Eigen::Vector2d) +
-           use_.size() + accepted_.size() + index_.size() * sizeof(int) + scratch_d_.size() * sizeof(double) +
-           (ba_obs_kf_.size() + ba_obs_slot_.size() + ba_point_lm_.size() + ba_cam_kf_.size()) * sizeof(int) +
-           ba_.arenaBytes();
-  }
+  /// Bytes held by the pools, pyramids and the bundle adjuster (printed at start-up). create() takes exactly
+  /// these (checked against the allocator's byte count in stream_mapper_test.cpp).
+  [[nodiscard]] std::size_t arenaBytes() const { return arenaBytesFor(cap_, options_); }
 
   /// Processes one gray frame. Errors only for a frame of the wrong size; losing track is a result (kLost).
   [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out) {
@@ -815,7 +806,9 @@ class BasicStreamMapper {
 
   void addBaCamera(int slot, bool fixed, std::uint32_t stamp, int& n_obs) {
     Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
-    auto c = ba_.addCamera(k.T_cw.template cast<BaS>(), K_ba_, fixed);
+    const Pinhole<BaS> K{static_cast<BaS>(K_.fx_px), static_cast<BaS>(K_.fy_px), static_cast<BaS>(K_.cx_px),
+                         static_cast<BaS>(K_.cy_px)};
+    auto c = ba_.addCamera(k.T_cw.template cast<BaS>(), K, fixed);
     if (!c) return;
     ba_cam_kf_[static_cast<std::size_t>(*c)] = slot;
     for (int o = 0; o < k.obs_count; ++o) {
@@ -835,7 +828,6 @@ class BasicStreamMapper {
   StreamOptions options_{};
   geo::CameraIntrinsics intrinsics_{};
   Pinhole<double> K_{};
-  Pinhole<BaS> K_ba_{};
   Pyramid pyr_[2];
   int cur_ = 0;
   bool have_prev_ = false;
