@@ -4,8 +4,12 @@
 // the oldest keyframes retire), and optionally over a `fovea sim` recording (--sim DIR, PNG/JPEG frames).
 // Rows compare the medians with the targets (keyframe <= 30 ms, non-keyframe <= 10 ms); there is no
 // external baseline for a streaming mapper here.
+// Initialisation frames (before a map exists, and the one that makes it) are timed apart: their median and
+// worst are reported, not scored against a target.
 //   fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] [--sim RECORDING --sim-hfov-deg D]
 //                          [--curve FILE.csv] [--ba-scalar float|double]  (default: this build's, float on ARM)
+//                          [--init five-point|magsac]  (the initialisation's relative pose: fovea's own, the
+//                          default, or OpenCV's USAC_MAGSAC, which allocates; for comparison)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -38,8 +42,15 @@ double peakRssMb() {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
+// What a run varies: the local bundle adjustment's scalar (float is the ARM targets' build, double the host's)
+// and the initialisation's relative-pose estimator.
+struct RunConfig {
+  bool ba_float = FOVEA_SFM_STREAM_BA_FLOAT != 0;
+  sfm::EssentialMethod init = sfm::stream::StreamOptions{}.two_view.method;
+};
+
 struct Timed {
-  std::vector<double> kf_ms, track_ms;
+  std::vector<double> kf_ms, track_ms, init_ms;
   std::vector<std::vector<double>> bucket_kf, bucket_track;
   std::vector<int> bucket_landmarks, bucket_keyframes;
   std::vector<geo::Pose3d> est, truth;
@@ -48,9 +59,11 @@ struct Timed {
 };
 
 template <class BaS, class Frames>
-int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
-                    Timed& t, std::FILE* curve) {
-  auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K);
+int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, const RunConfig& config,
+                    int frames, Frames&& frame, Timed& t, std::FILE* curve) {
+  sfm::stream::StreamOptions options;
+  options.two_view.method = config.init;
+  auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K, options);
   if (!mapper) {
     std::fprintf(stderr, "sfm_stream_bench: %s\n", mapper.error().message);
     return 1;
@@ -76,14 +89,20 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
     }
     ++t.frames;
     const auto b = static_cast<std::size_t>(i / 100);
+    const bool initialising = r.state == TrackingState::kInitialising ||
+                              (r.state == TrackingState::kTracking && (map_of.empty() || map_of.back() != r.map_id));
     if (r.state == TrackingState::kLost) ++t.lost;
     if (r.used_fallback) ++t.fallbacks;
     t.retired += r.retired_keyframes;
     t.new_landmarks += r.new_landmarks;
     t.multiview_landmarks += r.multiview_landmarks;
-    if (r.state == TrackingState::kTracking) {
+    if (initialising) {
+      t.init_ms.push_back(ms);
+    } else if (r.state == TrackingState::kTracking) {
       (r.keyframe ? t.kf_ms : t.track_ms).push_back(ms);
       (r.keyframe ? t.bucket_kf : t.bucket_track)[b].push_back(ms);
+    }
+    if (r.state == TrackingState::kTracking) {
       t.est.push_back(r.T_world_camera);
       t.truth.push_back(truth);
       map_of.push_back(r.map_id);
@@ -109,17 +128,14 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
   return 0;
 }
 
-// The local bundle adjustment in float (the ARM targets' build) or double (the host's).
-bool g_ba_float = FOVEA_SFM_STREAM_BA_FLOAT != 0;
-
 template <class Frames>
-int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, int frames, Frames&& frame,
-                Timed& t, std::FILE* curve) {
-  return g_ba_float ? runSequenceWith<float>(cap, K, frames, frame, t, curve)
-                    : runSequenceWith<double>(cap, K, frames, frame, t, curve);
+int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, const RunConfig& config,
+                int frames, Frames&& frame, Timed& t, std::FILE* curve) {
+  return config.ba_float ? runSequenceWith<float>(cap, K, config, frames, frame, t, curve)
+                         : runSequenceWith<double>(cap, K, config, frames, frame, t, curve);
 }
 
-nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, const Timed& t) {
+nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, const RunConfig& config, const Timed& t) {
   nlohmann::json score = nullptr;
   const std::size_t n = t.est.size();
   if (n >= 3) {
@@ -148,7 +164,11 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
   const double tr = t.track_ms.empty() ? 0 : bench::median(t.track_ms);
   nlohmann::json common = {{"peak_rss_mb", peakRssMb()},
                            {"inputs", inputs},
-                           {"ba_scalar", g_ba_float ? "float" : "double"},
+                           {"ba_scalar", config.ba_float ? "float" : "double"},
+                           {"init", config.init == sfm::EssentialMethod::kFivePoint ? "five-point" : "magsac"},
+                           {"init_frames_timed", t.init_ms.size()},
+                           {"init_median_ms", t.init_ms.empty() ? 0 : bench::median(t.init_ms)},
+                           {"init_max_ms", t.init_ms.empty() ? 0 : *std::max_element(t.init_ms.begin(), t.init_ms.end())},
                            {"frames", t.frames},
                            {"lost_frames", t.lost},
                            {"map_resets", t.resets},
@@ -192,6 +212,7 @@ int main(int argc, char** argv) {
   int frames = 1000, width = 640, height = 480;
   double sim_hfov_deg = 70;
   std::string sim_dir, curve_path;
+  RunConfig config;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : std::string(); };
@@ -208,10 +229,18 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "sfm_stream_bench: --ba-scalar is float or double, not '%s'\n", v.c_str());
         return 2;
       }
-      g_ba_float = v == "float";
+      config.ba_float = v == "float";
+    } else if (a == "--init") {
+      const std::string v = next();
+      if (v != "five-point" && v != "magsac") {
+        std::fprintf(stderr, "sfm_stream_bench: --init is five-point or magsac, not '%s'\n", v.c_str());
+        return 2;
+      }
+      config.init = v == "magsac" ? sfm::EssentialMethod::kMagsac : sfm::EssentialMethod::kFivePoint;
     } else {
       std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
-                           "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double]\n");
+                           "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double] "
+                           "[--init five-point|magsac]\n");
       return 2;
     }
   }
@@ -230,7 +259,7 @@ int main(int argc, char** argv) {
   cap.width_px = width;
   cap.height_px = height;
   Timed synthetic;
-  const int rc = runSequence(cap, scene.intrinsics(), frames,
+  const int rc = runSequence(cap, scene.intrinsics(), config, frames,
                              [&](int i, std::vector<std::uint8_t>& gray, geo::Pose3d& truth) {
                                scene.render(i, gray);
                                truth = scene.T_world_camera(i);
@@ -243,7 +272,7 @@ int main(int argc, char** argv) {
                 "synthetic wall+floor sequence (tests/algo/sfm/stream_scene.hpp), %d frames %dx%d, default "
                 "StreamCapacity (64 keyframes, 8192 landmarks, 300 features), one thread",
                 synthetic.frames, width, height);
-  for (const auto& row : rowsFor("sfm_stream_synthetic", inputs, synthetic)) std::printf("%s\n", row.dump().c_str());
+  for (const auto& row : rowsFor("sfm_stream_synthetic", inputs, config, synthetic)) std::printf("%s\n", row.dump().c_str());
 
   if (!sim_dir.empty()) {
     // A fovea sim recording: frames/ in name order, truth from trajectory.tum rows in the same order.
@@ -273,7 +302,7 @@ int main(int argc, char** argv) {
         geo::intrinsicsFromHfov(first.cols, first.rows, sim_hfov_deg * 3.14159265358979323846 / 180.0);
     Timed sim;
     const int n = static_cast<int>(std::min(files.size(), truth_poses.size()));
-    const int rc2 = runSequence(sc, K, n,
+    const int rc2 = runSequence(sc, K, config, n,
                                 [&](int i, std::vector<std::uint8_t>& gray, geo::Pose3d& truth) {
                                   const cv::Mat g = cv::imread(files[static_cast<std::size_t>(i)].string(),
                                                                cv::IMREAD_GRAYSCALE);
@@ -286,7 +315,7 @@ int main(int argc, char** argv) {
     if (rc2 != 0) return rc2;
     std::snprintf(inputs, sizeof inputs, "fovea sim recording %s, %d frames %dx%d (hfov %.0f deg, no distortion)",
                   sim_dir.c_str(), sim.frames, sc.width_px, sc.height_px, sim_hfov_deg);
-    for (const auto& row : rowsFor("sfm_stream_sim", inputs, sim)) std::printf("%s\n", row.dump().c_str());
+    for (const auto& row : rowsFor("sfm_stream_sim", inputs, config, sim)) std::printf("%s\n", row.dump().c_str());
   }
   if (curve != nullptr) std::fclose(curve);
   return 0;

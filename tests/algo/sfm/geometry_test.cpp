@@ -1,6 +1,6 @@
 // Tests for fovea/algo/sfm/triangulation.hpp, two_view.hpp and pnp.hpp on synthetic scenes with exact truth:
-// DLT against the true point, each gate, essential-matrix initialisation (pose, cheirality, degenerate input),
-// PnP with outliers.
+// DLT against the true point, each gate, essential-matrix initialisation (pose, cheirality, degenerate input)
+// by every method, PnP with outliers by both solvers.
 #include <catch2/catch.hpp>
 #include <random>
 #include <vector>
@@ -91,10 +91,12 @@ TEST_CASE("two-view initialisation recovers the relative pose and rejects degene
   }
   std::vector<std::uint8_t> accepted(px1.size());
   std::vector<Eigen::Vector3d> pts(px1.size());
-  for (auto method : {fovea::sfm::EssentialMethod::kMagsac, fovea::sfm::EssentialMethod::kAccurate}) {
+  for (auto method : {fovea::sfm::EssentialMethod::kMagsac, fovea::sfm::EssentialMethod::kAccurate,
+                      fovea::sfm::EssentialMethod::kFivePoint}) {
     fovea::sfm::TwoViewOptions options;
     options.method = method;
     const auto r = fovea::sfm::initializeTwoView(px1, px2, kK, options, accepted, pts);
+    INFO("method " << static_cast<int>(method));
     REQUIRE(r.has_value());
     const Pose3d T_2_1 = pb.T_camera_world[1] * pb.T_camera_world[0].inverse();
     const double rot_err = fovea::geo::rotationDistanceRad(r->T_2_1, T_2_1);
@@ -147,13 +149,17 @@ TEST_CASE("PnP registration with outliers recovers the pose", "[algo][sfm]") {
     px.push_back(q);
   }
   std::vector<std::uint8_t> inliers(world.size());
-  const auto r = fovea::sfm::registerPnp(world, px, kK, {}, inliers);
-  REQUIRE(r.has_value());
-  INFO("inliers " << r->inliers << " rmse " << r->rmse_px);
-  REQUIRE(fovea::geo::rotationDistanceRad(r->T_camera_world, T) < 2e-3);
-  REQUIRE((r->T_camera_world.t - T.t).norm() < 0.02);
-  REQUIRE(r->inliers > 140);
-  REQUIRE(r->rmse_px < 1.0);
+  for (auto solver : {fovea::sfm::PnpSolver::kEpnp, fovea::sfm::PnpSolver::kP3p}) {
+    fovea::sfm::PnpOptions options;
+    options.solver = solver;
+    const auto r = fovea::sfm::registerPnp(world, px, kK, options, inliers);
+    REQUIRE(r.has_value());
+    INFO("solver " << static_cast<int>(solver) << " inliers " << r->inliers << " rmse " << r->rmse_px);
+    REQUIRE(fovea::geo::rotationDistanceRad(r->T_camera_world, T) < 2e-3);
+    REQUIRE((r->T_camera_world.t - T.t).norm() < 0.02);
+    REQUIRE(r->inliers > 140);
+    REQUIRE(r->rmse_px < 1.0);
+  }
   SECTION("too few points") {
     REQUIRE(fovea::sfm::registerPnp(std::span(world).first(5), std::span(px).first(5), kK, {},
                                     std::span(inliers).first(5)).error().code == fovea::Errc::kDegenerate);

@@ -102,29 +102,73 @@ TEMPLATE_TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic 
   CHECK(worst < 0.6 * kDeg);
 }
 
-TEMPLATE_TEST_CASE("streaming SfM allocates nothing per frame after start-up", "[algo][sfm][stream][nomalloc]", float,
-                   double) {
+// Every frame is counted, the initialisation's included: since the relative pose and the PnP fallback are
+// fovea's own fixed-size solvers, no frame of any kind allocates.
+TEMPLATE_TEST_CASE("streaming SfM allocates nothing on any frame after start-up", "[algo][sfm][stream][nomalloc]",
+                   float, double) {
   const test::StreamScene scene;
   auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor());
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
-  int counted_frames = 0, counted_keyframes = 0;
+  int initialising = 0, tracked = 0, keyframes = 0;
   for (int i = 0; i < 32; ++i) {
     StreamFrameResult r;
-    // Counted once tracking runs: initialisation's essential matrix (OpenCV) allocates by design.
-    const bool count = mapper->state() == TrackingState::kTracking;
+    const bool before_map = mapper->state() != TrackingState::kTracking;
     const test::AllocCounts counts = processCounted(*mapper, scene, i, gray, r);
-    if (!count) continue;
-    REQUIRE(r.state == TrackingState::kTracking);
-    REQUIRE_FALSE(r.used_fallback);
-    INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
+    INFO("frame " << i << (r.keyframe ? " (keyframe)" : "") << (before_map ? " (initialising)" : ""));
     CHECK(counts.allocations == 0);
-    ++counted_frames;
-    counted_keyframes += r.keyframe ? 1 : 0;
+    CHECK(r.state != TrackingState::kLost);
+    initialising += before_map ? 1 : 0;
+    tracked += r.state == TrackingState::kTracking && !before_map ? 1 : 0;
+    keyframes += r.keyframe && !before_map ? 1 : 0;
   }
-  CHECK(counted_frames > 20);
-  CHECK(counted_keyframes >= 2);
-  CHECK(counted_frames - counted_keyframes > 15);
+  CHECK(initialising >= 2);  // the reference frame and the one that initialised, at least
+  CHECK(tracked > 20);
+  CHECK(keyframes >= 2);
+  CHECK(tracked - keyframes > 15);
+}
+
+TEST_CASE("streaming SfM tracks across a jump, is lost on a blank frame and re-initialises, allocating nothing",
+          "[algo][sfm][stream][nomalloc]") {
+  const test::StreamScene scene;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  StreamFrameResult r;
+  std::uint64_t allocations = 0;
+  int i = 0;
+  for (; i < 16; ++i) allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+  REQUIRE(r.state == TrackingState::kTracking);
+  // Sixteen frames skipped: the constant-velocity prediction is off by 17 frames' motion (0.7 m, ~30 px). The
+  // robust refinement from the prediction recovers it here (measured: 122 of 125 inliers), so the P3P fallback
+  // does not run on this scene; its solver's accuracy and allocation are checked in minimal_solvers_test.cpp.
+  i += 16;
+  allocations += processCounted(*mapper, scene, i++, gray, r).allocations;
+  CHECK(r.state == TrackingState::kTracking);
+  CHECK(r.inliers > 100);
+  for (int j = 0; j < 4; ++j, ++i) allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+  CHECK(r.state == TrackingState::kTracking);
+  // A blank frame loses the map; the next frames build a new one.
+  const std::vector<std::uint8_t> blank(gray.size(), 128);
+  {
+    test::AllocGuard guard;
+    REQUIRE(mapper->process(view(blank, scene), i++, r));
+    allocations += guard.counts().allocations;
+  }
+  CHECK(r.state == TrackingState::kLost);
+  CHECK_FALSE(r.pose_valid);
+  CHECK(r.keyframes == 0);
+  CHECK(r.map_id == 1);
+  // No pose until the new map initialises (never the old map's last pose).
+  bool tracking_again = false;
+  for (int j = 0; j < 20; ++j, ++i) {
+    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    if (r.state != TrackingState::kTracking) CHECK_FALSE(r.pose_valid);
+    tracking_again = tracking_again || r.state == TrackingState::kTracking;
+  }
+  CHECK(tracking_again);
+  CHECK(r.map_id == 1);
+  CHECK(allocations == 0);
 }
 
 TEST_CASE("streaming SfM triangulates slow-parallax tracks from every keyframe they crossed", "[algo][sfm][stream][nomalloc]") {
@@ -142,14 +186,11 @@ TEST_CASE("streaming SfM triangulates slow-parallax tracks from every keyframe t
   constexpr int kFrames = 60;
   for (int i = 0; i < kFrames; ++i) {
     StreamFrameResult r;
-    const bool count = mapper->state() == TrackingState::kTracking;
     const test::AllocCounts counts = processCounted(*mapper, scene, i, gray, r);
     CHECK(r.state != TrackingState::kLost);
-    if (count && !r.used_fallback) {
-      INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
-      CHECK(counts.allocations == 0);
-      ++counted;
-    }
+    INFO("frame " << i << (r.keyframe ? " (keyframe)" : ""));
+    CHECK(counts.allocations == 0);
+    ++counted;
     multiview += r.multiview_landmarks;
     created += r.new_landmarks;
     if (r.state == TrackingState::kTracking) {
@@ -204,36 +245,6 @@ TEST_CASE("streaming SfM retires the oldest keyframes and stays inside its pools
   CHECK(tracking > 28);
   CHECK(mapper->state() == TrackingState::kTracking);
   CHECK(mapper->arenaBytes() == arena);
-}
-
-TEST_CASE("streaming SfM reports a blank frame as lost and re-initialises a new map", "[algo][sfm][stream]") {
-  const test::StreamScene scene;
-  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
-  REQUIRE(mapper);
-  std::vector<std::uint8_t> gray;
-  StreamFrameResult r;
-  int i = 0;
-  for (; i < 16; ++i) {
-    scene.render(i, gray);
-    REQUIRE(mapper->process(view(gray, scene), i, r));
-  }
-  REQUIRE(r.state == TrackingState::kTracking);
-  const std::vector<std::uint8_t> blank(gray.size(), 128);
-  REQUIRE(mapper->process(view(blank, scene), i++, r));
-  CHECK(r.state == TrackingState::kLost);
-  CHECK_FALSE(r.pose_valid);
-  CHECK(r.keyframes == 0);
-  CHECK(r.map_id == 1);
-  // The next frames start a new map: no pose until it initialises (never the old map's last pose).
-  bool tracking_again = false;
-  for (int j = 0; j < 20; ++j, ++i) {
-    scene.render(i, gray);
-    REQUIRE(mapper->process(view(gray, scene), i, r));
-    if (r.state != TrackingState::kTracking) CHECK_FALSE(r.pose_valid);
-    tracking_again = tracking_again || r.state == TrackingState::kTracking;
-  }
-  CHECK(tracking_again);
-  CHECK(r.map_id == 1);
 }
 
 TEST_CASE("streaming SfM refuses a frame of the wrong size and bad capacities", "[algo][sfm][stream]") {

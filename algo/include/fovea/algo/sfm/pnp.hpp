@@ -1,5 +1,6 @@
-// Registration of a camera against known 3D points: robust PnP (cv::solvePnPRansac) for the inliers and a first
-// pose, then a Levenberg-Marquardt refinement on SE(3) with a robust loss.
+// Registration of a camera against known 3D points: robust PnP for the inliers and a first pose (OpenCV's EPnP
+// in RANSAC, or fovea's own allocation-free P3P in MSAC), then a Levenberg-Marquardt refinement on SE(3) with
+// a robust loss.
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -15,10 +16,17 @@
 #include "fovea/algo/core/error.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
 #include "fovea/algo/sfm/lie.hpp"
+#include "fovea/algo/sfm/p3p.hpp"
+#include "fovea/algo/sfm/ransac.hpp"
 #include "fovea/algo/sfm/reprojection.hpp"
 #include "fovea/algo/sfm/robust_loss.hpp"
 
 namespace fovea::sfm {
+
+enum class PnpSolver : std::uint8_t {
+  kEpnp,  ///< cv::solvePnPRansac with EPnP: allocates (the offline mapper's choice, measured there)
+  kP3p,   ///< fovea's P3P in MSAC on the reprojection error: no allocation (the streaming mapper's)
+};
 
 struct PnpOptions {
   double threshold_px = 2.0;  ///< RANSAC inlier threshold and the final inlier test, pixels
@@ -27,6 +35,8 @@ struct PnpOptions {
   int min_inliers = 15;       ///< fewer is "not registered"
   int refine_iterations = 15;
   RobustLoss<double> loss{LossKind::kHuber, 1.0};  ///< of the refinement
+  PnpSolver solver = PnpSolver::kEpnp;
+  std::uint64_t seed = 0x5EED;  ///< kP3p's sample generator: the same answer on every run
 
   bool operator==(const PnpOptions&) const = default;
 };
@@ -91,20 +101,19 @@ inline double refinePose(std::span<const Eigen::Vector3d> p_world, std::span<con
   return cost;
 }
 
-/// Registers a camera from 2D-3D correspondences (undistorted pixels px[i] of points p_world[i]): EPnP inside
-/// RANSAC for the inlier set, refinePose() on those, then the inliers re-counted at threshold_px against the
-/// refined pose and written to `inliers` (same length as the inputs). Errors: kInvalidArgument for mismatched
-/// lengths; kDegenerate when RANSAC finds no pose or fewer than min_inliers remain ("not registered"). OpenCV's
-/// RANSAC allocates internally.
-[[nodiscard]] inline Expected<PnpResult> registerPnp(std::span<const Eigen::Vector3d> p_world,
-                                                     std::span<const Eigen::Vector2d> px, const Pinhole<double>& K,
-                                                     const PnpOptions& options, std::span<std::uint8_t> inliers) {
+namespace pnp_detail {
+
+inline Eigen::Vector3d bearingOf(const Pinhole<double>& K, const Eigen::Vector2d& px) {
+  return Eigen::Vector3d((px.x() - K.cx_px) / K.fx_px, (px.y() - K.cy_px) / K.fy_px, 1.0).normalized();
+}
+
+}  // namespace pnp_detail
+
+/// cv::solvePnPRansac with EPnP: the pose, and the RANSAC inliers marked in `inliers` (zeroed by the caller).
+[[nodiscard]] inline Expected<geo::Pose3d> epnpRansac(std::span<const Eigen::Vector3d> p_world,
+                                                      std::span<const Eigen::Vector2d> px, const Pinhole<double>& K,
+                                                      const PnpOptions& options, std::span<std::uint8_t> inliers) {
   const std::size_t n = p_world.size();
-  if (px.size() != n || inliers.size() != n) return fail(Errc::kInvalidArgument, "PnP inputs differ in length");
-  std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
-  if (n < 6 || static_cast<int>(n) < options.min_inliers) {
-    return std::unexpected(makeError(Errc::kDegenerate, "too few 2D-3D matches to register", "%zu matches", n));
-  }
   // Eigen::Vector3d may be padded to 32 bytes under AVX: copy into a plain cv::Mat (3 doubles per row).
   cv::Mat object(static_cast<int>(n), 1, CV_64FC3);
   cv::Mat image(static_cast<int>(n), 1, CV_64FC2);
@@ -122,9 +131,79 @@ inline double refinePose(std::span<const Eigen::Vector3d> p_world, std::span<con
   for (std::size_t k = 0; k < ransac_inliers.total(); ++k) {
     inliers[static_cast<std::size_t>(ransac_inliers.at<int>(static_cast<int>(k)))] = 1;
   }
+  return geo::Pose3d::fromRotationVector(Eigen::Vector3d(rvec(0), rvec(1), rvec(2)),
+                                         Eigen::Vector3d(tvec(0), tvec(1), tvec(2)));
+}
+
+/// P3P samples scored by MSAC on the squared reprojection error (a point behind the camera costs the
+/// threshold), the adaptive iteration count from the best model's inliers: the pose, and its inliers marked in
+/// `inliers` (zeroed by the caller). Fixed size, no allocation; deterministic for options.seed.
+[[nodiscard]] inline Expected<geo::Pose3d> p3pRansac(std::span<const Eigen::Vector3d> p_world,
+                                                     std::span<const Eigen::Vector2d> px, const Pinhole<double>& K,
+                                                     const PnpOptions& options, std::span<std::uint8_t> inliers) {
+  const std::size_t n = p_world.size();
+  const double thr2 = options.threshold_px * options.threshold_px;
+  auto squaredError = [&](const geo::Pose3d& T, std::size_t i) {
+    bool valid = false;
+    const Eigen::Vector2d r = reprojectionResidual<double>(K, T, p_world[i], px[i], nullptr, nullptr, &valid);
+    return valid ? r.squaredNorm() : std::numeric_limits<double>::infinity();
+  };
+  SampleRng rng(options.seed);
+  geo::Pose3d best;
+  double best_score = std::numeric_limits<double>::infinity();
+  int best_inliers = 0;
+  std::array<geo::Pose3d, 4> poses;
+  const int max_iterations = std::max(1, options.max_iterations);
+  for (int it = 0, needed = max_iterations; it < needed; ++it) {
+    const auto idx = drawSample<3>(rng, static_cast<std::uint32_t>(n));
+    std::array<Eigen::Vector3d, 3> world, bearing;
+    for (std::size_t k = 0; k < 3; ++k) {
+      world[k] = p_world[idx[k]];
+      bearing[k] = pnp_detail::bearingOf(K, px[idx[k]]);
+    }
+    const int m = solveP3p(world, bearing, poses);
+    for (int j = 0; j < m; ++j) {
+      const geo::Pose3d& T = poses[static_cast<std::size_t>(j)];
+      double score = 0;
+      int count = 0;
+      for (std::size_t i = 0; i < n && score < best_score; ++i) {
+        const double e2 = squaredError(T, i);
+        count += e2 <= thr2 ? 1 : 0;
+        score += std::min(e2, thr2);
+      }
+      if (score < best_score) {
+        best_score = score;
+        best = T;
+        best_inliers = count;
+        needed = ransacIterationsFor(static_cast<double>(count) / static_cast<double>(n), 3, options.confidence,
+                                     max_iterations);
+      }
+    }
+  }
+  if (best_inliers < 4) return fail(Errc::kDegenerate, "PnP RANSAC found no pose");
+  for (std::size_t i = 0; i < n; ++i) inliers[i] = squaredError(best, i) <= thr2 ? 1 : 0;
+  return best;
+}
+
+/// Registers a camera from 2D-3D correspondences (undistorted pixels px[i] of points p_world[i]): EPnP in RANSAC
+/// or P3P in MSAC (options.solver) for the inlier set, refinePose() on those, then the inliers re-counted at threshold_px against the
+/// refined pose and written to `inliers` (same length as the inputs). Errors: kInvalidArgument for mismatched
+/// lengths; kDegenerate when RANSAC finds no pose or fewer than min_inliers remain ("not registered"). With kEpnp
+/// OpenCV allocates internally; kP3p allocates nothing.
+[[nodiscard]] inline Expected<PnpResult> registerPnp(std::span<const Eigen::Vector3d> p_world,
+                                                     std::span<const Eigen::Vector2d> px, const Pinhole<double>& K,
+                                                     const PnpOptions& options, std::span<std::uint8_t> inliers) {
+  const std::size_t n = p_world.size();
+  if (px.size() != n || inliers.size() != n) return fail(Errc::kInvalidArgument, "PnP inputs differ in length");
+  std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
+  if (n < 6 || static_cast<int>(n) < options.min_inliers) {
+    return std::unexpected(makeError(Errc::kDegenerate, "too few 2D-3D matches to register", "%zu matches", n));
+  }
   PnpResult result;
-  result.T_camera_world =
-      geo::Pose3d::fromRotationVector(Eigen::Vector3d(rvec(0), rvec(1), rvec(2)), Eigen::Vector3d(tvec(0), tvec(1), tvec(2)));
+  auto first = options.solver == PnpSolver::kP3p ? p3pRansac(p_world, px, K, options, inliers)
+                                                 : epnpRansac(p_world, px, K, options, inliers);
+  if (!first) return std::unexpected(first.error());
+  result.T_camera_world = *first;
   refinePose(p_world, px, inliers, K, options.loss, options.refine_iterations, result.T_camera_world);
   double sum_sq = 0;
   for (std::size_t i = 0; i < n; ++i) {

@@ -1,5 +1,6 @@
-// Two-view initialisation of monocular SfM: the essential matrix by USAC (MAGSAC++ or the "accurate"
-// variant), the relative pose with cheirality, and the first points by gated triangulation.
+// Two-view initialisation of monocular SfM: the relative pose (OpenCV's USAC, MAGSAC++ or the "accurate"
+// variant, with recoverPose's cheirality; or fovea's own five-point MSAC, which allocates nothing), and the
+// first points by gated triangulation.
 #pragma once
 
 #include <Eigen/Core>
@@ -12,6 +13,7 @@
 
 #include "fovea/algo/core/error.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/sfm/relative_pose.hpp"
 #include "fovea/algo/sfm/reprojection.hpp"
 #include "fovea/algo/sfm/triangulation.hpp"
 
@@ -20,6 +22,7 @@ namespace fovea::sfm {
 enum class EssentialMethod : std::uint8_t {
   kMagsac,    ///< cv::USAC_MAGSAC (MAGSAC++): no hard threshold in the scoring
   kAccurate,  ///< cv::USAC_ACCURATE (GC-RANSAC with local optimisation)
+  kFivePoint, ///< estimateRelativePose (relative_pose.hpp): five-point MSAC and refinement, no allocation
 };
 
 struct TwoViewOptions {
@@ -44,12 +47,44 @@ struct TwoViewResult {
   double median_angle_rad = 0; ///< median triangulation angle of the accepted points (parallax)
 };
 
+/// OpenCV's findEssentialMat (USAC) and recoverPose: the pose, and the inliers in front of both cameras marked
+/// in `accepted`. Allocates internally.
+[[nodiscard]] inline Expected<RelativePose> opencvRelativePose(std::span<const Eigen::Vector2d> px1,
+                                                               std::span<const Eigen::Vector2d> px2,
+                                                               const Pinhole<double>& K, const TwoViewOptions& options,
+                                                               std::span<std::uint8_t> accepted) {
+  const std::size_t n = px1.size();
+  // Views of our buffers: Eigen::Vector2d is two contiguous doubles, so the span is an n x 1 CV_64FC2 array.
+  const cv::Mat m1(static_cast<int>(n), 1, CV_64FC2, const_cast<Eigen::Vector2d*>(px1.data()));
+  const cv::Mat m2(static_cast<int>(n), 1, CV_64FC2, const_cast<Eigen::Vector2d*>(px2.data()));
+  const cv::Matx33d Kcv(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1);
+  cv::Mat mask(static_cast<int>(n), 1, CV_8U, accepted.data());
+  const int method = options.method == EssentialMethod::kMagsac ? cv::USAC_MAGSAC : cv::USAC_ACCURATE;
+  const cv::Mat E = cv::findEssentialMat(m1, m2, Kcv, method, options.confidence, options.threshold_px,
+                                         options.max_iterations, mask);
+  if (E.rows != 3 || E.cols != 3 || mask.data != accepted.data()) {
+    return fail(Errc::kDegenerate, "no essential matrix found");
+  }
+  RelativePose result;
+  result.essential_inliers = cv::countNonZero(mask);
+  // recoverPose picks, of the four decompositions of E, the one with most points in front of both cameras
+  // (cheirality) and clears the mask of the others.
+  cv::Matx33d R;
+  cv::Vec3d t;
+  result.pose_inliers = cv::recoverPose(E, m1, m2, Kcv, R, t, mask);
+  if (mask.data != accepted.data()) return fail(Errc::kDegenerate, "recoverPose replaced the inlier mask");
+  Eigen::Matrix3d Re;
+  Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
+  result.T_2_1 = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+  return result;
+}
+
 /// Initialises from matched undistorted pixels px1[i] <-> px2[i] (same intrinsics K). Writes, per match,
 /// `accepted[i]` (1 when the point passed every gate) and `points_1[i]` (the point in camera 1's frame). Both
 /// spans must be as long as the matches. Errors: kInvalidArgument for mismatched sizes; kDegenerate when there
 /// are too few matches, inliers or triangulated points (no overlap, pure rotation, identical images: the
-/// caller stays "not initialised"). OpenCV's estimators allocate internally: this runs once per
-/// initialisation attempt, not per frame.
+/// caller stays "not initialised"). OpenCV's estimators allocate internally (once per initialisation attempt,
+/// not per frame); kFivePoint allocates nothing.
 [[nodiscard]] inline Expected<TwoViewResult> initializeTwoView(std::span<const Eigen::Vector2d> px1,
                                                                std::span<const Eigen::Vector2d> px2,
                                                                const Pinhole<double>& K, const TwoViewOptions& options,
@@ -63,32 +98,21 @@ struct TwoViewResult {
   if (n < 5 || static_cast<int>(n) < options.min_inliers) {
     return std::unexpected(makeError(Errc::kDegenerate, "too few matches to initialise", "%zu matches", n));
   }
-  // Views of our buffers: Eigen::Vector2d is two contiguous doubles, so the span is an n x 1 CV_64FC2 array.
-  const cv::Mat m1(static_cast<int>(n), 1, CV_64FC2, const_cast<Eigen::Vector2d*>(px1.data()));
-  const cv::Mat m2(static_cast<int>(n), 1, CV_64FC2, const_cast<Eigen::Vector2d*>(px2.data()));
-  const cv::Matx33d Kcv(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1);
-  cv::Mat mask(static_cast<int>(n), 1, CV_8U, accepted.data());
-  const int method = options.method == EssentialMethod::kMagsac ? cv::USAC_MAGSAC : cv::USAC_ACCURATE;
-  const cv::Mat E = cv::findEssentialMat(m1, m2, Kcv, method, options.confidence, options.threshold_px,
-                                         options.max_iterations, mask);
-  if (E.rows != 3 || E.cols != 3 || mask.data != accepted.data()) {
-    return fail(Errc::kDegenerate, "no essential matrix found");
-  }
   TwoViewResult result;
-  result.essential_inliers = cv::countNonZero(mask);
+  auto pose = options.method == EssentialMethod::kFivePoint
+                  ? estimateRelativePose(px1, px2, K,
+                                         RelativePoseOptions{options.threshold_px, options.confidence,
+                                                             options.max_iterations},
+                                         accepted)
+                  : opencvRelativePose(px1, px2, K, options, accepted);
+  if (!pose) return std::unexpected(pose.error());
+  result.T_2_1 = pose->T_2_1;
+  result.essential_inliers = pose->essential_inliers;
+  result.pose_inliers = pose->pose_inliers;
   if (result.essential_inliers < options.min_inliers) {
     return std::unexpected(makeError(Errc::kDegenerate, "too few essential-matrix inliers to initialise",
                                      "%d inliers of %zu, need %d", result.essential_inliers, n, options.min_inliers));
   }
-  // recoverPose picks, of the four decompositions of E, the one with most points in front of both cameras
-  // (cheirality) and clears the mask of the others.
-  cv::Matx33d R;
-  cv::Vec3d t;
-  result.pose_inliers = cv::recoverPose(E, m1, m2, Kcv, R, t, mask);
-  if (mask.data != accepted.data()) return fail(Errc::kDegenerate, "recoverPose replaced the inlier mask");
-  Eigen::Matrix3d Re;
-  Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
-  result.T_2_1 = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
   // Angles of the accepted points, for the median: a bounded histogram in 0.05 degree bins up to 45 degrees.
   constexpr int kBins = 900;
   constexpr double kBinRad = 0.05 * 3.14159265358979323846 / 180.0;

@@ -2,9 +2,8 @@
 // initialisation, per-frame pose by robust PnP against the map, keyframe insertion, two-view triangulation of
 // new landmarks, local bundle adjustment over a fixed window, and retirement of the oldest keyframes when the
 // pools are full. Every pool is sized by StreamCapacity and taken once in StreamMapper::create(); process()
-// allocates nothing except in the two documented OpenCV calls (initialisation's essential matrix, and the
-// PnP RANSAC fallback when the motion prior fails), which run once per (re)initialisation or recovery, never on
-// a frame that tracks.
+// allocates nothing after that, on any frame: the initialisation's relative pose is fovea's five-point MSAC and
+// the PnP fallback its P3P MSAC (relative_pose.hpp, pnp.hpp), both fixed-size.
 #pragma once
 
 #include <Eigen/Core>
@@ -49,7 +48,7 @@ struct StreamOptions {
   double init_min_angle_deg = 2.0;     ///< median triangulation angle of the two-view points
   int init_retry_frames = 4;           ///< ... or try every this many frames anyway
   int init_min_points = 25;
-  TwoViewOptions two_view{EssentialMethod::kMagsac, 1.0, 0.999, 1000, 25, 20, TriangulationGates<double>{}};
+  TwoViewOptions two_view{EssentialMethod::kFivePoint, 1.0, 0.999, 1000, 25, 20, TriangulationGates<double>{}};
   double pnp_threshold_px = 2.5;       ///< inlier test of per-frame tracking
   int min_tracking_inliers = 20;       ///< fewer is "lost"
   double keyframe_fraction = 0.8;      ///< new keyframe when inliers fall under this x the reference keyframe's
@@ -88,7 +87,7 @@ struct StreamFrameResult {
   int multiview_landmarks = 0; ///< of those, triangulated from three or more keyframes
   int retired_keyframes = 0;   ///< at this frame
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
-  bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (allocates)
+  bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
 };
 
 /// A map keyframe as read out for export (COLMAP model, trajectory).
@@ -520,9 +519,10 @@ class BasicStreamMapper {
         inliers = classify(pw, px, use, T);
       }
       if (inliers < std::max(options_.min_tracking_inliers, n / 2)) {
-        // The motion prior failed (a jump): RANSAC from scratch. OpenCV allocates here; rare by design.
-        auto r = registerPnp(pw, px, K_, PnpOptions{options_.pnp_threshold_px, 0.999, 200, options_.min_tracking_inliers},
-                             use);
+        // The motion prior failed (a jump): P3P RANSAC from scratch.
+        PnpOptions pnp{options_.pnp_threshold_px, 0.999, 200, options_.min_tracking_inliers};
+        pnp.solver = PnpSolver::kP3p;
+        auto r = registerPnp(pw, px, K_, pnp, use);
         if (r && r->inliers > inliers) {
           T = r->T_camera_world;
           inliers = r->inliers;

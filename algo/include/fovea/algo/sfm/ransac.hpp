@@ -1,0 +1,57 @@
+// What fovea's own RANSAC loops share: a small seeded generator (the same answer on every run and thread
+// count), distinct minimal samples, and the adaptive iteration count.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+namespace fovea::sfm {
+
+/// SplitMix64: 64 bits of state, one multiply-xorshift chain per draw; ample for drawing sample indices.
+class SampleRng {
+ public:
+  explicit SampleRng(std::uint64_t seed) : state_(seed) {}
+
+  std::uint64_t next() {
+    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+
+  /// Uniform in [0, n) for n > 0 (Lemire's multiply-shift; the bias is below 2^-32 for any n < 2^32).
+  std::uint32_t below(std::uint32_t n) {
+    return static_cast<std::uint32_t>(((next() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
+  }
+
+ private:
+  std::uint64_t state_;
+};
+
+/// K distinct indices in [0, n), n >= K, by rejection (K is 3 or 5: a repeat is rare and cheap to redraw).
+template <int K>
+std::array<std::uint32_t, K> drawSample(SampleRng& rng, std::uint32_t n) {
+  std::array<std::uint32_t, K> s{};
+  for (std::size_t i = 0; i < K; ++i) {
+    for (bool repeated = true; repeated;) {
+      s[i] = rng.below(n);
+      repeated = std::find(s.data(), s.data() + i, s[i]) != s.data() + i;
+    }
+  }
+  return s;
+}
+
+/// Iterations after which a sample of `sample_size` all-inliers has been drawn with `confidence`, given the
+/// best inlier fraction so far: log(1 - confidence) / log(1 - w^s), capped at `max_iterations`.
+inline int ransacIterationsFor(double inlier_fraction, int sample_size, double confidence, int max_iterations) {
+  const double w = std::clamp(inlier_fraction, 0.0, 1.0);
+  const double all_in = std::pow(w, sample_size);
+  if (all_in >= 1.0 - 1e-12) return 1;
+  if (all_in <= 1e-12) return max_iterations;
+  const double n = std::log(1.0 - confidence) / std::log(1.0 - all_in);
+  return static_cast<int>(std::min(static_cast<double>(max_iterations), std::ceil(n)));
+}
+
+}  // namespace fovea::sfm

@@ -1,0 +1,213 @@
+// The relative pose of two calibrated views from matched pixels, fovea's own and allocation-free: five-point
+// samples scored by MSAC on the Sampson error, the best essential matrix's cheiral decomposition, then a
+// Gauss-Newton refinement of (R, t) on the inliers' Sampson errors with the inliers re-counted (RANSAC's local
+// optimisation: on noisy matches the minimal sample's model is the weak link, and the refined one is what
+// USAC's LO and MAGSAC++'s weighting buy over plain RANSAC).
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <span>
+
+#include "fovea/algo/core/error.hpp"
+#include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/sfm/five_point.hpp"
+#include "fovea/algo/sfm/lie.hpp"
+#include "fovea/algo/sfm/ransac.hpp"
+#include "fovea/algo/sfm/reprojection.hpp"
+
+namespace fovea::sfm {
+
+struct RelativePoseOptions {
+  double threshold_px = 1.0;  ///< inlier threshold of the Sampson error, pixels
+  double confidence = 0.999;
+  int max_iterations = 1000;
+  int refine_rounds = 3;      ///< refine then re-count the inliers, this many times
+  std::uint64_t seed = 0x5EED;
+};
+
+struct RelativePose {
+  geo::Pose3d T_2_1;          ///< x2 ~ R x1 + t, |t| = 1
+  int essential_inliers = 0;  ///< within threshold_px of the refined model's epipolar geometry
+  int pose_inliers = 0;       ///< of those, in front of both cameras
+};
+
+namespace relative_pose_detail {
+
+inline Eigen::Vector3d normalised(const Pinhole<double>& K, const Eigen::Vector2d& px) {
+  return {(px.x() - K.cx_px) / K.fx_px, (px.y() - K.cy_px) / K.fy_px, 1.0};
+}
+
+// Squared Sampson distance of x2^T E x1 = 0, in normalised units.
+inline double sampsonSquared(const Eigen::Matrix3d& E, const Eigen::Vector3d& x1, const Eigen::Vector3d& x2) {
+  const Eigen::Vector3d Ex1 = E * x1, Etx2 = E.transpose() * x2;
+  const double e = x2.dot(Ex1);
+  const double den = Ex1.x() * Ex1.x() + Ex1.y() * Ex1.y() + Etx2.x() * Etx2.x() + Etx2.y() * Etx2.y();
+  return den > 0 ? e * e / den : std::numeric_limits<double>::infinity();
+}
+
+// Two unit vectors orthogonal to t (and to each other): the tangent plane of t's sphere.
+inline Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& t) {
+  Eigen::Index smallest = 0;
+  t.cwiseAbs().minCoeff(&smallest);
+  const Eigen::Vector3d b1 = t.cross(Eigen::Vector3d::Unit(smallest)).normalized();
+  Eigen::Matrix<double, 3, 2> B;
+  B.col(0) = b1;
+  B.col(1) = t.cross(b1).normalized();
+  return B;
+}
+
+}  // namespace relative_pose_detail
+
+/// Minimises the inliers' squared Sampson errors over (R, t), |t| = 1, from T_2_1: Levenberg-Marquardt on the
+/// five parameters (R <- Exp(w) R, t <- normalise(t + B d)), each Sampson denominator held for the step (the
+/// error is then linear in E). Fixed size, no allocation. Returns the final sum of squared Sampson errors.
+inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span<const Eigen::Vector2d> px2,
+                                 const Pinhole<double>& K, std::span<const std::uint8_t> use, int iterations,
+                                 geo::Pose3d& T_2_1) {
+  using namespace relative_pose_detail;
+  auto cost = [&](const geo::Pose3d& T) {
+    const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
+    double c = 0;
+    for (std::size_t i = 0; i < px1.size(); ++i) {
+      if (use[i]) c += sampsonSquared(E, normalised(K, px1[i]), normalised(K, px2[i]));
+    }
+    return c;
+  };
+  double current = cost(T_2_1);
+  double lambda = 1e-6;
+  for (int it = 0; it < iterations && current > 0; ++it) {
+    const Eigen::Matrix3d E = hat<double>(T_2_1.t) * T_2_1.R;
+    const Eigen::Matrix<double, 3, 2> B = tangentBasis(T_2_1.t);
+    Eigen::Matrix<double, 5, 5> H = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
+    for (std::size_t i = 0; i < px1.size(); ++i) {
+      if (!use[i]) continue;
+      const Eigen::Vector3d x1 = normalised(K, px1[i]), x2 = normalised(K, px2[i]);
+      const Eigen::Vector3d Ex1 = E * x1, Etx2 = E.transpose() * x2;
+      const double den = Ex1.x() * Ex1.x() + Ex1.y() * Ex1.y() + Etx2.x() * Etx2.x() + Etx2.y() * Etx2.y();
+      if (!(den > 0)) continue;
+      const double inv_s = 1.0 / std::sqrt(den);
+      const Eigen::Vector3d a = T_2_1.R * x1;
+      // e = x2 . (t x a): de/dw = a x (x2 x t) for R <- Exp(w) R, de/dd = B^T (a x x2) for t <- t + B d.
+      Eigen::Matrix<double, 5, 1> J;
+      J.head<3>() = a.cross(x2.cross(T_2_1.t)) * inv_s;
+      J.tail<2>() = B.transpose() * a.cross(x2) * inv_s;
+      const double r = x2.dot(Ex1) * inv_s;
+      H.noalias() += J * J.transpose();
+      g.noalias() += J * r;
+    }
+    bool improved = false;
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+      Eigen::Matrix<double, 5, 5> A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12);
+      const Eigen::Matrix<double, 5, 1> step = A.ldlt().solve(-g);
+      if (!step.allFinite()) break;
+      geo::Pose3d next(so3Exp<double>(step.head<3>()) * T_2_1.R, (T_2_1.t + B * step.tail<2>()).normalized());
+      const double c = cost(next);
+      if (c < current) {
+        const bool converged = current - c < 1e-12 * current;
+        T_2_1 = next;
+        current = c;
+        lambda = std::max(1e-9, lambda * 0.1);
+        improved = true;
+        if (converged) return current;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) break;
+  }
+  return current;
+}
+
+/// The relative pose of matched undistorted pixels px1[i] <-> px2[i] (same intrinsics K), writing each match's
+/// final inlier flag (within threshold_px and in front of both cameras) to `inliers`. Deterministic for a
+/// given seed. Errors: kInvalidArgument for mismatched lengths; kDegenerate for fewer than five matches or no
+/// model with five inliers.
+[[nodiscard]] inline Expected<RelativePose> estimateRelativePose(std::span<const Eigen::Vector2d> px1,
+                                                                 std::span<const Eigen::Vector2d> px2,
+                                                                 const Pinhole<double>& K,
+                                                                 const RelativePoseOptions& options,
+                                                                 std::span<std::uint8_t> inliers) {
+  using namespace relative_pose_detail;
+  const std::size_t n = px1.size();
+  if (px2.size() != n || inliers.size() != n) return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
+  std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
+  if (n < 5) return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
+  const double f = 0.5 * (K.fx_px + K.fy_px);
+  const double thr2 = (options.threshold_px / f) * (options.threshold_px / f);
+  SampleRng rng(options.seed);
+  Eigen::Matrix3d best_E = Eigen::Matrix3d::Zero();
+  double best_score = std::numeric_limits<double>::infinity();
+  int best_inliers = 0;
+  std::array<Eigen::Matrix3d, 10> models;
+  const int max_iterations = std::max(1, options.max_iterations);
+  for (int it = 0, needed = max_iterations; it < needed; ++it) {
+    const auto idx = drawSample<5>(rng, static_cast<std::uint32_t>(n));
+    FivePointSample s;
+    for (int k = 0; k < 5; ++k) {
+      s.x1[static_cast<std::size_t>(k)] = normalised(K, px1[idx[static_cast<std::size_t>(k)]]);
+      s.x2[static_cast<std::size_t>(k)] = normalised(K, px2[idx[static_cast<std::size_t>(k)]]);
+    }
+    const int m = solveFivePoint(s, models);
+    for (int j = 0; j < m; ++j) {
+      const Eigen::Matrix3d& E = models[static_cast<std::size_t>(j)];
+      double score = 0;
+      int count = 0;
+      for (std::size_t i = 0; i < n && score < best_score; ++i) {
+        const double d2 = sampsonSquared(E, normalised(K, px1[i]), normalised(K, px2[i]));
+        if (d2 <= thr2) {
+          score += d2;
+          ++count;
+        } else {
+          score += thr2;
+        }
+      }
+      if (score < best_score) {
+        best_score = score;
+        best_E = E;
+        best_inliers = count;
+        needed = ransacIterationsFor(static_cast<double>(count) / static_cast<double>(n), 5, options.confidence,
+                                     max_iterations);
+      }
+    }
+  }
+  if (best_inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
+  auto classify = [&](const geo::Pose3d& T, bool cheiral) {
+    const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
+    int count = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d x1 = normalised(K, px1[i]), x2 = normalised(K, px2[i]);
+      const bool in = sampsonSquared(E, x1, x2) <= thr2 && (!cheiral || inFrontOfBoth(T, x1, x2));
+      inliers[i] = in ? 1 : 0;
+      count += in ? 1 : 0;
+    }
+    return count;
+  };
+  // Of E's four decompositions, the one with most inliers in front of both cameras.
+  geo::Pose3d T;
+  int best_front = -1;
+  for (const geo::Pose3d& candidate : decomposeEssential(best_E)) {
+    const int front = classify(candidate, true);
+    if (front > best_front) {
+      best_front = front;
+      T = candidate;
+    }
+  }
+  RelativePose result;
+  for (int round = 0; round < options.refine_rounds; ++round) {
+    classify(T, false);
+    refineRelativePose(px1, px2, K, inliers, 10, T);
+  }
+  result.T_2_1 = T;
+  result.essential_inliers = classify(T, false);
+  result.pose_inliers = classify(T, true);
+  return result;
+}
+
+}  // namespace fovea::sfm
