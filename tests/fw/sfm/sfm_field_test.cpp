@@ -108,7 +108,6 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
   int first_metric = -1;
   double worst_m = 0, sum_sq_m = 0, worst_deg = 0;
   int metric_frames = 0;
-  bool was_tracking = false;
   constexpr int kFrames = 24;
   for (int i = 0; i < kFrames; ++i) {
     rig.scene.render(i, gray);
@@ -120,7 +119,8 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
       REQUIRE(p.process(frame));
       counts = guard.counts();
     }
-    if (was_tracking) CHECK(counts.allocations == 0);
+    INFO("frame " << i);
+    CHECK(counts.allocations == 0);  // any frame, the initialisation's and the field fit's included
     // The daemon's order: this frame's tag pose is shared before the next frame.
     inputs.has_pose = true;
     inputs.T_field_robot = rig.tagRobotPose(i, rng);
@@ -129,7 +129,6 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
     nlohmann::json r;
     p.resultJson(r);
     REQUIRE(r.contains("field_fit"));
-    was_tracking = r["state"] == "tracking" && !r["fallback"].get<bool>();
     if (r["scale"] == "metric") {
       if (first_metric < 0) first_metric = i;
       REQUIRE(r["T_field_camera"].is_object());

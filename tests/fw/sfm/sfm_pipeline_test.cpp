@@ -55,7 +55,6 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
   CHECK(config["max_features"] == 200);
   std::vector<std::uint8_t> gray;
   bool saw_initialising = false, saw_tracking = false, saw_keyframe = false;
-  bool was_tracking = false;
   for (int i = 0; i < 24; ++i) {
     scene.render(i, gray);
     const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
@@ -65,8 +64,10 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
       REQUIRE(p.process(frame));
       counts = guard.counts();
     }
-    // Once tracking, process() allocates nothing (the trajectory buffer was reserved at start-up).
-    if (was_tracking) CHECK(counts.allocations == 0);
+    // process() allocates nothing on any frame, initialisation included (the trajectory buffer was reserved
+    // at start-up; the relative pose is fovea's fixed-size five-point).
+    INFO("frame " << i);
+    CHECK(counts.allocations == 0);
     nlohmann::json r;
     p.resultJson(r);
     CHECK(r["scale"] == "arbitrary");
@@ -86,7 +87,6 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
     nlohmann::json from_snapshot;
     p.snapshotJson(slot.data(), from_snapshot);
     CHECK(from_snapshot == r);
-    was_tracking = r["state"] == "tracking" && !r["fallback"].get<bool>();
   }
   CHECK(saw_initialising);
   CHECK(saw_tracking);
