@@ -13,6 +13,7 @@
 #include <Eigen/SVD>
 #include <array>
 #include <cmath>
+#include <complex>
 #include <cstdint>
 
 #include "fovea/algo/geometry/pose3.hpp"

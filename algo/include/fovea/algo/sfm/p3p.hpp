@@ -8,8 +8,10 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <complex>
 
 #include "fovea/algo/geometry/pose3.hpp"
 

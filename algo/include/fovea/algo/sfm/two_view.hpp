@@ -42,7 +42,7 @@ struct TwoViewOptions {
 struct TwoViewResult {
   geo::Pose3d T_2_1;           ///< maps points from camera 1's frame to camera 2's
   int essential_inliers = 0;   ///< inliers of the essential matrix
-  int pose_inliers = 0;        ///< of those, in front of both cameras (recoverPose)
+  int pose_inliers = 0;        ///< of those, in front of both cameras
   int triangulated = 0;        ///< of those, through the triangulation gates
   double median_angle_rad = 0; ///< median triangulation angle of the accepted points (parallax)
 };
