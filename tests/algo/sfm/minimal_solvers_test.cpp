@@ -102,6 +102,7 @@ TEST_CASE("the five-point solver has the true essential matrix among its solutio
       E_true /= E_true.norm();
       std::array<Eigen::Matrix3d, 10> E;
       const int m = solveFivePoint(s, E);
+      CHECK(m >= 1);  // the true solution is real
       solutions += m;
       double best = 1e9;
       for (int j = 0; j < m; ++j) {
@@ -118,7 +119,6 @@ TEST_CASE("the five-point solver has the true essential matrix among its solutio
   }
   INFO("true E found in " << found << " of " << trials << " samples, " << solutions << " solutions");
   CHECK(found >= trials - 2);
-  CHECK(solutions <= 10 * trials);
 }
 
 TEST_CASE("an essential matrix decomposes into the true pose, chosen by cheirality", "[algo][sfm][minimal]") {

@@ -102,14 +102,6 @@ inline double refinePose(std::span<const Eigen::Vector3d> p_world, std::span<con
   return cost;
 }
 
-namespace pnp_detail {
-
-inline Eigen::Vector3d bearingOf(const Pinhole<double>& K, const Eigen::Vector2d& px) {
-  return Eigen::Vector3d((px.x() - K.cx_px) / K.fx_px, (px.y() - K.cy_px) / K.fy_px, 1.0).normalized();
-}
-
-}  // namespace pnp_detail
-
 /// cv::solvePnPRansac with EPnP: the pose, and the RANSAC inliers marked in `inliers` (zeroed by the caller).
 [[nodiscard]] inline Expected<geo::Pose3d> epnpRansac(std::span<const Eigen::Vector3d> p_world,
                                                       std::span<const Eigen::Vector2d> px, const Pinhole<double>& K,
@@ -149,41 +141,20 @@ inline Eigen::Vector3d bearingOf(const Pinhole<double>& K, const Eigen::Vector2d
     const Eigen::Vector2d r = reprojectionResidual<double>(K, T, p_world[i], px[i], nullptr, nullptr, &valid);
     return valid ? r.squaredNorm() : std::numeric_limits<double>::infinity();
   };
-  SampleRng rng(options.seed);
-  geo::Pose3d best;
-  double best_score = std::numeric_limits<double>::infinity();
-  int best_inliers = 0;
-  std::array<geo::Pose3d, 4> poses;
-  const int max_iterations = std::max(1, options.max_iterations);
-  for (int it = 0, needed = max_iterations; it < needed; ++it) {
-    const auto idx = drawSample<3>(rng, static_cast<std::uint32_t>(n));
-    std::array<Eigen::Vector3d, 3> world, bearing;
-    for (std::size_t k = 0; k < 3; ++k) {
-      world[k] = p_world[idx[k]];
-      bearing[k] = pnp_detail::bearingOf(K, px[idx[k]]);
-    }
-    const int m = solveP3p(world, bearing, poses);
-    for (int j = 0; j < m; ++j) {
-      const geo::Pose3d& T = poses[static_cast<std::size_t>(j)];
-      double score = 0;
-      int count = 0;
-      for (std::size_t i = 0; i < n && score < best_score; ++i) {
-        const double e2 = squaredError(T, i);
-        count += e2 <= thr2 ? 1 : 0;
-        score += std::min(e2, thr2);
-      }
-      if (score < best_score) {
-        best_score = score;
-        best = T;
-        best_inliers = count;
-        needed = ransacIterationsFor(static_cast<double>(count) / static_cast<double>(n), 3, options.confidence,
-                                     max_iterations);
-      }
-    }
-  }
-  if (best_inliers < 4) return fail(Errc::kDegenerate, "PnP RANSAC found no pose");
-  for (std::size_t i = 0; i < n; ++i) inliers[i] = squaredError(best, i) <= thr2 ? 1 : 0;
-  return best;
+  const auto best = msacSearch<3, geo::Pose3d, 4>(
+      static_cast<std::uint32_t>(n), thr2, options.confidence, options.max_iterations, options.seed,
+      [&](const std::array<std::uint32_t, 3>& idx, std::array<geo::Pose3d, 4>& poses) {
+        std::array<Eigen::Vector3d, 3> world, bearing;
+        for (std::size_t k = 0; k < 3; ++k) {
+          world[k] = p_world[idx[k]];
+          bearing[k] = K.normalised(px[idx[k]]).normalized();
+        }
+        return solveP3p(world, bearing, poses);
+      },
+      squaredError);
+  if (best.inliers < 4) return fail(Errc::kDegenerate, "PnP RANSAC found no pose");
+  for (std::size_t i = 0; i < n; ++i) inliers[i] = squaredError(best.model, i) <= thr2 ? 1 : 0;
+  return best.model;
 }
 
 /// Registers a camera from 2D-3D correspondences (undistorted pixels px[i] of points p_world[i]): EPnP in RANSAC

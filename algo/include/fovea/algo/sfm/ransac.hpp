@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 namespace fovea::sfm {
 
@@ -52,6 +53,46 @@ inline int ransacIterationsFor(double inlier_fraction, int sample_size, double c
   if (all_in <= 1e-12) return max_iterations;
   const double n = std::log(1.0 - confidence) / std::log(1.0 - all_in);
   return static_cast<int>(std::min(static_cast<double>(max_iterations), std::ceil(n)));
+}
+
+/// The winner of an MSAC search.
+template <class Model>
+struct MsacBest {
+  Model model{};
+  double score = std::numeric_limits<double>::infinity();  ///< sum over the data of min(e^2, threshold^2)
+  int inliers = 0;                                          ///< data with e^2 <= threshold^2
+};
+
+/// MSAC (Torr and Zisserman 2000): minimal samples of K of the n data (n >= K), each solved by
+/// `solve(sample, models)` into up to MaxModels models (it returns how many); a model scores the sum of
+/// min(squared_error(model, i), thr2) over the data, a partial sum already above the best stopping early; the
+/// lowest score wins, and the iteration count adapts to its inlier fraction. Deterministic for a seed; fixed
+/// size, no allocation.
+template <int K, class Model, int MaxModels, class Solve, class SquaredError>
+MsacBest<Model> msacSearch(std::uint32_t n, double thr2, double confidence, int max_iterations, std::uint64_t seed,
+                           Solve&& solve, SquaredError&& squared_error) {
+  SampleRng rng(seed);
+  MsacBest<Model> best;
+  std::array<Model, MaxModels> models;
+  const int cap = std::max(1, max_iterations);
+  for (int it = 0, needed = cap; it < needed; ++it) {
+    const int m = solve(drawSample<K>(rng, n), models);
+    for (int j = 0; j < m; ++j) {
+      const Model& model = models[static_cast<std::size_t>(j)];
+      double score = 0;
+      int count = 0;
+      for (std::uint32_t i = 0; i < n && score < best.score; ++i) {
+        const double e2 = squared_error(model, i);
+        count += e2 <= thr2 ? 1 : 0;
+        score += std::min(e2, thr2);
+      }
+      if (score < best.score) {
+        best = {model, score, count};
+        needed = ransacIterationsFor(static_cast<double>(count) / n, K, confidence, cap);
+      }
+    }
+  }
+  return best;
 }
 
 }  // namespace fovea::sfm

@@ -39,16 +39,20 @@ struct RelativePose {
 
 namespace relative_pose_detail {
 
-inline Eigen::Vector3d normalised(const Pinhole<double>& K, const Eigen::Vector2d& px) {
-  return {(px.x() - K.cx_px) / K.fx_px, (px.y() - K.cy_px) / K.fy_px, 1.0};
+// The epipolar error e = x2^T E x1 and the Sampson denominator |(E x1)_xy|^2 + |(E^T x2)_xy|^2: the Sampson
+// distance is e / sqrt(den), in normalised units.
+struct SampsonTerms {
+  double e = 0, den = 0;
+};
+
+inline SampsonTerms sampsonTerms(const Eigen::Matrix3d& E, const Eigen::Vector3d& x1, const Eigen::Vector3d& x2) {
+  const Eigen::Vector3d Ex1 = E * x1, Etx2 = E.transpose() * x2;
+  return {x2.dot(Ex1), Ex1.head<2>().squaredNorm() + Etx2.head<2>().squaredNorm()};
 }
 
-// Squared Sampson distance of x2^T E x1 = 0, in normalised units.
 inline double sampsonSquared(const Eigen::Matrix3d& E, const Eigen::Vector3d& x1, const Eigen::Vector3d& x2) {
-  const Eigen::Vector3d Ex1 = E * x1, Etx2 = E.transpose() * x2;
-  const double e = x2.dot(Ex1);
-  const double den = Ex1.x() * Ex1.x() + Ex1.y() * Ex1.y() + Etx2.x() * Etx2.x() + Etx2.y() * Etx2.y();
-  return den > 0 ? e * e / den : std::numeric_limits<double>::infinity();
+  const SampsonTerms s = sampsonTerms(E, x1, x2);
+  return s.den > 0 ? s.e * s.e / s.den : std::numeric_limits<double>::infinity();
 }
 
 // Two unit vectors orthogonal to t (and to each other): the tangent plane of t's sphere.
@@ -75,7 +79,7 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
     double c = 0;
     for (std::size_t i = 0; i < px1.size(); ++i) {
-      if (use[i]) c += sampsonSquared(E, normalised(K, px1[i]), normalised(K, px2[i]));
+      if (use[i]) c += sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i]));
     }
     return c;
   };
@@ -88,17 +92,16 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
     for (std::size_t i = 0; i < px1.size(); ++i) {
       if (!use[i]) continue;
-      const Eigen::Vector3d x1 = normalised(K, px1[i]), x2 = normalised(K, px2[i]);
-      const Eigen::Vector3d Ex1 = E * x1, Etx2 = E.transpose() * x2;
-      const double den = Ex1.x() * Ex1.x() + Ex1.y() * Ex1.y() + Etx2.x() * Etx2.x() + Etx2.y() * Etx2.y();
-      if (!(den > 0)) continue;
-      const double inv_s = 1.0 / std::sqrt(den);
+      const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
+      const SampsonTerms st = sampsonTerms(E, x1, x2);
+      if (!(st.den > 0)) continue;
+      const double inv_s = 1.0 / std::sqrt(st.den);
       const Eigen::Vector3d a = T_2_1.R * x1;
       // e = x2 . (t x a): de/dw = a x (x2 x t) for R <- Exp(w) R, de/dd = B^T (a x x2) for t <- t + B d.
       Eigen::Matrix<double, 5, 1> J;
       J.head<3>() = a.cross(x2.cross(T_2_1.t)) * inv_s;
       J.tail<2>() = B.transpose() * a.cross(x2) * inv_s;
-      const double r = x2.dot(Ex1) * inv_s;
+      const double r = st.e * inv_s;
       H.noalias() += J * J.transpose();
       g.noalias() += J * r;
     }
@@ -142,48 +145,23 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
   if (n < 5) return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
   const double f = 0.5 * (K.fx_px + K.fy_px);
   const double thr2 = (options.threshold_px / f) * (options.threshold_px / f);
-  SampleRng rng(options.seed);
-  Eigen::Matrix3d best_E = Eigen::Matrix3d::Zero();
-  double best_score = std::numeric_limits<double>::infinity();
-  int best_inliers = 0;
-  std::array<Eigen::Matrix3d, 10> models;
-  const int max_iterations = std::max(1, options.max_iterations);
-  for (int it = 0, needed = max_iterations; it < needed; ++it) {
-    const auto idx = drawSample<5>(rng, static_cast<std::uint32_t>(n));
-    FivePointSample s;
-    for (int k = 0; k < 5; ++k) {
-      s.x1[static_cast<std::size_t>(k)] = normalised(K, px1[idx[static_cast<std::size_t>(k)]]);
-      s.x2[static_cast<std::size_t>(k)] = normalised(K, px2[idx[static_cast<std::size_t>(k)]]);
-    }
-    const int m = solveFivePoint(s, models);
-    for (int j = 0; j < m; ++j) {
-      const Eigen::Matrix3d& E = models[static_cast<std::size_t>(j)];
-      double score = 0;
-      int count = 0;
-      for (std::size_t i = 0; i < n && score < best_score; ++i) {
-        const double d2 = sampsonSquared(E, normalised(K, px1[i]), normalised(K, px2[i]));
-        if (d2 <= thr2) {
-          score += d2;
-          ++count;
-        } else {
-          score += thr2;
+  const auto best = msacSearch<5, Eigen::Matrix3d, 10>(
+      static_cast<std::uint32_t>(n), thr2, options.confidence, options.max_iterations, options.seed,
+      [&](const std::array<std::uint32_t, 5>& idx, std::array<Eigen::Matrix3d, 10>& models) {
+        FivePointSample s;
+        for (std::size_t k = 0; k < 5; ++k) {
+          s.x1[k] = K.normalised(px1[idx[k]]);
+          s.x2[k] = K.normalised(px2[idx[k]]);
         }
-      }
-      if (score < best_score) {
-        best_score = score;
-        best_E = E;
-        best_inliers = count;
-        needed = ransacIterationsFor(static_cast<double>(count) / static_cast<double>(n), 5, options.confidence,
-                                     max_iterations);
-      }
-    }
-  }
-  if (best_inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
+        return solveFivePoint(s, models);
+      },
+      [&](const Eigen::Matrix3d& E, std::uint32_t i) { return sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i])); });
+  if (best.inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
   auto classify = [&](const geo::Pose3d& T, bool cheiral) {
     const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
     int count = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d x1 = normalised(K, px1[i]), x2 = normalised(K, px2[i]);
+      const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
       const bool in = sampsonSquared(E, x1, x2) <= thr2 && (!cheiral || inFrontOfBoth(T, x1, x2));
       inliers[i] = in ? 1 : 0;
       count += in ? 1 : 0;
@@ -193,7 +171,7 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
   // Of E's four decompositions, the one with most inliers in front of both cameras.
   geo::Pose3d T;
   int best_front = -1;
-  for (const geo::Pose3d& candidate : decomposeEssential(best_E)) {
+  for (const geo::Pose3d& candidate : decomposeEssential(best.model)) {
     const int front = classify(candidate, true);
     if (front > best_front) {
       best_front = front;

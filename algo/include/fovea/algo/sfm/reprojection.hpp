@@ -23,6 +23,11 @@ struct Pinhole {
   [[nodiscard]] Pinhole<U> cast() const {
     return {U(fx_px), U(fy_px), U(cx_px), U(cy_px)};
   }
+
+  /// The normalised image coordinates of a pixel, K^-1 (u, v, 1): the ray through it at depth 1.
+  [[nodiscard]] geo::Vec3<S> normalised(const Vec2<S>& px) const {
+    return {(px.x() - cx_px) / fx_px, (px.y() - cy_px) / fy_px, S(1)};
+  }
 };
 
 /// Smallest depth (in the point's units, along the optical axis) at which a point is projected; closer or behind

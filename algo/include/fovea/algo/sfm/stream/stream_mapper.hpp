@@ -806,9 +806,7 @@ class BasicStreamMapper {
 
   void addBaCamera(int slot, bool fixed, std::uint32_t stamp, int& n_obs) {
     Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
-    const Pinhole<BaS> K{static_cast<BaS>(K_.fx_px), static_cast<BaS>(K_.fy_px), static_cast<BaS>(K_.cx_px),
-                         static_cast<BaS>(K_.cy_px)};
-    auto c = ba_.addCamera(k.T_cw.template cast<BaS>(), K, fixed);
+    auto c = ba_.addCamera(k.T_cw.template cast<BaS>(), K_.template cast<BaS>(), fixed);
     if (!c) return;
     ba_cam_kf_[static_cast<std::size_t>(*c)] = slot;
     for (int o = 0; o < k.obs_count; ++o) {
