@@ -172,6 +172,7 @@ TEST_CASE("P3P has the true pose among its solutions", "[algo][sfm][minimal]") {
 TEST_CASE("five-point MSAC with refinement is as accurate as OpenCV's MAGSAC++", "[algo][sfm][minimal]") {
   std::mt19937 rng(104);
   std::vector<double> own_rot, cv_rot, own_dir, cv_dir;
+  double min_inlier_ratio = 1e9;
   for (int trial = 0; trial < 20; ++trial) {
     const TwoViews v = randomTwoViews(rng, 300);
     std::vector<Eigen::Vector2d> px1, px2;
@@ -186,12 +187,27 @@ TEST_CASE("five-point MSAC with refinement is as accurate as OpenCV's MAGSAC++",
     cv_rot.push_back(rotationErrorRad(cv->T_2_1.R, v.T_2_1.R) / kDeg);
     own_dir.push_back(std::acos(std::clamp(own->T_2_1.t.dot(dir), -1.0, 1.0)) / kDeg);
     cv_dir.push_back(std::acos(std::clamp(cv->T_2_1.t.dot(dir), -1.0, 1.0)) / kDeg);
-    // Inliers: about the 75 % of true matches (a random outlier can fall near its epipolar line).
-    CHECK(own->pose_inliers > static_cast<int>(0.65 * px1.size()));
+    // Inliers: nearly as many as the true pose has by the same test (Sampson error within the threshold and in
+    // front of both cameras). With 0.5 px noise in both images only ~84 % of the true matches are within 1 px,
+    // so a fixed fraction of the matches would be a coin toss (an aarch64 build, whose fused multiply-adds take
+    // RANSAC down another path, found 193 where such a bound asked for 196).
+    const double f = 0.5 * (kK.fx_px + kK.fy_px), thr_px = RelativePoseOptions{}.threshold_px;
+    const double thr2 = (thr_px / f) * (thr_px / f);
+    const Pose3d T_true(v.T_2_1.R, v.T_2_1.t.normalized());
+    const Eigen::Matrix3d E_true = hat<double>(T_true.t) * T_true.R;
+    int truth_inliers = 0;
+    for (std::size_t i = 0; i < px1.size(); ++i) {
+      const Eigen::Vector3d x1 = kK.normalised(px1[i]), x2 = kK.normalised(px2[i]);
+      truth_inliers += relative_pose_detail::sampsonSquared(E_true, x1, x2) <= thr2 && inFrontOfBoth(T_true, x1, x2) ? 1 : 0;
+    }
+    INFO("scene " << trial << ": " << own->pose_inliers << " pose inliers, the true pose has " << truth_inliers);
+    min_inlier_ratio = std::min(min_inlier_ratio, own->pose_inliers / static_cast<double>(truth_inliers));
+    CHECK(own->pose_inliers >= 0.95 * truth_inliers);
     CHECK(own->pose_inliers <= own->essential_inliers);
   }
   INFO("median rotation error " << median(own_rot) << " deg (OpenCV MAGSAC++ " << median(cv_rot)
-                                << "), translation direction " << median(own_dir) << " deg (" << median(cv_dir) << ")");
+                                << "), translation direction " << median(own_dir) << " deg (" << median(cv_dir)
+                                << "); pose inliers at least " << min_inlier_ratio << " x the true pose's");
   CHECK(median(own_rot) < 0.1);
   CHECK(median(own_rot) <= 1.25 * median(cv_rot));
   CHECK(median(own_dir) <= 1.25 * median(cv_dir));
