@@ -191,14 +191,12 @@ TEST_CASE("five-point MSAC with refinement is as accurate as OpenCV's MAGSAC++",
     // front of both cameras). With 0.5 px noise in both images only ~84 % of the true matches are within 1 px,
     // so a fixed fraction of the matches would be a coin toss (an aarch64 build, whose fused multiply-adds take
     // RANSAC down another path, found 193 where such a bound asked for 196).
-    const double f = 0.5 * (kK.fx_px + kK.fy_px), thr_px = RelativePoseOptions{}.threshold_px;
-    const double thr2 = (thr_px / f) * (thr_px / f);
+    const double thr2 = relative_pose_detail::sampsonThreshold2(kK, RelativePoseOptions{}.threshold_px);
     const Pose3d T_true(v.T_2_1.R, v.T_2_1.t.normalized());
     const Eigen::Matrix3d E_true = hat<double>(T_true.t) * T_true.R;
     int truth_inliers = 0;
     for (std::size_t i = 0; i < px1.size(); ++i) {
-      const Eigen::Vector3d x1 = kK.normalised(px1[i]), x2 = kK.normalised(px2[i]);
-      truth_inliers += relative_pose_detail::sampsonSquared(E_true, x1, x2) <= thr2 && inFrontOfBoth(T_true, x1, x2) ? 1 : 0;
+      truth_inliers += relative_pose_detail::fitsPose(T_true, E_true, kK.normalised(px1[i]), kK.normalised(px2[i]), thr2, true) ? 1 : 0;
     }
     INFO("scene " << trial << ": " << own->pose_inliers << " pose inliers, the true pose has " << truth_inliers);
     min_inlier_ratio = std::min(min_inlier_ratio, own->pose_inliers / static_cast<double>(truth_inliers));

@@ -55,6 +55,19 @@ inline double sampsonSquared(const Eigen::Matrix3d& E, const Eigen::Vector3d& x1
   return s.den > 0 ? s.e * s.e / s.den : std::numeric_limits<double>::infinity();
 }
 
+// A pixel threshold as a squared Sampson threshold in normalised units (over the mean focal length).
+inline double sampsonThreshold2(const Pinhole<double>& K, double threshold_px) {
+  const double t = threshold_px / (0.5 * (K.fx_px + K.fy_px));
+  return t * t;
+}
+
+// Whether the pair (x1, x2) fits T_2_1, whose essential matrix is E: its Sampson error within the threshold and,
+// when `cheiral`, its point in front of both cameras.
+inline bool fitsPose(const geo::Pose3d& T_2_1, const Eigen::Matrix3d& E, const Eigen::Vector3d& x1,
+                     const Eigen::Vector3d& x2, double thr2, bool cheiral) {
+  return sampsonSquared(E, x1, x2) <= thr2 && (!cheiral || inFrontOfBoth(T_2_1, x1, x2));
+}
+
 // Two unit vectors orthogonal to t (and to each other): the tangent plane of t's sphere.
 inline Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& t) {
   Eigen::Index smallest = 0;
@@ -143,8 +156,7 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
   if (px2.size() != n || inliers.size() != n) return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
   std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
   if (n < 5) return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
-  const double f = 0.5 * (K.fx_px + K.fy_px);
-  const double thr2 = (options.threshold_px / f) * (options.threshold_px / f);
+  const double thr2 = sampsonThreshold2(K, options.threshold_px);
   const auto best = msacSearch<5, Eigen::Matrix3d, 10>(
       static_cast<std::uint32_t>(n), thr2, options.confidence, options.max_iterations, options.seed,
       [&](const std::array<std::uint32_t, 5>& idx, std::array<Eigen::Matrix3d, 10>& models) {
@@ -161,8 +173,7 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
     int count = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
-      const bool in = sampsonSquared(E, x1, x2) <= thr2 && (!cheiral || inFrontOfBoth(T, x1, x2));
+      const bool in = fitsPose(T, E, K.normalised(px1[i]), K.normalised(px2[i]), thr2, cheiral);
       inliers[i] = in ? 1 : 0;
       count += in ? 1 : 0;
     }

@@ -75,8 +75,8 @@ TriangulatedPoint<S> triangulateDlt(std::span<const TriangulationView<S>> views,
   if (views.size() < 2) return out;
   Eigen::Matrix<S, 4, 4> AtA = Eigen::Matrix<S, 4, 4>::Zero();
   for (const TriangulationView<S>& v : views) {
-    const S x = (v.px.x() - v.K.cx_px) / v.K.fx_px;
-    const S y = (v.px.y() - v.K.cy_px) / v.K.fy_px;
+    const geo::Vec3<S> xn = v.K.normalised(v.px);
+    const S x = xn.x(), y = xn.y();
     Eigen::Matrix<S, 3, 4> P;
     P.template leftCols<3>() = v.T_camera_world.R;
     P.col(3) = v.T_camera_world.t;
