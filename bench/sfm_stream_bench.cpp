@@ -5,7 +5,9 @@
 // Rows compare the medians with the targets (keyframe <= 30 ms, non-keyframe <= 10 ms); there is no
 // external baseline for a streaming mapper here.
 // Initialisation frames (before a map exists, and the one that makes it) are timed apart: their median and
-// worst are reported, not scored against a target.
+// worst are reported, not scored against a target. Accuracy (score_final_map, the final map's frames against the
+// truth): the scorer's trimmed fit and rule, the same frames after one Sim(3) over all of them (all_frames), and
+// the rotation drift per 100 frames, which needs no alignment.
 //   fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] [--sim RECORDING --sim-hfov-deg D]
 //                          [--curve FILE.csv] [--ba-scalar float|double]  (default: this build's, float on ARM)
 //                          [--init five-point|magsac]  (the initialisation's relative pose: fovea's own, the
@@ -149,6 +151,38 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                {"ate_fraction_of_radius", s->ate_fraction},
                {"rotation_mean_deg", s->rotation_mean_rad * 180 / 3.14159265358979323846},
                {"rpe_translation_rmse_m", s->rpe_translation_rmse_m}};
+    }
+    // The same frames after one Sim(3) fitted on all of them: the drift the trimmed score above leaves out (it
+    // scores only the frames its alignment accepts, nothing when none is within the rule).
+    for (std::size_t i = 0; i < n; ++i) {
+      se[i] = t.est[i].t;
+      st[i] = t.truth[i].t;
+    }
+    auto a = sfm::umeyama(se, st, {}, true);
+    if (a && s) {
+      double sum_sq = 0, rot_sum = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        sum_sq += (*a * se[i] - st[i]).squaredNorm();
+        rot_sum += geo::rotationAngleRad<double>(t.truth[i].R.transpose() * a->R * t.est[i].R);
+      }
+      const double ate = std::sqrt(sum_sq / static_cast<double>(n));
+      score["all_frames"] = {{"ate_rmse_m", ate},
+                             {"ate_fraction_of_radius", s->radius_m > 0 ? ate / s->radius_m : 0},
+                             {"rotation_mean_deg", rot_sum / static_cast<double>(n) * 180 / 3.14159265358979323846}};
+    }
+    // Drift without any alignment: the error of the relative rotation between frames 100 apart (a map's frames
+    // are consecutive: a lost frame starts a new map).
+    constexpr std::size_t kDriftFrames = 100;
+    if (n > kDriftFrames) {
+      double sum = 0;
+      for (std::size_t i = 0; i + kDriftFrames < n; ++i) {
+        const Eigen::Matrix3d rel_est = t.est[i].R.transpose() * t.est[i + kDriftFrames].R;
+        const Eigen::Matrix3d rel_truth = t.truth[i].R.transpose() * t.truth[i + kDriftFrames].R;
+        sum += geo::rotationAngleRad<double>(rel_truth.transpose() * rel_est);
+      }
+      if (score.is_null()) score = nlohmann::json::object();
+      score["rotation_drift_per_100_frames_mean_deg"] =
+          sum / static_cast<double>(n - kDriftFrames) * 180 / 3.14159265358979323846;
     }
   }
   nlohmann::json kf_curve = nlohmann::json::array(), track_curve = nlohmann::json::array();
