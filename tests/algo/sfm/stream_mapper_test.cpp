@@ -171,6 +171,42 @@ TEST_CASE("streaming SfM tracks across a jump, is lost on a blank frame and re-i
   CHECK(allocations == 0);
 }
 
+TEST_CASE("streaming SfM stays uninitialised on a pure rotation and on textureless frames, without a pose",
+          "[algo][sfm][stream][nomalloc]") {
+  // Issue 7's bad input for a monocular map: a camera that only turns gives no parallax, and a blank view no
+  // tracks; either way the mapper reports "initialising" with no pose, never a map made of noise.
+  test::StreamScene scene;
+  scene.rotate_only = true;
+  scene.sway_deg = 12;  // +-12 deg of yaw every 60 frames: the tracks move ~1.5 px per frame, as in the slide
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  std::uint64_t allocations = 0;
+  int max_tracks = 0;
+  for (int i = 0; i < 120; ++i) {
+    StreamFrameResult r;
+    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    INFO("rotation frame " << i);
+    CHECK(r.state == TrackingState::kInitialising);
+    CHECK_FALSE(r.pose_valid);
+    CHECK(r.keyframes == 0);
+    CHECK(r.landmarks == 0);
+    max_tracks = std::max(max_tracks, r.tracks);
+  }
+  CHECK(max_tracks > 100);  // the tracker did follow the rotation: it is the geometry that refuses
+  const std::vector<std::uint8_t> blank(gray.size(), 128);
+  for (int i = 120; i < 140; ++i) {
+    StreamFrameResult r;
+    test::AllocGuard guard;
+    REQUIRE(mapper->process(view(blank, scene), i, r));
+    allocations += guard.counts().allocations;
+    CHECK(r.state == TrackingState::kInitialising);
+    CHECK_FALSE(r.pose_valid);
+    CHECK(r.tracks == 0);
+  }
+  CHECK(allocations == 0);
+}
+
 TEST_CASE("streaming SfM triangulates slow-parallax tracks from every keyframe they crossed", "[algo][sfm][stream][nomalloc]") {
   // A slow slide with a keyframe every second frame: consecutive keyframes are under the 1 degree gate, so a
   // new landmark waits and is then triangulated from its birth, the keyframes in between and the newest.

@@ -24,6 +24,7 @@ struct StreamScene {
   double sway_period = 60;    ///< frames
   double wall_z_m = 6;        ///< back wall plane z = wall_z_m (world, OpenCV axes: x right, y down, z forward)
   double floor_y_m = 1.2;     ///< floor plane y = floor_y_m
+  bool rotate_only = false;   ///< the camera stays at the origin and only yaws (no parallax: nothing to map)
 
   [[nodiscard]] geo::CameraIntrinsics intrinsics() const {
     return geo::intrinsicsFromHfov(width_px, height_px, hfov_deg * 3.14159265358979323846 / 180.0);
@@ -33,7 +34,8 @@ struct StreamScene {
   [[nodiscard]] geo::Pose3d T_world_camera(int i) const {
     const double yaw = sway_deg * 3.14159265358979323846 / 180.0 * std::sin(2 * 3.14159265358979323846 * i / sway_period);
     const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();
-    const Eigen::Vector3d c(speed_m * i, 0.05 * std::sin(0.1 * i), 0.3 * std::sin(0.02 * i));
+    const Eigen::Vector3d c = rotate_only ? Eigen::Vector3d::Zero()
+                                          : Eigen::Vector3d(speed_m * i, 0.05 * std::sin(0.1 * i), 0.3 * std::sin(0.02 * i));
     return geo::Pose3d(R, c);
   }
 
