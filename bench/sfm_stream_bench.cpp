@@ -22,6 +22,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -153,22 +154,14 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                {"rpe_translation_rmse_m", s->rpe_translation_rmse_m}};
     }
     // The same frames after one Sim(3) fitted on all of them: the drift the trimmed score above leaves out (it
-    // scores only the frames its alignment accepts, nothing when none is within the rule).
-    for (std::size_t i = 0; i < n; ++i) {
-      se[i] = t.est[i].t;
-      st[i] = t.truth[i].t;
-    }
-    auto a = sfm::umeyama(se, st, {}, true);
-    if (a && s) {
-      double sum_sq = 0, rot_sum = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        sum_sq += (*a * se[i] - st[i]).squaredNorm();
-        rot_sum += geo::rotationAngleRad<double>(t.truth[i].R.transpose() * a->R * t.est[i].R);
-      }
-      const double ate = std::sqrt(sum_sq / static_cast<double>(n));
-      score["all_frames"] = {{"ate_rmse_m", ate},
-                             {"ate_fraction_of_radius", s->radius_m > 0 ? ate / s->radius_m : 0},
-                             {"rotation_mean_deg", rot_sum / static_cast<double>(n) * 180 / 3.14159265358979323846}};
+    // scores only the frames its alignment accepts, nothing when none is within the rule). A rule nothing
+    // breaks keeps every frame in the scorer's fit.
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    auto all = sfm::scoreTrajectory(t.est, t.truth, reg, sfm::RegistrationRule{kInf, kInf}, se, st, correct);
+    if (s && all) {
+      score["all_frames"] = {{"ate_rmse_m", all->ate_rmse_m},
+                             {"ate_fraction_of_radius", all->ate_fraction},
+                             {"rotation_mean_deg", all->rotation_mean_rad * 180 / 3.14159265358979323846}};
     }
     // Drift without any alignment: the error of the relative rotation between frames 100 apart (a map's frames
     // are consecutive: a lost frame starts a new map).

@@ -1,5 +1,5 @@
 // The streaming front-end's tracker (klt.hpp, trackPoint): pyramidal KLT between consecutive frames, on a moving
-// texture with exact truth; and its refusals (a flat patch, a point leaving the image).
+// texture with exact truth; and its refusals (a flat patch, a point at the image edge).
 #include <catch2/catch.hpp>
 
 #include <Eigen/Core>
@@ -77,7 +77,7 @@ TEST_CASE("KLT follows a moving texture frame to frame over 80 frames", "[algo][
   CHECK(err.back() < 0.5);
 }
 
-TEST_CASE("KLT refuses a flat patch and a point leaving the image, and takes a pyramid's worth of motion",
+TEST_CASE("KLT refuses a flat patch and a point at the image edge, and takes a pyramid's worth of motion",
           "[algo][sfm][stream][klt]") {
   std::vector<std::uint8_t> gray;
   renderShifted(0, Eigen::Vector2d::Zero(), gray);
@@ -92,7 +92,8 @@ TEST_CASE("KLT refuses a flat patch and a point leaving the image, and takes a p
   CHECK(std::abs(p.y() - 56.0f) < 0.1f);
 
   Eigen::Vector2f edge(3.0f, 60.0f);
-  CHECK_FALSE(trackPoint(frame0, moved, Eigen::Vector2f(3.0f, 60.0f), edge, o));
+  CHECK_FALSE(trackPoint(frame0, moved, Eigen::Vector2f(3.0f, 60.0f), edge, o));  // the window does not fit
+  CHECK(edge == Eigen::Vector2f(3.0f, 60.0f));
 
   std::vector<std::uint8_t> flat(static_cast<std::size_t>(kWidth * kHeight), 128);
   const Pyramid blank = pyramidOf(flat);

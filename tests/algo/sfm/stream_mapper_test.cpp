@@ -177,7 +177,7 @@ TEST_CASE("streaming SfM stays uninitialised on a pure rotation and on texturele
   // tracks; either way the mapper reports "initialising" with no pose, never a map made of noise.
   test::StreamScene scene;
   scene.rotate_only = true;
-  scene.sway_deg = 12;  // +-12 deg of yaw every 60 frames: the tracks move ~1.5 px per frame, as in the slide
+  scene.sway_deg = 12;  // +-12 deg of yaw every 60 frames: up to 1.26 deg (~5 px) per frame, 55 px either way
   auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
