@@ -57,7 +57,8 @@ struct Timed {
   std::vector<std::vector<double>> bucket_kf, bucket_track;
   std::vector<int> bucket_landmarks, bucket_keyframes;
   std::vector<geo::Pose3d> est, truth;
-  int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0, new_landmarks = 0, multiview_landmarks = 0;
+  int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0, new_landmarks = 0, multiview_landmarks = 0,
+      retriangulated_landmarks = 0, relocalisations = 0;
   std::size_t arena = 0;
 };
 
@@ -96,9 +97,11 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
                               (r.state == TrackingState::kTracking && (map_of.empty() || map_of.back() != r.map_id));
     if (r.state == TrackingState::kLost) ++t.lost;
     if (r.used_fallback) ++t.fallbacks;
+    if (r.relocalised) ++t.relocalisations;
     t.retired += r.retired_keyframes;
     t.new_landmarks += r.new_landmarks;
     t.multiview_landmarks += r.multiview_landmarks;
+    t.retriangulated_landmarks += r.retriangulated_landmarks;
     if (initialising) {
       t.init_ms.push_back(ms);
     } else if (r.state == TrackingState::kTracking) {
@@ -200,9 +203,11 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                            {"lost_frames", t.lost},
                            {"map_resets", t.resets},
                            {"pnp_fallbacks", t.fallbacks},
+                           {"relocalisations", t.relocalisations},
                            {"retired_keyframes", t.retired},
                            {"new_landmarks", t.new_landmarks},
                            {"multiview_landmarks", t.multiview_landmarks},
+                           {"retriangulated_landmarks", t.retriangulated_landmarks},
                            {"arena_bytes", t.arena},
                            {"score_final_map", score},
                            {"curve_bucket_frames", 100},

@@ -38,7 +38,7 @@ struct FramePose {
 /// One frame's result as a trivially copyable record (the daemon's snapshot), and its JSON (docs/RESULTS.md).
 struct SfmSnapshot {
   TrackingState state = TrackingState::kInitialising;
-  bool keyframe = false, pose_valid = false, fallback = false;
+  bool keyframe = false, pose_valid = false, fallback = false, relocalised = false;
   double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
   double t[3] = {0, 0, 0};
   bool metric = false;                          // the map -> field fit in use holds (field_fit.hpp rules)
@@ -59,6 +59,7 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.keyframe = r.keyframe;
   s.pose_valid = r.pose_valid;
   s.fallback = r.used_fallback;
+  s.relocalised = r.relocalised;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
     s.t[i] = r.T_world_camera.t(i);
@@ -124,6 +125,7 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["new_landmarks"] = r.new_landmarks;
   out["retired_keyframes"] = r.retired_keyframes;
   out["fallback"] = r.fallback;
+  out["relocalised"] = r.relocalised;
 }
 
 /// How the map is put into the field frame (docs/SFM.md "Scale and frame").
@@ -186,6 +188,7 @@ class SfmPipeline final : public FramePipeline {
     ++frames_;
     if (in_use_.metric && result_.pose_valid) ++metric_frames_;
     if (result_.state == TrackingState::kLost) ++lost_frames_;
+    if (result_.relocalised) ++relocalisations_;
     if (result_.pose_valid) {
       ++tracked_frames_;
       if (trajectory_.size() < trajectory_.capacity()) {
@@ -224,6 +227,7 @@ class SfmPipeline final : public FramePipeline {
     out["grid_rows"] = o.corners.grid_rows;
     out["keyframe_fraction"] = o.keyframe_fraction;
     out["max_keyframe_interval"] = o.max_keyframe_interval;
+    out["relocalise_frames"] = o.relocalise_frames;
     out["record_frames"] = trajectory_.capacity();
     out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
     out["ba_scalar"] = std::is_same_v<sfm::stream::StreamBaScalar, float> ? "float" : "double";
@@ -249,7 +253,7 @@ class SfmPipeline final : public FramePipeline {
   [[nodiscard]] const StreamFrameResult& last() const { return result_; }
   /// The map -> field fit in use (metric), or the newest attempt.
   [[nodiscard]] const FieldFit& reported() const { return in_use_.metric ? in_use_ : attempt_; }
-  std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0, metric_frames_ = 0;
+  std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0, relocalisations_ = 0, metric_frames_ = 0;
 
  private:
   struct RecentPose {
@@ -329,7 +333,8 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
         {"max_features", &cap.max_features},         {"window_keyframes", &cap.window_keyframes},
         {"max_fixed_keyframes", &cap.max_fixed_keyframes}, {"pyramid_levels", &cap.pyramid_levels},
         {"grid_cols", &options.corners.grid_cols},   {"grid_rows", &options.corners.grid_rows},
-        {"max_keyframe_interval", &options.max_keyframe_interval}, {"record_frames", &record_frames}};
+        {"max_keyframe_interval", &options.max_keyframe_interval}, {"record_frames", &record_frames},
+        {"relocalise_frames", &options.relocalise_frames}};
     const std::map<std::string, double*> doubles = {
         {"field_min_inlier_fraction", &fit_options.min_inlier_fraction}, {"field_inlier_m", &fit_options.inlier_m},
         {"field_inlier_deg", &fit_options.inlier_deg},           {"field_max_residual_m", &fit_options.max_residual_m},
@@ -369,6 +374,10 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
       options.corners.grid_rows > 256) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "sfm grid out of range", "%dx%d cells",
                                      options.corners.grid_cols, options.corners.grid_rows));
+  }
+  if (options.relocalise_frames < 0 || options.relocalise_frames > 100'000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.relocalise_frames out of range (0: no relocalisation)",
+                                     "%d", options.relocalise_frames));
   }
   if (record_frames < 0 || record_frames > 10'000'000) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.record_frames out of range", "%d", record_frames));
@@ -490,9 +499,10 @@ std::string sfmSummary(const FramePipeline& pipeline) {
   std::array<char, 512> text{};
   const int n = std::snprintf(
       text.data(), text.size(),
-      "%lld frames, %lld with a pose, %lld lost, %d map reset(s); final map: %d keyframes, %d landmarks ",
+      "%lld frames, %lld with a pose, %lld lost, %lld relocalised, %d map reset(s); final map: %d keyframes, %d "
+      "landmarks ",
       static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
-      static_cast<long long>(sfm->lost_frames_), sfm->last().map_id, sfm->mapper().keyframeCount(),
+      static_cast<long long>(sfm->lost_frames_), static_cast<long long>(sfm->relocalisations_), sfm->last().map_id, sfm->mapper().keyframeCount(),
       sfm->mapper().landmarkCount());
   const FieldFit& f = sfm->reported();
   const auto rest = static_cast<std::size_t>(std::max(0, n));

@@ -128,47 +128,158 @@ TEMPLATE_TEST_CASE("streaming SfM allocates nothing on any frame after start-up"
   CHECK(tracked - keyframes > 15);
 }
 
-TEST_CASE("streaming SfM tracks across a jump, is lost on a blank frame and re-initialises, allocating nothing",
+namespace {
+// Scores `est` against `truth` after one Sim(3) fitted on all of them (frames of one map).
+TrajectoryScore scoreAll(const std::vector<geo::Pose3d>& est, const std::vector<geo::Pose3d>& truth,
+                         std::vector<std::uint8_t>& correct) {
+  const std::size_t n = est.size();
+  std::vector<Eigen::Vector3d> se(n), st(n);
+  std::vector<std::uint8_t> reg(n, 1);
+  correct.assign(n, 0);
+  auto score = scoreTrajectory(est, truth, reg, RegistrationRule{}, se, st, correct);
+  REQUIRE(score);
+  return *score;
+}
+}  // namespace
+
+TEST_CASE("streaming SfM tracks across a jump, is lost on blank frames and relocalises in its own map, allocating "
+          "nothing",
           "[algo][sfm][stream][nomalloc]") {
   const test::StreamScene scene;
   auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
+  std::vector<geo::Pose3d> est, truth;
+  std::vector<int> frame_of;
   StreamFrameResult r;
   std::uint64_t allocations = 0;
+  const auto keep = [&](int i) {
+    if (r.state != TrackingState::kTracking || r.map_id != 0) return;
+    est.push_back(r.T_world_camera);
+    truth.push_back(scene.T_world_camera(i));
+    frame_of.push_back(i);
+  };
   int i = 0;
-  for (; i < 16; ++i) allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+  for (; i < 16; ++i) {
+    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    keep(i);
+  }
   REQUIRE(r.state == TrackingState::kTracking);
   // Sixteen frames skipped: the constant-velocity prediction is off by 17 frames' motion (0.7 m, ~30 px). The
   // robust refinement from the prediction recovers it here (measured: 122 of 125 inliers), so the P3P fallback
   // does not run on this scene; its solver's accuracy and allocation are checked in minimal_solvers_test.cpp.
   i += 16;
-  allocations += processCounted(*mapper, scene, i++, gray, r).allocations;
+  allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+  keep(i++);
   CHECK(r.state == TrackingState::kTracking);
   CHECK(r.inliers > 100);
-  for (int j = 0; j < 4; ++j, ++i) allocations += processCounted(*mapper, scene, i, gray, r).allocations;
-  CHECK(r.state == TrackingState::kTracking);
-  // A blank frame loses the map; the next frames build a new one.
-  const std::vector<std::uint8_t> blank(gray.size(), 128);
-  {
-    test::AllocGuard guard;
-    REQUIRE(mapper->process(view(blank, scene), i++, r));
-    allocations += guard.counts().allocations;
+  // Scored from here: the live poses of the first frames and of the jump are not those the adjusted map
+  // would give now (its scale settles over the first keyframes), which says nothing of relocalisation.
+  est.clear();
+  truth.clear();
+  frame_of.clear();
+  for (int j = 0; j < 4; ++j, ++i) {
+    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    keep(i);
   }
-  CHECK(r.state == TrackingState::kLost);
-  CHECK_FALSE(r.pose_valid);
-  CHECK(r.keyframes == 0);
-  CHECK(r.map_id == 1);
+  CHECK(r.state == TrackingState::kTracking);
+  const int keyframes_before = r.keyframes;
+  // Three blank frames (a covered lens) while the camera moves on: lost, no pose, the map kept.
+  const std::vector<std::uint8_t> blank(gray.size(), 128);
+  for (int j = 0; j < 3; ++j, ++i) {
+    test::AllocGuard guard;
+    REQUIRE(mapper->process(view(blank, scene), i, r));
+    allocations += guard.counts().allocations;
+    CHECK(r.state == TrackingState::kLost);
+    CHECK_FALSE(r.pose_valid);
+    CHECK_FALSE(r.relocalised);
+    CHECK(r.keyframes == keyframes_before);
+    CHECK(r.map_id == 0);
+  }
+  // The scene again, four frames further on: relocalised in the same map at once, a keyframe, tracking on.
+  allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+  INFO("relocalisation: " << r.tracked_landmarks << " descriptor matches, " << r.inliers << " inliers");
+  CHECK(r.relocalised);
+  CHECK(r.state == TrackingState::kTracking);
+  CHECK(r.pose_valid);
+  CHECK(r.keyframe);
+  CHECK(r.map_id == 0);
+  CHECK(r.inliers >= 30);
+  const int relocalised_frame = i;
+  keep(i++);
+  for (int j = 0; j < 10; ++j, ++i) {
+    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    CHECK(r.state == TrackingState::kTracking);
+    keep(i);
+  }
+  CHECK(r.map_id == 0);
+  // One similarity for the four frames before the loss and the eleven after it: the relocalised poses are in
+  // the old map's frame and scale, not a new map's.
+  std::vector<std::uint8_t> correct;
+  const TrajectoryScore score = scoreAll(est, truth, correct);
+  INFO("ATE " << score.ate_fraction * 100 << " % of the radius, rotation mean " << score.rotation_mean_rad / kDeg
+              << " deg, correct " << score.correct << "/" << est.size());
+  CHECK(frame_of.front() < relocalised_frame);
+  CHECK(score.ate_fraction < 0.02);
+  // Rotation relative to the first frame scored, a frame before the loss, without the alignment (the path is
+  // nearly straight: the position-only fit leaves the roll about it poorly determined, as in the first test).
+  double worst = 0;
+  for (std::size_t k = 1; k < est.size(); ++k) {
+    const Eigen::Matrix3d de = est[0].R.transpose() * est[k].R, dt = truth[0].R.transpose() * truth[k].R;
+    worst = std::max(worst, Eigen::AngleAxisd(de * dt.transpose()).angle());
+  }
+  INFO("worst rotation error relative to frame " << frame_of.front() << ": " << worst / kDeg << " deg");
+  CHECK(worst < 0.6 * kDeg);
+  CHECK(allocations == 0);
+}
+
+TEST_CASE("streaming SfM gives up relocalising after relocalise_frames and starts a new map", "[algo][sfm][stream]") {
+  const test::StreamScene scene;
+  StreamOptions options = optionsFor();
+  options.relocalise_frames = 5;
+  auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), options);
+  REQUIRE(mapper);
+  std::vector<std::uint8_t> gray;
+  StreamFrameResult r;
+  int i = 0;
+  for (; i < 20; ++i) processCounted(*mapper, scene, i, gray, r);
+  REQUIRE(r.state == TrackingState::kTracking);
+  const std::vector<std::uint8_t> blank(gray.size(), 128);
+  // The lost frame is the first attempt; four more keep the map, the fifth gives it up.
+  for (int j = 0; j < 5; ++j, ++i) {
+    REQUIRE(mapper->process(view(blank, scene), i, r));
+    CHECK_FALSE(r.pose_valid);
+    if (j < 4) {
+      CHECK(r.state == TrackingState::kLost);
+      CHECK(r.map_id == 0);
+      CHECK(r.keyframes > 0);
+    } else {
+      CHECK(r.state == TrackingState::kInitialising);
+      CHECK(r.map_id == 1);
+      CHECK(r.keyframes == 0);
+    }
+  }
   // No pose until the new map initialises (never the old map's last pose).
   bool tracking_again = false;
   for (int j = 0; j < 20; ++j, ++i) {
-    allocations += processCounted(*mapper, scene, i, gray, r).allocations;
+    processCounted(*mapper, scene, i, gray, r);
     if (r.state != TrackingState::kTracking) CHECK_FALSE(r.pose_valid);
+    CHECK_FALSE(r.relocalised);
     tracking_again = tracking_again || r.state == TrackingState::kTracking;
   }
   CHECK(tracking_again);
   CHECK(r.map_id == 1);
-  CHECK(allocations == 0);
+
+  // relocalise_frames 0: the map goes with the lost frame, as before relocalisation existed.
+  options.relocalise_frames = 0;
+  auto eager = StreamMapper::create(capacityFor(scene), scene.intrinsics(), options);
+  REQUIRE(eager);
+  for (i = 0; i < 20; ++i) processCounted(*eager, scene, i, gray, r);
+  REQUIRE(r.state == TrackingState::kTracking);
+  REQUIRE(eager->process(view(blank, scene), i++, r));
+  CHECK(r.state == TrackingState::kLost);
+  CHECK(r.map_id == 1);
+  CHECK(r.keyframes == 0);
 }
 
 TEST_CASE("streaming SfM stays uninitialised on a pure rotation and on textureless frames, without a pose",

@@ -171,21 +171,63 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
   CHECK(tum_worst_m < 0.10);
   fs::remove_all(dir);
 
-  // A map reset (textureless frames: lost, then a new map) drops the fit: arbitrary again.
+  // Three textureless frames (a covered lens) while the robot drives on: lost, no pose, the map and its fit
+  // kept; then the scene again: relocalised in the same map, so the field poses come back at once, metric and
+  // as accurate as before, without a new fit.
   const std::vector<std::uint8_t> blank(gray.size(), 90);
-  bool reset = false;
-  for (int i = kFrames; i < kFrames + 4; ++i) {
+  int i = kFrames;
+  for (const int end = i + 3; i < end; ++i) {
     p.setRobotInputs(inputs);
     REQUIRE(p.process(grayFrame(blank, rig.scene.width_px, rig.scene.height_px, i)));
     nlohmann::json r;
     p.resultJson(r);
+    CHECK(r["state"] == "lost");
+    CHECK(r["T_map_camera"].is_null());
+    CHECK(r["T_field_camera"].is_null());
+    CHECK(r["scale"] == "metric");
+    CHECK(r["map_id"] == 0);
+  }
+  double back_worst_m = 0;
+  bool relocalised = false;
+  for (const int end = i + 6; i < end; ++i) {
+    rig.scene.render(i, gray);
+    p.setRobotInputs(inputs);
+    REQUIRE(p.process(grayFrame(gray, rig.scene.width_px, rig.scene.height_px, i)));
+    nlohmann::json r;
+    p.resultJson(r);
+    INFO("frame " << i << " after the blackout");
+    relocalised = relocalised || r["relocalised"].get<bool>();
+    REQUIRE(r["state"] == "tracking");
+    CHECK(r["map_id"] == 0);
+    REQUIRE(r["scale"] == "metric");
+    back_worst_m = std::max(back_worst_m, (poseOf(r["T_field_camera"]).t - rig.T_field_camera(i).t).norm());
+  }
+  std::printf("sfm field fit: after a 3-frame blackout, relocalised; camera position error max %.3f m\n", back_worst_m);
+  CHECK(relocalised);
+  CHECK(back_worst_m < 0.10);
+  CHECK(sfmSummary(p).find("1 relocalised") != std::string::npos);
+
+  // A long blackout: the 30th failed attempt (relocalise_frames) drops the map, and the new map drops the
+  // fit: arbitrary again.
+  int reset_at = -1;
+  for (int j = 0; j < 31 && reset_at < 0; ++j, ++i) {
+    p.setRobotInputs(inputs);
+    REQUIRE(p.process(grayFrame(blank, rig.scene.width_px, rig.scene.height_px, i)));
+    nlohmann::json r;
+    p.resultJson(r);
+    CHECK(r["T_map_camera"].is_null());
+    CHECK(r["T_field_camera"].is_null());
     if (r["map_id"].get<int>() > 0) {
-      reset = true;
+      reset_at = j;
+      CHECK(r["state"] == "initialising");
       CHECK(r["scale"] == "arbitrary");
       CHECK(r["field_fit"]["pairs"] == 0);
+    } else {
+      CHECK(r["state"] == "lost");
+      CHECK(r["scale"] == "metric");
     }
   }
-  CHECK(reset);
+  CHECK(reset_at == 29);
 }
 
 TEST_CASE("sfm pipeline stays arbitrary without shared poses or with the fit off", "[fw][sfm][field_fit]") {

@@ -23,6 +23,7 @@
 #include "fovea/algo/sfm/bundle_adjuster.hpp"
 #include "fovea/algo/sfm/pnp.hpp"
 #include "fovea/algo/sfm/stream/klt.hpp"
+#include "fovea/algo/sfm/stream/patch_descriptor.hpp"
 #include "fovea/algo/sfm/triangulation.hpp"
 #include "fovea/algo/sfm/two_view.hpp"
 
@@ -58,6 +59,12 @@ struct StreamOptions {
   double ba_huber_px = 1.0;
   int ba_iterations = 8;
   double outlier_px = 3.0;             ///< keyframe observations beyond this after local BA are dropped
+  /// Relocalisation: after a loss the map is kept and each frame's corners are matched (patch descriptors)
+  /// against the landmarks of the newest keyframes, P3P in RANSAC; this many frames without success start a new
+  /// map instead (0: start one at once, no relocalisation).
+  int relocalise_frames = 30;
+  int relocalise_min_inliers = 30;     ///< P3P inliers that accept a relocalised pose
+  int relocalise_max_distance = 64;    ///< of 256 descriptor bits, for a match (and under 0.8x the second best)
 };
 
 enum class TrackingState : std::uint8_t { kInitialising, kTracking, kLost };
@@ -85,9 +92,11 @@ struct StreamFrameResult {
   int map_id = 0;              ///< increments at every re-initialisation (a new map with its own frame and scale)
   int new_landmarks = 0;       ///< created at this keyframe
   int multiview_landmarks = 0; ///< of those, triangulated from three or more keyframes
+  int retriangulated_landmarks = 0; ///< of those, triangulated only with the local adjustment's poses
   int retired_keyframes = 0;   ///< at this frame
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
+  bool relocalised = false;    ///< lost before, this frame found its pose in the same map again (a keyframe)
 };
 
 /// A map keyframe as read out for export (COLMAP model, trajectory).
@@ -158,6 +167,10 @@ class BasicStreamMapper {
     m.index_.assign(nf, 0);
     m.accepted_.assign(nf, 0);
     m.scratch_d_.assign(nf, 0.0);
+    m.corner_desc_.assign(nf, PatchDescriptor{});
+    m.match_best_.assign(nf, 0);
+    m.match_second_.assign(nf, 0);
+    m.match_landmark_.assign(nf, -1);
     const BundleAdjusterCapacity bc = adjusterCapacity(cap);
     auto ba = BundleAdjuster<BaS>::create(bc);
     if (!ba) return std::unexpected(ba.error());
@@ -184,7 +197,7 @@ class BasicStreamMapper {
     return 2 * Pyramid::bytesFor(cap.width_px, cap.height_px, cap.pyramid_levels) + nf * sizeof(Track) +
            nk * sizeof(Keyframe) + (2 * nk + nl) * sizeof(int) + nk * nf * sizeof(Observation) + nl * sizeof(Landmark) +
            nf * sizeof(Eigen::Vector2f) + cells + nf * sizeof(Eigen::Vector3d) + 2 * nf * sizeof(Eigen::Vector2d) +
-           2 * nf + nf * sizeof(int) + nf * sizeof(double) +
+           2 * nf + nf * sizeof(int) + nf * sizeof(double) + nf * sizeof(PatchDescriptor) + 3 * nf * sizeof(int) +
            (2 * static_cast<std::size_t>(bc.max_observations) + static_cast<std::size_t>(bc.max_points) +
             static_cast<std::size_t>(bc.max_cameras)) *
                sizeof(int) +
@@ -207,7 +220,15 @@ class BasicStreamMapper {
     out.map_id = map_id_;
 
     if (state_ == TrackingState::kLost) {
-      // The previous frame was lost: its map is gone; start a new one from this frame.
+      if (relocalising_) {
+        // Lost with the map kept: this frame is matched against it (no KLT: the tracks ended with the loss).
+        relocalise(cur, frame_index, out);
+        fillCounts(out);
+        out.state = state_;
+        out.map_id = map_id_;
+        return {};
+      }
+      // The previous frame was lost and its map is gone: start a new one from this frame.
       state_ = TrackingState::kInitialising;
     }
     if (!have_prev || track_count_ == 0) {
@@ -267,6 +288,8 @@ class BasicStreamMapper {
   /// Keyframes between a track's birth and its triangulation that it keeps, newest last: the landmark is
   /// triangulated from all of them and observed in each (multi-view, not only the two ends).
   static constexpr int kTrackMidViews = 3;
+  /// Track::landmark of a track whose triangulation waits for the local adjustment's poses (see retriangulate).
+  static constexpr int kRetriangulate = -3;
   struct Track {
     Eigen::Vector2f raw = Eigen::Vector2f::Zero();  ///< distorted pixel in the current frame
     Eigen::Vector2d px = Eigen::Vector2d::Zero();   ///< undistorted
@@ -294,11 +317,14 @@ class BasicStreamMapper {
   };
   struct Landmark {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    PatchDescriptor desc;      ///< its appearance at the newest keyframe that tracked it (for relocalisation)
     int n_obs = 0;
     std::uint32_t ba_stamp = 0;
+    std::uint32_t mark = 0;    ///< relocalisation's "already a candidate / already taken" stamps
     int ba_index = -1;
     std::uint8_t gray = 0;
     bool used = false;
+    bool has_desc = false;
   };
 
   // The local adjustment's problem: the window and its fixed observers, the window's points, every camera's
@@ -333,6 +359,7 @@ class BasicStreamMapper {
     track_count_ = 0;
     state_ = TrackingState::kInitialising;
     have_velocity_ = false;
+    relocalising_ = false;
   }
 
   Eigen::Vector2d undistort(const Eigen::Vector2f& raw) const {
@@ -474,6 +501,7 @@ class BasicStreamMapper {
     state_ = TrackingState::kTracking;
     localBundleAdjustment(1, out);  // the second keyframe's pose from E is refined too
     const geo::Pose3d& T1 = keyframes_[static_cast<std::size_t>(k1)].T_cw;
+    describeTrackedLandmarks(cur);
     last_T_cw_ = T1;
     // The velocity per frame over the initialisation interval (the translation's share is approximate).
     have_velocity_ = false;
@@ -534,9 +562,18 @@ class BasicStreamMapper {
     }
     out.inliers = inliers;
     if (inliers < options_.min_tracking_inliers) {
-      // Lost: no pose for this frame (never the last one as if fresh); the map is dropped and the next frame
-      // starts a new initialisation from this frame's corners.
+      // Lost: no pose from the tracks (never the last one as if fresh). With relocalisation the map stays and
+      // this frame is the first matched against it; without, the map is dropped and the next frame starts a
+      // new initialisation from this frame's corners.
       state_ = TrackingState::kLost;
+      if (options_.relocalise_frames > 0) {
+        relocalising_ = true;
+        lost_frames_ = 0;
+        track_count_ = 0;
+        out.inliers = 0;
+        relocalise(cur, frame_index, out);
+        return;
+      }
       ++map_id_;
       resetMap();
       state_ = TrackingState::kLost;
@@ -606,25 +643,8 @@ class BasicStreamMapper {
         t.mid_count = 0;
         continue;
       }
-      // Multi-view: the birth keyframe, the keyframes in between that are still in the map, and this one.
-      const Keyframe& b = keyframes_[static_cast<std::size_t>(t.birth_kf)];
-      std::size_t nv = 0;
-      tri_views_[nv++] = {b.T_cw, K_, t.birth_px};
-      for (int m = 0; m < t.mid_count; ++m) {
-        if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) {
-          tri_views_[nv++] = {keyframes_[static_cast<std::size_t>(t.mid[m].kf)].T_cw, K_, t.mid[m].px};
-        }
-      }
-      tri_views_[nv++] = {T, K_, t.px};
-      TriangulatedPoint<double> tp = triangulateDlt<double>(std::span(tri_views_).first(nv), options_.gates);
-      bool with_mids = nv > 2;
-      if (with_mids && tp.status == TriangulationStatus::kLargeReprojection) {
-        // One bad middle view (a KLT slip since corrected) must not cost the track: the two ends alone.
-        const TriangulationView<double> ends[2] = {tri_views_[0], tri_views_[nv - 1]};
-        tp = triangulateDlt<double>(ends, options_.gates);
-        with_mids = false;
-      }
-      if (tp.status == TriangulationStatus::kSmallAngle) {
+      TrackTriangulation tt = triangulateTrack(t, T);
+      if (tt.point.status == TriangulationStatus::kSmallAngle) {
         // More parallax at a later keyframe; this one is kept as a middle view (the newest kTrackMidViews).
         if (t.mid_count == kTrackMidViews) {
           for (int m = 1; m < kTrackMidViews; ++m) t.mid[m - 1] = t.mid[m];
@@ -633,26 +653,21 @@ class BasicStreamMapper {
         t.mid[t.mid_count++] = TrackView{t.px, k, kf.uid};
         continue;
       }
-      if (!tp.ok() || b.obs_count >= cap_.max_features) {
+      if (tt.point.status == TriangulationStatus::kLargeReprojection) {
+        // Maybe only this keyframe's pose from PnP, before the adjustment refines it: tried again after it.
+        t.landmark = kRetriangulate;
+        continue;
+      }
+      if (!tt.point.ok()) {
         t.landmark = -2;  // inconsistent track: drop it
         continue;
       }
-      const int lm = newLandmark(tp.p_world, t.gray);
-      if (lm < 0) continue;
-      addObservation(t.birth_kf, lm, t.birth_px);
-      if (with_mids) {
-        for (int m = 0; m < t.mid_count; ++m) {
-          if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) addObservation(t.mid[m].kf, lm, t.mid[m].px);
-        }
-      }
-      addObservation(k, lm, t.px);
-      t.landmark = lm;
-      t.mid_count = 0;
-      ++out.new_landmarks;
-      out.multiview_landmarks += with_mids ? 1 : 0;
+      addTrackLandmark(t, k, tt, out);
     }
     compactTracks();
     localBundleAdjustment(2, out);
+    retriangulate(k, out);
+    describeTrackedLandmarks(cur);
     last_T_cw_ = keyframes_[static_cast<std::size_t>(k)].T_cw;
     out.T_world_camera = last_T_cw_.inverse();
     detectNew(cur, k);
@@ -660,6 +675,186 @@ class BasicStreamMapper {
     for (int i = 0; i < track_count_; ++i) with_landmark += tracks_[static_cast<std::size_t>(i)].landmark >= 0 ? 1 : 0;
     keyframes_[static_cast<std::size_t>(k)].tracked_inliers = with_landmark;
     last_kf_frame_ = frame_index;
+  }
+
+  // Each tracked landmark's descriptor from this keyframe's image: the newest appearance is the one a
+  // relocalisation moments later most likely sees.
+  void describeTrackedLandmarks(const Pyramid& cur) {
+    for (int i = 0; i < track_count_; ++i) {
+      const Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark < 0) continue;
+      Landmark& l = landmarks_[static_cast<std::size_t>(t.landmark)];
+      l.desc = describePatch(cur, t.raw);
+      l.has_desc = true;
+    }
+  }
+
+  // One relocalisation attempt: corners over the whole frame, each matched to its nearest landmark by
+  // descriptor among those the newest keyframes observe (the local window and its fixed observers: where the
+  // camera was when it was lost), then P3P in RANSAC. Accepted, the frame becomes a keyframe of the same map
+  // and tracking resumes from its inliers; after relocalise_frames failures the map is dropped and a new one
+  // initialises from this frame. Bounded: max_features corners against the window's landmarks.
+  void relocalise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
+    std::fill(occupied_.begin(), occupied_.end(), std::uint8_t{0});
+    const int nc = detectCorners(cur, options_.corners, occupied_, std::span(corners_));
+    for (int c = 0; c < nc; ++c) {
+      const auto uc = static_cast<std::size_t>(c);
+      corner_desc_[uc] = describePatch(cur, corners_[uc]);
+      match_best_[uc] = match_second_[uc] = kPatchDescriptorBits + 1;
+      match_landmark_[uc] = -1;
+    }
+    const std::uint32_t stamp = ++mark_stamp_;
+    const int first = std::max(0, kf_count_ - cap_.window_keyframes - cap_.max_fixed_keyframes);
+    for (int i = first; i < kf_count_; ++i) {
+      const int slot = kf_order_[static_cast<std::size_t>(i)];
+      const Keyframe& k = keyframes_[static_cast<std::size_t>(slot)];
+      for (int o = 0; o < k.obs_count; ++o) {
+        const Observation& ob = obs_[obsIndex(slot, o)];
+        if (!ob.enabled) continue;
+        Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
+        if (l.mark == stamp || !l.has_desc) continue;
+        l.mark = stamp;
+        for (int c = 0; c < nc; ++c) {
+          const auto uc = static_cast<std::size_t>(c);
+          const int d = hammingDistance(l.desc, corner_desc_[uc]);
+          if (d < match_best_[uc]) {
+            match_second_[uc] = match_best_[uc];
+            match_best_[uc] = d;
+            match_landmark_[uc] = ob.landmark;
+          } else if (d < match_second_[uc]) {
+            match_second_[uc] = d;
+          }
+        }
+      }
+    }
+    int n = 0;
+    for (int c = 0; c < nc; ++c) {
+      const auto uc = static_cast<std::size_t>(c);
+      if (match_landmark_[uc] < 0 || match_best_[uc] > options_.relocalise_max_distance ||
+          10 * match_best_[uc] >= 8 * match_second_[uc]) {
+        continue;
+      }
+      const auto un = static_cast<std::size_t>(n++);
+      p_world_[un] = landmarks_[static_cast<std::size_t>(match_landmark_[uc])].p;
+      px_[un] = undistort(corners_[uc]);
+      index_[un] = c;
+    }
+    out.tracked_landmarks = n;
+    bool found = false;
+    geo::Pose3d T;
+    if (n >= options_.relocalise_min_inliers) {
+      const auto un = static_cast<std::size_t>(n);
+      PnpOptions pnp{options_.pnp_threshold_px, 0.999, 500, options_.relocalise_min_inliers};
+      pnp.solver = PnpSolver::kP3p;
+      auto r = registerPnp(std::span<const Eigen::Vector3d>(p_world_.data(), un),
+                           std::span<const Eigen::Vector2d>(px_.data(), un), K_, pnp, std::span(use_).first(un));
+      if (r && r->inliers >= options_.relocalise_min_inliers) {
+        found = true;
+        T = r->T_camera_world;
+        out.inliers = r->inliers;
+      }
+    }
+    if (!found) {
+      if (++lost_frames_ < options_.relocalise_frames) return;  // still lost, the map kept for the next frame
+      relocalising_ = false;
+      ++map_id_;
+      resetMap();
+      startInitialisation(cur, frame_index);
+      return;
+    }
+    // Tracks resume from the inliers, one per landmark (two corners may have matched the same one).
+    const std::uint32_t taken = ++mark_stamp_;
+    track_count_ = 0;
+    for (int m = 0; m < n; ++m) {
+      if (!use_[static_cast<std::size_t>(m)]) continue;
+      const auto uc = static_cast<std::size_t>(index_[static_cast<std::size_t>(m)]);
+      Landmark& l = landmarks_[static_cast<std::size_t>(match_landmark_[uc])];
+      if (l.mark == taken) continue;
+      l.mark = taken;
+      Track& t = tracks_[static_cast<std::size_t>(track_count_++)];
+      t = Track{};
+      t.raw = corners_[uc];
+      t.px = px_[static_cast<std::size_t>(m)];
+      t.birth_px = t.px;
+      t.landmark = match_landmark_[uc];
+      t.gray = grayAt(cur, t.raw);
+    }
+    relocalising_ = false;
+    state_ = TrackingState::kTracking;
+    have_velocity_ = false;
+    out.relocalised = true;
+    out.pose_valid = true;
+    mapKeyframe(cur, frame_index, T, out);
+  }
+
+  /// A track's triangulation from its birth keyframe, its middle views still in the map and the pose T of
+  /// the keyframe being added (where the track is at t.px).
+  struct TrackTriangulation {
+    TriangulatedPoint<double> point;
+    bool with_mids = false;  ///< the middle views are consistent with it (else the two ends alone)
+  };
+  [[nodiscard]] TrackTriangulation triangulateTrack(const Track& t, const geo::Pose3d& T) {
+    const Keyframe& b = keyframes_[static_cast<std::size_t>(t.birth_kf)];
+    std::size_t nv = 0;
+    tri_views_[nv++] = {b.T_cw, K_, t.birth_px};
+    for (int m = 0; m < t.mid_count; ++m) {
+      if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) {
+        tri_views_[nv++] = {keyframes_[static_cast<std::size_t>(t.mid[m].kf)].T_cw, K_, t.mid[m].px};
+      }
+    }
+    tri_views_[nv++] = {T, K_, t.px};
+    TrackTriangulation out{triangulateDlt<double>(std::span(tri_views_).first(nv), options_.gates), nv > 2};
+    if (out.with_mids && out.point.status == TriangulationStatus::kLargeReprojection) {
+      // One bad middle view (a KLT slip since corrected) must not cost the track: the two ends alone.
+      const TriangulationView<double> ends[2] = {tri_views_[0], tri_views_[nv - 1]};
+      out.point = triangulateDlt<double>(ends, options_.gates);
+      out.with_mids = false;
+    }
+    return out;
+  }
+
+  /// The track's landmark from its triangulation, observed at its birth keyframe, its middle views (when they
+  /// agreed) and keyframe k. Dropped when the birth keyframe's observations or the landmark pool are full.
+  void addTrackLandmark(Track& t, int k, const TrackTriangulation& tt, StreamFrameResult& out) {
+    if (keyframes_[static_cast<std::size_t>(t.birth_kf)].obs_count >= cap_.max_features) {
+      t.landmark = -2;
+      return;
+    }
+    const int lm = newLandmark(tt.point.p_world, t.gray);
+    if (lm < 0) {
+      t.landmark = -1;
+      return;
+    }
+    addObservation(t.birth_kf, lm, t.birth_px);
+    if (tt.with_mids) {
+      for (int m = 0; m < t.mid_count; ++m) {
+        if (keyframeAlive(t.mid[m].kf, t.mid[m].uid)) addObservation(t.mid[m].kf, lm, t.mid[m].px);
+      }
+    }
+    addObservation(k, lm, t.px);
+    t.landmark = lm;
+    t.mid_count = 0;
+    ++out.new_landmarks;
+    out.multiview_landmarks += tt.with_mids ? 1 : 0;
+  }
+
+  // Re-triangulation after the local adjustment: the tracks whose rays missed each other by more than the
+  // gate with keyframe k's PnP pose are tried again with the adjusted poses (COLMAP re-triangulates after
+  // each adjustment the same way); those that still miss are dropped as inconsistent.
+  void retriangulate(int k, StreamFrameResult& out) {
+    const geo::Pose3d T = keyframes_[static_cast<std::size_t>(k)].T_cw;
+    for (int i = 0; i < track_count_; ++i) {
+      Track& t = tracks_[static_cast<std::size_t>(i)];
+      if (t.landmark != kRetriangulate) continue;
+      const TrackTriangulation tt = triangulateTrack(t, T);
+      if (!tt.point.ok()) {
+        t.landmark = -2;
+        continue;
+      }
+      addTrackLandmark(t, k, tt, out);
+      out.retriangulated_landmarks += t.landmark >= 0 ? 1 : 0;
+    }
+    compactTracks();
   }
 
   [[nodiscard]] bool keyframeAlive(int slot, std::uint32_t uid) const {
@@ -853,6 +1048,8 @@ class BasicStreamMapper {
   std::vector<std::uint8_t> use_, accepted_;
   std::vector<int> index_;
   std::vector<double> scratch_d_;
+  std::vector<PatchDescriptor> corner_desc_;  ///< relocalisation: the frame's corners' descriptors
+  std::vector<int> match_best_, match_second_, match_landmark_;
   std::array<TriangulationView<double>, kTrackMidViews + 2> tri_views_{};
 
   BundleAdjuster<BaS> ba_;
@@ -865,6 +1062,9 @@ class BasicStreamMapper {
   geo::Pose3d velocity_;
   bool have_velocity_ = false;
   int map_id_ = 0;
+  bool relocalising_ = false;  ///< lost, the map kept: frames are matched against it
+  int lost_frames_ = 0;        ///< relocalisation attempts since the loss
+  std::uint32_t mark_stamp_ = 0;
 };
 
 /// The mapper of this build (float bundle adjustment on the ARM targets).
