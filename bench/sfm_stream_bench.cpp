@@ -12,6 +12,8 @@
 //                          [--curve FILE.csv] [--ba-scalar float|double]  (default: this build's, float on ARM)
 //                          [--init five-point|magsac]  (the initialisation's relative pose: fovea's own, the
 //                          default, or OpenCV's USAC_MAGSAC, which allocates; for comparison)
+//                          [--blackout FRAME:COUNT]  (COUNT blank frames from FRAME on, a covered lens: the
+//                          lost frames' relocalisation attempts and the relocalised frames get a row of their own)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -49,11 +51,12 @@ double peakRssMb() {
 // and the initialisation's relative-pose estimator.
 struct RunConfig {
   bool ba_float = FOVEA_SFM_STREAM_BA_FLOAT != 0;
+  int blackout_start = -1, blackout_frames = 0;  ///< frames [start, start + frames) blank
   sfm::EssentialMethod init = sfm::stream::StreamOptions{}.two_view.method;
 };
 
 struct Timed {
-  std::vector<double> kf_ms, track_ms, init_ms;
+  std::vector<double> kf_ms, track_ms, init_ms, lost_ms, relocalised_ms;
   std::vector<std::vector<double>> bucket_kf, bucket_track;
   std::vector<int> bucket_landmarks, bucket_keyframes;
   std::vector<geo::Pose3d> est, truth;
@@ -64,7 +67,7 @@ struct Timed {
 
 template <class BaS, class Frames>
 int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, const RunConfig& config,
-                    int frames, Frames&& frame, Timed& t, std::FILE* curve) {
+                    int frames, Frames&& frame, Timed& t, std::FILE* curve, const char* sequence) {
   sfm::stream::StreamOptions options;
   options.two_view.method = config.init;
   auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K, options);
@@ -83,6 +86,9 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
   for (int i = 0; i < frames; ++i) {
     geo::Pose3d truth;
     if (!frame(i, gray, truth)) break;
+    if (i >= config.blackout_start && i < config.blackout_start + config.blackout_frames) {
+      std::fill(gray.begin(), gray.end(), std::uint8_t{128});
+    }
     StreamFrameResult r;
     const auto t0 = std::chrono::steady_clock::now();
     const auto status = mapper->process(GrayView(gray.data(), cap.width_px, cap.height_px), i, r);
@@ -102,7 +108,11 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
     t.new_landmarks += r.new_landmarks;
     t.multiview_landmarks += r.multiview_landmarks;
     t.retriangulated_landmarks += r.retriangulated_landmarks;
-    if (initialising) {
+    if (r.state == TrackingState::kLost) {
+      t.lost_ms.push_back(ms);
+    } else if (r.relocalised) {
+      t.relocalised_ms.push_back(ms);
+    } else if (initialising) {
       t.init_ms.push_back(ms);
     } else if (r.state == TrackingState::kTracking) {
       (r.keyframe ? t.kf_ms : t.track_ms).push_back(ms);
@@ -117,8 +127,8 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
     t.bucket_keyframes[b] = r.keyframes;
     t.resets = r.map_id;
     if (curve != nullptr) {
-      std::fprintf(curve, "%d,%s,%d,%.3f,%d,%d,%d\n", i, sfm::stream::trackingStateName(r.state), r.keyframe ? 1 : 0, ms,
-                   r.keyframes, r.landmarks, r.inliers);
+      std::fprintf(curve, "%s,%d,%s,%d,%.3f,%d,%d,%d,%d\n", sequence, i, sfm::stream::trackingStateName(r.state), r.keyframe ? 1 : 0, ms,
+                   r.keyframes, r.landmarks, r.inliers, r.tracked_landmarks);
     }
   }
   // Score only the final map's frames (each map has its own frame and scale).
@@ -136,9 +146,9 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
 
 template <class Frames>
 int runSequence(const sfm::stream::StreamCapacity& cap, const geo::CameraIntrinsics& K, const RunConfig& config,
-                int frames, Frames&& frame, Timed& t, std::FILE* curve) {
-  return config.ba_float ? runSequenceWith<float>(cap, K, config, frames, frame, t, curve)
-                         : runSequenceWith<double>(cap, K, config, frames, frame, t, curve);
+                int frames, Frames&& frame, Timed& t, std::FILE* curve, const char* sequence) {
+  return config.ba_float ? runSequenceWith<float>(cap, K, config, frames, frame, t, curve, sequence)
+                         : runSequenceWith<double>(cap, K, config, frames, frame, t, curve, sequence);
 }
 
 nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, const RunConfig& config, const Timed& t) {
@@ -234,6 +244,14 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
       row("_keyframe", kf, t.kf_ms, "keyframes_timed", "issue 7 target: keyframe map update <= 30 ms", 30.0));
   rows.push_back(
       row("_track", tr, t.track_ms, "frames_timed", "issue 7 target: non-keyframe tracking <= 10 ms", 10.0));
+  if (config.blackout_frames > 0) {
+    // No target of its own: a lost frame's relocalisation attempt, shown against the tracking budget.
+    nlohmann::json r = row("_lost", t.lost_ms.empty() ? 0 : bench::median(t.lost_ms), t.lost_ms, "lost_frames_timed",
+                           "no target; the non-keyframe tracking budget, 10 ms", 10.0);
+    r["blackout"] = {{"first_frame", config.blackout_start}, {"frames", config.blackout_frames}};
+    r["relocalised_frames_ms"] = t.relocalised_ms;
+    rows.push_back(r);
+  }
   return rows;
 }
 
@@ -269,10 +287,18 @@ int main(int argc, char** argv) {
         return 2;
       }
       config.init = v == "magsac" ? sfm::EssentialMethod::kMagsac : sfm::EssentialMethod::kFivePoint;
+    } else if (a == "--blackout") {
+      const std::string v = next();
+      if (std::sscanf(v.c_str(), "%d:%d", &config.blackout_start, &config.blackout_frames) != 2 ||
+          config.blackout_start < 0 || config.blackout_frames < 1) {
+        std::fprintf(stderr, "sfm_stream_bench: --blackout is FRAME:COUNT (FRAME >= 0, COUNT >= 1), not '%s'\n",
+                     v.c_str());
+        return 2;
+      }
     } else {
       std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
                            "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double] "
-                           "[--init five-point|magsac]\n");
+                           "[--init five-point|magsac] [--blackout FRAME:COUNT]\n");
       return 2;
     }
   }
@@ -282,7 +308,7 @@ int main(int argc, char** argv) {
     height = 240;
   }
   std::FILE* curve = curve_path.empty() ? nullptr : std::fopen(curve_path.c_str(), "w");
-  if (curve != nullptr) std::fprintf(curve, "frame,state,keyframe,ms,keyframes,landmarks,inliers\n");
+  if (curve != nullptr) std::fprintf(curve, "sequence,frame,state,keyframe,ms,keyframes,landmarks,inliers,tracked_landmarks\n");
 
   test::StreamScene scene;
   scene.width_px = width;
@@ -297,7 +323,7 @@ int main(int argc, char** argv) {
                                truth = scene.T_world_camera(i);
                                return true;
                              },
-                             synthetic, curve);
+                             synthetic, curve, "synthetic");
   if (rc != 0) return rc;
   char inputs[256];
   std::snprintf(inputs, sizeof inputs,
@@ -343,7 +369,7 @@ int main(int argc, char** argv) {
                                   truth = truth_poses[static_cast<std::size_t>(i)];
                                   return true;
                                 },
-                                sim, nullptr);
+                                sim, curve, "sim");
     if (rc2 != 0) return rc2;
     std::snprintf(inputs, sizeof inputs, "fovea sim recording %s, %d frames %dx%d (hfov %.0f deg, no distortion)",
                   sim_dir.c_str(), sim.frames, sc.width_px, sc.height_px, sim_hfov_deg);

@@ -198,7 +198,7 @@ TEST_CASE("streaming SfM tracks across a jump, is lost on blank frames and reloc
   }
   // The scene again, four frames further on: relocalised in the same map at once, a keyframe, tracking on.
   allocations += processCounted(*mapper, scene, i, gray, r).allocations;
-  INFO("relocalisation: " << r.tracked_landmarks << " descriptor matches, " << r.inliers << " inliers");
+  INFO("relocalisation: " << r.tracked_landmarks << " landmarks tracked from the last keyframe, " << r.inliers << " inliers");
   CHECK(r.relocalised);
   CHECK(r.state == TrackingState::kTracking);
   CHECK(r.pose_valid);
@@ -217,10 +217,11 @@ TEST_CASE("streaming SfM tracks across a jump, is lost on blank frames and reloc
   // the old map's frame and scale, not a new map's.
   std::vector<std::uint8_t> correct;
   const TrajectoryScore score = scoreAll(est, truth, correct);
-  INFO("ATE " << score.ate_fraction * 100 << " % of the radius, rotation mean " << score.rotation_mean_rad / kDeg
-              << " deg, correct " << score.correct << "/" << est.size());
+  INFO("ATE " << score.ate_rmse_m * 1000 << " mm (" << score.ate_fraction * 100 << " % of the radius of these "
+              << est.size() << " frames, 0.7 m of path), rotation mean " << score.rotation_mean_rad / kDeg << " deg");
   CHECK(frame_of.front() < relocalised_frame);
-  CHECK(score.ate_fraction < 0.02);
+  // The camera moves 4 cm a frame: a pose in another frame or scale would be decimetres off.
+  CHECK(score.ate_rmse_m < 0.01);
   // Rotation relative to the first frame scored, a frame before the loss, without the alignment (the path is
   // nearly straight: the position-only fit leaves the roll about it poorly determined, as in the first test).
   double worst = 0;

@@ -77,6 +77,15 @@ class Pyramid {
     return {};
   }
 
+  /// Copies `other`, a pyramid of the same size and levels, into this one's buffer (no allocation).
+  [[nodiscard]] Status copyFrom(const Pyramid& other) {
+    if (other.levels_ != levels_ || other.width_ != width_ || other.height_ != height_) {
+      return fail(Errc::kInvalidArgument, "pyramid copy between different sizes");
+    }
+    std::copy(other.pixels_.begin(), other.pixels_.end(), pixels_.begin());
+    return {};
+  }
+
   [[nodiscard]] int levels() const { return levels_; }
   [[nodiscard]] int width(int l) const { return width_[static_cast<std::size_t>(l)]; }
   [[nodiscard]] int height(int l) const { return height_[static_cast<std::size_t>(l)]; }

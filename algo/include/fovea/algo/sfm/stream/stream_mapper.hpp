@@ -65,6 +65,10 @@ struct StreamOptions {
   int relocalise_frames = 30;
   int relocalise_min_inliers = 30;     ///< P3P inliers that accept a relocalised pose
   int relocalise_max_distance = 64;    ///< of 256 descriptor bits, for a match (and under 0.8x the second best)
+  /// A landmark is a candidate for a corner within this fraction of the image width of where the last tracked
+  /// pose projects it: the camera is near where it was lost, and nearby competitors only make the ratio test
+  /// pass where the whole map's look-alikes would not.
+  double relocalise_search_fraction = 0.15;
 };
 
 enum class TrackingState : std::uint8_t { kInitialising, kTracking, kLost };
@@ -146,12 +150,17 @@ class BasicStreamMapper {
     if (!p0) return std::unexpected(p0.error());
     auto p1 = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
     if (!p1) return std::unexpected(p1.error());
+    auto pk = Pyramid::create(cap.width_px, cap.height_px, cap.pyramid_levels);
+    if (!pk) return std::unexpected(pk.error());
     m.pyr_[0] = std::move(*p0);
     m.pyr_[1] = std::move(*p1);
+    m.kf_pyr_ = std::move(*pk);
     const auto nf = static_cast<std::size_t>(cap.max_features);
     const auto nk = static_cast<std::size_t>(cap.max_keyframes);
     const auto nl = static_cast<std::size_t>(cap.max_landmarks);
     m.tracks_.assign(nf, Track{});
+    m.kf_raw_.assign(nf, Eigen::Vector2f::Zero());
+    m.kf_landmark_.assign(nf, -1);
     m.keyframes_.assign(nk, Keyframe{});
     m.kf_order_.assign(nk, -1);
     m.kf_free_.assign(nk, 0);
@@ -160,17 +169,23 @@ class BasicStreamMapper {
     m.lm_free_.assign(nl, 0);
     m.corners_.assign(nf, Eigen::Vector2f::Zero());
     m.occupied_.assign(static_cast<std::size_t>(options.corners.grid_cols * options.corners.grid_rows), 0);
-    m.p_world_.assign(nf, Eigen::Vector3d::Zero());
-    m.px_.assign(nf, Eigen::Vector2d::Zero());
+    // The 2D-3D buffers hold a tracked frame's matches or a relocalisation's (up to one per corner of its grid).
+    m.p_world_.assign(4 * nf, Eigen::Vector3d::Zero());
+    m.px_.assign(4 * nf, Eigen::Vector2d::Zero());
     m.px2_.assign(nf, Eigen::Vector2d::Zero());
-    m.use_.assign(nf, 0);
-    m.index_.assign(nf, 0);
+    m.use_.assign(4 * nf, 0);
+    m.index_.assign(4 * nf, 0);
     m.accepted_.assign(nf, 0);
     m.scratch_d_.assign(nf, 0.0);
-    m.corner_desc_.assign(nf, PatchDescriptor{});
-    m.match_best_.assign(nf, 0);
-    m.match_second_.assign(nf, 0);
-    m.match_landmark_.assign(nf, -1);
+    // Relocalisation detects on a grid twice as fine each way: four times the corners of a tracked frame.
+    const std::size_t nr = 4 * nf;
+    m.reloc_occupied_.assign(4 * static_cast<std::size_t>(options.corners.grid_cols * options.corners.grid_rows), 0);
+    m.reloc_corners_.assign(nr, Eigen::Vector2f::Zero());
+    m.reloc_px_.assign(nr, Eigen::Vector2d::Zero());
+    m.corner_desc_.assign(nr, PatchDescriptor{});
+    m.match_best_.assign(nr, 0);
+    m.match_second_.assign(nr, 0);
+    m.match_landmark_.assign(nr, -1);
     const BundleAdjusterCapacity bc = adjusterCapacity(cap);
     auto ba = BundleAdjuster<BaS>::create(bc);
     if (!ba) return std::unexpected(ba.error());
@@ -194,10 +209,12 @@ class BasicStreamMapper {
     const auto nl = static_cast<std::size_t>(std::max(0, cap.max_landmarks));
     const auto cells = static_cast<std::size_t>(std::max(0, options.corners.grid_cols * options.corners.grid_rows));
     const BundleAdjusterCapacity bc = adjusterCapacity(cap);
-    return 2 * Pyramid::bytesFor(cap.width_px, cap.height_px, cap.pyramid_levels) + nf * sizeof(Track) +
+    return 3 * Pyramid::bytesFor(cap.width_px, cap.height_px, cap.pyramid_levels) +
+           nf * (sizeof(Eigen::Vector2f) + sizeof(int)) + nf * sizeof(Track) +
            nk * sizeof(Keyframe) + (2 * nk + nl) * sizeof(int) + nk * nf * sizeof(Observation) + nl * sizeof(Landmark) +
-           nf * sizeof(Eigen::Vector2f) + cells + nf * sizeof(Eigen::Vector3d) + 2 * nf * sizeof(Eigen::Vector2d) +
-           2 * nf + nf * sizeof(int) + nf * sizeof(double) + nf * sizeof(PatchDescriptor) + 3 * nf * sizeof(int) +
+           nf * sizeof(Eigen::Vector2f) + cells + 4 * nf * sizeof(Eigen::Vector3d) + 5 * nf * sizeof(Eigen::Vector2d) +
+           5 * nf + 4 * nf * sizeof(int) + nf * sizeof(double) + 4 * cells +
+           4 * nf * (sizeof(Eigen::Vector2f) + sizeof(Eigen::Vector2d) + sizeof(PatchDescriptor) + 3 * sizeof(int)) +
            (2 * static_cast<std::size_t>(bc.max_observations) + static_cast<std::size_t>(bc.max_points) +
             static_cast<std::size_t>(bc.max_cameras)) *
                sizeof(int) +
@@ -290,6 +307,8 @@ class BasicStreamMapper {
   static constexpr int kTrackMidViews = 3;
   /// Track::landmark of a track whose triangulation waits for the local adjustment's poses (see retriangulate).
   static constexpr int kRetriangulate = -3;
+  /// Relocalisation's first step: consistent descriptor matches that make a rough pose.
+  static constexpr int kRoughMinInliers = 12;
   struct Track {
     Eigen::Vector2f raw = Eigen::Vector2f::Zero();  ///< distorted pixel in the current frame
     Eigen::Vector2d px = Eigen::Vector2d::Zero();   ///< undistorted
@@ -360,6 +379,7 @@ class BasicStreamMapper {
     state_ = TrackingState::kInitialising;
     have_velocity_ = false;
     relocalising_ = false;
+    kf_saved_ = 0;
   }
 
   Eigen::Vector2d undistort(const Eigen::Vector2f& raw) const {
@@ -501,7 +521,7 @@ class BasicStreamMapper {
     state_ = TrackingState::kTracking;
     localBundleAdjustment(1, out);  // the second keyframe's pose from E is refined too
     const geo::Pose3d& T1 = keyframes_[static_cast<std::size_t>(k1)].T_cw;
-    describeTrackedLandmarks(cur);
+    rememberKeyframe(cur);
     last_T_cw_ = T1;
     // The velocity per frame over the initialisation interval (the translation's share is approximate).
     have_velocity_ = false;
@@ -667,7 +687,7 @@ class BasicStreamMapper {
     compactTracks();
     localBundleAdjustment(2, out);
     retriangulate(k, out);
-    describeTrackedLandmarks(cur);
+    rememberKeyframe(cur);
     last_T_cw_ = keyframes_[static_cast<std::size_t>(k)].T_cw;
     out.T_world_camera = last_T_cw_.inverse();
     detectNew(cur, k);
@@ -677,32 +697,132 @@ class BasicStreamMapper {
     last_kf_frame_ = frame_index;
   }
 
-  // Each tracked landmark's descriptor from this keyframe's image: the newest appearance is the one a
-  // relocalisation moments later most likely sees.
-  void describeTrackedLandmarks(const Pyramid& cur) {
+  // What relocalisation needs of the newest keyframe: each tracked landmark's descriptor from its image (the
+  // newest appearance is the one a relocalisation moments later most likely sees), the image itself and where
+  // its landmarks were in it (to track them from there into a frame after the loss).
+  void rememberKeyframe(const Pyramid& cur) {
+    kf_saved_ = 0;
+    if (!kf_pyr_.copyFrom(cur)) return;  // same sizes by construction
     for (int i = 0; i < track_count_; ++i) {
       const Track& t = tracks_[static_cast<std::size_t>(i)];
       if (t.landmark < 0) continue;
       Landmark& l = landmarks_[static_cast<std::size_t>(t.landmark)];
       l.desc = describePatch(cur, t.raw);
       l.has_desc = true;
+      kf_raw_[static_cast<std::size_t>(kf_saved_)] = t.raw;
+      kf_landmark_[static_cast<std::size_t>(kf_saved_++)] = t.landmark;
     }
   }
 
-  // One relocalisation attempt: corners over the whole frame, each matched to its nearest landmark by
-  // descriptor among those the newest keyframes observe (the local window and its fixed observers: where the
-  // camera was when it was lost), then P3P in RANSAC. Accepted, the frame becomes a keyframe of the same map
-  // and tracking resumes from its inliers; after relocalise_frames failures the map is dropped and a new one
-  // initialises from this frame. Bounded: max_features corners against the window's landmarks.
+  // One relocalisation attempt, in two steps.
+  //  1. A rough pose, when the frame's corners (a grid twice as fine as tracking's) match landmarks of the
+  //     newest keyframes (the local window and its fixed observers) by descriptor, each corner among the
+  //     landmarks the last tracked pose projects near it, and P3P in RANSAC at twice the tracking threshold
+  //     finds >= 12 of them consistent. Descriptor matches are only near their point (a patch descriptor
+  //     changes little over a few pixels), so this pose is a prior, not the answer. Without it, the last
+  //     tracked pose is the prior.
+  //  2. The newest keyframe's landmarks tracked by KLT from that keyframe's image into this frame, each from
+  //     its projection under the prior, then the tracking's robust pose refinement; accepted with
+  //     relocalise_min_inliers inliers.
+  // Accepted, the frame becomes a keyframe of the same map and tracking resumes from its inliers; after
+  // relocalise_frames failures the map is dropped and a new one initialises from this frame. Bounded: 4 x
+  // max_features corners against the window's landmarks, max_features KLT tracks.
   void relocalise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
-    std::fill(occupied_.begin(), occupied_.end(), std::uint8_t{0});
-    const int nc = detectCorners(cur, options_.corners, occupied_, std::span(corners_));
+    geo::Pose3d prior = last_T_cw_;
+    const int matches = matchDescriptors(cur, prior);
+    if (matches >= kRoughMinInliers) {
+      const auto un = static_cast<std::size_t>(matches);
+      PnpOptions pnp{2 * options_.pnp_threshold_px, 0.999, 500, kRoughMinInliers};
+      pnp.solver = PnpSolver::kP3p;
+      auto r = registerPnp(std::span<const Eigen::Vector3d>(p_world_.data(), un),
+                           std::span<const Eigen::Vector2d>(px_.data(), un), K_, pnp, std::span(use_).first(un));
+      if (r) prior = r->T_camera_world;
+    }
+    // Step 2: reloc_corners_ now holds the tracked positions (raw), index_ each one's landmark.
+    const bool predict = intrinsics_.model == geo::DistortionModel::kNone;
+    int n = 0;
+    for (int j = 0; j < kf_saved_; ++j) {
+      const int lm = kf_landmark_[static_cast<std::size_t>(j)];
+      const Landmark& l = landmarks_[static_cast<std::size_t>(lm)];
+      if (!l.used) continue;
+      Eigen::Vector2f pos = kf_raw_[static_cast<std::size_t>(j)];
+      if (predict) {
+        const Eigen::Vector3d pc = prior * l.p;
+        if (!(pc.z() > 1e-9)) continue;
+        pos = Eigen::Vector2f(static_cast<float>(K_.fx_px * pc.x() / pc.z() + K_.cx_px),
+                              static_cast<float>(K_.fy_px * pc.y() / pc.z() + K_.cy_px));
+        if (!pos.allFinite()) continue;
+      }
+      if (!trackPoint(kf_pyr_, cur, kf_raw_[static_cast<std::size_t>(j)], pos, options_.klt)) continue;
+      const auto un = static_cast<std::size_t>(n++);
+      p_world_[un] = l.p;
+      px_[un] = undistort(pos);
+      reloc_corners_[un] = pos;
+      index_[un] = lm;
+      use_[un] = 1;
+    }
+    out.tracked_landmarks = n;
+    const auto un = static_cast<std::size_t>(n);
+    const std::span<const Eigen::Vector3d> pw(p_world_.data(), un);
+    const std::span<const Eigen::Vector2d> px(px_.data(), un);
+    const std::span<std::uint8_t> use(use_.data(), un);
+    geo::Pose3d T = prior;
+    int inliers = 0;
+    if (n >= options_.relocalise_min_inliers) {
+      refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 2 * options_.pnp_threshold_px}, 10, T);
+      inliers = classify(pw, px, use, T);
+      if (inliers >= options_.relocalise_min_inliers) {
+        refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 1.0}, 10, T);
+        inliers = classify(pw, px, use, T);
+      }
+    }
+    out.inliers = inliers;
+    if (inliers < options_.relocalise_min_inliers) {
+      if (++lost_frames_ < options_.relocalise_frames) return;  // still lost, the map kept for the next frame
+      relocalising_ = false;
+      ++map_id_;
+      resetMap();
+      startInitialisation(cur, frame_index);
+      return;
+    }
+    // Tracks resume from the inliers.
+    track_count_ = 0;
+    for (int m = 0; m < n; ++m) {
+      const auto um = static_cast<std::size_t>(m);
+      if (!use_[um]) continue;
+      Track& t = tracks_[static_cast<std::size_t>(track_count_++)];
+      t = Track{};
+      t.raw = reloc_corners_[um];
+      t.px = px_[um];
+      t.birth_px = t.px;
+      t.landmark = index_[um];
+      t.gray = grayAt(cur, t.raw);
+    }
+    relocalising_ = false;
+    state_ = TrackingState::kTracking;
+    have_velocity_ = false;
+    out.relocalised = true;
+    out.pose_valid = true;
+    mapKeyframe(cur, frame_index, T, out);
+  }
+
+  // Step 1's matches: corners of this frame to landmarks of the newest keyframes, by descriptor, each corner
+  // among the landmarks `prior` projects within relocalise_search_fraction of the width of it; kept within
+  // relocalise_max_distance bits and under 0.8x the second best. Writes p_world_, px_; returns the count.
+  int matchDescriptors(const Pyramid& cur, const geo::Pose3d& prior) {
+    CornerOptions co = options_.corners;
+    co.grid_cols *= 2;
+    co.grid_rows *= 2;
+    const int nc = detectCorners(cur, co, reloc_occupied_, std::span(reloc_corners_));
     for (int c = 0; c < nc; ++c) {
       const auto uc = static_cast<std::size_t>(c);
-      corner_desc_[uc] = describePatch(cur, corners_[uc]);
+      corner_desc_[uc] = describePatch(cur, reloc_corners_[uc]);
+      reloc_px_[uc] = undistort(reloc_corners_[uc]);
       match_best_[uc] = match_second_[uc] = kPatchDescriptorBits + 1;
       match_landmark_[uc] = -1;
     }
+    const double gate_px = options_.relocalise_search_fraction * cap_.width_px;
+    const double gate2 = gate_px * gate_px;
     const std::uint32_t stamp = ++mark_stamp_;
     const int first = std::max(0, kf_count_ - cap_.window_keyframes - cap_.max_fixed_keyframes);
     for (int i = first; i < kf_count_; ++i) {
@@ -714,8 +834,13 @@ class BasicStreamMapper {
         Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
         if (l.mark == stamp || !l.has_desc) continue;
         l.mark = stamp;
+        const Eigen::Vector3d pc = prior * l.p;
+        if (!(pc.z() > 1e-9)) continue;
+        const Eigen::Vector2d u(K_.fx_px * pc.x() / pc.z() + K_.cx_px, K_.fy_px * pc.y() / pc.z() + K_.cy_px);
+        if (!u.allFinite()) continue;
         for (int c = 0; c < nc; ++c) {
           const auto uc = static_cast<std::size_t>(c);
+          if ((reloc_px_[uc] - u).squaredNorm() > gate2) continue;
           const int d = hammingDistance(l.desc, corner_desc_[uc]);
           if (d < match_best_[uc]) {
             match_second_[uc] = match_best_[uc];
@@ -736,55 +861,9 @@ class BasicStreamMapper {
       }
       const auto un = static_cast<std::size_t>(n++);
       p_world_[un] = landmarks_[static_cast<std::size_t>(match_landmark_[uc])].p;
-      px_[un] = undistort(corners_[uc]);
-      index_[un] = c;
+      px_[un] = reloc_px_[uc];
     }
-    out.tracked_landmarks = n;
-    bool found = false;
-    geo::Pose3d T;
-    if (n >= options_.relocalise_min_inliers) {
-      const auto un = static_cast<std::size_t>(n);
-      PnpOptions pnp{options_.pnp_threshold_px, 0.999, 500, options_.relocalise_min_inliers};
-      pnp.solver = PnpSolver::kP3p;
-      auto r = registerPnp(std::span<const Eigen::Vector3d>(p_world_.data(), un),
-                           std::span<const Eigen::Vector2d>(px_.data(), un), K_, pnp, std::span(use_).first(un));
-      if (r && r->inliers >= options_.relocalise_min_inliers) {
-        found = true;
-        T = r->T_camera_world;
-        out.inliers = r->inliers;
-      }
-    }
-    if (!found) {
-      if (++lost_frames_ < options_.relocalise_frames) return;  // still lost, the map kept for the next frame
-      relocalising_ = false;
-      ++map_id_;
-      resetMap();
-      startInitialisation(cur, frame_index);
-      return;
-    }
-    // Tracks resume from the inliers, one per landmark (two corners may have matched the same one).
-    const std::uint32_t taken = ++mark_stamp_;
-    track_count_ = 0;
-    for (int m = 0; m < n; ++m) {
-      if (!use_[static_cast<std::size_t>(m)]) continue;
-      const auto uc = static_cast<std::size_t>(index_[static_cast<std::size_t>(m)]);
-      Landmark& l = landmarks_[static_cast<std::size_t>(match_landmark_[uc])];
-      if (l.mark == taken) continue;
-      l.mark = taken;
-      Track& t = tracks_[static_cast<std::size_t>(track_count_++)];
-      t = Track{};
-      t.raw = corners_[uc];
-      t.px = px_[static_cast<std::size_t>(m)];
-      t.birth_px = t.px;
-      t.landmark = match_landmark_[uc];
-      t.gray = grayAt(cur, t.raw);
-    }
-    relocalising_ = false;
-    state_ = TrackingState::kTracking;
-    have_velocity_ = false;
-    out.relocalised = true;
-    out.pose_valid = true;
-    mapKeyframe(cur, frame_index, T, out);
+    return n;
   }
 
   /// A track's triangulation from its birth keyframe, its middle views still in the map and the pose T of
@@ -1022,6 +1101,10 @@ class BasicStreamMapper {
   geo::CameraIntrinsics intrinsics_{};
   Pinhole<double> K_{};
   Pyramid pyr_[2];
+  Pyramid kf_pyr_;                          ///< the newest keyframe's image (relocalisation tracks from it)
+  std::vector<Eigen::Vector2f> kf_raw_;     ///< where its tracked landmarks were in it
+  std::vector<int> kf_landmark_;
+  int kf_saved_ = 0;
   int cur_ = 0;
   bool have_prev_ = false;
 
@@ -1048,7 +1131,11 @@ class BasicStreamMapper {
   std::vector<std::uint8_t> use_, accepted_;
   std::vector<int> index_;
   std::vector<double> scratch_d_;
-  std::vector<PatchDescriptor> corner_desc_;  ///< relocalisation: the frame's corners' descriptors
+  // Relocalisation's scratch, 4 x max_features long (the finer grid's corners).
+  std::vector<std::uint8_t> reloc_occupied_;
+  std::vector<Eigen::Vector2f> reloc_corners_;
+  std::vector<Eigen::Vector2d> reloc_px_;
+  std::vector<PatchDescriptor> corner_desc_;
   std::vector<int> match_best_, match_second_, match_landmark_;
   std::array<TriangulationView<double>, kTrackMidViews + 2> tri_views_{};
 
