@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <bit>
+#include <cmath>
 #include <cstdint>
 
 #include "fovea/algo/sfm/stream/klt.hpp"
@@ -65,19 +66,29 @@ inline constexpr std::array<Offsets, kPatchDescriptorBits> kPattern = makePatter
 
 }  // namespace patch_descriptor_detail
 
-/// The descriptor of the patch around `raw` (level-0 pixels). Samples are clamped to the level, so a corner
-/// near the border is described too (its outer comparisons then see the edge pixels).
+/// The descriptor of the patch around `raw` (level-0 pixels). Bilinear: a pixel-rounded centre moves the
+/// comparisons enough to double the distance of the same place seen again (patch_descriptor_test.cpp); the
+/// offsets are whole pixels, so the four weights are the same for every sample and are computed once. Reads
+/// are clamped to the level, so a corner near the border is described too (its outer comparisons then see the
+/// edge pixels).
 [[nodiscard]] inline PatchDescriptor describePatch(const Pyramid& pyr, const Eigen::Vector2f& raw) {
   const int l = pyr.levels() > 1 ? 1 : 0;
-  const float step = l == 1 ? 1.0f : 2.0f;  // the same footprint in the image at either level
+  const int step = l == 1 ? 1 : 2;  // the same footprint in the image at either level
   // Level-1 coordinates of a level-0 point: x1 = (x0 - 0.5) / 2 (Pyramid's pixel centres).
-  const float cx = l == 1 ? (raw.x() - 0.5f) * 0.5f : raw.x();
-  const float cy = l == 1 ? (raw.y() - 0.5f) * 0.5f : raw.y();
-  const float max_x = static_cast<float>(pyr.width(l)) - 1.001f, max_y = static_cast<float>(pyr.height(l)) - 1.001f;
+  const float fx = std::clamp(l == 1 ? (raw.x() - 0.5f) * 0.5f : raw.x(), -1e6f, 1e6f);
+  const float fy = std::clamp(l == 1 ? (raw.y() - 0.5f) * 0.5f : raw.y(), -1e6f, 1e6f);
+  const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
+  const float ax = fx - static_cast<float>(x0), ay = fy - static_cast<float>(y0);
+  const float w00 = (1 - ax) * (1 - ay), w10 = ax * (1 - ay), w01 = (1 - ax) * ay, w11 = ax * ay;
+  const int w = pyr.width(l), h = pyr.height(l);
+  const int reach = step * kPatchDescriptorRadius;
+  const bool inside = x0 - reach >= 0 && y0 - reach >= 0 && x0 + reach + 1 < w && y0 + reach + 1 < h;
+  const auto px = [&](int x, int y) {
+    return static_cast<float>(inside ? pyr.at(l, x, y) : pyr.at(l, std::clamp(x, 0, w - 1), std::clamp(y, 0, h - 1)));
+  };
   const auto at = [&](int dx, int dy) {
-    const float x = std::clamp(cx + step * static_cast<float>(dx), 0.0f, max_x);
-    const float y = std::clamp(cy + step * static_cast<float>(dy), 0.0f, max_y);
-    return pyr.sample(l, x, y);
+    const int x = x0 + step * dx, y = y0 + step * dy;
+    return w00 * px(x, y) + w10 * px(x + 1, y) + w01 * px(x, y + 1) + w11 * px(x + 1, y + 1);
   };
   PatchDescriptor d;
   for (int i = 0; i < kPatchDescriptorBits; ++i) {
