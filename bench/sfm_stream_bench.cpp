@@ -127,8 +127,8 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
     t.bucket_keyframes[b] = r.keyframes;
     t.resets = r.map_id;
     if (curve != nullptr) {
-      std::fprintf(curve, "%s,%d,%s,%d,%.3f,%d,%d,%d,%d\n", sequence, i, sfm::stream::trackingStateName(r.state), r.keyframe ? 1 : 0, ms,
-                   r.keyframes, r.landmarks, r.inliers, r.tracked_landmarks);
+      std::fprintf(curve, "%s,%d,%s,%d,%.3f,%d,%d,%d,%d\n", sequence, i, sfm::stream::trackingStateName(r.state),
+                   r.keyframe ? 1 : 0, ms, r.keyframes, r.landmarks, r.inliers, r.tracked_landmarks);
     }
   }
   // Score only the final map's frames (each map has its own frame and scale).
@@ -308,7 +308,9 @@ int main(int argc, char** argv) {
     height = 240;
   }
   std::FILE* curve = curve_path.empty() ? nullptr : std::fopen(curve_path.c_str(), "w");
-  if (curve != nullptr) std::fprintf(curve, "sequence,frame,state,keyframe,ms,keyframes,landmarks,inliers,tracked_landmarks\n");
+  if (curve != nullptr) {
+    std::fprintf(curve, "sequence,frame,state,keyframe,ms,keyframes,landmarks,inliers,tracked_landmarks\n");
+  }
 
   test::StreamScene scene;
   scene.width_px = width;

@@ -502,8 +502,8 @@ std::string sfmSummary(const FramePipeline& pipeline) {
       "%lld frames, %lld with a pose, %lld lost, %lld relocalised, %d map reset(s); final map: %d keyframes, %d "
       "landmarks ",
       static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
-      static_cast<long long>(sfm->lost_frames_), static_cast<long long>(sfm->relocalisations_), sfm->last().map_id, sfm->mapper().keyframeCount(),
-      sfm->mapper().landmarkCount());
+      static_cast<long long>(sfm->lost_frames_), static_cast<long long>(sfm->relocalisations_), sfm->last().map_id,
+      sfm->mapper().keyframeCount(), sfm->mapper().landmarkCount());
   const FieldFit& f = sfm->reported();
   const auto rest = static_cast<std::size_t>(std::max(0, n));
   if (f.metric) {

@@ -30,8 +30,8 @@ namespace fovea::fw {
 [[nodiscard]] Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::path& dir,
                                      const std::function<std::string(std::int64_t)>& image_name);
 
-/// A one-line summary of the final map (keyframes, landmarks, frames tracked/lost, map resets) and its scale:
-/// "scale metric, field frame" with the fit's pairs, inliers, residual and scale, or "scale arbitrary".
+/// A one-line summary of the final map (keyframes, landmarks, frames tracked/lost/relocalised, map resets) and
+/// its scale: "scale metric, field frame" with the fit's pairs, inliers, residual and scale, or "scale arbitrary".
 [[nodiscard]] std::string sfmSummary(const FramePipeline& pipeline);
 
 }  // namespace fovea::fw

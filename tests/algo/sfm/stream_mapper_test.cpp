@@ -198,7 +198,8 @@ TEST_CASE("streaming SfM tracks across a jump, is lost on blank frames and reloc
   }
   // The scene again, four frames further on: relocalised in the same map at once, a keyframe, tracking on.
   allocations += processCounted(*mapper, scene, i, gray, r).allocations;
-  INFO("relocalisation: " << r.tracked_landmarks << " landmarks tracked from the last keyframe, " << r.inliers << " inliers");
+  INFO("relocalisation: " << r.tracked_landmarks << " landmarks tracked from the last keyframe, " << r.inliers
+                           << " inliers");
   CHECK(r.relocalised);
   CHECK(r.state == TrackingState::kTracking);
   CHECK(r.pose_valid);

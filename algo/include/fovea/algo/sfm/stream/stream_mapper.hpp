@@ -1,9 +1,10 @@
 // Streaming (keyframe) monocular SfM for one moving camera: KLT tracks between frames, two-keyframe
-// initialisation, per-frame pose by robust PnP against the map, keyframe insertion, two-view triangulation of
-// new landmarks, local bundle adjustment over a fixed window, and retirement of the oldest keyframes when the
-// pools are full. Every pool is sized by StreamCapacity and taken once in StreamMapper::create(); process()
-// allocates nothing after that, on any frame: the initialisation's relative pose is fovea's five-point MSAC and
-// the PnP fallback its P3P MSAC (relative_pose.hpp, pnp.hpp), both fixed-size.
+// initialisation, per-frame pose by robust PnP against the map, keyframe insertion, multi-view triangulation of
+// new landmarks, local bundle adjustment over a fixed window, relocalisation in the same map after a loss, and
+// retirement of the oldest keyframes when the pools are full. Every pool is sized by StreamCapacity and taken
+// once in StreamMapper::create(); process() allocates nothing after that, on any frame: the initialisation's
+// relative pose is fovea's five-point MSAC and the PnP fallback and relocalisation its P3P MSAC
+// (relative_pose.hpp, pnp.hpp), all fixed-size.
 #pragma once
 
 #include <Eigen/Core>
@@ -59,11 +60,11 @@ struct StreamOptions {
   double ba_huber_px = 1.0;
   int ba_iterations = 8;
   double outlier_px = 3.0;             ///< keyframe observations beyond this after local BA are dropped
-  /// Relocalisation: after a loss the map is kept and each frame's corners are matched (patch descriptors)
-  /// against the landmarks of the newest keyframes, P3P in RANSAC; this many frames without success start a new
-  /// map instead (0: start one at once, no relocalisation).
+  /// Relocalisation: after a loss the map is kept and each frame tries to find its pose in it (descriptor
+  /// matches for a rough pose, then the newest keyframe's landmarks tracked from its image: relocalise()); this
+  /// many frames without success start a new map instead (0: start one at once, no relocalisation).
   int relocalise_frames = 30;
-  int relocalise_min_inliers = 30;     ///< P3P inliers that accept a relocalised pose
+  int relocalise_min_inliers = 30;     ///< inliers of the refined pose that accept a relocalisation
   int relocalise_max_distance = 64;    ///< of 256 descriptor bits, for a match (and under 0.8x the second best)
   /// A landmark is a candidate for a corner within this fraction of the image width of where the last tracked
   /// pose projects it: the camera is near where it was lost, and nearby competitors only make the ratio test
