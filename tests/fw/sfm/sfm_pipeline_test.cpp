@@ -125,6 +125,20 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   setup = setupFor(scene);
   setup.options.emplace_back("max_keyframes", "many");
   CHECK_FALSE(makePipeline("sfm", setup));
+  // relocalise_frames: echoed in the header when given; a negative count is refused, naming the option.
+  setup = setupFor(scene);
+  setup.options.emplace_back("relocalise_frames", "12");
+  auto relocalising = makePipeline("sfm", setup);
+  REQUIRE(relocalising);
+  nlohmann::json config;
+  (*relocalising)->configJson(config);
+  CHECK(config["relocalise_frames"] == 12);
+  setup = setupFor(scene);
+  setup.options.emplace_back("relocalise_frames", "-1");
+  auto negative = makePipeline("sfm", setup);
+  REQUIRE_FALSE(negative);
+  CHECK(negative.error().code == Errc::kInvalidConfig);
+  CHECK(std::string(negative.error().message).find("relocalise_frames") != std::string::npos);
 }
 
 TEST_CASE("sfm pipeline sizes its pools from an arena budget", "[fw][sfm]") {
