@@ -46,7 +46,6 @@ TEST_CASE("patch descriptors match the same place seen again and tell other plac
     for (int x = 30; x <= 170; x += 20) {
       const Eigen::Vector2f p(static_cast<float>(x), static_cast<float>(y));
       const PatchDescriptor da = describePatch(a, p);
-      CHECK(hammingDistance(da, da) == 0);
       same.push_back(hammingDistance(da, describePatch(b, p + shift.cast<float>())));
       // A place 40 px away (beyond the 16 px footprint): unrelated texture.
       other.push_back(hammingDistance(da, describePatch(b, p + shift.cast<float>() + Eigen::Vector2f(40, 0))));
@@ -67,11 +66,16 @@ TEST_CASE("patch descriptors match the same place seen again and tell other plac
 
 TEST_CASE("patch descriptors near and beyond the image border stay defined", "[algo][sfm][stream][descriptor]") {
   const Pyramid a = renderShifted({0, 0}, 1);
-  // Samples are clamped to the image: corners and even points outside describe without reading out of bounds
-  // (the sanitizer builds check it), and the same point twice gives the same bits.
-  for (const Eigen::Vector2f& p : {Eigen::Vector2f(0, 0), Eigen::Vector2f(kWidth - 1, kHeight - 1),
-                                  Eigen::Vector2f(-5, 20), Eigen::Vector2f(kWidth + 10, -3)}) {
-    CHECK(hammingDistance(describePatch(a, p), describePatch(a, p)) == 0);
+  // Reads are clamped to the image (out-of-bounds reads would show in the sanitizer builds). A point at an
+  // image corner still sees texture: some comparison is "<".
+  for (const Eigen::Vector2f& p : {Eigen::Vector2f(0, 0), Eigen::Vector2f(kWidth - 1, kHeight - 1)}) {
+    CHECK(hammingDistance(describePatch(a, p), PatchDescriptor{}) > 0);
+  }
+  // A point so far beyond an image corner that its whole footprint clamps to that corner pixel: every
+  // comparison is between equal values, so no bit is set. (Beyond one edge only, the footprint still runs
+  // along that edge's pixels and sets bits.)
+  for (const Eigen::Vector2f& p : {Eigen::Vector2f(-60, -70), Eigen::Vector2f(kWidth + 50, -40)}) {
+    CHECK(hammingDistance(describePatch(a, p), PatchDescriptor{}) == 0);
   }
   // One pyramid level: the same footprint sampled at level 0 (every other pixel).
   std::vector<std::uint8_t> gray(static_cast<std::size_t>(kWidth * kHeight), 100);

@@ -28,6 +28,16 @@ struct Pinhole {
   [[nodiscard]] geo::Vec3<S> normalised(const Vec2<S>& px) const {
     return {(px.x() - cx_px) / fx_px, (px.y() - cy_px) / fy_px, S(1)};
   }
+
+  /// The pixel of a point in camera coordinates; false (px untouched) for a point not in front of the camera
+  /// (depth below 1e-9, kMinProjectionDepth) or a non-finite result.
+  [[nodiscard]] bool project(const geo::Vec3<S>& p_camera, Vec2<S>& px) const {
+    if (!(p_camera.z() > S(1e-9))) return false;
+    const Vec2<S> u(fx_px * p_camera.x() / p_camera.z() + cx_px, fy_px * p_camera.y() / p_camera.z() + cy_px);
+    if (!u.allFinite()) return false;
+    px = u;
+    return true;
+  }
 };
 
 /// Smallest depth (in the point's units, along the optical axis) at which a point is projected; closer or behind

@@ -170,12 +170,13 @@ class BasicStreamMapper {
     m.lm_free_.assign(nl, 0);
     m.corners_.assign(nf, Eigen::Vector2f::Zero());
     m.occupied_.assign(static_cast<std::size_t>(options.corners.grid_cols * options.corners.grid_rows), 0);
-    // The 2D-3D buffers hold a tracked frame's matches or a relocalisation's (up to one per corner of its grid).
+    // The 2D-3D buffers hold a tracked frame's matches or a relocalisation's descriptor matches (up to one per
+    // corner of its finer grid); index_ only ever a tracked frame's or a keyframe's tracks.
     m.p_world_.assign(4 * nf, Eigen::Vector3d::Zero());
     m.px_.assign(4 * nf, Eigen::Vector2d::Zero());
     m.px2_.assign(nf, Eigen::Vector2d::Zero());
     m.use_.assign(4 * nf, 0);
-    m.index_.assign(4 * nf, 0);
+    m.index_.assign(nf, 0);
     m.accepted_.assign(nf, 0);
     m.scratch_d_.assign(nf, 0.0);
     // Relocalisation detects on a grid twice as fine each way: four times the corners of a tracked frame.
@@ -214,7 +215,7 @@ class BasicStreamMapper {
            nf * (sizeof(Eigen::Vector2f) + sizeof(int)) + nf * sizeof(Track) +
            nk * sizeof(Keyframe) + (2 * nk + nl) * sizeof(int) + nk * nf * sizeof(Observation) + nl * sizeof(Landmark) +
            nf * sizeof(Eigen::Vector2f) + cells + 4 * nf * sizeof(Eigen::Vector3d) + 5 * nf * sizeof(Eigen::Vector2d) +
-           5 * nf + 4 * nf * sizeof(int) + nf * sizeof(double) + 4 * cells +
+           5 * nf + nf * sizeof(int) + nf * sizeof(double) + 4 * cells +
            4 * nf * (sizeof(Eigen::Vector2f) + sizeof(Eigen::Vector2d) + sizeof(PatchDescriptor) + 3 * sizeof(int)) +
            (2 * static_cast<std::size_t>(bc.max_observations) + static_cast<std::size_t>(bc.max_points) +
             static_cast<std::size_t>(bc.max_cameras)) *
@@ -337,14 +338,15 @@ class BasicStreamMapper {
   };
   struct Landmark {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();
-    PatchDescriptor desc;      ///< its appearance at the newest keyframe that tracked it (for relocalisation)
+    /// Its appearance at the newest keyframe that tracked it (for relocalisation). Every landmark has one: it is
+    /// made at a keyframe from a live track, and rememberKeyframe() describes every live track's landmark.
+    PatchDescriptor desc;
     int n_obs = 0;
     std::uint32_t ba_stamp = 0;
-    std::uint32_t mark = 0;    ///< relocalisation's "already a candidate / already taken" stamps
+    std::uint32_t mark = 0;    ///< relocalisation's "already a candidate in this attempt" stamp
     int ba_index = -1;
     std::uint8_t gray = 0;
     bool used = false;
-    bool has_desc = false;
   };
 
   // The local adjustment's problem: the window and its fixed observers, the window's points, every camera's
@@ -441,13 +443,9 @@ class BasicStreamMapper {
     for (int i = 0; i < track_count_; ++i) {
       Track t = tracks_[static_cast<std::size_t>(i)];
       Eigen::Vector2f guess = t.raw;
-      if (predict && t.landmark >= 0) {
-        const Eigen::Vector3d pc = predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p;
-        if (pc.z() > 1e-6) {
-          guess = Eigen::Vector2f(static_cast<float>(K_.fx_px * pc.x() / pc.z() + K_.cx_px),
-                                  static_cast<float>(K_.fy_px * pc.y() / pc.z() + K_.cy_px));
-          if (!guess.allFinite()) guess = t.raw;
-        }
+      Eigen::Vector2d u;
+      if (predict && t.landmark >= 0 && K_.project(predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p, u)) {
+        guess = u.cast<float>();
       }
       if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
         // A bad prior must not kill a good track: retry from the last position.
@@ -560,13 +558,7 @@ class BasicStreamMapper {
     geo::Pose3d T = have_velocity_ ? velocity_ * last_T_cw_ : last_T_cw_;
     int inliers = 0;
     if (n >= options_.min_tracking_inliers) {
-      // Robust (Huber at 2x the threshold) from the prior, then inliers only, then a final Huber 1 px pass.
-      refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 2 * options_.pnp_threshold_px}, 10, T);
-      inliers = classify(pw, px, use, T);
-      if (inliers >= options_.min_tracking_inliers) {
-        refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 1.0}, 10, T);
-        inliers = classify(pw, px, use, T);
-      }
+      inliers = robustPose(pw, px, use, options_.min_tracking_inliers, T);
       if (inliers < std::max(options_.min_tracking_inliers, n / 2)) {
         // The motion prior failed (a jump): P3P RANSAC from scratch.
         PnpOptions pnp{options_.pnp_threshold_px, 0.999, 200, options_.min_tracking_inliers};
@@ -589,9 +581,8 @@ class BasicStreamMapper {
       state_ = TrackingState::kLost;
       if (options_.relocalise_frames > 0) {
         relocalising_ = true;
-        lost_frames_ = 0;
+        relocalise_attempts_ = 0;
         track_count_ = 0;
-        out.inliers = 0;
         relocalise(cur, frame_index, out);
         return;
       }
@@ -617,6 +608,20 @@ class BasicStreamMapper {
                          frame_index - last_kf_frame_ >= options_.max_keyframe_interval;
     if (!need_kf) return;
     mapKeyframe(cur, frame_index, T, out);
+  }
+
+  // The pose from prior T against 2D-3D matches: robust (Huber at 2x the inlier threshold), the inliers
+  // classified, then, with at least min_inliers of them, a final Huber 1 px pass on those. Returns the inliers
+  // (flagged in `use`).
+  int robustPose(std::span<const Eigen::Vector3d> pw, std::span<const Eigen::Vector2d> px, std::span<std::uint8_t> use,
+                 int min_inliers, geo::Pose3d& T) const {
+    refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 2 * options_.pnp_threshold_px}, 10, T);
+    int inliers = classify(pw, px, use, T);
+    if (inliers >= min_inliers) {
+      refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 1.0}, 10, T);
+      inliers = classify(pw, px, use, T);
+    }
+    return inliers;
   }
 
   int classify(std::span<const Eigen::Vector3d> pw, std::span<const Eigen::Vector2d> px, std::span<std::uint8_t> use,
@@ -709,7 +714,6 @@ class BasicStreamMapper {
       if (t.landmark < 0) continue;
       Landmark& l = landmarks_[static_cast<std::size_t>(t.landmark)];
       l.desc = describePatch(cur, t.raw);
-      l.has_desc = true;
       kf_raw_[static_cast<std::size_t>(kf_saved_)] = t.raw;
       kf_landmark_[static_cast<std::size_t>(kf_saved_++)] = t.landmark;
     }
@@ -739,7 +743,8 @@ class BasicStreamMapper {
                            std::span<const Eigen::Vector2d>(px_.data(), un), K_, pnp, std::span(use_).first(un));
       if (r) prior = r->T_camera_world;
     }
-    // Step 2: reloc_corners_ now holds the tracked positions (raw), index_ each one's landmark.
+    // Step 2: reloc_corners_ (step 1's corners are no longer needed) now holds the tracked positions (raw),
+    // index_ each one's landmark.
     const bool predict = intrinsics_.model == geo::DistortionModel::kNone;
     int n = 0;
     for (int j = 0; j < kf_saved_; ++j) {
@@ -748,11 +753,9 @@ class BasicStreamMapper {
       if (!l.used) continue;
       Eigen::Vector2f pos = kf_raw_[static_cast<std::size_t>(j)];
       if (predict) {
-        const Eigen::Vector3d pc = prior * l.p;
-        if (!(pc.z() > 1e-9)) continue;
-        pos = Eigen::Vector2f(static_cast<float>(K_.fx_px * pc.x() / pc.z() + K_.cx_px),
-                              static_cast<float>(K_.fy_px * pc.y() / pc.z() + K_.cy_px));
-        if (!pos.allFinite()) continue;
+        Eigen::Vector2d u;
+        if (!K_.project(prior * l.p, u)) continue;
+        pos = u.cast<float>();
       }
       if (!trackPoint(kf_pyr_, cur, kf_raw_[static_cast<std::size_t>(j)], pos, options_.klt)) continue;
       const auto un = static_cast<std::size_t>(n++);
@@ -768,18 +771,11 @@ class BasicStreamMapper {
     const std::span<const Eigen::Vector2d> px(px_.data(), un);
     const std::span<std::uint8_t> use(use_.data(), un);
     geo::Pose3d T = prior;
-    int inliers = 0;
-    if (n >= options_.relocalise_min_inliers) {
-      refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 2 * options_.pnp_threshold_px}, 10, T);
-      inliers = classify(pw, px, use, T);
-      if (inliers >= options_.relocalise_min_inliers) {
-        refinePose(pw, px, use, K_, RobustLoss<double>{LossKind::kHuber, 1.0}, 10, T);
-        inliers = classify(pw, px, use, T);
-      }
-    }
+    const int min_inliers = options_.relocalise_min_inliers;
+    const int inliers = n >= min_inliers ? robustPose(pw, px, use, min_inliers, T) : 0;
     out.inliers = inliers;
     if (inliers < options_.relocalise_min_inliers) {
-      if (++lost_frames_ < options_.relocalise_frames) return;  // still lost, the map kept for the next frame
+      if (++relocalise_attempts_ < options_.relocalise_frames) return;  // still lost, the map kept for the next frame
       relocalising_ = false;
       ++map_id_;
       resetMap();
@@ -833,12 +829,10 @@ class BasicStreamMapper {
         const Observation& ob = obs_[obsIndex(slot, o)];
         if (!ob.enabled) continue;
         Landmark& l = landmarks_[static_cast<std::size_t>(ob.landmark)];
-        if (l.mark == stamp || !l.has_desc) continue;
+        if (l.mark == stamp) continue;
         l.mark = stamp;
-        const Eigen::Vector3d pc = prior * l.p;
-        if (!(pc.z() > 1e-9)) continue;
-        const Eigen::Vector2d u(K_.fx_px * pc.x() / pc.z() + K_.cx_px, K_.fy_px * pc.y() / pc.z() + K_.cy_px);
-        if (!u.allFinite()) continue;
+        Eigen::Vector2d u;
+        if (!K_.project(prior * l.p, u)) continue;
         for (int c = 0; c < nc; ++c) {
           const auto uc = static_cast<std::size_t>(c);
           if ((reloc_px_[uc] - u).squaredNorm() > gate2) continue;
@@ -1151,7 +1145,7 @@ class BasicStreamMapper {
   bool have_velocity_ = false;
   int map_id_ = 0;
   bool relocalising_ = false;  ///< lost, the map kept: frames are matched against it
-  int lost_frames_ = 0;        ///< relocalisation attempts since the loss
+  int relocalise_attempts_ = 0;  ///< since the loss
   std::uint32_t mark_stamp_ = 0;
 };
 
