@@ -67,10 +67,10 @@ inline constexpr std::array<Offsets, kPatchDescriptorBits> kPattern = makePatter
 }  // namespace patch_descriptor_detail
 
 /// The descriptor of the patch around `raw` (level-0 pixels). Bilinear: a pixel-rounded centre moves the
-/// comparisons enough to double the distance of the same place seen again (patch_descriptor_test.cpp); the
-/// offsets are whole pixels, so the four weights are the same for every sample and are computed once. Reads
-/// are clamped to the level, so a corner near the border is described too (its outer comparisons then see the
-/// edge pixels).
+/// comparisons enough to raise the distance of the same place seen again from 9 to 49 bits at the median
+/// (patch_descriptor_test.cpp, measured with both); the offsets are whole pixels, so the four weights are the
+/// same for every sample and are computed once. Reads are clamped to the level, so a corner near the border is
+/// described too (its outer comparisons then see the edge pixels).
 [[nodiscard]] inline PatchDescriptor describePatch(const Pyramid& pyr, const Eigen::Vector2f& raw) {
   const int l = pyr.levels() > 1 ? 1 : 0;
   const int step = l == 1 ? 1 : 2;  // the same footprint in the image at either level
