@@ -90,8 +90,13 @@ Expected<geo::CameraIntrinsics> intrinsicsFromExif(const ExifFocal& exif, std::o
   }
   if (exif.focal_mm && *exif.focal_mm > 0 && exif.plane_px_per_mm) {
     const double resized = exif.exif_width_px ? static_cast<double>(w) / *exif.exif_width_px : 1.0;
-    std::snprintf(text, sizeof(text), "EXIF focal length %.3g mm x focal plane resolution %.4g px/mm", *exif.focal_mm,
-                  *exif.plane_px_per_mm);
+    // The implied sensor width tells a photo resized after capture whose PixelXDimension was rewritten too: the
+    // focal plane resolution still counts the original pixels, so the sensor comes out too small by the resize
+    // factor (measured: a 718 px Canon EOS 60D photo implies 3.18 mm, where the sensor is 22.3 mm wide).
+    const double sensor_mm = static_cast<double>(exif.exif_width_px ? *exif.exif_width_px : w) / *exif.plane_px_per_mm;
+    std::snprintf(text, sizeof(text),
+                  "EXIF focal length %.3g mm x focal plane resolution %.4g px/mm, implied sensor width %.3g mm",
+                  *exif.focal_mm, *exif.plane_px_per_mm, sensor_mm);
     if (rule != nullptr) *rule = text;
     geo::CameraIntrinsics k = geo::intrinsicsFromFocalMm(w, h, 1.0, 1.0);
     k.fx = k.fy = *exif.focal_mm * *exif.plane_px_per_mm * resized;

@@ -1,4 +1,5 @@
-// Tests of the EXIF focal length reader: JPEGs made here with an EXIF block (libexif) and each estimation rule.
+// Tests of the EXIF focal length reader: JPEGs made here with an EXIF block (libexif) and each estimation rule,
+// then real photos of two cameras from the data folder (skipped, visibly, without it).
 #include "../../../firmware/src/calib/exif_focal.hpp"
 
 #include <libexif/exif-data.h>
@@ -11,6 +12,9 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+
+#include "support/data.hpp"
 
 namespace {
 
@@ -105,4 +109,56 @@ TEST_CASE("EXIF focal lengths become intrinsics by the documented rules", "[fw][
   CHECK_THAT(std::string(none.error().contextView()), Catch::Matchers::Contains("bare.jpg"));
   CHECK_FALSE(fovea::fw::calib::readExifFocal((dir / "absent.jpg").string()).has_value());
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("EXIF intrinsics of real photos: a Kodak's 35 mm equivalent, a resized Canon's focal plane resolution",
+          "[fw][calib][data]") {
+  // sceaux-castle: 11 photos of a Kodak Z612 (FocalLength 5.85 mm, FocalLengthIn35mmFilm 35, no focal plane
+  // resolution) with the set's own K. The 35 mm rule lands within 2 % of its focal length on every photo
+  // (measured: 2865.4 px against 2905.88, -1.4 %).
+  FOVEA_REQUIRE_DATA(sceaux, "sceaux-castle/images");
+  std::ifstream kf(sceaux / "K.txt");
+  double K[9] = {};
+  for (double& v : K) kf >> v;
+  REQUIRE(kf);
+  int photos = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(sceaux)) {
+    if (entry.path().extension() != ".JPG") continue;
+    INFO(entry.path().filename().string());
+    auto exif = fovea::fw::calib::readExifFocal(entry.path().string());
+    REQUIRE(exif.has_value());
+    CHECK(exif->width_px == 2832);
+    CHECK(exif->height_px == 2128);
+    CHECK_FALSE(exif->plane_px_per_mm.has_value());
+    std::string rule;
+    auto k = fovea::fw::calib::intrinsicsFromExif(*exif, std::nullopt, &rule);
+    REQUIRE(k.has_value());
+    CHECK_THAT(rule, Catch::Matchers::Contains("35 mm"));
+    CHECK(std::abs(k->fx / K[0] - 1.0) < 0.02);
+    CHECK(std::abs(k->cx - K[2]) < 1.0);
+    CHECK(std::abs(k->cy - K[5]) < 1.0);
+    ++photos;
+  }
+  CHECK(photos == 11);
+
+  // opencv-sfm-samples: Canon EOS 60D photos resized to 718 x 480 with PixelXDimension rewritten, FocalLength 19
+  // mm, FocalPlaneXResolution 5184000/905 per inch (225.5 px/mm of the original 5184 px). Rule 2 then implies a
+  // 3.18 mm sensor, which the rule's text reports so that a user sees the resize; with the sensor's real width
+  // given (22.3 mm) rule 1 gives the focal length of the resized photo.
+  FOVEA_REQUIRE_DATA(canon, "opencv-sfm-samples/images/resized_IMG_2889.jpg");
+  auto exif = fovea::fw::calib::readExifFocal(canon.string());
+  REQUIRE(exif.has_value());
+  CHECK(exif->width_px == 718);
+  REQUIRE(exif->plane_px_per_mm.has_value());
+  CHECK(*exif->plane_px_per_mm == Approx(5184000.0 / 905.0 / 25.4));
+  REQUIRE(exif->exif_width_px.has_value());
+  CHECK(*exif->exif_width_px == 718);
+  std::string rule;
+  auto k2 = fovea::fw::calib::intrinsicsFromExif(*exif, std::nullopt, &rule);
+  REQUIRE(k2.has_value());
+  CHECK(k2->fx == Approx(19.0 * 5184000.0 / 905.0 / 25.4));
+  CHECK_THAT(rule, Catch::Matchers::Contains("implied sensor width 3.18 mm"));
+  auto k1 = fovea::fw::calib::intrinsicsFromExif(*exif, 22.3, &rule);
+  REQUIRE(k1.has_value());
+  CHECK(k1->fx == Approx(19.0 / 22.3 * 718));
 }
