@@ -200,6 +200,16 @@ class SfmPipeline final : public FramePipeline {
 
   void resultJson(nlohmann::json& out) const override { snapshotToJson(toSnapshot(result_, reported()), out); }
 
+  // NT4's sfm_state and sfm_map_points (docs/NT4.md): -1 stays for a camera that runs no sfm pipeline.
+  void fillPublished(nt4::CameraSnapshot& out) const override {
+    switch (result_.state) {
+      case TrackingState::kInitialising: out.sfm_state = 0; break;
+      case TrackingState::kTracking: out.sfm_state = 1; break;
+      case TrackingState::kLost: out.sfm_state = 2; break;
+    }
+    out.sfm_map_points = result_.landmarks;
+  }
+
   // The robot pose the daemon (or replay) shares before each frame: usually the tag pipeline's pose of this
   // camera's previous frame, paired in process() with the map pose of the frame of the same capture time.
   void setRobotInputs(const RobotInputs& inputs) override { robot_ = inputs; }

@@ -186,6 +186,10 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
     CHECK(r["T_field_camera"].is_null());
     CHECK(r["scale"] == "metric");
     CHECK(r["map_id"] == 0);
+    nt4::CameraSnapshot published;  // NT4: lost (2), the kept map's points still counted
+    p.fillPublished(published);
+    CHECK(published.sfm_state == 2);
+    CHECK(published.sfm_map_points > 0);
   }
   double back_worst_m = 0;
   bool relocalised = false;

@@ -81,6 +81,12 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
       CHECK(r["keyframes"].get<int>() >= 2);
     }
     saw_keyframe = saw_keyframe || r["keyframe"].get<bool>();
+    // What the daemon publishes over NT4 (sfm_state, sfm_map_points) says the same as the result.
+    nt4::CameraSnapshot published;
+    p.fillPublished(published);
+    CHECK(published.sfm_state == (r["state"] == "initialising" ? 0 : r["state"] == "tracking" ? 1 : 2));
+    CHECK(published.sfm_map_points == r["landmarks"].get<std::int64_t>());
+    if (r["state"] == "tracking") CHECK(published.sfm_map_points > 0);
     // The daemon's path: a byte snapshot read back gives the same JSON.
     std::vector<std::max_align_t> slot(p.snapshotBytes() / sizeof(std::max_align_t) + 1);
     p.snapshot(slot.data());
