@@ -182,7 +182,10 @@ class SfmPipeline final : public FramePipeline {
         return std::unexpected(makeError(Errc::kUnsupported, "the sfm pipeline needs gray, BGR, NV12 or I420 frames",
                                          "pixel format %d", static_cast<int>(planes.format)));
     }
-    const std::int64_t position = frame.info.source_index;
+    // The mapper counts frames by this index (its keyframe interval, its initialisation retries). A recording
+    // gives each frame's index in it; a live camera gives -1 on every frame, so there it is the count of frames
+    // this pipeline has seen (not the driver's sequence, which restarts when a camera is reopened).
+    const std::int64_t position = frame.info.source_index >= 0 ? frame.info.source_index : frames_;
     FOVEA_TRY(mapper_.process(gray, position, result_));
     updateField(frame.info.capture_us);
     ++frames_;

@@ -114,6 +114,33 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
   fs::remove_all(dir);
 }
 
+TEST_CASE("sfm pipeline counts a live camera's frames itself: the same results as a recording's indices",
+          "[fw][sfm]") {
+  // A live camera (V4L2, libcamera) stamps every frame source_index -1; the mapper's keyframe interval and its
+  // initialisation retries count frames by the index it is given, so the pipeline counts them itself.
+  const test::StreamScene scene;
+  auto indexed = makePipeline("sfm", setupFor(scene));
+  auto live = makePipeline("sfm", setupFor(scene));
+  REQUIRE(indexed);
+  REQUIRE(live);
+  std::vector<std::uint8_t> gray;
+  int keyframes = 0, tracking = 0;
+  for (int i = 0; i < 40; ++i) {
+    scene.render(i, gray);
+    REQUIRE((*indexed)->process(grayFrame(gray, scene.width_px, scene.height_px, i)));
+    REQUIRE((*live)->process(grayFrame(gray, scene.width_px, scene.height_px, -1)));
+    nlohmann::json a, b;
+    (*indexed)->resultJson(a);
+    (*live)->resultJson(b);
+    INFO("frame " << i);
+    CHECK(a == b);
+    keyframes += a["keyframe"].get<bool>() ? 1 : 0;
+    tracking += a["state"] == "tracking" ? 1 : 0;
+  }
+  CHECK(tracking > 30);
+  CHECK(keyframes >= 3);
+}
+
 TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options", "[fw][sfm]") {
   const test::StreamScene scene;
   PipelineSetup setup = setupFor(scene);
