@@ -36,6 +36,7 @@ EXPECTED = {
         ("has_pose", "boolean"), ("robot_pose", "double[]"), ("robot_pose2d", "double[]"), ("std_devs", "double[]"),
         ("tag_count", "int"), ("tag_ids", "int[]"), ("tags", "double[]"), ("note_count", "int"),
         ("notes", "double[]"), ("note_best", "double[]"), ("sfm_state", "int"), ("sfm_map_points", "int"),
+        ("sfm_robot_pose", "double[]"),
         ("fps", "double"), ("latency_ms", "double"), ("heartbeat", "int"), ("capture_local_us", "int"),
         ("rx", "double"), ("ry", "double"), ("theta", "double"), ("ntags", "int"), ("time", "double")]},
     **{f"/limelight-{CAM}/{n}": t for n, t in [

@@ -42,7 +42,8 @@ struct Publisher::CameraState {
 
   // fovea's set
   int f_has_pose = -1, f_pose = -1, f_pose2d = -1, f_std = -1, f_tag_count = -1, f_tag_ids = -1, f_tags = -1;
-  int f_note_count = -1, f_notes = -1, f_note_best = -1, f_sfm_state = -1, f_sfm_points = -1, f_fps = -1;
+  int f_note_count = -1, f_notes = -1, f_note_best = -1, f_sfm_state = -1, f_sfm_points = -1, f_sfm_pose = -1;
+  int f_fps = -1;
   int f_latency = -1, f_heartbeat = -1, f_capture_local = -1;
   // seed set (fps shared with fovea's)
   int s_rx = -1, s_ry = -1, s_theta = -1, s_ntags = -1, s_fps = -1, s_time = -1;
@@ -108,6 +109,7 @@ void Publisher::registerTopics() {
       c.f_note_best = add(f + "note_best", "double[]", doublesBytes(4));
       c.f_sfm_state = add(f + "sfm_state", "int", 16);
       c.f_sfm_points = add(f + "sfm_map_points", "int", 16);
+      c.f_sfm_pose = add(f + "sfm_robot_pose", "double[]", doublesBytes(7));
       c.f_latency = add(f + "latency_ms", "double", 16);
       c.f_heartbeat = add(f + "heartbeat", "int", 16);
       c.f_capture_local = add(f + "capture_local_us", "int", 16);
@@ -267,6 +269,10 @@ void Publisher::encode(ClientCore& core, CameraState& c, const CameraSnapshot& s
     set(c.f_note_best, ValueRef::ofDoubles(std::span<const double>(c.notes_scratch).first(n_notes > 0 ? 4 : 0)), ts);
     set(c.f_sfm_state, ValueRef::ofInt(s.sfm_state), ts);
     set(c.f_sfm_points, ValueRef::ofInt(s.sfm_map_points), ts);
+    const Transform3& M = s.T_field_robot_sfm;
+    const std::array<double, 7> sfm_pose = {M.x_m, M.y_m, M.z_m, M.qw, M.qx, M.qy, M.qz};
+    set(c.f_sfm_pose,
+        ValueRef::ofDoubles(s.has_sfm_pose ? std::span<const double>(sfm_pose) : std::span<const double>()), ts);
     set(c.f_latency, ValueRef::ofDouble(latency_ms), ts);
     set(c.f_heartbeat, ValueRef::ofInt(c.heartbeat), ts);
     set(c.f_capture_local, ValueRef::ofInt(s.capture_us), ts);

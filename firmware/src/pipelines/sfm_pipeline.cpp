@@ -211,6 +211,13 @@ class SfmPipeline final : public FramePipeline {
       case TrackingState::kLost: out.sfm_state = 2; break;
     }
     out.sfm_map_points = result_.landmarks;
+    // The robot pose from the map once it is in the field frame: between tag sightings the map still tracks.
+    out.has_sfm_pose = in_use_.metric && result_.pose_valid;
+    if (out.has_sfm_pose) {
+      const geo::Pose3d T_field_robot = in_use_.apply(result_.T_world_camera) * field_.T_robot_camera.inverse();
+      const auto q = T_field_robot.quaternionWxyz();
+      out.T_field_robot_sfm = {T_field_robot.t.x(), T_field_robot.t.y(), T_field_robot.t.z(), q[0], q[1], q[2], q[3]};
+    }
   }
 
   // The robot pose the daemon (or replay) shares before each frame: usually the tag pipeline's pose of this

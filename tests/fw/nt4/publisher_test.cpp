@@ -31,6 +31,10 @@ CameraSnapshot sample(std::uint64_t sequence) {
   s.tags[0].T_camera_tag_best = {3, 0, 0, 1, 0, 0, 0};
   s.note_count = 1;
   s.notes[0] = {1.0, 0.5, 1.118, 0.4636, 2.0};
+  s.sfm_state = 1;
+  s.sfm_map_points = 640;
+  s.has_sfm_pose = true;
+  s.T_field_robot_sfm = {4.1, 2.05, 0.0, 1, 0, 0, 0};
   return s;
 }
 
@@ -163,6 +167,9 @@ TEST_CASE("Every topic set produces its topics with capture-time stamps", "[fw][
   CHECK(v.at("/fovea/front/tag_ids").value.integers == std::vector<std::int64_t>{7});
   CHECK(v.at("/fovea/front/notes").value.doubles.size() == 5);
   CHECK(v.at("/fovea/front/note_best").value.doubles.size() == 4);
+  CHECK(v.at("/fovea/front/sfm_state").value.integer == 1);
+  CHECK(v.at("/fovea/front/sfm_map_points").value.integer == 640);
+  CHECK(v.at("/fovea/front/sfm_robot_pose").value.doubles == std::vector<double>{4.1, 2.05, 0, 1, 0, 0, 0});
   CHECK(v.at("/fovea/front/latency_ms").value.number == 8.0);
   CHECK(v.at("/fovea/front/heartbeat").value.integer == 1);
   CHECK(v.at("/fovea/front/rx").value.number == 4.0);
@@ -187,11 +194,13 @@ TEST_CASE("Every topic set produces its topics with capture-time stamps", "[fw][
   none.has_pose = false;
   none.tag_count = 0;
   none.note_count = 0;
+  none.has_sfm_pose = false;
   p.publish(0, none);
   p.pump(core, 160);
   const auto e = drain(core, names);
   CHECK(e.at("/fovea/front/robot_pose").value.doubles.empty());
   CHECK(e.at("/fovea/front/note_best").value.doubles.empty());
+  CHECK(e.at("/fovea/front/sfm_robot_pose").value.doubles.empty());
   CHECK(e.at("/limelight-front/tv").value.number == 0.0);
   CHECK(e.at("/limelight-front/botpose").value.doubles.empty());
   CHECK(e.count("/fovea/front/rx") == 0);  // the seed's pose values only with a pose

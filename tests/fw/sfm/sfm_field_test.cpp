@@ -106,7 +106,7 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
   std::vector<std::uint8_t> gray;
   RobotInputs inputs;
   int first_metric = -1;
-  double worst_m = 0, sum_sq_m = 0, worst_deg = 0;
+  double worst_m = 0, sum_sq_m = 0, worst_deg = 0, worst_robot_m = 0, worst_robot_deg = 0;
   int metric_frames = 0;
   constexpr int kFrames = 24;
   for (int i = 0; i < kFrames; ++i) {
@@ -142,7 +142,20 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
       CHECK(r["field_fit"]["inliers"].get<int>() >= 8);
       CHECK(r["field_fit"]["residual_m"].get<double>() < 0.12);
       CHECK(r["T_map_camera"].is_object());  // the map pose stays, next to the field pose
+      // NT4's sfm_robot_pose: the robot on the field through the camera's mount.
+      nt4::CameraSnapshot published;
+      p.fillPublished(published);
+      REQUIRE(published.has_sfm_pose);
+      const nt4::Transform3& P = published.T_field_robot_sfm;
+      const geo::Pose3d robot = geo::Pose3d::fromQuaternion(P.qw, P.qx, P.qy, P.qz, Eigen::Vector3d(P.x_m, P.y_m, P.z_m));
+      const geo::Pose3d robot_truth = rig.T_field_camera(i) * rig.T_robot_camera.inverse();
+      worst_robot_m = std::max(worst_robot_m, (robot.t - robot_truth.t).norm());
+      worst_robot_deg =
+          std::max(worst_robot_deg, geo::rotationAngleRad<double>(robot.R.transpose() * robot_truth.R) / kDeg);
     } else {
+      nt4::CameraSnapshot published;
+      p.fillPublished(published);
+      CHECK_FALSE(published.has_sfm_pose);
       CHECK(r["T_field_camera"].is_null());
       CHECK(first_metric < 0);  // once metric, metric (the map did not reset)
     }
@@ -156,6 +169,9 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
   CHECK(rms_m < 0.05);
   CHECK(worst_m < 0.10);
   CHECK(worst_deg < 2.0);
+  INFO("NT4 sfm_robot_pose: worst " << worst_robot_m << " m, " << worst_robot_deg << " deg");
+  CHECK(worst_robot_m < 0.12);  // the camera's error, moved 0.58 m to the robot origin by a rotation error < 2 deg
+  CHECK(worst_robot_deg < 2.0);
   CHECK(sfmSummary(p).find("scale metric") != std::string::npos);
 
   // The export is in the field frame: the trajectory lands on the truth without alignment.

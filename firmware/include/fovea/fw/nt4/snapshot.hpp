@@ -67,6 +67,8 @@ struct CameraSnapshot {
 
   std::int32_t sfm_state = -1;           ///< -1 not running, 0 initialising, 1 tracking, 2 lost
   std::int64_t sfm_map_points = 0;
+  bool has_sfm_pose = false;             ///< the sfm map is in the field frame (metric) and this frame tracked
+  Transform3 T_field_robot_sfm;          ///< the robot on the field from that map: T_field_camera x T_camera_robot
 };
 
 }  // namespace fovea::fw::nt4
