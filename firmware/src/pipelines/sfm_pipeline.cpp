@@ -15,6 +15,7 @@
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/sfm_io.hpp"
+#include "pipelines/nt4_transform.hpp"
 #include "pipelines/pipeline_options.hpp"
 
 namespace fovea::fw {
@@ -214,9 +215,7 @@ class SfmPipeline final : public FramePipeline {
     // The robot pose from the map once it is in the field frame: between tag sightings the map still tracks.
     out.has_sfm_pose = in_use_.metric && result_.pose_valid;
     if (out.has_sfm_pose) {
-      const geo::Pose3d T_field_robot = in_use_.apply(result_.T_world_camera) * field_.T_robot_camera.inverse();
-      const auto q = T_field_robot.quaternionWxyz();
-      out.T_field_robot_sfm = {T_field_robot.t.x(), T_field_robot.t.y(), T_field_robot.t.z(), q[0], q[1], q[2], q[3]};
+      out.T_field_robot_sfm = transform3(in_use_.apply(result_.T_world_camera) * field_.T_robot_camera.inverse());
     }
   }
 

@@ -15,6 +15,7 @@
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/geometry/units.hpp"
+#include "pipelines/nt4_transform.hpp"
 #include "pipelines/pipeline_options.hpp"
 
 namespace fovea::fw {
@@ -36,12 +37,6 @@ SnapPose snapPose(const geo::Pose3d& T) {
   const auto q = T.quaternionWxyz();
   return {{T.t.x(), T.t.y(), T.t.z()}, {q[0], q[1], q[2], q[3]}};
 }
-
-nt4::Transform3 transform3(const geo::Pose3d& T) {
-  const auto q = T.quaternionWxyz();
-  return {T.t.x(), T.t.y(), T.t.z(), q[0], q[1], q[2], q[3]};
-}
-
 
 nlohmann::json poseJson(const SnapPose& p) {
   return {{"t", {p.t[0], p.t[1], p.t[2]}}, {"q", {p.q[0], p.q[1], p.q[2], p.q[3]}}};

@@ -1,6 +1,6 @@
-// The daemon with the registry's real "sfm" pipeline on a live-style camera (source_index -1 on every frame):
-// the streaming map's poses cross the camera thread's byte snapshot into results.jsonl, and are scored there
-// against the scene's truth.
+// The daemon with the registry's real "sfm" pipeline on a fake camera drawing the synthetic scene, its frames
+// stamped as a live camera's (source_index -1 on every one): the streaming map's poses cross the camera
+// thread's byte snapshot into results.jsonl, and are scored there against the scene's truth.
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -12,46 +12,12 @@
 
 #include "algo/sfm/stream_scene.hpp"
 #include "daemon_fixtures.hpp"
+#include "fake_camera.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/fw/daemon/daemon.hpp"
-#include "fovea/hal/camera.hpp"
-#include "fovea/hal/clock.hpp"
+#include "fovea/hal/recording.hpp"
 
 namespace fs = std::filesystem;
-
-namespace {
-
-// Renders the synthetic wall-and-floor sequence, one frame per acquire(), stamped as a live camera stamps them.
-class SceneCamera final : public fovea::hal::Camera {
- public:
-  explicit SceneCamera(const fovea::test::StreamScene& scene) : scene_(scene) {}
-  [[nodiscard]] std::string_view name() const override { return "scene"; }
-  [[nodiscard]] fovea::Status open() override { return {}; }
-  [[nodiscard]] fovea::Status start() override { return {}; }
-  [[nodiscard]] fovea::Expected<fovea::hal::FrameLease> acquire(int /*timeout_ms*/) override {
-    scene_.render(static_cast<int>(sequence_), pixels_);
-    fovea::hal::Frame frame;
-    frame.planes = fovea::grayPlanes(fovea::GrayView(pixels_.data(), scene_.width_px, scene_.height_px));
-    frame.info.sequence = sequence_++;
-    frame.info.capture_us = fovea::hal::monotonicUs();
-    ++stats_.frames;
-    return fovea::hal::FrameLease(this, 0, frame);
-  }
-  void stop() override {}
-  void close() override {}
-  [[nodiscard]] fovea::hal::CameraStats stats() const override { return stats_; }
-
- protected:
-  void releaseSlot(int /*slot*/) override {}
-
- private:
-  fovea::test::StreamScene scene_;
-  std::vector<std::uint8_t> pixels_;
-  std::uint64_t sequence_ = 0;
-  fovea::hal::CameraStats stats_{};
-};
-
-}  // namespace
 
 TEST_CASE("The daemon runs the sfm pipeline on a live camera and logs its map poses, true to the scene",
           "[fw][daemon][sfm]") {
@@ -71,8 +37,14 @@ TEST_CASE("The daemon runs the sfm pipeline on a live camera and logs its map po
   options.log_dir = logs.string();
   options.quiet = true;
   options.stuck_periods = 1e6;  // a debug build's frame takes longer than the board's 100 fps period
-  auto cameras = [&](const fovea::fw::BoardCamera&, const fovea::geo::CameraIntrinsics&)
-      -> fovea::Expected<std::unique_ptr<fovea::hal::Camera>> { return std::make_unique<SceneCamera>(scene); };
+  auto cameras = [&](const fovea::fw::BoardCamera& c, const fovea::geo::CameraIntrinsics&)
+      -> fovea::Expected<std::unique_ptr<fovea::hal::Camera>> {
+    auto camera = std::make_unique<fovea::test::FakeCamera>(c.width_px, c.height_px);
+    camera->fill = [&scene](std::uint64_t sequence, std::vector<std::uint8_t>& pixels) {
+      scene.render(static_cast<int>(sequence), pixels);
+    };
+    return camera;
+  };
   auto daemon = fovea::fw::Daemon::create(board, options, cameras);  // the build's pipeline registry
   REQUIRE(daemon.has_value());
   REQUIRE((*daemon)->start().has_value());
@@ -100,10 +72,9 @@ TEST_CASE("The daemon runs the sfm pipeline on a live camera and logs its map po
     keyframes += r["keyframe"].get<bool>() ? 1 : 0;
     if (r["state"] == "initialising") ++initialising;
     if (r["state"] != "tracking") continue;
-    const auto& t = r["T_map_camera"]["t"];
-    const auto& q = r["T_map_camera"]["q"];
-    est.push_back(fovea::geo::Pose3d::fromQuaternion(q[0], q[1], q[2], q[3],
-                                                     Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(), t[2].get<double>())));
+    auto pose = fovea::hal::poseFromJson(fovea::hal::json::Where("results.jsonl", r["T_map_camera"]));
+    REQUIRE(pose.has_value());
+    est.push_back(*pose);
     truth.push_back(scene.T_world_camera(line["sequence"].get<int>()));
     last_landmarks = r["landmarks"].get<int>();
   }

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstring>
+#include <functional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -14,11 +15,14 @@
 
 namespace fovea::test {
 
-/// Hands out gray frames from a buffer allocated at open(). `lose_at` makes acquire() report the device lost
-/// at that frame number, after which open() fails `failed_reopens` times before it succeeds.
+/// Hands out gray frames from a buffer allocated at open(), uniform gray unless `fill` draws each one. `lose_at`
+/// makes acquire() report the device lost at that frame number, after which open() fails `failed_reopens` times
+/// before it succeeds. Frames carry no source_index, as a live camera's.
 class FakeCamera final : public hal::Camera {
  public:
   int period_us = 0;  ///< > 0: acquire() paces frames like a camera at 1e6 / period_us fps
+  /// Draws frame `sequence` into the width x height buffer (set before the daemon starts; camera thread only).
+  std::function<void(std::uint64_t sequence, std::vector<std::uint8_t>& pixels)> fill;
   explicit FakeCamera(int width = 64, int height = 48) : width_(width), height_(height) {}
 
   std::atomic<int> lose_at{-1};
@@ -51,6 +55,7 @@ class FakeCamera final : public hal::Camera {
       return fail(Errc::kDeviceLost, "fake device unplugged");
     }
     if (period_us > 0) std::this_thread::sleep_for(std::chrono::microseconds(period_us));
+    if (fill) fill(sequence_, pixels_);
     hal::Frame frame;
     frame.planes = grayPlanes(GrayView(pixels_.data(), width_, height_));
     frame.info.sequence = sequence_++;

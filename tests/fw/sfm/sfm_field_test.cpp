@@ -129,6 +129,8 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
     nlohmann::json r;
     p.resultJson(r);
     REQUIRE(r.contains("field_fit"));
+    nt4::CameraSnapshot published;  // NT4's sfm_robot_pose: only once metric
+    p.fillPublished(published);
     if (r["scale"] == "metric") {
       if (first_metric < 0) first_metric = i;
       REQUIRE(r["T_field_camera"].is_object());
@@ -142,9 +144,7 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
       CHECK(r["field_fit"]["inliers"].get<int>() >= 8);
       CHECK(r["field_fit"]["residual_m"].get<double>() < 0.12);
       CHECK(r["T_map_camera"].is_object());  // the map pose stays, next to the field pose
-      // NT4's sfm_robot_pose: the robot on the field through the camera's mount.
-      nt4::CameraSnapshot published;
-      p.fillPublished(published);
+      // The robot on the field through the camera's mount.
       REQUIRE(published.has_sfm_pose);
       const nt4::Transform3& P = published.T_field_robot_sfm;
       const geo::Pose3d robot = geo::Pose3d::fromQuaternion(P.qw, P.qx, P.qy, P.qz, Eigen::Vector3d(P.x_m, P.y_m, P.z_m));
@@ -153,8 +153,6 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
       worst_robot_deg =
           std::max(worst_robot_deg, geo::rotationAngleRad<double>(robot.R.transpose() * robot_truth.R) / kDeg);
     } else {
-      nt4::CameraSnapshot published;
-      p.fillPublished(published);
       CHECK_FALSE(published.has_sfm_pose);
       CHECK(r["T_field_camera"].is_null());
       CHECK(first_metric < 0);  // once metric, metric (the map did not reset)
