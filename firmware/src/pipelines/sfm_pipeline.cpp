@@ -247,6 +247,9 @@ class SfmPipeline final : public FramePipeline {
     out["keyframe_fraction"] = o.keyframe_fraction;
     out["max_keyframe_interval"] = o.max_keyframe_interval;
     out["relocalise_frames"] = o.relocalise_frames;
+    out["klt_min_eigen"] = o.klt.min_eigen;
+    out["klt_fb_px"] = o.klt_fb_px;
+    out["klt_skip_flat_coarse"] = o.klt.skip_flat_coarse_levels;
     out["record_frames"] = trajectory_.capacity();
     out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
     out["ba_scalar"] = std::is_same_v<sfm::stream::StreamBaScalar, float> ? "float" : "double";
@@ -382,6 +385,17 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
           options.keyframe_fraction > 1) {
         return badOptionValue("sfm", key, value, "a number in (0, 1]");
       }
+    } else if (key == "klt_min_eigen") {
+      double e = 0;
+      if (!parseOptionNumber(value, e) || !(e > 0) || e > 1) return badOptionValue("sfm", key, value, "a number in (0, 1]");
+      options.klt.min_eigen = static_cast<float>(e);
+    } else if (key == "klt_fb_px") {
+      double px = 0;
+      if (!parseOptionNumber(value, px) || px < 0 || px > 100) return badOptionValue("sfm", key, value, "pixels in [0, 100] (0: off)");
+      options.klt_fb_px = static_cast<float>(px);
+    } else if (key == "klt_skip_flat_coarse") {
+      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
+      options.klt.skip_flat_coarse_levels = value == "true";
     } else if (key == "hfov_deg") {
       if (!parseOptionNumber(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badOptionValue("sfm", key, value, "degrees in (1, 179)");
     } else {

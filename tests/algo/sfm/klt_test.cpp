@@ -102,4 +102,35 @@ TEST_CASE("KLT refuses a flat patch and a point at the image edge, and takes a p
   CHECK(q == Eigen::Vector2f(80.0f, 60.0f));  // left alone on failure
 }
 
+TEST_CASE("KLT with skip_flat_coarse_levels tracks texture that only the finest level sees", "[algo][sfm][stream][klt]") {
+  // Each 2x2 block is (+a, -a; -a, +a) around 128 with its own a: level 0 is all texture, and the 2x2 means of
+  // the coarser levels are exactly 128, flat (what a blurred floor's fine grain comes close to).
+  std::vector<std::uint8_t> gray(static_cast<std::size_t>(kWidth * kHeight));
+  for (int y = 0; y < kHeight; ++y) {
+    for (int x = 0; x < kWidth; ++x) {
+      const double a = 20 + 60 * test::StreamScene::hashNoise(x / 2, y / 2, 5);
+      const double sign = ((x + y) % 2 == 0) ? 1.0 : -1.0;
+      gray[static_cast<std::size_t>(y * kWidth + x)] = static_cast<std::uint8_t>(std::lround(128 + sign * a));
+    }
+  }
+  const Pyramid frame = pyramidOf(gray);
+  const Eigen::Vector2f truth(80.0f, 60.0f);
+  KltOptions o;
+  Eigen::Vector2f strict(80.3f, 59.8f);  // a guess 0.36 px off
+  CHECK_FALSE(trackPoint(frame, frame, truth, strict, o));  // level 2 is flat: the point fails there
+  CHECK(strict == Eigen::Vector2f(80.3f, 59.8f));
+  o.skip_flat_coarse_levels = true;
+  Eigen::Vector2f lenient(80.3f, 59.8f);
+  REQUIRE(trackPoint(frame, frame, truth, lenient, o));
+  // Measured 0.050 px: bilinear sampling of a one-pixel checker is far from linear between pixels, so the
+  // Gauss-Newton steps shrink before the 0.02 px stop; what matters here is that it converges at all.
+  CHECK((lenient - truth).norm() < 0.1f);
+
+  // Level 0 still decides: a flat image fails either way.
+  std::vector<std::uint8_t> flat(static_cast<std::size_t>(kWidth * kHeight), 128);
+  const Pyramid blank = pyramidOf(flat);
+  Eigen::Vector2f q(80.0f, 60.0f);
+  CHECK_FALSE(trackPoint(blank, blank, truth, q, o));
+}
+
 }  // namespace fovea::sfm::stream

@@ -26,10 +26,17 @@ StreamCapacity capacityFor(const test::StreamScene& scene) {
   return cap;
 }
 
-StreamOptions optionsFor() {
+// fast: the KLT options for fast, blurred footage (the sfm pipeline's klt_* options: flat coarse levels passed
+// through, a 10x lower flatness floor, the forward-backward check).
+StreamOptions optionsFor(bool fast = false) {
   StreamOptions o;
   o.corners.grid_cols = 16;
   o.corners.grid_rows = 12;
+  if (fast) {
+    o.klt.min_eigen = 1e-5f;
+    o.klt.skip_flat_coarse_levels = true;
+    o.klt_fb_px = 0.5f;
+  }
   return o;
 }
 
@@ -54,7 +61,9 @@ test::AllocCounts processCounted(Mapper& mapper, const test::StreamScene& scene,
 TEMPLATE_TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic sequence", "[algo][sfm][stream]", float,
                    double) {
   const test::StreamScene scene;
-  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  const bool fast = GENERATE(false, true);
+  INFO((fast ? "fast-footage KLT options" : "default KLT options"));
+  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor(fast));
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
   std::vector<geo::Pose3d> est, truth;
@@ -107,7 +116,9 @@ TEMPLATE_TEST_CASE("streaming SfM initialises, tracks and keyframes a synthetic 
 TEMPLATE_TEST_CASE("streaming SfM allocates nothing on any frame after start-up", "[algo][sfm][stream][nomalloc]",
                    float, double) {
   const test::StreamScene scene;
-  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  const bool fast = GENERATE(false, true);
+  INFO((fast ? "fast-footage KLT options" : "default KLT options"));
+  auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor(fast));
   REQUIRE(mapper);
   std::vector<std::uint8_t> gray;
   int initialising = 0, tracked = 0, keyframes = 0;

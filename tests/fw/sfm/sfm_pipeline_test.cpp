@@ -172,6 +172,32 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   REQUIRE_FALSE(negative);
   CHECK(negative.error().code == Errc::kInvalidConfig);
   CHECK(std::string(negative.error().message).find("relocalise_frames") != std::string::npos);
+  // The KLT's fast-footage options: echoed when given (defaults otherwise); out-of-range values refused by name.
+  setup = setupFor(scene);
+  auto plain = makePipeline("sfm", setup);
+  REQUIRE(plain);
+  (*plain)->configJson(config);
+  CHECK(config["klt_fb_px"] == 0.0);
+  CHECK(config["klt_skip_flat_coarse"] == false);
+  CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-4));
+  setup.options.emplace_back("klt_min_eigen", "1e-5");
+  setup.options.emplace_back("klt_skip_flat_coarse", "true");
+  setup.options.emplace_back("klt_fb_px", "0.5");
+  auto fast = makePipeline("sfm", setup);
+  REQUIRE(fast);
+  (*fast)->configJson(config);
+  CHECK(config["klt_fb_px"] == 0.5);
+  CHECK(config["klt_skip_flat_coarse"] == true);
+  CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-5));
+  for (const auto& [key, value] : {std::pair{"klt_min_eigen", "0"}, std::pair{"klt_fb_px", "-1"},
+                                   std::pair{"klt_skip_flat_coarse", "yes"}}) {
+    setup = setupFor(scene);
+    setup.options.emplace_back(key, value);
+    auto bad = makePipeline("sfm", setup);
+    INFO(key << "=" << value);
+    REQUIRE_FALSE(bad);
+    CHECK(bad.error().contextView().find(key) != std::string_view::npos);
+  }
 }
 
 TEST_CASE("sfm pipeline sizes its pools from an arena budget", "[fw][sfm]") {

@@ -191,11 +191,17 @@ struct KltOptions {
   float epsilon_px = 0.02f;        ///< stop when the update is shorter
   float min_eigen = 1e-4f;         ///< of the window's gradient matrix / window pixels (a flat patch fails)
   float max_mean_residual = 14.0f; ///< mean |template - image| after convergence, gray levels (occlusion, blank)
+  /// A coarse level whose patch is flat (under min_eigen) passes its estimate down instead of failing the
+  /// point, as Bouguet's pyramidal LK does: blurred floor texture averages out at the coarse levels. Only
+  /// level 0 decides. More points survive fast motion, some of them wrong: the streaming mapper pairs it with a
+  /// forward-backward check (StreamOptions::klt_fb_px).
+  bool skip_flat_coarse_levels = false;
 };
 
 /// Tracks one point from `prev` to `cur` (Bouguet's pyramidal Lucas-Kanade, inverse compositional: the template's
 /// gradients are fixed per level). `pos` holds the initial guess in level-0 pixels and receives the result.
-/// False when the point leaves the image, the patch is flat or the final residual is too large.
+/// False when the point leaves the image, the patch is flat (at any level, or at level 0 alone with
+/// skip_flat_coarse_levels) or the final residual is too large.
 inline bool trackPoint(const Pyramid& prev, const Pyramid& cur, const Eigen::Vector2f& p_prev, Eigen::Vector2f& pos,
                        const KltOptions& o) {
   const int r = std::clamp(o.window_radius, 1, kMaxKltRadius);
@@ -236,7 +242,12 @@ inline bool trackPoint(const Pyramid& prev, const Pyramid& cur, const Eigen::Vec
     const float det = gxx * gyy - gxy * gxy;
     const float area = static_cast<float>(side * side);
     const float min_eig = 0.5f * (gxx + gyy) - std::sqrt(std::max(0.0f, 0.25f * (gxx - gyy) * (gxx - gyy) + gxy * gxy));
-    if (!(min_eig / area > o.min_eigen * 255.0f * 255.0f) || det <= 0) return false;
+    if (!(min_eig / area > o.min_eigen * 255.0f * 255.0f) || det <= 0) {
+      if (l == 0 || !o.skip_flat_coarse_levels) return false;
+      qx = 2 * qx + 0.5f;
+      qy = 2 * qy + 0.5f;
+      continue;
+    }
     for (int it = 0; it < o.max_iterations; ++it) {
       // Written so that a NaN position fails too (it would otherwise pass and be cast to int).
       if (!(qx >= lim && qy >= lim && qx <= lw - lim && qy <= lh - lim)) return false;

@@ -44,7 +44,12 @@ struct StreamCapacity {
 
 struct StreamOptions {
   CornerOptions corners{};
-  KltOptions klt{};
+  KltOptions klt{};  ///< frame-to-frame tracking
+  /// With klt_fb_px > 0 every track must also come back to within this many pixels of where it started when
+  /// tracked backwards (a forward-backward check). Off by default; for fast, blurred footage take it with
+  /// klt.skip_flat_coarse_levels and a lower klt.min_eigen (the sfm pipeline's `klt_*` options), measured in
+  /// docs/SFM.md "Streaming: tracking fast, blurred footage".
+  float klt_fb_px = 0.0f;
   int min_init_tracks = 30;            ///< fewer tracks since the reference frame restart initialisation
   double init_min_parallax_px = 0.04;  ///< median track displacement before trying to initialise, x image width
   double init_min_angle_deg = 2.0;     ///< median triangulation angle of the two-view points
@@ -442,21 +447,33 @@ class BasicStreamMapper {
     int kept = 0;
     for (int i = 0; i < track_count_; ++i) {
       Track t = tracks_[static_cast<std::size_t>(i)];
-      Eigen::Vector2f guess = t.raw;
-      Eigen::Vector2d u;
-      if (predict && t.landmark >= 0 && K_.project(predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p, u)) {
-        guess = u.cast<float>();
-      }
-      if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
-        // A bad prior must not kill a good track: retry from the last position.
-        guess = t.raw;
-        if (!(predict && t.landmark >= 0) || !trackPoint(prev, cur, t.raw, guess, options_.klt)) continue;
-      }
-      t.raw = guess;
-      t.px = undistort(guess);
-      tracks_[static_cast<std::size_t>(kept++)] = t;
+      if (trackOne(prev, cur, predicted, predict, t)) tracks_[static_cast<std::size_t>(kept++)] = t;
     }
     track_count_ = kept;
+  }
+
+  // One track into `cur`, from the prediction and, failing that, from its last position (a bad prior must not
+  // kill a good track); then back into `prev`, which must land within klt_fb_px of where it started. Moves the
+  // track on success.
+  bool trackOne(const Pyramid& prev, const Pyramid& cur, const geo::Pose3d& predicted, bool predict, Track& t) const {
+    const bool from_landmark = predict && t.landmark >= 0;
+    Eigen::Vector2f guess = t.raw;
+    Eigen::Vector2d u;
+    if (from_landmark && K_.project(predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p, u)) {
+      guess = u.cast<float>();
+    }
+    if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
+      guess = t.raw;
+      if (!from_landmark || !trackPoint(prev, cur, t.raw, guess, options_.klt)) return false;
+    }
+    const float fb = options_.klt_fb_px;
+    if (fb > 0) {
+      Eigen::Vector2f back = t.raw;
+      if (!trackPoint(cur, prev, guess, back, options_.klt) || (back - t.raw).squaredNorm() > fb * fb) return false;
+    }
+    t.raw = guess;
+    t.px = undistort(guess);
+    return true;
   }
 
   // Initialisation: once the tracks since the reference frame have moved enough, the two-view geometry; on
