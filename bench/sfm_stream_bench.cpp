@@ -14,6 +14,8 @@
 //                          default, or OpenCV's USAC_MAGSAC, which allocates; for comparison)
 //                          [--blackout FRAME:COUNT]  (COUNT blank frames from FRAME on, a covered lens: the
 //                          lost frames' relocalisation attempts and the relocalised frames get a row of their own)
+//                          [--klt-fast]  (the KLT options for fast, blurred footage: the sfm pipeline's
+//                          klt_min_eigen=1e-5, klt_skip_flat_coarse=true, klt_fb_px=0.5)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -53,6 +55,7 @@ struct RunConfig {
   bool ba_float = FOVEA_SFM_STREAM_BA_FLOAT != 0;
   int blackout_start = -1, blackout_frames = 0;  ///< frames [start, start + frames) blank
   sfm::EssentialMethod init = sfm::stream::StreamOptions{}.two_view.method;
+  bool klt_fast = false;
 };
 
 struct Timed {
@@ -70,6 +73,11 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
                     int frames, Frames&& frame, Timed& t, std::FILE* curve, const char* sequence) {
   sfm::stream::StreamOptions options;
   options.two_view.method = config.init;
+  if (config.klt_fast) {
+    options.klt.min_eigen = 1e-5f;
+    options.klt.skip_flat_coarse_levels = true;
+    options.klt_fb_px = 0.5f;
+  }
   auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K, options);
   if (!mapper) {
     std::fprintf(stderr, "sfm_stream_bench: %s\n", mapper.error().message);
@@ -206,6 +214,7 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                            {"inputs", inputs},
                            {"ba_scalar", config.ba_float ? "float" : "double"},
                            {"init", config.init == sfm::EssentialMethod::kFivePoint ? "five-point" : "magsac"},
+                           {"klt", config.klt_fast ? "fast" : "default"},
                            {"init_frames_timed", t.init_ms.size()},
                            {"init_median_ms", t.init_ms.empty() ? 0 : bench::median(t.init_ms)},
                            {"init_max_ms", t.init_ms.empty() ? 0 : *std::max_element(t.init_ms.begin(), t.init_ms.end())},
@@ -287,6 +296,8 @@ int main(int argc, char** argv) {
         return 2;
       }
       config.init = v == "magsac" ? sfm::EssentialMethod::kMagsac : sfm::EssentialMethod::kFivePoint;
+    } else if (a == "--klt-fast") {
+      config.klt_fast = true;
     } else if (a == "--blackout") {
       const std::string v = next();
       if (std::sscanf(v.c_str(), "%d:%d", &config.blackout_start, &config.blackout_frames) != 2 ||
@@ -298,7 +309,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
                            "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double] "
-                           "[--init five-point|magsac] [--blackout FRAME:COUNT]\n");
+                           "[--init five-point|magsac] [--blackout FRAME:COUNT] [--klt-fast]\n");
       return 2;
     }
   }

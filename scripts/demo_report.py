@@ -70,7 +70,7 @@ def main():
             streaming.append(f"sfm (streaming, {cam}): {sfm.get('frames_with_pose', '-')}/{sfm.get('frames', '-')} "
                              f"frames with a pose, {sfm.get('keyframes')} keyframes, ATE "
                              f"{fmt(sfm.get('ate_rmse_m') and sfm['ate_rmse_m'] * 100, '.1f', ' cm')} "
-                             "(RMSE after one Sim(3) over all its poses)")
+                             f"(RMSE after a Sim(3) per map; {sfm.get('maps', '-')} map(s))")
     widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     for r in [header] + rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))

@@ -1,15 +1,25 @@
-// Scoring SfM: absolute trajectory error of T_map_camera after a Sim(3) alignment to truth (Umeyama 1991).
+// Scoring SfM: absolute trajectory error of T_map_camera after a Sim(3) alignment to truth (Umeyama 1991), one
+// alignment per map. A map reset (a new map_id) starts a new frame and a new scale, so one alignment over the
+// frames of two maps would fit neither and report an error that belongs to no map.
 #include <Eigen/Dense>
 #include <cmath>
+#include <map>
 
 #include "score/score.hpp"
 
 namespace fovea::fw::score {
+namespace {
+
+struct MapFrames {
+  std::vector<Eigen::Vector3d> estimated, truth;
+};
+
+}  // namespace
 
 PipelineScore scoreSfm(const ScoreInput& input) {
   PipelineScore s;
-  int frames = 0, keyframes = 0;
-  std::vector<Eigen::Vector3d> estimated, truth;
+  int frames = 0, keyframes = 0, with_pose = 0;
+  std::map<int, MapFrames> maps;  // by map_id, in id order
   for (const auto& f : input.frames) {
     const Json& r = *f.result;
     if (!r.contains("sfm") || !r["sfm"].is_object() || r["sfm"].contains("error")) continue;
@@ -18,8 +28,11 @@ PipelineScore scoreSfm(const ScoreInput& input) {
     if (sfm.contains("keyframe") && sfm["keyframe"].is_boolean() && sfm["keyframe"].get<bool>()) ++keyframes;
     geo::Pose3d T;
     if (sfm.contains("T_map_camera") && readPose(sfm["T_map_camera"], T)) {
-      estimated.push_back(T.t);
-      truth.push_back(f.truth->T_field_camera.t);
+      const int map_id = sfm.contains("map_id") && sfm["map_id"].is_number_integer() ? sfm["map_id"].get<int>() : 0;
+      MapFrames& m = maps[map_id];
+      m.estimated.push_back(T.t);
+      m.truth.push_back(f.truth->T_field_camera.t);
+      ++with_pose;
     }
   }
   if (frames == 0) {
@@ -29,32 +42,54 @@ PipelineScore scoreSfm(const ScoreInput& input) {
   s.scored = true;
   s.metrics["frames"] = frames;
   s.metrics["keyframes"] = keyframes;
-  s.metrics["frames_with_pose"] = estimated.size();
-  if (estimated.size() < 3) {
-    s.not_scored.push_back("trajectory error: fewer than 3 frames with T_map_camera");
+  s.metrics["frames_with_pose"] = with_pose;
+  s.metrics["maps"] = maps.size();
+  std::vector<double> errors;
+  double sq = 0, largest_scale = 0;
+  std::size_t largest = 0;
+  Json per_map = Json::array();
+  for (const auto& [map_id, m] : maps) {
+    const int n = static_cast<int>(m.estimated.size());
+    Eigen::Matrix3Xd src(3, n), dst(3, n);
+    for (int i = 0; i < n; ++i) {
+      src.col(i) = m.estimated[static_cast<std::size_t>(i)];
+      dst.col(i) = m.truth[static_cast<std::size_t>(i)];
+    }
+    const double spread = n > 0 ? (src.colwise() - src.rowwise().mean()).squaredNorm() / n : 0.0;
+    if (n < 3 || !(spread > 1e-18)) {
+      s.not_scored.push_back("trajectory error: map " + std::to_string(map_id) + " has " + std::to_string(n) +
+                             (n < 3 ? " frame(s) with T_map_camera (3 needed)" : " frames at one position") +
+                             "; its frames are not in ate_rmse_m");
+      continue;
+    }
+    // Umeyama (1991), "Least-squares estimation of transformation parameters between two point patterns": the
+    // similarity truth ~ c R est + t minimising the squared error.
+    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
+    double map_sq = 0;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * src.col(i) + T.topRightCorner<3, 1>();
+      const double e = (p - dst.col(i)).norm();
+      errors.push_back(e);
+      map_sq += e * e;
+    }
+    sq += map_sq;
+    const double scale = std::cbrt(T.topLeftCorner<3, 3>().determinant());
+    if (static_cast<std::size_t>(n) > largest) {
+      largest = static_cast<std::size_t>(n);
+      largest_scale = scale;
+    }
+    per_map.push_back({{"map_id", map_id}, {"frames_with_pose", n}, {"ate_rmse_m", std::sqrt(map_sq / n)}, {"scale", scale}});
+  }
+  s.metrics["per_map"] = per_map;
+  if (errors.empty()) {
+    s.not_scored.push_back("trajectory error: no map has 3 or more frames with T_map_camera at distinct positions");
     return s;
   }
-  // Umeyama (1991), "Least-squares estimation of transformation parameters between two point patterns": the
-  // similarity truth ~ c R est + t minimising the squared error.
-  const int n = static_cast<int>(estimated.size());
-  Eigen::Matrix3Xd src(3, n), dst(3, n);
-  for (int i = 0; i < n; ++i) {
-    src.col(i) = estimated[static_cast<std::size_t>(i)];
-    dst.col(i) = truth[static_cast<std::size_t>(i)];
-  }
-  const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
-  std::vector<double> errors;
-  double sq = 0;
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * src.col(i) + T.topRightCorner<3, 1>();
-    const double e = (p - dst.col(i)).norm();
-    errors.push_back(e);
-    sq += e * e;
-  }
   const Json stats = summaryStats(errors);
-  s.metrics["ate_rmse_m"] = std::sqrt(sq / n);
+  s.metrics["frames_scored"] = errors.size();
+  s.metrics["ate_rmse_m"] = std::sqrt(sq / static_cast<double>(errors.size()));
   s.metrics["ate_median_m"] = stats["median"];
-  s.metrics["scale"] = std::cbrt(T.topLeftCorner<3, 3>().determinant());
+  s.metrics["scale"] = largest_scale;  // the map with the most frames
   return s;
 }
 

@@ -2,6 +2,7 @@
 // are reported as not scored with a reason, malformed results name the line.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <Eigen/Geometry>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <nlohmann/json.hpp>
@@ -133,6 +134,55 @@ TEST_CASE("Score says why nothing was scored when no pipeline ran", "[fw][score]
   score::Results none;
   const Json t = score::scoreAll(none, truth, {}, "r", "t");
   CHECK(t["pipelines"]["tags"]["reason"] == "no results frame matches a truth frame");
+}
+
+TEST_CASE("Score aligns each sfm map on its own: a map reset starts a new frame and scale", "[fw][score]") {
+  // 14 frames on a rising arc; frames 0-5 in map 0 and 6-11 in map 1, each the truth under its own similarity
+  // (what a re-initialised monocular map is); frames 12-13 a third map too short to align.
+  hal::Truth truth;
+  for (int i = 0; i < 14; ++i) {
+    hal::FrameTruth f;
+    f.frame = i;
+    const double a = 0.3 * i;
+    f.T_field_camera = geo::Pose3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(2 * std::cos(a), 2 * std::sin(a), 0.05 * i));
+    f.T_field_robot = f.T_field_camera;
+    truth.frames.push_back(f);
+  }
+  const Eigen::Matrix3d R0 = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d R1 = Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  auto results = [&](bool one_map_id) {
+    score::Results r;
+    for (const auto& f : truth.frames) {
+      const int map = f.frame < 6 ? 0 : f.frame < 12 ? 1 : 2;
+      const Eigen::Vector3d t = map == 0   ? Eigen::Vector3d(0.5 * (R0 * f.T_field_camera.t) + Eigen::Vector3d(1, 0, 0))
+                                : map == 1 ? Eigen::Vector3d(3.0 * (R1 * f.T_field_camera.t) - Eigen::Vector3d(0, 2, 0))
+                                           : f.T_field_camera.t;
+      r.frames.push_back({{"type", "frame"},
+                          {"frame", f.frame},
+                          {"sfm", {{"state", "tracking"}, {"keyframe", f.frame % 3 == 0},
+                                   {"map_id", one_map_id ? 0 : map},
+                                   {"T_map_camera", hal::poseToJson(geo::Pose3d(Eigen::Matrix3d::Identity(), t))}}}});
+    }
+    return r;
+  };
+  const Json s = score::scoreAll(results(false), truth, {}, "r", "t");
+  const Json& sfm = s["pipelines"]["sfm"];
+  REQUIRE(sfm["scored"] == true);
+  const Json& m = sfm["metrics"];
+  CHECK(m["frames_with_pose"] == 14);
+  CHECK(m["maps"] == 3);
+  CHECK(m["frames_scored"] == 12);
+  CHECK(m["ate_rmse_m"].get<double>() < 1e-9);
+  REQUIRE(m["per_map"].size() == 2);
+  CHECK(m["per_map"][0]["scale"].get<double>() == Approx(2.0));      // truth = 2 x map 0
+  CHECK(m["per_map"][1]["scale"].get<double>() == Approx(1.0 / 3));  // truth = map 1 / 3
+  bool said = false;
+  for (const auto& n : s["not_scored"]) said = said || n.get<std::string>().find("map 2 has 2 frame(s)") != std::string::npos;
+  CHECK(said);
+  // The same poses as if one map: no similarity fits both halves (what the scorer reported before map_id).
+  const Json one = score::scoreAll(results(true), truth, {}, "r", "t");
+  CHECK(one["pipelines"]["sfm"]["metrics"]["maps"] == 1);
+  CHECK(one["pipelines"]["sfm"]["metrics"]["ate_rmse_m"].get<double>() > 0.3);
 }
 
 TEST_CASE("Malformed results lines are errors naming the line", "[fw][score]") {
