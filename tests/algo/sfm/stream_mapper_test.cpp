@@ -295,6 +295,69 @@ TEST_CASE("streaming SfM gives up relocalising after relocalise_frames and start
   CHECK(r.keyframes == 0);
 }
 
+TEST_CASE("streaming SfM starts a new map while relocalising when the camera is somewhere its map never saw",
+          "[algo][sfm][stream]") {
+  // A kidnap: 20 frames, then the camera is 4 m further along the wall (frame 120 on): nothing of the map is in
+  // view, so relocalisation cannot succeed; the initialisation tracks started at the loss make a new map, the
+  // same one a mapper started afresh at frame 120 makes.
+  const test::StreamScene scene;
+  std::vector<std::uint8_t> gray;
+  StreamFrameResult r;
+  auto fresh = StreamMapper::create(capacityFor(scene), scene.intrinsics(), optionsFor());
+  REQUIRE(fresh);
+  std::vector<int> fresh_frames;
+  std::vector<geo::Pose3d> fresh_poses;
+  for (int i = 120; i < 160; ++i) {
+    processCounted(*fresh, scene, i, gray, r);
+    if (r.state != TrackingState::kTracking) continue;
+    fresh_frames.push_back(i);
+    fresh_poses.push_back(r.T_world_camera);
+  }
+  REQUIRE(fresh_frames.size() > 25);
+  for (const bool while_lost : {true, false}) {
+    INFO("initialise_while_lost " << while_lost);
+    StreamOptions options = optionsFor();
+    options.relocalise_frames = 1000;  // never gives the old map up by count within this test
+    options.initialise_while_lost = while_lost;
+    auto mapper = StreamMapper::create(capacityFor(scene), scene.intrinsics(), options);
+    REQUIRE(mapper);
+    for (int i = 0; i < 20; ++i) processCounted(*mapper, scene, i, gray, r);
+    REQUIRE(r.state == TrackingState::kTracking);
+    std::vector<int> frames;
+    std::vector<geo::Pose3d> est, truth;
+    int relocalised = 0;
+    for (int i = 120; i < 160; ++i) {
+      processCounted(*mapper, scene, i, gray, r);
+      relocalised += r.relocalised ? 1 : 0;
+      if (r.state != TrackingState::kTracking) {
+        CHECK_FALSE(r.pose_valid);
+        continue;
+      }
+      CHECK(r.map_id == 1);
+      frames.push_back(i);
+      est.push_back(r.T_world_camera);
+      truth.push_back(scene.T_world_camera(i));
+    }
+    CHECK(relocalised == 0);
+    if (!while_lost) {
+      CHECK(frames.empty());  // still relocalising into the old map: lost on every frame
+      CHECK(r.state == TrackingState::kLost);
+      continue;
+    }
+    REQUIRE(frames == fresh_frames);  // measured: tracking from frame 126, 6 frames after the kidnap
+    double worst_m = 0;
+    for (std::size_t k = 0; k < est.size(); ++k) worst_m = std::max(worst_m, (est[k].t - fresh_poses[k].t).norm());
+    CHECK(worst_m < 1e-9);
+    std::vector<std::uint8_t> correct;
+    const TrajectoryScore score = scoreAll(est, truth, correct);
+    // Measured 29 of 34 correct, ATE 2.25 % of the radius: this stretch of the sequence is harder to start on
+    // than frame 0 (the first test's < 2 %), the same for a fresh mapper.
+    INFO("new map: ATE " << score.ate_fraction * 100 << " % of the radius, " << score.correct << " of " << est.size() << " correct");
+    CHECK(score.correct >= static_cast<int>(est.size()) * 8 / 10);
+    CHECK(score.ate_fraction < 0.04);
+  }
+}
+
 TEST_CASE("streaming SfM stays uninitialised on a pure rotation and on textureless frames, without a pose",
           "[algo][sfm][stream][nomalloc]") {
   // Issue 7's bad input for a monocular map: a camera that only turns gives no parallax, and a blank view no

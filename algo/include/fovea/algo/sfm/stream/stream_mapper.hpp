@@ -75,6 +75,12 @@ struct StreamOptions {
   /// pose projects it: the camera is near where it was lost, and nearby competitors only make the ratio test
   /// pass where the whole map's look-alikes would not.
   double relocalise_search_fraction = 0.15;
+  /// While relocalising, new corners are tracked from the lost frames as an initialisation would; when that
+  /// initialisation succeeds before a relocalisation does, the old map is dropped then and there for the new one
+  /// (map_id increments) instead of after relocalise_frames attempts. A camera that turned to ground its map never
+  /// saw (a robot's whip turn) gets a pose again within frames; one that comes back to its map relocalises first,
+  /// since an initialisation needs several frames of parallax.
+  bool initialise_while_lost = true;
 };
 
 enum class TrackingState : std::uint8_t { kInitialising, kTracking, kLost };
@@ -245,8 +251,13 @@ class BasicStreamMapper {
 
     if (state_ == TrackingState::kLost) {
       if (relocalising_) {
-        // Lost with the map kept: this frame is matched against it (no KLT: the tracks ended with the loss).
+        // Lost with the map kept: this frame is matched against it (the map's tracks ended with the loss).
         relocalise(cur, frame_index, out);
+        if (state_ == TrackingState::kLost && options_.initialise_while_lost && have_prev) {
+          // Still lost: the initialisation tracks started at the loss move on, and may make a new map.
+          trackKlt(prev, cur);
+          tryInitialise(cur, frame_index, out, /*replacing_map=*/true);
+        }
         fillCounts(out);
         out.state = state_;
         out.map_id = map_id_;
@@ -374,7 +385,7 @@ class BasicStreamMapper {
     out.landmarks = lm_count_;
   }
 
-  void resetMap() {
+  void resetMap(bool keep_tracks = false) {
     for (auto& k : keyframes_) k = Keyframe{};
     for (auto& l : landmarks_) l = Landmark{};
     kf_count_ = 0;
@@ -383,7 +394,7 @@ class BasicStreamMapper {
     kf_free_count_ = cap_.max_keyframes;
     for (int i = 0; i < cap_.max_landmarks; ++i) lm_free_[static_cast<std::size_t>(i)] = cap_.max_landmarks - 1 - i;
     lm_free_count_ = cap_.max_landmarks;
-    track_count_ = 0;
+    if (!keep_tracks) track_count_ = 0;
     state_ = TrackingState::kInitialising;
     have_velocity_ = false;
     relocalising_ = false;
@@ -478,7 +489,9 @@ class BasicStreamMapper {
 
   // Initialisation: once the tracks since the reference frame have moved enough, the two-view geometry; on
   // success the reference frame and this one become the first two keyframes.
-  void tryInitialise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
+  // With replacing_map (lost, relocalising) the map is still the old one: it is dropped only once the two-view
+  // geometry succeeds, and the tracks survive that.
+  void tryInitialise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out, bool replacing_map = false) {
     if (track_count_ < options_.min_init_tracks) {
       startInitialisation(cur, frame_index);
       return;
@@ -512,6 +525,10 @@ class BasicStreamMapper {
         startInitialisation(cur, frame_index);
       }
       return;
+    }
+    if (replacing_map) {
+      ++map_id_;
+      resetMap(/*keep_tracks=*/true);
     }
     const int k0 = addKeyframe(geo::Pose3d(), init_frame_);
     const int k1 = addKeyframe(tv->T_2_1, frame_index);
@@ -601,6 +618,7 @@ class BasicStreamMapper {
         relocalise_attempts_ = 0;
         track_count_ = 0;
         relocalise(cur, frame_index, out);
+        if (state_ == TrackingState::kLost && options_.initialise_while_lost) startInitialisation(cur, frame_index);
         return;
       }
       ++map_id_;
