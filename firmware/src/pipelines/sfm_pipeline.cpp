@@ -247,6 +247,7 @@ class SfmPipeline final : public FramePipeline {
     out["keyframe_fraction"] = o.keyframe_fraction;
     out["max_keyframe_interval"] = o.max_keyframe_interval;
     out["relocalise_frames"] = o.relocalise_frames;
+    out["initialise_while_lost"] = o.initialise_while_lost;
     out["klt_min_eigen"] = o.klt.min_eigen;
     out["klt_fb_px"] = o.klt_fb_px;
     out["klt_skip_flat_coarse"] = o.klt.skip_flat_coarse_levels;
@@ -393,6 +394,9 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
       double px = 0;
       if (!parseOptionNumber(value, px) || px < 0 || px > 100) return badOptionValue("sfm", key, value, "pixels in [0, 100] (0: off)");
       options.klt_fb_px = static_cast<float>(px);
+    } else if (key == "initialise_while_lost") {
+      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
+      options.initialise_while_lost = value == "true";
     } else if (key == "klt_skip_flat_coarse") {
       if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
       options.klt.skip_flat_coarse_levels = value == "true";

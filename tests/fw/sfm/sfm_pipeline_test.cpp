@@ -180,17 +180,20 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   CHECK(config["klt_fb_px"] == 0.0);
   CHECK(config["klt_skip_flat_coarse"] == false);
   CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-4));
+  CHECK(config["initialise_while_lost"] == true);
   setup.options.emplace_back("klt_min_eigen", "1e-5");
   setup.options.emplace_back("klt_skip_flat_coarse", "true");
   setup.options.emplace_back("klt_fb_px", "0.5");
+  setup.options.emplace_back("initialise_while_lost", "false");
   auto fast = makePipeline("sfm", setup);
   REQUIRE(fast);
   (*fast)->configJson(config);
   CHECK(config["klt_fb_px"] == 0.5);
   CHECK(config["klt_skip_flat_coarse"] == true);
   CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-5));
+  CHECK(config["initialise_while_lost"] == false);
   for (const auto& [key, value] : {std::pair{"klt_min_eigen", "0"}, std::pair{"klt_fb_px", "-1"},
-                                   std::pair{"klt_skip_flat_coarse", "yes"}}) {
+                                   std::pair{"klt_skip_flat_coarse", "yes"}, std::pair{"initialise_while_lost", "1"}}) {
     setup = setupFor(scene);
     setup.options.emplace_back(key, value);
     auto bad = makePipeline("sfm", setup);
