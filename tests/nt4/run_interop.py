@@ -14,9 +14,9 @@
    (names, types, values consistent with each other, timestamps against the server clock); the robot input
    fovea read from the third-party client.
 4. With --fovea: the daemon itself. `fovea run` on the host-sim board (its simulated front camera with every
-   topic set, tags and notes) publishes to a fresh server while ntcore-ts-client subscribes; checks that every
+   topic set, tags, notes and sfm) publishes to a fresh server while ntcore-ts-client subscribes; checks that every
    topic arrives with its type, that robot poses and tag counts flow, and that the pose each NT4 frame carries
-   is the pose the daemon logged for the same capture time in results.jsonl.
+   is the pose the daemon logged for the same capture time in results.jsonl, and so are its sfm state and map size.
 Prints one line per check and "N passed, M failed".
 """
 import argparse
@@ -92,7 +92,7 @@ def daemon_board(path):
         "cameras": [{
             "name": CAM, "backend": "sim", "identity": "sim:front", "width_px": 1280, "height_px": 720, "fps": 30,
             "hfov_deg": 70, "mount": {"x_m": 0.30, "y_m": 0.0, "z_m": 0.50, "pitch_deg": 10},
-            "pipelines": ["tags", "note"], "nt4": {"sets": ["fovea", "seed", "limelight", "photonvision"]}}],
+            "pipelines": ["tags", "note", "sfm"], "nt4": {"sets": ["fovea", "seed", "limelight", "photonvision"]}}],
     }
     with open(path, "w") as f:
         json.dump(board, f)
@@ -155,13 +155,20 @@ def daemon_phase(args, w):
     # capture_local_us by NT timestamp, then look the local capture time up in results.jsonl.
     local_of = {s["ts"]: s["value"] for s in samples(f"/fovea/{CAM}/capture_local_us") if s["ts"]}
     logged = {}
+    logged_sfm = {}  # capture_us -> (sfm_state as NT4 numbers it, landmarks)
+    sfm_codes = {"initialising": 0, "tracking": 1, "lost": 2}
     try:
         with open(os.path.join(logs, "results.jsonl")) as f:
             for line in f:
                 r = json.loads(line)
-                fp = (r.get("tags") or {}).get("field_pose") if r.get("type") == "frame" else None
+                if r.get("type") != "frame":
+                    continue
+                fp = (r.get("tags") or {}).get("field_pose")
                 if isinstance(fp, dict):
                     logged[r["capture_us"]] = fp["T_field_robot"]["t"]
+                sfm = r.get("sfm")
+                if isinstance(sfm, dict) and sfm.get("state") in sfm_codes:
+                    logged_sfm[r["capture_us"]] = (sfm_codes[sfm["state"]], sfm.get("landmarks"))
     except (OSError, ValueError):
         pass
     matched, mismatched = 0, []
@@ -175,6 +182,31 @@ def daemon_phase(args, w):
     check("daemon: NT4 robot poses equal the poses in results.jsonl for the same capture",
           matched > 10 and not mismatched, "%d matched, %d logged poses, mismatches %s" % (
               matched, len(logged), mismatched[:2]))
+    # The sfm pipeline's state and map size, by value: each NT4 frame's against the daemon's log for the same
+    # capture. The map must have tracked at some point (state 1 with landmarks) for the check to mean anything.
+    sfm_seen = {}
+    for name, slot in ((f"/fovea/{CAM}/sfm_state", 0), (f"/fovea/{CAM}/sfm_map_points", 1)):
+        for s in samples(name):
+            if s["ts"] in local_of:
+                sfm_seen.setdefault(local_of[s["ts"]], [None, None])[slot] = s["value"]
+    sfm_matched, sfm_mismatched, tracked = 0, [], 0
+    for capture, (state, points) in sfm_seen.items():
+        want = logged_sfm.get(capture)
+        if want is None or state is None or points is None:
+            continue
+        if (state, points) == want:
+            sfm_matched += 1
+            tracked += 1 if state == 1 and points > 0 else 0
+        else:
+            sfm_mismatched.append(((state, points), want))
+    check("daemon: NT4 sfm_state and sfm_map_points equal the sfm results in results.jsonl for the same capture",
+          sfm_matched > 10 and tracked > 0 and not sfm_mismatched,
+          "%d matched (%d tracking with a map), %d logged, mismatches %s" % (
+              sfm_matched, tracked, len(logged_sfm), sfm_mismatched[:2]))
+    robot = [s["value"] for s in samples(f"/fovea/{CAM}/sfm_robot_pose")]
+    check("daemon: sfm_robot_pose is empty or one pose of 7 finite numbers",
+          bool(robot) and all(len(v) in (0, 7) and all(isinstance(x, (int, float)) for x in v) for v in robot),
+          "%d values, %d with a pose" % (len(robot), sum(1 for v in robot if len(v) == 7)))
 
 
 def main():
