@@ -59,6 +59,13 @@ struct MapperInput {
 struct MapperOptions {
   double verify_threshold_px = 2.0;   ///< Sampson threshold of the pairwise essential matrix (MAGSAC++)
   int min_verified_matches = 25;      ///< a pair with fewer essential inliers is dropped
+  /// MAGSAC++ iterations of the verification's first pass. Most pairs either overlap well, and their model is
+  /// found within these, or not at all (a handful of chance inliers); a pair whose first pass ends with at least
+  /// verify_retry_min_inliers but under min_verified_matches is run again with verify_retry_iterations (the
+  /// 1000 OpenCV's method overload always ran). Measured in docs/SFM.md, "Verification in two passes".
+  int verify_iterations = 300;
+  int verify_retry_iterations = 1000;
+  int verify_retry_min_inliers = 15;
   double min_init_angle_rad = 3.0 * 3.14159265358979323846 / 180;  ///< median parallax of the initial pair
   int init_candidates = 12;           ///< pairs (most inliers first) tried as the initial pair
   int min_init_points = 15;           ///< points the initial pair must triangulate
@@ -275,8 +282,29 @@ class IncrementalMapper {
         const cv::Mat m2(n, 1, CV_64FC2, p2.data());
         const cv::Matx33d Kcv(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1);
         cv::Mat mask;
-        const cv::Mat E =
-            cv::findEssentialMat(m1, m2, Kcv, cv::USAC_MAGSAC, 0.9999, opt_.verify_threshold_px, 1000, mask);
+        // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
+        const cv::Mat Km(Kcv), no_distortion = cv::Mat::zeros(1, 5, CV_64F);
+        auto magsac = [&](int iterations) {
+          cv::UsacParams up;
+          up.confidence = 0.9999;
+          up.threshold = opt_.verify_threshold_px;
+          up.maxIterations = iterations;
+          up.isParallel = false;  // pairs run in parallel already
+          up.loIterations = 10;
+          up.loMethod = cv::LOCAL_OPTIM_SIGMA;
+          up.loSampleSize = 20;
+          up.neighborsSearch = cv::NEIGH_GRID;
+          up.randomGeneratorState = 0;  // each pair the same result with any thread count
+          up.sampler = cv::SAMPLING_UNIFORM;
+          up.score = cv::SCORE_METHOD_MAGSAC;
+          return cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
+        };
+        cv::Mat E = magsac(opt_.verify_iterations);
+        const int first_inliers = mask.empty() ? 0 : cv::countNonZero(mask);
+        if (first_inliers < opt_.min_verified_matches && first_inliers >= opt_.verify_retry_min_inliers &&
+            opt_.verify_retry_iterations > opt_.verify_iterations) {
+          E = magsac(opt_.verify_retry_iterations);
+        }
         if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
         Verified v{pair.i, pair.j, {}, geo::Pose3d(), false};
         for (int q = 0; q < n; ++q) {
