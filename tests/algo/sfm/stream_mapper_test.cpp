@@ -296,7 +296,7 @@ TEST_CASE("streaming SfM gives up relocalising after relocalise_frames and start
 }
 
 TEST_CASE("streaming SfM starts a new map while relocalising when the camera is somewhere its map never saw",
-          "[algo][sfm][stream]") {
+          "[algo][sfm][stream][nomalloc]") {
   // A kidnap: 20 frames, then the camera is 4 m further along the wall (frame 120 on): nothing of the map is in
   // view, so relocalisation cannot succeed; the initialisation tracks started at the loss make a new map, the
   // same one a mapper started afresh at frame 120 makes.
@@ -327,7 +327,8 @@ TEST_CASE("streaming SfM starts a new map while relocalising when the camera is 
     std::vector<geo::Pose3d> est, truth;
     int relocalised = 0;
     for (int i = 120; i < 160; ++i) {
-      processCounted(*mapper, scene, i, gray, r);
+      INFO("frame " << i);
+      CHECK(processCounted(*mapper, scene, i, gray, r).allocations == 0);  // the new map's start included
       relocalised += r.relocalised ? 1 : 0;
       if (r.state != TrackingState::kTracking) {
         CHECK_FALSE(r.pose_valid);
