@@ -1,10 +1,10 @@
 // Scoring SfM: absolute trajectory error of T_map_camera after a Sim(3) alignment to truth (Umeyama 1991), one
 // alignment per map. A map reset (a new map_id) starts a new frame and a new scale, so one alignment over the
 // frames of two maps would fit neither and report an error that belongs to no map.
-#include <Eigen/Dense>
 #include <cmath>
 #include <map>
 
+#include "fovea/algo/sfm/evaluation.hpp"
 #include "score/score.hpp"
 
 namespace fovea::fw::score {
@@ -49,40 +49,32 @@ PipelineScore scoreSfm(const ScoreInput& input) {
   std::size_t largest = 0;
   Json per_map = Json::array();
   for (const auto& [map_id, m] : maps) {
+    // Umeyama (1991), "Least-squares estimation of transformation parameters between two point patterns": the
+    // similarity truth ~ c R est + t minimising the squared error (sfm-score's alignment, without its trimming).
+    const auto fit = sfm::umeyama(m.estimated, m.truth, {}, true);
     const int n = static_cast<int>(m.estimated.size());
-    Eigen::Matrix3Xd src(3, n), dst(3, n);
-    for (int i = 0; i < n; ++i) {
-      src.col(i) = m.estimated[static_cast<std::size_t>(i)];
-      dst.col(i) = m.truth[static_cast<std::size_t>(i)];
-    }
-    const double spread = n > 0 ? (src.colwise() - src.rowwise().mean()).squaredNorm() / n : 0.0;
-    if (n < 3 || !(spread > 1e-18)) {
+    if (!fit) {
       s.not_scored.push_back("trajectory error: map " + std::to_string(map_id) + " has " + std::to_string(n) +
-                             (n < 3 ? " frame(s) with T_map_camera (3 needed)" : " frames at one position") +
-                             "; its frames are not in ate_rmse_m");
+                             " frame(s) with T_map_camera: " + fit.error().message + "; its frames are not in ate_rmse_m");
       continue;
     }
-    // Umeyama (1991), "Least-squares estimation of transformation parameters between two point patterns": the
-    // similarity truth ~ c R est + t minimising the squared error.
-    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
     double map_sq = 0;
     for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d p = T.topLeftCorner<3, 3>() * src.col(i) + T.topRightCorner<3, 1>();
-      const double e = (p - dst.col(i)).norm();
+      const auto ui = static_cast<std::size_t>(i);
+      const double e = (*fit * m.estimated[ui] - m.truth[ui]).norm();
       errors.push_back(e);
       map_sq += e * e;
     }
     sq += map_sq;
-    const double scale = std::cbrt(T.topLeftCorner<3, 3>().determinant());
     if (static_cast<std::size_t>(n) > largest) {
       largest = static_cast<std::size_t>(n);
-      largest_scale = scale;
+      largest_scale = fit->scale;
     }
-    per_map.push_back({{"map_id", map_id}, {"frames_with_pose", n}, {"ate_rmse_m", std::sqrt(map_sq / n)}, {"scale", scale}});
+    per_map.push_back({{"map_id", map_id}, {"frames_with_pose", n}, {"ate_rmse_m", std::sqrt(map_sq / n)}, {"scale", fit->scale}});
   }
   s.metrics["per_map"] = per_map;
   if (errors.empty()) {
-    s.not_scored.push_back("trajectory error: no map has 3 or more frames with T_map_camera at distinct positions");
+    s.not_scored.push_back("trajectory error: no map could be aligned (3 or more frames with T_map_camera at distinct positions)");
     return s;
   }
   const Json stats = summaryStats(errors);
