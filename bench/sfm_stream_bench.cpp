@@ -73,11 +73,7 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
                     int frames, Frames&& frame, Timed& t, std::FILE* curve, const char* sequence) {
   sfm::stream::StreamOptions options;
   options.two_view.method = config.init;
-  if (config.klt_fast) {
-    options.klt.min_eigen = 1e-5f;
-    options.klt.skip_flat_coarse_levels = true;
-    options.klt_fb_px = 0.5f;
-  }
+  if (config.klt_fast) options = sfm::stream::withFastFootageKlt(options);
   auto mapper = sfm::stream::BasicStreamMapper<BaS>::create(cap, K, options);
   if (!mapper) {
     std::fprintf(stderr, "sfm_stream_bench: %s\n", mapper.error().message);

@@ -26,18 +26,12 @@ StreamCapacity capacityFor(const test::StreamScene& scene) {
   return cap;
 }
 
-// fast: the KLT options for fast, blurred footage (the sfm pipeline's klt_* options: flat coarse levels passed
-// through, a 10x lower flatness floor, the forward-backward check).
+// fast: the KLT options for fast, blurred footage (withFastFootageKlt).
 StreamOptions optionsFor(bool fast = false) {
   StreamOptions o;
   o.corners.grid_cols = 16;
   o.corners.grid_rows = 12;
-  if (fast) {
-    o.klt.min_eigen = 1e-5f;
-    o.klt.skip_flat_coarse_levels = true;
-    o.klt_fb_px = 0.5f;
-  }
-  return o;
+  return fast ? withFastFootageKlt(o) : o;
 }
 
 GrayView view(const std::vector<std::uint8_t>& gray, const test::StreamScene& scene) {

@@ -83,6 +83,16 @@ struct StreamOptions {
   bool initialise_while_lost = true;
 };
 
+/// `o` with the KLT set for fast, blurred footage: flat coarse levels passed down, a 10x lower flatness floor,
+/// the forward-backward check at 0.5 px (the sfm pipeline's klt_min_eigen=1e-5, klt_skip_flat_coarse=true,
+/// klt_fb_px=0.5; measured in docs/SFM.md "Streaming: tracking fast, blurred footage").
+[[nodiscard]] inline StreamOptions withFastFootageKlt(StreamOptions o) {
+  o.klt.min_eigen = 1e-5f;
+  o.klt.skip_flat_coarse_levels = true;
+  o.klt_fb_px = 0.5f;
+  return o;
+}
+
 enum class TrackingState : std::uint8_t { kInitialising, kTracking, kLost };
 
 constexpr const char* trackingStateName(TrackingState s) {
@@ -256,7 +266,7 @@ class BasicStreamMapper {
         if (state_ == TrackingState::kLost && options_.initialise_while_lost && have_prev) {
           // Still lost: the initialisation tracks started at the loss move on, and may make a new map.
           trackKlt(prev, cur);
-          tryInitialise(cur, frame_index, out, /*replacing_map=*/true);
+          tryInitialise(cur, frame_index, out);
         }
         fillCounts(out);
         out.state = state_;
@@ -489,9 +499,9 @@ class BasicStreamMapper {
 
   // Initialisation: once the tracks since the reference frame have moved enough, the two-view geometry; on
   // success the reference frame and this one become the first two keyframes.
-  // With replacing_map (lost, relocalising) the map is still the old one: it is dropped only once the two-view
-  // geometry succeeds, and the tracks survive that.
-  void tryInitialise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out, bool replacing_map = false) {
+  // Lost (relocalising), the map is still the old one: it is dropped only once the two-view geometry succeeds,
+  // and the tracks survive that.
+  void tryInitialise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
     if (track_count_ < options_.min_init_tracks) {
       startInitialisation(cur, frame_index);
       return;
@@ -526,7 +536,7 @@ class BasicStreamMapper {
       }
       return;
     }
-    if (replacing_map) {
+    if (state_ == TrackingState::kLost) {
       ++map_id_;
       resetMap(/*keep_tracks=*/true);
     }
