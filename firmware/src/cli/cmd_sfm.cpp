@@ -146,24 +146,23 @@ int runScore(const ScoreCliOptions& o) {
   }
   const auto& t = s->trajectory;
   constexpr double kDeg = 180 / std::numbers::pi;
+  std::printf("fovea sfm-score: registered %d/%d ", t.registered, t.images);
   if (t.correct == 0) {
     // Without a correct image the alignment is not trusted, and its errors would print as zeros.
-    std::printf(
-        "fovea sfm-score: registered %d/%d (correct 0: none within %.1f %% of the radius %.4g and %.1f deg after the "
-        "alignment): ATE, rotation error and RPE not computed; reprojection RMSE %.3f px over %d observations, %d "
-        "points, mean track length %.2f\n",
-        t.registered, t.images, 100 * rule.max_position_fraction, t.radius_m, o.max_rotation_deg,
-        s->reprojection_rmse_px, s->observations, s->points, s->mean_track_length);
+    std::printf("(correct 0: none within %.1f %% of the radius %.4g and %.1f deg after the alignment): ATE, rotation "
+                "error and RPE not computed",
+                100 * rule.max_position_fraction, t.radius_m, o.max_rotation_deg);
   } else {
-    std::printf(
-        "fovea sfm-score: registered %d/%d (correct %d: within %.1f %% of the radius and %.1f deg), ATE %.4g (%.3f %% "
-        "of radius %.4g), rotation error mean %.4f deg max %.4f deg (%.4f deg with the rotations aligned alone), RPE %.4g / %.4f deg over %d pairs, reprojection RMSE "
-        "%.3f px over %d observations, %d points, mean track length %.2f\n",
-        t.registered, t.images, t.correct, 100 * rule.max_position_fraction, o.max_rotation_deg, t.ate_rmse_m,
-        100 * t.ate_fraction, t.radius_m, t.rotation_mean_rad * kDeg, t.rotation_max_rad * kDeg,
-        t.rotation_mean_rotations_aligned_rad * kDeg, t.rpe_translation_rmse_m, t.rpe_rotation_mean_rad * kDeg, t.rpe_pairs, s->reprojection_rmse_px, s->observations, s->points,
-        s->mean_track_length);
+    std::printf("(correct %d: within %.1f %% of the radius and %.1f deg), ATE %.4g (%.3f %% of radius %.4g), rotation "
+                "error mean %.4f deg max %.4f deg (%.4f deg with the rotations aligned alone), RPE %.4g / %.4f deg "
+                "over %d pairs",
+                t.correct, 100 * rule.max_position_fraction, o.max_rotation_deg, t.ate_rmse_m, 100 * t.ate_fraction,
+                t.radius_m, t.rotation_mean_rad * kDeg, t.rotation_max_rad * kDeg,
+                t.rotation_mean_rotations_aligned_rad * kDeg, t.rpe_translation_rmse_m, t.rpe_rotation_mean_rad * kDeg,
+                t.rpe_pairs);
   }
+  std::printf(", reprojection RMSE %.3f px over %d observations, %d points, mean track length %.2f\n",
+              s->reprojection_rmse_px, s->observations, s->points, s->mean_track_length);
   if (!o.json.empty()) {
     hal::json::Json doc = {{"images", t.images},
                       {"registered", t.registered},
