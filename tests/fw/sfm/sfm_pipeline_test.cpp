@@ -172,26 +172,24 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   REQUIRE_FALSE(negative);
   CHECK(negative.error().code == Errc::kInvalidConfig);
   CHECK(std::string(negative.error().message).find("relocalise_frames") != std::string::npos);
-  // The KLT's fast-footage options: echoed when given (defaults otherwise); out-of-range values refused by name.
+  // The KLT's fast-footage options and initialise_while_lost: echoed when given (defaults otherwise);
+  // out-of-range values refused by name.
+  auto expectEchoed = [&](const PipelineSetup& given, double fb_px, bool skip, double min_eigen, bool while_lost) {
+    auto pipeline = makePipeline("sfm", given);
+    REQUIRE(pipeline);
+    (*pipeline)->configJson(config);
+    CHECK(config["klt_fb_px"] == fb_px);
+    CHECK(config["klt_skip_flat_coarse"] == skip);
+    CHECK(config["klt_min_eigen"].get<double>() == Approx(min_eigen));
+    CHECK(config["initialise_while_lost"] == while_lost);
+  };
   setup = setupFor(scene);
-  auto plain = makePipeline("sfm", setup);
-  REQUIRE(plain);
-  (*plain)->configJson(config);
-  CHECK(config["klt_fb_px"] == 0.0);
-  CHECK(config["klt_skip_flat_coarse"] == false);
-  CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-4));
-  CHECK(config["initialise_while_lost"] == true);
+  expectEchoed(setup, 0.0, false, 1e-4, true);
   setup.options.emplace_back("klt_min_eigen", "1e-5");
   setup.options.emplace_back("klt_skip_flat_coarse", "true");
   setup.options.emplace_back("klt_fb_px", "0.5");
   setup.options.emplace_back("initialise_while_lost", "false");
-  auto fast = makePipeline("sfm", setup);
-  REQUIRE(fast);
-  (*fast)->configJson(config);
-  CHECK(config["klt_fb_px"] == 0.5);
-  CHECK(config["klt_skip_flat_coarse"] == true);
-  CHECK(config["klt_min_eigen"].get<double>() == Approx(1e-5));
-  CHECK(config["initialise_while_lost"] == false);
+  expectEchoed(setup, 0.5, true, 1e-5, false);
   for (const auto& [key, value] : {std::pair{"klt_min_eigen", "0"}, std::pair{"klt_fb_px", "-1"},
                                    std::pair{"klt_skip_flat_coarse", "yes"}, std::pair{"initialise_while_lost", "1"}}) {
     setup = setupFor(scene);
