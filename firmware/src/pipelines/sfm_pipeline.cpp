@@ -377,8 +377,7 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
     } else if (key == "field_pair_max_dt_us") {
       if (!parseOptionNumber(value, pair_max_dt_us) || pair_max_dt_us < 0) return badOptionValue("sfm", key, value, "microseconds >= 0");
     } else if (key == "field_fit") {
-      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
-      field_fit = value == "true";
+      if (!parseOptionBool(value, field_fit)) return badOptionValue("sfm", key, value, "true or false");
     } else if (auto d = doubles.find(key); d != doubles.end()) {
       if (!parseOptionNumber(value, *d->second) || *d->second < 0) return badOptionValue("sfm", key, value, "a number >= 0");
     } else if (key == "keyframe_fraction") {
@@ -395,11 +394,9 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
       if (!parseOptionNumber(value, px) || px < 0 || px > 100) return badOptionValue("sfm", key, value, "pixels in [0, 100] (0: off)");
       options.klt_fb_px = static_cast<float>(px);
     } else if (key == "initialise_while_lost") {
-      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
-      options.initialise_while_lost = value == "true";
+      if (!parseOptionBool(value, options.initialise_while_lost)) return badOptionValue("sfm", key, value, "true or false");
     } else if (key == "klt_skip_flat_coarse") {
-      if (value != "true" && value != "false") return badOptionValue("sfm", key, value, "true or false");
-      options.klt.skip_flat_coarse_levels = value == "true";
+      if (!parseOptionBool(value, options.klt.skip_flat_coarse_levels)) return badOptionValue("sfm", key, value, "true or false");
     } else if (key == "hfov_deg") {
       if (!parseOptionNumber(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badOptionValue("sfm", key, value, "degrees in (1, 179)");
     } else {

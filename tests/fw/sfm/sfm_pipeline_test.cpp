@@ -191,7 +191,7 @@ TEST_CASE("sfm pipeline refuses a setup without intrinsics and unknown options",
   setup.options.emplace_back("initialise_while_lost", "false");
   expectEchoed(setup, 0.5, true, 1e-5, false);
   for (const auto& [key, value] : {std::pair{"klt_min_eigen", "0"}, std::pair{"klt_fb_px", "-1"},
-                                   std::pair{"klt_skip_flat_coarse", "yes"}, std::pair{"initialise_while_lost", "1"}}) {
+                                   std::pair{"klt_skip_flat_coarse", "yes"}, std::pair{"initialise_while_lost", "maybe"}}) {
     setup = setupFor(scene);
     setup.options.emplace_back(key, value);
     auto bad = makePipeline("sfm", setup);
