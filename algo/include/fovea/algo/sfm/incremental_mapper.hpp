@@ -61,8 +61,9 @@ struct MapperOptions {
   int min_verified_matches = 25;      ///< a pair with fewer essential inliers is dropped
   /// MAGSAC++ iterations of the verification's first pass. Most pairs either overlap well, and their model is
   /// found within these, or not at all (a handful of chance inliers); a pair whose first pass ends with at least
-  /// verify_retry_min_inliers but under min_verified_matches is run again with verify_retry_iterations (the
-  /// 1000 OpenCV's method overload always ran). Measured in docs/SFM.md, "Verification in two passes".
+  /// verify_retry_min_inliers but under min_verified_matches is run again with verify_retry_iterations (1000:
+  /// OpenCV's method overload, which ignores its bound, behaves like that). Measured in docs/SFM.md,
+  /// "Verification in two passes".
   int verify_iterations = 300;
   int verify_retry_iterations = 1000;
   int verify_retry_min_inliers = 15;
