@@ -21,6 +21,7 @@ Prints one line per check and "N passed, M failed".
 """
 import argparse
 import json
+import math
 import os
 import signal
 import socket
@@ -205,7 +206,7 @@ def daemon_phase(args, w):
               sfm_matched, tracked, len(logged_sfm), sfm_mismatched[:2]))
     robot = [s["value"] for s in samples(f"/fovea/{CAM}/sfm_robot_pose")]
     check("daemon: sfm_robot_pose is empty or one pose of 7 finite numbers",
-          bool(robot) and all(len(v) in (0, 7) and all(isinstance(x, (int, float)) for x in v) for v in robot),
+          bool(robot) and all(len(v) in (0, 7) and all(isinstance(x, (int, float)) and math.isfinite(x) for x in v) for v in robot),
           "%d values, %d with a pose" % (len(robot), sum(1 for v in robot if len(v) == 7)))
 
 
