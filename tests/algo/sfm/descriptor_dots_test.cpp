@@ -1,4 +1,4 @@
-// Tests for fovea/algo/sfm/descriptor_dots.hpp: the AVX2 kernel gives cv::gemm's bits for SIFT-like (0..255)
+// Tests for fovea/algo/sfm/descriptor_dots.hpp and descriptor_dots_vnni.hpp: the AVX2 and VNNI kernels gives cv::gemm's bits for SIFT-like (0..255)
 // descriptors, for every row remainder (1-5 rows past a multiple of 6) and a padded last panel; the AVX2
 // nearest-neighbour scan gives the scalar scan's nearest, second nearest and column nearest, ties included.
 #include <catch2/catch.hpp>
@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "fovea/algo/sfm/descriptor_dots.hpp"
+#include "fovea/algo/sfm/descriptor_dots_vnni.hpp"
 
 using fovea::sfm::DescriptorPanels;
 
@@ -76,4 +77,46 @@ TEST_CASE("the AVX2 nearest-neighbour scan equals the scalar scan, ties included
     CHECK(col_arg == ref_arg);
   }
 #endif
+}
+
+TEST_CASE("the VNNI descriptor-product kernel equals cv::gemm bit for bit", "[algo][sfm]") {
+  if (!fovea::sfm::descriptorDotsVnniAvailable()) {
+    WARN("SKIPPED: this CPU has no AVX-512 VNNI (or is not x86-64): matching uses the AVX2 kernel or cv::gemm");
+    return;
+  }
+  cv::RNG rng(13);
+  // Row counts around the kernel's eight and the 32-column panel pairs; 128 dimensions (SIFT) and 5 (a last
+  // group of four padded); values spanning 0..255, the extremes included.
+  for (const int dims : {128, 5}) {
+    for (const int a_rows : {1, 7, 8, 9, 96}) {
+      for (const int b_rows : {1, 16, 31, 32, 45}) {
+        cv::Mat a8(a_rows, dims, CV_8U), b8(b_rows, dims, CV_8U);
+        rng.fill(a8, cv::RNG::UNIFORM, 0, 256);
+        rng.fill(b8, cv::RNG::UNIFORM, 0, 256);
+        a8.row(0).setTo(255);
+        b8.row(0).setTo(255);
+        if (b_rows > 1) b8.row(b_rows - 1).setTo(0);
+        cv::Mat A, B, expected;
+        a8.convertTo(A, CV_32F);
+        b8.convertTo(B, CV_32F);
+        cv::gemm(A, B, -2.0, cv::noArray(), 0.0, expected, cv::GEMM_2_T);
+        fovea::sfm::DescriptorPanelsU8 panels;
+        fovea::sfm::packDescriptorPanelsU8(b8, panels);
+        REQUIRE(panels.paddedRows() >= b_rows);
+        REQUIRE(panels.paddedRows() % 32 == 0);
+        fovea::sfm::ShiftedRows shifted;
+        fovea::sfm::shiftDescriptorRows(a8, 0, a_rows, panels.groups, shifted);
+        const auto stride = static_cast<std::size_t>(panels.paddedRows());
+        std::vector<float> out(static_cast<std::size_t>(fovea::sfm::vnniPaddedRowsOf(a_rows)) * stride, 1e30f);
+        fovea::sfm::descriptorDotsVnni(shifted, panels, -2.0f, out.data(), stride);
+        int differ = 0;
+        for (int r = 0; r < a_rows; ++r) {
+          for (int c = 0; c < b_rows; ++c) differ += out[r * stride + c] != expected.at<float>(r, c) ? 1 : 0;
+          for (int c = b_rows; c < panels.paddedRows(); ++c) differ += out[r * stride + c] != 0.0f ? 1 : 0;
+        }
+        INFO(a_rows << " x " << b_rows << " x " << dims);
+        CHECK(differ == 0);
+      }
+    }
+  }
 }

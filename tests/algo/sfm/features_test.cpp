@@ -144,6 +144,30 @@ TEST_CASE("tiled SIFT features of a shifted image match at the shift", "[algo][s
   CHECK(at_shift >= static_cast<int>(0.9 * static_cast<double>(matches.size())));
 }
 
+TEST_CASE("every matching kernel gives the same matches", "[algo][sfm]") {
+  // The kernels compute exact integer products (descriptor_dots*.hpp), so the matches must be identical, not
+  // merely close; kernels this CPU lacks fall back and are compared all the same (and said so).
+  const cv::Mat img = texturedImage(336, 256, 4);
+  FeatureOptions o;
+  o.max_features = 700;
+  auto a = detectFeatures(img(cv::Rect(0, 0, 320, 240)).clone(), o);
+  auto b = detectFeatures(img(cv::Rect(9, 4, 320, 240)).clone(), o);
+  REQUIRE(a);
+  REQUIRE(b);
+  using fovea::sfm::DotsKernel;
+  const auto reference = matchFeatures(*a, *b, 0.8, DotsKernel::kGemm);
+  REQUIRE(reference.size() > 100);
+  for (const DotsKernel k : {DotsKernel::kAvx2, DotsKernel::kVnni, DotsKernel::kAuto}) {
+    const DotsKernel runs = fovea::sfm::resolveDotsKernel(k, a->descriptors, b->descriptors);
+    if (runs != k && k != DotsKernel::kAuto) WARN("kernel " << static_cast<int>(k) << " not on this CPU: ran " << static_cast<int>(runs));
+    const auto got = matchFeatures(*a, *b, 0.8, k);
+    REQUIRE(got.size() == reference.size());
+    int differ = 0;
+    for (std::size_t i = 0; i < got.size(); ++i) differ += (got[i].a != reference[i].a || got[i].b != reference[i].b) ? 1 : 0;
+    CHECK(differ == 0);
+  }
+}
+
 TEST_CASE("feature detection refuses bad tiles and non-grey images", "[algo][sfm]") {
   const cv::Mat img = texturedImage(64, 48, 1);
   FeatureOptions o;

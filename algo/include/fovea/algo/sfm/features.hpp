@@ -13,6 +13,7 @@
 
 #include "fovea/algo/core/error.hpp"
 #include "fovea/algo/sfm/descriptor_dots.hpp"
+#include "fovea/algo/sfm/descriptor_dots_vnni.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
 namespace fovea::sfm {
@@ -190,10 +191,31 @@ inline void descriptorSquaredNorms(const cv::Mat& D, std::vector<float>& out) {
   }
 }
 
+/// What computes the L2 matching's products. All give the same bits (exact integers), so the same matches:
+/// kAuto takes the fastest this CPU and these descriptors allow; the others are for tests and benchmarks, and
+/// fall back to the next one down (VNNI -> AVX2 -> gemm) where they cannot run.
+enum class DotsKernel : std::uint8_t {
+  kAuto,
+  kVnni,  ///< descriptor_dots_vnni.hpp: AVX-512 VNNI on uint8 rows
+  kAvx2,  ///< descriptor_dots.hpp: AVX2 + FMA on float panels
+  kGemm,  ///< cv::gemm (OpenCV's BLAS; ARM's NEON)
+};
+
+/// The kernel `wanted` resolves to on this CPU for these descriptor types.
+[[nodiscard]] inline DotsKernel resolveDotsKernel(DotsKernel wanted, const cv::Mat& a, const cv::Mat& b) {
+  const bool u8 = a.type() == CV_8U && b.type() == CV_8U;
+  if ((wanted == DotsKernel::kAuto || wanted == DotsKernel::kVnni) && u8 && descriptorDotsVnniAvailable() &&
+      descriptorDotsAvx2Available()) {  // (the scan after the products is AVX2's)
+    return DotsKernel::kVnni;
+  }
+  if (wanted != DotsKernel::kGemm && descriptorDotsAvx2Available()) return DotsKernel::kAvx2;
+  return DotsKernel::kGemm;
+}
+
 /// Matches descriptors of two images: nearest neighbour by Hamming or L2 distance with Lowe's ratio test
 /// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature).
 [[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
-                                                             double ratio = 0.8) {
+                                                             double ratio = 0.8, DotsKernel kernel = DotsKernel::kAuto) {
   std::vector<FeatureMatch> out;
   if (a.descriptors.empty() || b.descriptors.empty() || a.descriptors.rows < 2 || b.descriptors.rows < 2) return out;
   if (a.binary) {
@@ -212,9 +234,9 @@ inline void descriptorSquaredNorms(const cv::Mat& D, std::vector<float>& out) {
   // Float descriptors: squared distances |a|^2 + |b|^2 - 2 a.b with the products by GEMM, then the two nearest
   // per row and the nearest per column in one pass: both directions of the mutual test from one distance
   // computation (OpenCV's brute-force matcher run twice was several times slower).
-  // Descriptors are held as uint8. A pair holds, per worker: B packed in float panels (1.5 MB at 3000
-  // features), one block of A's rows in float and the block's products (96 rows: 1.2 MB), so two workers
-  // add ~5 MB to the peak, not the ~20 MB of whole float copies and their squared temporaries.
+  // Descriptors are held as uint8. A pair holds, per worker: B packed in panels (AVX2: float, 1.5 MB at 3000
+  // features; VNNI: uint8, 384 KB), one block of A's rows and the block's products (96 rows: 1.2 MB), so two
+  // workers add at most ~5 MB to the peak, not the ~20 MB of whole float copies and their squared temporaries.
   const int rows = a.descriptors.rows, cols = b.descriptors.rows;
   std::vector<float> nav, nbv;
   descriptorSquaredNorms(a.descriptors, nav);
@@ -224,15 +246,20 @@ inline void descriptorSquaredNorms(const cv::Mat& D, std::vector<float>& out) {
   std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
   std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
-  // Blocks of rows bound the products held at once (a multiple of the kernel's six rows).
+  // Blocks of rows bound the products held at once (a multiple of the kernels' six and eight rows).
   constexpr int kBlockRows = 96;
-  // The products: fovea's AVX2 kernel where the CPU has it, else cv::gemm (the same bits: descriptor_dots.hpp).
-  const bool own_kernel = descriptorDotsAvx2Available();
-  DescriptorPanels panels;
-  cv::Mat B;  // B in float, for cv::gemm only
+  const DotsKernel used = resolveDotsKernel(kernel, a.descriptors, b.descriptors);
+  DescriptorPanels panels;       // B in float panels: the AVX2 kernel
+  DescriptorPanelsU8 panels_u8;  // B in uint8 panels: the VNNI kernel
+  ShiftedRows shifted;           // a block of A, shifted to int8: the VNNI kernel
+  cv::Mat B;                     // B in float: cv::gemm
   std::vector<float> block;
   std::size_t block_stride = 0;
-  if (own_kernel) {
+  if (used == DotsKernel::kVnni) {
+    packDescriptorPanelsU8(b.descriptors, panels_u8);
+    block_stride = static_cast<std::size_t>(panels_u8.paddedRows());
+    block.resize(static_cast<std::size_t>(vnniPaddedRowsOf(std::min(rows, kBlockRows))) * block_stride);
+  } else if (used == DotsKernel::kAvx2) {
     packDescriptorPanels(b.descriptors, panels);
     block_stride = static_cast<std::size_t>(panels.paddedRows());
     block.resize(static_cast<std::size_t>(std::min(rows, kBlockRows)) * block_stride);
@@ -242,20 +269,26 @@ inline void descriptorSquaredNorms(const cv::Mat& D, std::vector<float>& out) {
   cv::Mat A_block, dots;
   for (int r0 = 0; r0 < rows; r0 += kBlockRows) {
     const int r1 = std::min(rows, r0 + kBlockRows);
-    a.descriptors.rowRange(r0, r1).convertTo(A_block, CV_32F);
-    if (own_kernel) {
-      descriptorDotsAvx2(A_block, panels, -2.0f, block.data(), block_stride);
+    if (used == DotsKernel::kVnni) {
+      shiftDescriptorRows(a.descriptors, r0, r1, panels_u8.groups, shifted);
+      descriptorDotsVnni(shifted, panels_u8, -2.0f, block.data(), block_stride);
     } else {
-      cv::gemm(A_block, B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+      a.descriptors.rowRange(r0, r1).convertTo(A_block, CV_32F);
+      if (used == DotsKernel::kAvx2) {
+        descriptorDotsAvx2(A_block, panels, -2.0f, block.data(), block_stride);
+      } else {
+        cv::gemm(A_block, B, -2.0, cv::noArray(), 0.0, dots, cv::GEMM_2_T);
+      }
     }
+    const bool in_block = used != DotsKernel::kGemm;
     for (int r = r0; r < r1; ++r) {
-      float* d = own_kernel ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
+      float* d = in_block ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
       const float nr = nav[static_cast<std::size_t>(r)];
       RowNearest near = rowNearestStart();
-#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 scan exists only in x86-64 builds)
-      if (own_kernel) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
+#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 scan exists only in x86-64 builds; VNNI implies AVX2)
+      if (in_block) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
 #endif
-      if (!own_kernel) scanRowScalar(d, 0, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r, near);
+      if (!in_block) scanRowScalar(d, 0, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r, near);
       row_arg[static_cast<std::size_t>(r)] = near.arg;
       row_ok[static_cast<std::size_t>(r)] =
           (near.arg >= 0 && std::max(near.best, 0.0f) <= ratio2 * std::max(near.second, 0.0f)) ? 1 : 0;

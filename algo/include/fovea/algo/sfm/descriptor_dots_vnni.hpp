@@ -1,0 +1,176 @@
+// -2 a.b for uint8 descriptor rows in integer arithmetic: AVX-512 VNNI's vpdpbusd multiplies 64 byte pairs
+// and sums them four by four into 16 int32 lanes in one instruction, four times the products per instruction of
+// descriptor_dots.hpp's AVX2 float FMA kernel, on a quarter of the panel bytes. Used by matchFeatures when
+// the CPU has AVX512F + AVX512BW + AVX512VNNI (checked at run time) and both descriptor sets are uint8.
+//
+// vpdpbusd takes one operand unsigned and the other signed, and SIFT's bytes run to 255 on both sides, so A's
+// rows go in shifted, a - 128 (exactly a ^ 0x80 read as int8), and the shift comes back per column:
+//   a.b = (a - 128).b + 128 * sum(b).
+// Every value is an exact integer (|a.b| <= 128 * 255^2 < 2^24), so the float out is the AVX2 kernel's and
+// cv::gemm's bits (tested), and matching gives the same matches whichever kernel runs.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#define FOVEA_DESCRIPTOR_DOTS_VNNI 1
+#endif
+
+namespace fovea::sfm {
+
+/// The second matrix's uint8 rows packed for the kernel: panels of 16 rows (an even number of panels, the
+/// last ones zero-padded); panel p holds, for each group g of four dimensions, 64 bytes: row 16p + j's values
+/// 4g..4g+3 at bytes 4j..4j+3. `shift` is 128 * each packed row's sum (a.b's correction).
+struct DescriptorPanelsU8 {
+  std::vector<std::uint8_t> values;
+  std::vector<std::int32_t> shift;
+  int rows = 0, dims = 0, groups = 0, panels = 0;
+  [[nodiscard]] int paddedRows() const { return panels * 16; }
+  [[nodiscard]] std::size_t panelBytes() const { return static_cast<std::size_t>(groups) * 64; }
+};
+
+/// Packs B's CV_8U rows into panels; dimensions past B.cols up to a multiple of four are zero.
+inline void packDescriptorPanelsU8(const cv::Mat& B, DescriptorPanelsU8& out) {
+  CV_Assert(B.type() == CV_8U);
+  out.rows = B.rows;
+  out.dims = B.cols;
+  out.groups = (B.cols + 3) / 4;
+  out.panels = ((B.rows + 31) / 32) * 2;
+  out.values.assign(static_cast<std::size_t>(out.panels) * out.panelBytes(), 0);
+  out.shift.assign(static_cast<std::size_t>(out.paddedRows()), 0);
+  for (int r = 0; r < B.rows; ++r) {
+    const std::uint8_t* src = B.ptr<std::uint8_t>(r);
+    std::uint8_t* panel = out.values.data() + static_cast<std::size_t>(r / 16) * out.panelBytes();
+    std::int32_t sum = 0;
+    for (int k = 0; k < B.cols; ++k) {
+      panel[static_cast<std::size_t>(k / 4) * 64 + static_cast<std::size_t>(r % 16) * 4 + static_cast<std::size_t>(k % 4)] = src[k];
+      sum += src[k];
+    }
+    out.shift[static_cast<std::size_t>(r)] = 128 * sum;
+  }
+}
+
+/// A's rows as the kernel reads them: a - 128 as int8, each row padded to the panels' dimension groups, the
+/// row count padded to the kernel's eight. Reused across blocks (resized, not freed).
+struct ShiftedRows {
+  std::vector<std::int8_t> values;
+  int rows = 0, stride = 0;
+};
+
+inline void shiftDescriptorRows(const cv::Mat& A, int r0, int r1, int groups, ShiftedRows& out) {
+  CV_Assert(A.type() == CV_8U && (A.cols + 3) / 4 == groups);
+  out.rows = r1 - r0;
+  out.stride = groups * 4;
+  const int padded_rows = (out.rows + 7) / 8 * 8;
+  // Padding bytes are -128 paired with B's zero padding, or rows whose products are never read.
+  out.values.assign(static_cast<std::size_t>(padded_rows) * static_cast<std::size_t>(out.stride), std::int8_t{-128});
+  for (int r = r0; r < r1; ++r) {
+    const std::uint8_t* src = A.ptr<std::uint8_t>(r);
+    std::int8_t* dst = out.values.data() + static_cast<std::size_t>(r - r0) * static_cast<std::size_t>(out.stride);
+    for (int k = 0; k < A.cols; ++k) dst[k] = static_cast<std::int8_t>(src[k] ^ 0x80u);
+  }
+}
+
+#if FOVEA_DESCRIPTOR_DOTS_VNNI
+/// True when this CPU runs the AVX-512 VNNI kernel.
+inline bool descriptorDotsVnniAvailable() {
+  static const bool available = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                                __builtin_cpu_supports("avx512vnni");
+  return available;
+}
+
+namespace detail {
+
+#define FOVEA_VNNI_TARGET __attribute__((target("avx512f,avx512bw,avx512vnni")))
+
+FOVEA_VNNI_TARGET inline __m512i broadcastGroup(const std::int8_t* row, int g) {
+  std::int32_t four;
+  std::memcpy(&four, row + 4 * g, 4);  // (no aliasing through an int32 pointer; compiles to a broadcast load)
+  return _mm512_set1_epi32(four);
+}
+
+FOVEA_VNNI_TARGET inline void storeDots(__m512i acc, __m512i shift, __m512 scale, float* out) {
+  // (The masked form: GCC 12's _mm512_cvtepi32_ps reads _mm512_undefined_ps(), which -Wuninitialized flags.)
+  const __m512 value = _mm512_mask_cvtepi32_ps(_mm512_setzero_ps(), 0xFFFF, _mm512_add_epi32(acc, shift));
+  _mm512_storeu_ps(out, _mm512_mul_ps(value, scale));
+}
+
+// Eight shifted rows of A against two panels (32 columns): 16 accumulators, two panel registers and one
+// broadcast of 32 zmm registers. The accumulators are named, not an array, so that GCC keeps them in registers.
+FOVEA_VNNI_TARGET inline void dotsEightRowsVnni(const std::int8_t* a, std::size_t a_stride, const std::uint8_t* p0,
+                                                const std::uint8_t* p1, const std::int32_t* shift, int groups,
+                                                float scale, float* out, std::size_t out_stride) {
+  __m512i c00 = _mm512_setzero_si512(), c01 = c00, c10 = c00, c11 = c00, c20 = c00, c21 = c00, c30 = c00, c31 = c00;
+  __m512i c40 = c00, c41 = c00, c50 = c00, c51 = c00, c60 = c00, c61 = c00, c70 = c00, c71 = c00;
+  const std::int8_t *a0 = a, *a1 = a + a_stride, *a2 = a + 2 * a_stride, *a3 = a + 3 * a_stride,
+                    *a4 = a + 4 * a_stride, *a5 = a + 5 * a_stride, *a6 = a + 6 * a_stride, *a7 = a + 7 * a_stride;
+  for (int g = 0; g < groups; ++g) {
+    const __m512i b0 = _mm512_loadu_si512(p0 + 64 * g), b1 = _mm512_loadu_si512(p1 + 64 * g);
+    __m512i x = broadcastGroup(a0, g);
+    c00 = _mm512_dpbusd_epi32(c00, b0, x);
+    c01 = _mm512_dpbusd_epi32(c01, b1, x);
+    x = broadcastGroup(a1, g);
+    c10 = _mm512_dpbusd_epi32(c10, b0, x);
+    c11 = _mm512_dpbusd_epi32(c11, b1, x);
+    x = broadcastGroup(a2, g);
+    c20 = _mm512_dpbusd_epi32(c20, b0, x);
+    c21 = _mm512_dpbusd_epi32(c21, b1, x);
+    x = broadcastGroup(a3, g);
+    c30 = _mm512_dpbusd_epi32(c30, b0, x);
+    c31 = _mm512_dpbusd_epi32(c31, b1, x);
+    x = broadcastGroup(a4, g);
+    c40 = _mm512_dpbusd_epi32(c40, b0, x);
+    c41 = _mm512_dpbusd_epi32(c41, b1, x);
+    x = broadcastGroup(a5, g);
+    c50 = _mm512_dpbusd_epi32(c50, b0, x);
+    c51 = _mm512_dpbusd_epi32(c51, b1, x);
+    x = broadcastGroup(a6, g);
+    c60 = _mm512_dpbusd_epi32(c60, b0, x);
+    c61 = _mm512_dpbusd_epi32(c61, b1, x);
+    x = broadcastGroup(a7, g);
+    c70 = _mm512_dpbusd_epi32(c70, b0, x);
+    c71 = _mm512_dpbusd_epi32(c71, b1, x);
+  }
+  const __m512 s = _mm512_set1_ps(scale);
+  const __m512i sh0 = _mm512_loadu_si512(shift), sh1 = _mm512_loadu_si512(shift + 16);
+  const __m512i lo[8] = {c00, c10, c20, c30, c40, c50, c60, c70}, hi[8] = {c01, c11, c21, c31, c41, c51, c61, c71};
+  for (int row = 0; row < 8; ++row) {
+    storeDots(lo[row], sh0, s, out + static_cast<std::size_t>(row) * out_stride);
+    storeDots(hi[row], sh1, s, out + static_cast<std::size_t>(row) * out_stride + 16);
+  }
+}
+
+#undef FOVEA_VNNI_TARGET
+
+}  // namespace detail
+
+/// out (A.rows x B.paddedRows(), row stride out_stride, which must hold eight rows past every multiple of
+/// eight: the caller's block is sized for paddedRowsOf(rows)) = scale * A.B^T for shifted rows A. Call only when
+/// descriptorDotsVnniAvailable().
+inline void descriptorDotsVnni(const ShiftedRows& A, const DescriptorPanelsU8& B, float scale, float* out,
+                               std::size_t out_stride) {
+  const auto a_stride = static_cast<std::size_t>(A.stride);
+  for (int r = 0; r < A.rows; r += 8) {
+    const std::int8_t* a = A.values.data() + static_cast<std::size_t>(r) * a_stride;
+    for (int p = 0; p < B.panels; p += 2) {
+      detail::dotsEightRowsVnni(a, a_stride, B.values.data() + static_cast<std::size_t>(p) * B.panelBytes(),
+                                B.values.data() + static_cast<std::size_t>(p + 1) * B.panelBytes(),
+                                B.shift.data() + static_cast<std::size_t>(p) * 16, B.groups, scale,
+                                out + static_cast<std::size_t>(r) * out_stride + static_cast<std::size_t>(p) * 16,
+                                out_stride);
+    }
+  }
+}
+#else
+inline bool descriptorDotsVnniAvailable() { return false; }
+inline void descriptorDotsVnni(const ShiftedRows&, const DescriptorPanelsU8&, float, float*, std::size_t) {}
+#endif
+
+/// The rows the kernel writes for `rows` rows of A: a multiple of eight.
+[[nodiscard]] inline int vnniPaddedRowsOf(int rows) { return (rows + 7) / 8 * 8; }
+
+}  // namespace fovea::sfm
