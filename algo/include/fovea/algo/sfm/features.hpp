@@ -28,7 +28,13 @@ struct FeatureOptions {
   int max_features = 3000;  ///< the bound: at most this many per image
   int grid_cols = 8;        ///< the image is split into grid_cols x grid_rows cells, each keeping at most
   int grid_rows = 6;        ///< its share (max_features / cells, times 2 when neighbours have fewer) strongest
-  int detect_factor = 3;    ///< detect this many times max_features before spreading
+  int detect_factor = 3;    ///< ORB: detect this many times max_features before spreading
+  /// SIFT: a tile keeps at most this many times max_features times its share of the image's area (margin
+  /// included, as OpenCV counts before the mask) of its strongest keypoints before the spread. Every one kept
+  /// is described, in the detection's own pass over the scale space, so the factor is a time bound: at 2 a
+  /// 1024 px photo of fountain-P11 (~10000 keypoints) takes as long as detecting there and describing the
+  /// spread's 3000 in a second pass did, and a 640x480 frame (~2000) is 20 % faster (docs/SFM.md).
+  double sift_tile_factor = 2.0;
   double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
   /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
   /// keypoints of its own part: OpenCV's SIFT holds a float scale space of the 2x upsampled input (~70 MB at
@@ -59,15 +65,15 @@ struct ImageFeatures {
 /// rest. The detector allocates (OpenCV): once per image offline, not on the streaming path.
 [[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options) {
   if (gray.empty() || gray.type() != CV_8UC1) return fail(Errc::kInvalidArgument, "features need an 8-bit grey image");
-  if (options.max_features <= 0 || options.grid_cols <= 0 || options.grid_rows <= 0) {
-    return fail(Errc::kInvalidConfig, "feature count and grid must be positive");
+  if (options.max_features <= 0 || options.grid_cols <= 0 || options.grid_rows <= 0 || !(options.sift_tile_factor >= 1.0)) {
+    return fail(Errc::kInvalidConfig, "feature count and grid must be positive, the SIFT tile factor at least 1");
   }
   cv::Ptr<cv::Feature2D> detector;
   const int detect_n = options.max_features * std::max(1, options.detect_factor);
   if (options.kind == FeatureKind::kOrb) {
     detector = cv::ORB::create(detect_n, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 10);
   } else {
-    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6, CV_8U);
+    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6, CV_8U);  // (re-made per tile below)
   }
   if (options.tiles_x <= 0 || options.tiles_y <= 0 || options.tile_margin_px < 0) {
     return fail(Errc::kInvalidConfig, "feature tiles must be positive and the margin not negative");
@@ -99,65 +105,78 @@ struct ImageFeatures {
       rois.emplace_back(rx0, ry0, std::min(src.cols, x1 + m) - rx0, std::min(src.rows, y1 + m) - ry0);
     }
   }
-  std::vector<cv::KeyPoint> all, tile_kps;
+  // SIFT per tile detects and describes in one pass, over one scale space (detect() then compute() built it
+  // twice); the mask keeps the margin's keypoints out, grown by a pixel beyond the core so that the core test
+  // below (OpenCV's mask rounds, it floors) decides alone. ORB describes only the kept ones, after the spread.
+  struct Candidate {
+    cv::KeyPoint kp;  // in the image's pixels
+    int tile, row;    // its descriptor: row `row` of tile_descriptors[tile] (SIFT)
+  };
+  std::vector<Candidate> all;
+  std::vector<cv::KeyPoint> tile_kps;
+  std::vector<cv::Mat> tile_descriptors(rois.size());
+  cv::Mat mask;
   for (std::size_t t = 0; t < rois.size(); ++t) {
     if (rois[t].width < 8 || rois[t].height < 8) continue;
     tile_kps.clear();
-    detector->detect(src(rois[t]), tile_kps);
-    for (cv::KeyPoint k : tile_kps) {
+    if (tiled) {
+      mask.create(rois[t].size(), CV_8U);
+      mask.setTo(0);
+      const cv::Rect core_in_roi = cores[t] - rois[t].tl();
+      const cv::Rect grown(core_in_roi.x - 1, core_in_roi.y - 1, core_in_roi.width + 2, core_in_roi.height + 2);
+      mask(grown & cv::Rect(cv::Point(0, 0), rois[t].size())).setTo(255);
+      const double share = static_cast<double>(rois[t].area()) / (static_cast<double>(src.cols) * src.rows);
+      const int cap = static_cast<int>(std::ceil(options.sift_tile_factor * options.max_features * share));
+      detector = cv::SIFT::create(cap, 3, options.sift_contrast, 10.0, 1.6, CV_8U);
+      detector->detectAndCompute(src(rois[t]), mask, tile_kps, tile_descriptors[t]);
+    } else {
+      detector->detect(src(rois[t]), tile_kps);
+    }
+    for (std::size_t i = 0; i < tile_kps.size(); ++i) {
+      cv::KeyPoint k = tile_kps[i];
       k.pt.x += static_cast<float>(rois[t].x);
       k.pt.y += static_cast<float>(rois[t].y);
       const int xi = static_cast<int>(std::floor(k.pt.x)), yi = static_cast<int>(std::floor(k.pt.y));
       if (!cores[t].contains(cv::Point(std::clamp(xi, 0, src.cols - 1), std::clamp(yi, 0, src.rows - 1)))) continue;
-      k.class_id = static_cast<int>(t);
-      all.push_back(k);
+      all.push_back({k, static_cast<int>(t), static_cast<int>(i)});
     }
   }
   // Spread: sort by response, give each cell an equal quota first, then fill with the strongest left over.
-  std::sort(all.begin(), all.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
+  std::sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) { return a.kp.response > b.kp.response; });
   const int cells = options.grid_cols * options.grid_rows;
   const int quota = std::max(1, options.max_features / cells);
   std::vector<int> used(static_cast<std::size_t>(cells), 0);
-  std::vector<cv::KeyPoint> kept, rest;
+  std::vector<Candidate> kept, rest;
   kept.reserve(static_cast<std::size_t>(options.max_features));
-  for (const cv::KeyPoint& k : all) {
-    const int cx = std::clamp(static_cast<int>(k.pt.x * options.grid_cols / src.cols), 0, options.grid_cols - 1);
-    const int cy = std::clamp(static_cast<int>(k.pt.y * options.grid_rows / src.rows), 0, options.grid_rows - 1);
+  for (const Candidate& c : all) {
+    const int cx = std::clamp(static_cast<int>(c.kp.pt.x * options.grid_cols / src.cols), 0, options.grid_cols - 1);
+    const int cy = std::clamp(static_cast<int>(c.kp.pt.y * options.grid_rows / src.rows), 0, options.grid_rows - 1);
     int& u = used[static_cast<std::size_t>(cy * options.grid_cols + cx)];
     if (u < quota) {
       ++u;
-      kept.push_back(k);
+      kept.push_back(c);
     } else {
-      rest.push_back(k);
+      rest.push_back(c);
     }
   }
-  for (const cv::KeyPoint& k : rest) {
+  for (const Candidate& c : rest) {
     if (static_cast<int>(kept.size()) >= options.max_features) break;
-    kept.push_back(k);
+    kept.push_back(c);
   }
   ImageFeatures out;
   out.binary = options.kind == FeatureKind::kOrb;
-  if (rois.size() == 1) {
-    detector->compute(src, kept, out.descriptors);
-  } else {
-    // Per tile, in the tile's pixels; rows go back to `kept` order.
-    for (std::size_t t = 0; t < rois.size(); ++t) {
-      std::vector<cv::KeyPoint> mine;
-      std::vector<int> rows;
-      for (std::size_t k = 0; k < kept.size(); ++k) {
-        if (kept[k].class_id != static_cast<int>(t)) continue;
-        cv::KeyPoint local = kept[k];
-        local.pt.x -= static_cast<float>(rois[t].x);
-        local.pt.y -= static_cast<float>(rois[t].y);
-        mine.push_back(local);
-        rows.push_back(static_cast<int>(k));
-      }
-      if (mine.empty()) continue;
-      cv::Mat d;
-      detector->compute(src(rois[t]), mine, d);
-      if (d.rows != static_cast<int>(rows.size())) return fail(Errc::kState, "the detector dropped keypoints of a tile");
-      if (out.descriptors.empty()) out.descriptors.create(static_cast<int>(kept.size()), d.cols, d.type());
-      for (std::size_t r = 0; r < rows.size(); ++r) d.row(static_cast<int>(r)).copyTo(out.descriptors.row(rows[r]));
+  if (!tiled) {
+    std::vector<cv::KeyPoint> kps;
+    kps.reserve(kept.size());
+    for (const Candidate& c : kept) kps.push_back(c.kp);
+    detector->compute(src, kps, out.descriptors);
+    if (out.descriptors.rows != static_cast<int>(kept.size())) return fail(Errc::kState, "the detector dropped keypoints");
+  } else if (!kept.empty()) {
+    out.descriptors.create(static_cast<int>(kept.size()), tile_descriptors[static_cast<std::size_t>(kept[0].tile)].cols, CV_8U);
+    for (std::size_t k = 0; k < kept.size(); ++k) {
+      const cv::Mat& d = tile_descriptors[static_cast<std::size_t>(kept[k].tile)];
+      if (d.type() != CV_8U || kept[k].row >= d.rows) return fail(Errc::kState, "the detector lost a tile's descriptors");
+      d.row(kept[k].row).copyTo(out.descriptors.row(static_cast<int>(k)));
     }
   }
   // OpenCV's SIFT reports a keypoint at half its first octave's pixel coordinate, but that octave's pixel u is
@@ -168,7 +187,7 @@ struct ImageFeatures {
   const double scale = halved ? 2.0 : 1.0;
   const double shift = options.kind == FeatureKind::kSift && !halved ? -0.25 : 0.0;
   out.px.reserve(kept.size());
-  for (const cv::KeyPoint& k : kept) out.px.emplace_back(k.pt.x * scale + shift, k.pt.y * scale + shift);
+  for (const Candidate& c : kept) out.px.emplace_back(c.kp.pt.x * scale + shift, c.kp.pt.y * scale + shift);
   return out;
 }
 
