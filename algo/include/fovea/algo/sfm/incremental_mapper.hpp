@@ -234,8 +234,9 @@ class IncrementalMapper {
   struct Verified {
     int i, j;
     std::vector<FeatureMatch> inliers;
-    geo::Pose3d T_j_i;  ///< relative pose from the essential matrix, unit baseline
-    bool has_pose = false;
+    cv::Matx33d E;      ///< the essential matrix the inliers fit
+    geo::Pose3d T_j_i;  ///< relative pose from E, unit baseline: relativePose() computes it on first use
+    bool pose_tried = false, has_pose = false;
   };
 
   [[nodiscard]] const Eigen::Vector2d& kp(int image, int feature) const {
@@ -263,7 +264,7 @@ class IncrementalMapper {
     struct Outcome {
       bool tried = false, kept = false;
       Reconstruction::PairStat stats{};
-      Verified v{0, 0, {}, geo::Pose3d(), false};
+      Verified v{0, 0, {}, cv::Matx33d(), geo::Pose3d(), false, false};
     };
     std::vector<Outcome> outcomes(in_.pairs.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(in_.pairs.size())), [&](const cv::Range& range) {
@@ -307,21 +308,13 @@ class IncrementalMapper {
           E = magsac(opt_.verify_retry_iterations);
         }
         if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
-        Verified v{pair.i, pair.j, {}, geo::Pose3d(), false};
+        Verified v{pair.i, pair.j, {}, cv::Matx33d(E), geo::Pose3d(), false, false};
         for (int q = 0; q < n; ++q) {
           if (mask.at<std::uint8_t>(q)) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
         }
         out.tried = true;
         out.stats = {pair.i, pair.j, n, static_cast<int>(v.inliers.size())};
         if (static_cast<int>(v.inliers.size()) < opt_.min_verified_matches) continue;
-        cv::Matx33d R;
-        cv::Vec3d t;
-        if (cv::recoverPose(E, m1, m2, Kcv, R, t, mask) >= opt_.min_verified_matches / 2) {
-          Eigen::Matrix3d Re;
-          Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
-          v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
-          v.has_pose = true;
-        }
         out.v = std::move(v);
         out.kept = true;
       }
@@ -531,6 +524,31 @@ class IncrementalMapper {
     return true;
   }
 
+  // The pair's relative pose from its essential matrix (recoverPose: the decomposition with most inliers in
+  // front of both cameras, at least half of min_verified_matches). Computed on first use, not at verification:
+  // few pairs ever need it (chains like templeSparseRing's), and on the 780 pairs of the 40-image drive-by it
+  // was 0.4 s of the mapping. Only the inliers go in, which is what the verification's mask selected.
+  bool relativePose(Verified& v) {
+    if (v.pose_tried) return v.has_pose;
+    v.pose_tried = true;
+    std::vector<Eigen::Vector2d> p1, p2;
+    for (const FeatureMatch& m : v.inliers) {
+      p1.push_back(kp(v.i, m.a));
+      p2.push_back(kp(v.j, m.b));
+    }
+    const int n = static_cast<int>(p1.size());
+    const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
+    const cv::Matx33d Kcv(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1);
+    cv::Matx33d R;
+    cv::Vec3d t;
+    if (cv::recoverPose(cv::Mat(v.E), m1, m2, cv::Mat(Kcv), R, t) < opt_.min_verified_matches / 2) return false;
+    Eigen::Matrix3d Re;
+    Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
+    v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+    v.has_pose = true;
+    return true;
+  }
+
   // Registers the unregistered image with the most verified inliers to a registered one from that pair's
   // relative pose; the scale is the median depth ratio of the points both see (>= 4 needed), and the pose must
   // then reproject most of them within max_reprojection_px. Returns the image, or -1.
@@ -542,9 +560,9 @@ class IncrementalMapper {
     });
     std::vector<double> ratios;
     for (const int vi : order) {
-      const Verified& v = verified_[static_cast<std::size_t>(vi)];
+      Verified& v = verified_[static_cast<std::size_t>(vi)];
       const bool ri = r_.registered[static_cast<std::size_t>(v.i)] != 0, rj = r_.registered[static_cast<std::size_t>(v.j)] != 0;
-      if (ri == rj || !v.has_pose) continue;
+      if (ri == rj || !relativePose(v)) continue;
       const int ref = ri ? v.i : v.j, img = ri ? v.j : v.i;
       if (attempts_[static_cast<std::size_t>(img)] >= 2 * opt_.max_registration_attempts) continue;
       ++attempts_[static_cast<std::size_t>(img)];
