@@ -1,4 +1,4 @@
-// Tests for fovea/algo/sfm/descriptor_dots.hpp and descriptor_dots_vnni.hpp: the AVX2 and VNNI kernels gives cv::gemm's bits for SIFT-like (0..255)
+// Tests for fovea/algo/sfm/descriptor_dots.hpp and descriptor_dots_vnni.hpp: the AVX2 and VNNI kernels give cv::gemm's bits for SIFT-like (0..255)
 // descriptors, for every row remainder (1-5 rows past a multiple of 6) and a padded last panel; the AVX2
 // nearest-neighbour scan gives the scalar scan's nearest, second nearest and column nearest, ties included.
 #include <catch2/catch.hpp>
@@ -119,4 +119,35 @@ TEST_CASE("the VNNI descriptor-product kernel equals cv::gemm bit for bit", "[al
       }
     }
   }
+}
+
+TEST_CASE("the AVX-512 nearest-neighbour scan equals the scalar scan, ties included", "[algo][sfm]") {
+  if (!fovea::sfm::descriptorDotsVnniAvailable()) {
+    WARN("SKIPPED: this CPU has no AVX-512 VNNI (or is not x86-64): the AVX-512 scan is not used");
+    return;
+  }
+#if FOVEA_DESCRIPTOR_DOTS_VNNI
+  cv::RNG rng(7);
+  for (const int cols : {1, 15, 16, 17, 31, 300}) {
+    // Small integer distances, so equal values (ties) are common.
+    std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max()), ref_best = col_best;
+    std::vector<int> col_arg(static_cast<std::size_t>(cols), -1), ref_arg = col_arg;
+    std::vector<float> norms_b(static_cast<std::size_t>(cols));
+    for (float& n : norms_b) n = static_cast<float>(rng.uniform(0, 20));
+    int differ = 0;
+    for (int row = 0; row < 40; ++row) {
+      std::vector<float> dots(static_cast<std::size_t>(cols));
+      for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
+      const float norm_a = static_cast<float>(rng.uniform(0, 20));
+      const auto got = fovea::sfm::scanRowAvx512(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
+      auto ref = fovea::sfm::rowNearestStart();
+      fovea::sfm::scanRowScalar(dots.data(), 0, cols, norm_a, norms_b.data(), ref_best.data(), ref_arg.data(), row, ref);
+      differ += (got.best != ref.best || got.second != ref.second || got.arg != ref.arg) ? 1 : 0;
+    }
+    INFO(cols << " columns");
+    CHECK(differ == 0);
+    CHECK(col_best == ref_best);
+    CHECK(col_arg == ref_arg);
+  }
+#endif
 }

@@ -7,13 +7,18 @@
 // rows go in shifted, a - 128 (exactly a ^ 0x80 read as int8), and the shift comes back per column:
 //   a.b = (a - 128).b + 128 * sum(b).
 // Every value is an exact integer (|a.b| <= 128 * 255^2 < 2^24), so the float out is the AVX2 kernel's and
-// cv::gemm's bits (tested), and matching gives the same matches whichever kernel runs.
+// cv::gemm's bits (tested), and matching gives the same matches whichever kernel runs. The scan of the
+// products for the nearest neighbours runs in AVX-512 too (scanRowAvx512).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <vector>
+
+#include "fovea/algo/sfm/descriptor_dots.hpp"
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -144,8 +149,6 @@ FOVEA_VNNI_TARGET inline void dotsEightRowsVnni(const std::int8_t* a, std::size_
   }
 }
 
-#undef FOVEA_VNNI_TARGET
-
 }  // namespace detail
 
 /// out (A.rows x B.paddedRows(), row stride out_stride, which must hold eight rows past every multiple of
@@ -165,6 +168,55 @@ inline void descriptorDotsVnni(const ShiftedRows& A, const DescriptorPanelsU8& B
     }
   }
 }
+
+/// scanRowAvx2 in 16 lanes with mask registers, for the VNNI kernel's products (that CPU has AVX-512F): the
+/// same nearest, second nearest and column nearest as scanRowScalar, ties included (each lane keeps its own
+/// first best; lanes merge by value, then column). With the VNNI products the scan had become half of a pair's
+/// matching time.
+FOVEA_VNNI_TARGET inline RowNearest scanRowAvx512(const float* dots, int cols, float norm_a, const float* norms_b,
+                                                  float* col_best, int* col_arg, int row) {
+  const float kMax = std::numeric_limits<float>::max();
+  __m512 b1 = _mm512_set1_ps(kMax), b2 = b1;
+  __m512i a1 = _mm512_set1_epi32(-1);
+  __m512i idx = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i sixteen = _mm512_set1_epi32(16), row_v = _mm512_set1_epi32(row);
+  const __m512 na = _mm512_set1_ps(norm_a);
+  const int vec_cols = cols & ~15;
+  for (int c = 0; c < vec_cols; c += 16) {
+    const __m512 dist = _mm512_add_ps(_mm512_loadu_ps(dots + c), _mm512_add_ps(na, _mm512_loadu_ps(norms_b + c)));
+    const __mmask16 lt1 = _mm512_cmp_ps_mask(dist, b1, _CMP_LT_OQ), lt2 = _mm512_cmp_ps_mask(dist, b2, _CMP_LT_OQ);
+    b2 = _mm512_mask_mov_ps(_mm512_mask_mov_ps(b2, lt2, dist), lt1, b1);  // lt1 ? old best : lt2 ? dist : second
+    b1 = _mm512_mask_mov_ps(b1, lt1, dist);
+    a1 = _mm512_mask_mov_epi32(a1, lt1, idx);
+    const __mmask16 ltc = _mm512_cmp_ps_mask(dist, _mm512_loadu_ps(col_best + c), _CMP_LT_OQ);
+    _mm512_mask_storeu_ps(col_best + c, ltc, dist);
+    _mm512_mask_storeu_epi32(col_arg + c, ltc, row_v);
+    idx = _mm512_add_epi32(idx, sixteen);
+  }
+  alignas(64) float lane_b1[16], lane_b2[16];
+  alignas(64) int lane_a1[16];
+  _mm512_store_ps(lane_b1, b1);
+  _mm512_store_ps(lane_b2, b2);
+  _mm512_store_si512(lane_a1, a1);
+  RowNearest out = rowNearestStart();
+  int chosen = -1;
+  for (int l = 0; l < 16; ++l) {
+    if (lane_a1[l] < 0) continue;
+    if (lane_b1[l] < out.best || (lane_b1[l] == out.best && lane_a1[l] < out.arg)) {
+      out.best = lane_b1[l];
+      out.arg = lane_a1[l];
+      chosen = l;
+    }
+  }
+  for (int l = 0; l < 16; ++l) {
+    out.second = std::min(out.second, lane_b2[l]);
+    if (l != chosen && lane_a1[l] >= 0) out.second = std::min(out.second, lane_b1[l]);
+  }
+  scanRowScalar(dots, vec_cols, cols, norm_a, norms_b, col_best, col_arg, row, out);
+  return out;
+}
+
+#undef FOVEA_VNNI_TARGET
 #else
 inline bool descriptorDotsVnniAvailable() { return false; }
 inline void descriptorDotsVnni(const ShiftedRows&, const DescriptorPanelsU8&, float, float*, std::size_t) {}

@@ -223,8 +223,7 @@ enum class DotsKernel : std::uint8_t {
 /// The kernel `wanted` resolves to on this CPU for these descriptor types.
 [[nodiscard]] inline DotsKernel resolveDotsKernel(DotsKernel wanted, const cv::Mat& a, const cv::Mat& b) {
   const bool u8 = a.type() == CV_8U && b.type() == CV_8U;
-  if ((wanted == DotsKernel::kAuto || wanted == DotsKernel::kVnni) && u8 && descriptorDotsVnniAvailable() &&
-      descriptorDotsAvx2Available()) {  // (the scan after the products is AVX2's)
+  if ((wanted == DotsKernel::kAuto || wanted == DotsKernel::kVnni) && u8 && descriptorDotsVnniAvailable()) {
     return DotsKernel::kVnni;
   }
   if (wanted != DotsKernel::kGemm && descriptorDotsAvx2Available()) return DotsKernel::kAvx2;
@@ -304,8 +303,9 @@ enum class DotsKernel : std::uint8_t {
       float* d = in_block ? block.data() + static_cast<std::size_t>(r - r0) * block_stride : dots.ptr<float>(r - r0);
       const float nr = nav[static_cast<std::size_t>(r)];
       RowNearest near = rowNearestStart();
-#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 scan exists only in x86-64 builds; VNNI implies AVX2)
-      if (in_block) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
+#if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the AVX2 and AVX-512 scans exist only in x86-64 builds)
+      if (used == DotsKernel::kVnni) near = scanRowAvx512(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
+      if (used == DotsKernel::kAvx2) near = scanRowAvx2(d, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r);
 #endif
       if (!in_block) scanRowScalar(d, 0, cols, nr, nbv.data(), col_best.data(), col_arg.data(), r, near);
       row_arg[static_cast<std::size_t>(r)] = near.arg;
