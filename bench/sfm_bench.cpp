@@ -1,6 +1,9 @@
 // SfM benchmark rows for scripts/bench (docs/SFM.md):
 //  - sfm_mapper_synthetic: the incremental mapper alone on projections of a synthetic ring (no images), in
 //    process; no baseline (COLMAP has no equivalent entry point). This is the only row of --quick.
+//  - sfm_match_3000x3000.*: matchFeatures on one pair of 3000 SIFT-sized uint8 descriptor sets, with the
+//    kernel this CPU picks (AVX-512 VNNI where it has it) against OpenCV's brute-force matcher (knnMatch both
+//    ways, the mutual ratio test's work) and against fovea's AVX2 float kernel, in the same process.
 //  - the real rows (templeSparseRing, a simulated orbit) come from scripts/bench_sfm, which runs `fovea sfm` and
 //    COLMAP 3.8 side by side; they are skipped in --quick (COLMAP takes tens of seconds per set) and say so.
 #include <sys/resource.h>
@@ -10,11 +13,16 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <numeric>
 #include <random>
 #include <string>
 #include <vector>
 
+#include <opencv2/features2d.hpp>
+
 #include "../tests/algo/sfm/mapper_input.hpp"
+#include "bench_stats.hpp"
+#include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
@@ -66,6 +74,63 @@ void syntheticRow(bool quick) {
               quick ? "; --quick: the COLMAP rows (scripts/bench_sfm) are skipped" : "");
 }
 
+// One pair of 3000 x 128 uint8 descriptor sets (random, fixed seed: the products and the scan cost the same
+// whatever the values), matched `runs` times by each contender.
+void matchRows(bool quick) {
+  using fovea::sfm::DotsKernel;
+  const int n = 3000, runs = quick ? 3 : 15;
+  cv::RNG rng(17);
+  fovea::sfm::ImageFeatures a, b;
+  a.descriptors.create(n, 128, CV_8U);
+  b.descriptors.create(n, 128, CV_8U);
+  rng.fill(a.descriptors, cv::RNG::UNIFORM, 0, 256);
+  // b: a's rows shuffled, each value moved by up to +-6, so that most rows have a true match (a timing row that
+  // also finds the matches it should).
+  std::vector<int> perm(static_cast<std::size_t>(n));
+  std::iota(perm.begin(), perm.end(), 0);
+  std::shuffle(perm.begin(), perm.end(), std::mt19937(17));
+  for (int r = 0; r < n; ++r) {
+    for (int k = 0; k < 128; ++k) {
+      const int v = a.descriptors.at<std::uint8_t>(perm[static_cast<std::size_t>(r)], k) + rng.uniform(-6, 7);
+      b.descriptors.at<std::uint8_t>(r, k) = static_cast<std::uint8_t>(std::clamp(v, 0, 255));
+    }
+  }
+  const auto timeRuns = [&](auto&& once) {
+    std::vector<double> ms;
+    for (int r = 0; r < runs; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      once();
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    return ms;
+  };
+  std::size_t matches = 0;
+  const auto ours = timeRuns([&] { matches = fovea::sfm::matchFeatures(a, b, 0.8).size(); });
+  const DotsKernel used = fovea::sfm::resolveDotsKernel(DotsKernel::kAuto, a.descriptors, b.descriptors);
+  const char* used_name = used == DotsKernel::kVnni ? "AVX-512 VNNI" : used == DotsKernel::kAvx2 ? "AVX2" : "cv::gemm";
+  cv::Mat fa, fb;
+  a.descriptors.convertTo(fa, CV_32F);
+  b.descriptors.convertTo(fb, CV_32F);
+  cv::BFMatcher bf(cv::NORM_L2);
+  const auto opencv = timeRuns([&] {
+    std::vector<std::vector<cv::DMatch>> ab, ba;
+    bf.knnMatch(fa, fb, ab, 2);
+    bf.knnMatch(fb, fa, ba, 1);
+  });
+  const auto avx2 = timeRuns([&] { (void)fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAvx2); });
+  const double m = fovea::bench::median(ours);
+  const auto row = [&](const char* name, const char* baseline, const std::vector<double>& base) {
+    const double bm = fovea::bench::median(base);
+    std::printf("{\"name\": \"%s\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": \"%s\", "
+                "\"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, \"allocs_per_frame\": null, "
+                "\"kernel\": \"%s\", \"inputs\": \"one pair of %d x 128 uint8 descriptors (uniform 0..255; the second a shuffled, "
+                "noisy copy), ratio 0.8 + mutual, median of %d, one thread; %zu matches\"}\n",
+                name, m, fovea::bench::spread(ours), baseline, bm, bm / m, peakRssMb(), used_name, n, runs, matches);
+  };
+  row("sfm_match_3000x3000.vs_opencv_bf", "cv::BFMatcher NORM_L2 on float: knnMatch k=2 a->b and k=1 b->a", opencv);
+  row("sfm_match_3000x3000.vs_avx2", "fovea's AVX2 + FMA float kernel (DotsKernel::kAvx2)", avx2);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -74,6 +139,8 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--quick") == 0) quick = true;
   }
   syntheticRow(quick);
+  cv::setNumThreads(1);  // the matcher rows: one thread, as each of fovea sfm's matching workers runs
+  matchRows(quick);
   std::fflush(stdout);
   if (quick) return 0;
   // The side-by-side rows: scripts/bench_sfm with this build's fovea (build/<preset>/bench/ -> ../firmware/fovea).
