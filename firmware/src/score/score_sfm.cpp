@@ -1,8 +1,11 @@
 // Scoring SfM: absolute trajectory error of T_map_camera after a Sim(3) alignment to truth (Umeyama 1991), one
 // alignment per map. A map reset (a new map_id) starts a new frame and a new scale, so one alignment over the
-// frames of two maps would fit neither and report an error that belongs to no map.
+// frames of two maps would fit neither and report an error that belongs to no map. Frames whose scale is
+// "metric" are scored a second time with no alignment at all: their T_field_camera against the truth, which is
+// what the robot is told (the map -> field similarity is fovea's own, fitted from tag poses).
 #include <cmath>
 #include <map>
+#include <numbers>
 
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "score/score.hpp"
@@ -18,8 +21,9 @@ struct MapFrames {
 
 PipelineScore scoreSfm(const ScoreInput& input) {
   PipelineScore s;
-  int frames = 0, keyframes = 0, with_pose = 0;
+  int frames = 0, keyframes = 0, with_pose = 0, metric = 0;
   std::map<int, MapFrames> maps;  // by map_id, in id order
+  std::vector<double> field_t_m, field_r_deg;  // metric frames' T_field_camera against truth, unaligned
   for (const auto& f : input.frames) {
     const Json& r = *f.result;
     if (!r.contains("sfm") || !r["sfm"].is_object() || r["sfm"].contains("error")) continue;
@@ -33,6 +37,14 @@ PipelineScore scoreSfm(const ScoreInput& input) {
       m.estimated.push_back(T.t);
       m.truth.push_back(f.truth->T_field_camera.t);
       ++with_pose;
+    }
+    if (sfm.contains("scale") && sfm["scale"] == "metric") {
+      ++metric;
+      geo::Pose3d T_field_camera;
+      if (sfm.contains("T_field_camera") && readPose(sfm["T_field_camera"], T_field_camera)) {
+        field_t_m.push_back((T_field_camera.t - f.truth->T_field_camera.t).norm());
+        field_r_deg.push_back(geo::rotationDistanceRad(T_field_camera, f.truth->T_field_camera) * 180 / std::numbers::pi);
+      }
     }
   }
   if (frames == 0) {
@@ -73,6 +85,20 @@ PipelineScore scoreSfm(const ScoreInput& input) {
     per_map.push_back({{"map_id", map_id}, {"frames_with_pose", n}, {"ate_rmse_m", std::sqrt(map_sq / n)}, {"scale", fit->scale}});
   }
   s.metrics["per_map"] = per_map;
+  s.metrics["frames_metric"] = metric;
+  if (!field_t_m.empty()) {
+    const Json t = summaryStats(field_t_m), r = summaryStats(field_r_deg);
+    double field_sq = 0;
+    for (const double e : field_t_m) field_sq += e * e;
+    s.metrics["field_pose"] = {{"frames", field_t_m.size()},
+                               {"rmse_m", std::sqrt(field_sq / static_cast<double>(field_t_m.size()))},
+                               {"median_m", t["median"]},
+                               {"max_m", t["max"]},
+                               {"median_rotation_deg", r["median"]},
+                               {"max_rotation_deg", r["max"]}};
+  } else {
+    s.not_scored.push_back("field pose: no frame had sfm.scale \"metric\" with T_field_camera (no tag fit held)");
+  }
   if (errors.empty()) {
     s.not_scored.push_back("trajectory error: no map could be aligned (3 or more frames with T_map_camera at distinct positions)");
     return s;

@@ -185,6 +185,53 @@ TEST_CASE("Score aligns each sfm map on its own: a map reset starts a new frame 
   CHECK(one["pipelines"]["sfm"]["metrics"]["ate_rmse_m"].get<double>() > 0.3);
 }
 
+TEST_CASE("Score checks metric sfm frames' T_field_camera against truth with no alignment", "[fw][score]") {
+  // Ten frames along a line; frames 4-9 metric, their T_field_camera 0.05 m (frames 4-6) or 0.2 m (7-9) off in
+  // x and turned 2 deg about z; frames 0-3 arbitrary (no field pose). The map's own poses are the truth itself.
+  hal::Truth truth;
+  for (int i = 0; i < 10; ++i) {
+    hal::FrameTruth f;
+    f.frame = i;
+    f.T_field_camera = geo::Pose3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.3 * i, 1.0 + 0.02 * i * i, 0.5));
+    f.T_field_robot = f.T_field_camera;
+    truth.frames.push_back(f);
+  }
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(2.0 * 3.14159265358979323846 / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  auto results = [&](bool any_metric) {
+    score::Results r;
+    for (const auto& f : truth.frames) {
+      Json sfm = {{"state", "tracking"}, {"map_id", 0}, {"T_map_camera", hal::poseToJson(f.T_field_camera)}};
+      const bool metric = any_metric && f.frame >= 4;
+      sfm["scale"] = metric ? "metric" : "arbitrary";
+      if (metric) {
+        geo::Pose3d off(turn, f.T_field_camera.t + Eigen::Vector3d(f.frame < 7 ? 0.05 : 0.2, 0, 0));
+        sfm["T_field_camera"] = hal::poseToJson(off);
+      } else {
+        sfm["T_field_camera"] = nullptr;
+      }
+      r.frames.push_back({{"type", "frame"}, {"frame", f.frame}, {"sfm", sfm}});
+    }
+    return r;
+  };
+  const Json s = score::scoreAll(results(true), truth, {}, "r", "t");
+  const Json& m = s["pipelines"]["sfm"]["metrics"];
+  CHECK(m["frames_metric"] == 6);
+  REQUIRE(m.contains("field_pose"));
+  const Json& fp = m["field_pose"];
+  CHECK(fp["frames"] == 6);
+  CHECK(fp["rmse_m"].get<double>() == Approx(std::sqrt((3 * 0.05 * 0.05 + 3 * 0.2 * 0.2) / 6)).epsilon(1e-6));
+  CHECK(fp["median_m"].get<double>() == Approx(0.125).epsilon(1e-6));
+  CHECK(fp["max_m"].get<double>() == Approx(0.2).epsilon(1e-6));
+  CHECK(fp["median_rotation_deg"].get<double>() == Approx(2.0).epsilon(1e-4));
+  CHECK(m["ate_rmse_m"].get<double>() < 1e-9);  // the map's own poses, aligned, are exact
+  // No metric frame: said, not a zero error.
+  const Json none = score::scoreAll(results(false), truth, {}, "r", "t");
+  CHECK_FALSE(none["pipelines"]["sfm"]["metrics"].contains("field_pose"));
+  bool said = false;
+  for (const auto& n : none["not_scored"]) said = said || n.get<std::string>().find("field pose: no frame had sfm.scale") != std::string::npos;
+  CHECK(said);
+}
+
 TEST_CASE("Malformed results lines are errors naming the line", "[fw][score]") {
   auto r = score::parseResults("{\"type\": \"header\"}\n{\"type\": \"frame\", \"frame\": 0}\nnot json\n", "res.jsonl");
   REQUIRE_FALSE(r.has_value());
