@@ -166,6 +166,21 @@ TEST_CASE("every matching kernel gives the same matches", "[algo][sfm]") {
     for (std::size_t i = 0; i < got.size(); ++i) differ += (got[i].a != reference[i].a || got[i].b != reference[i].b) ? 1 : 0;
     CHECK(differ == 0);
   }
+  // Sets smaller than a kernel's blocks (8 rows, 32 columns): the padding must not produce matches.
+  for (const int rows : {2, 5, 9, 33}) {
+    fovea::sfm::ImageFeatures sa = *a, sb = *b;
+    sa.descriptors = a->descriptors.rowRange(0, rows).clone();
+    sb.descriptors = b->descriptors.rowRange(0, rows + 3).clone();
+    const auto ref = matchFeatures(sa, sb, 0.8, DotsKernel::kGemm);
+    for (const DotsKernel k : {DotsKernel::kAvx2, DotsKernel::kVnni}) {
+      const auto got = matchFeatures(sa, sb, 0.8, k);
+      REQUIRE(got.size() == ref.size());
+      for (std::size_t i = 0; i < got.size(); ++i) {
+        CHECK(got[i].a == ref[i].a);
+        CHECK(got[i].b == ref[i].b);
+      }
+    }
+  }
 }
 
 TEST_CASE("feature detection refuses bad tiles and non-grey images", "[algo][sfm]") {
