@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "fovea/algo/core/assert.hpp"
 #include "fovea/algo/sfm/descriptor_dots.hpp"
 
 #if defined(__x86_64__)
@@ -40,7 +41,7 @@ struct DescriptorPanelsU8 {
 
 /// Packs B's CV_8U rows into panels; dimensions past B.cols up to a multiple of four are zero.
 inline void packDescriptorPanelsU8(const cv::Mat& B, DescriptorPanelsU8& out) {
-  CV_Assert(B.type() == CV_8U);
+  FOVEA_ASSERT(B.type() == CV_8U, "the VNNI panels hold uint8 descriptors");
   out.rows = B.rows;
   out.dims = B.cols;
   out.groups = (B.cols + 3) / 4;
@@ -67,7 +68,7 @@ struct ShiftedRows {
 };
 
 inline void shiftDescriptorRows(const cv::Mat& A, int r0, int r1, int groups, ShiftedRows& out) {
-  CV_Assert(A.type() == CV_8U && (A.cols + 3) / 4 == groups);
+  FOVEA_ASSERT(A.type() == CV_8U && (A.cols + 3) / 4 == groups, "uint8 rows of the panels' dimensions");
   out.rows = r1 - r0;
   out.stride = groups * 4;
   const int padded_rows = (out.rows + 7) / 8 * 8;

@@ -68,12 +68,10 @@ struct ImageFeatures {
   if (options.max_features <= 0 || options.grid_cols <= 0 || options.grid_rows <= 0 || !(options.sift_tile_factor >= 1.0)) {
     return fail(Errc::kInvalidConfig, "feature count and grid must be positive, the SIFT tile factor at least 1");
   }
-  cv::Ptr<cv::Feature2D> detector;
-  const int detect_n = options.max_features * std::max(1, options.detect_factor);
+  cv::Ptr<cv::Feature2D> detector;  // ORB's, here; SIFT's per tile below (its keypoint cap is the tile's)
   if (options.kind == FeatureKind::kOrb) {
+    const int detect_n = options.max_features * std::max(1, options.detect_factor);
     detector = cv::ORB::create(detect_n, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 10);
-  } else {
-    detector = cv::SIFT::create(detect_n, 3, options.sift_contrast, 10.0, 1.6, CV_8U);  // (re-made per tile below)
   }
   if (options.tiles_x <= 0 || options.tiles_y <= 0 || options.tile_margin_px < 0) {
     return fail(Errc::kInvalidConfig, "feature tiles must be positive and the margin not negative");
