@@ -84,3 +84,40 @@ TEST_CASE("incremental mapper refuses one image, no overlap and identical views 
     CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
   }
 }
+
+TEST_CASE("the verification probe drops a pair of chance matches early and changes no model", "[algo][sfm]") {
+  const int n = 8;
+  const auto pb = fovea::test::makeRingProblem(n, 200, 0.5, 0.03, 11, 2.0);
+  MapperInput in = inputFrom(pb, 0.05, 5);
+  // Pair 0-4 becomes 80 chance matches: what two views without overlap give after the ratio test.
+  std::mt19937 rng(3);
+  for (ImagePair& p : in.pairs) {
+    if (p.i != 0 || p.j != 4) continue;
+    std::uniform_int_distribution<int> fa(0, static_cast<int>(in.keypoints_px[0].size()) - 1);
+    std::uniform_int_distribution<int> fb(0, static_cast<int>(in.keypoints_px[4].size()) - 1);
+    p.matches.clear();
+    for (int k = 0; k < 80; ++k) p.matches.push_back({fa(rng), fb(rng)});
+  }
+  MapperOptions probe_off;
+  probe_off.verify_probe_iterations = 0;
+  auto with = IncrementalMapper(in, MapperOptions{}).reconstruct();
+  auto without = IncrementalMapper(in, probe_off).reconstruct();
+  REQUIRE(with.has_value());
+  REQUIRE(without.has_value());
+  CHECK(with->verified_pairs == without->verified_pairs);
+  int chance_inliers = -1;
+  for (const auto& ps : with->pair_stats) {
+    if (ps.i == 0 && ps.j == 4) chance_inliers = ps.inliers;
+  }
+  CHECK(chance_inliers >= 0);
+  CHECK(chance_inliers < MapperOptions{}.verify_probe_min_inliers);  // dropped by the probe
+  // The pairs the probe keeps are verified as without it: the same model, exactly.
+  int differ = 0;
+  for (int c = 0; c < n; ++c) {
+    const auto& a = with->T_camera_world[static_cast<std::size_t>(c)];
+    const auto& b = without->T_camera_world[static_cast<std::size_t>(c)];
+    differ += (a.R != b.R || a.t != b.t) ? 1 : 0;
+  }
+  CHECK(differ == 0);
+  CHECK(with->points.size() == without->points.size());
+}

@@ -67,6 +67,15 @@ struct MapperOptions {
   int verify_iterations = 300;
   int verify_retry_iterations = 1000;
   int verify_retry_min_inliers = 15;
+  /// A probe before the first pass, for pairs with fewer than verify_probe_max_matches matches (where the pairs
+  /// that do not overlap are: 50-110 chance matches on the synthetic sets): verify_probe_iterations samples,
+  /// and a pair whose best model has fewer than verify_probe_min_inliers inliers is dropped there. A pair the
+  /// probe keeps is verified from scratch as without it (the same generator seed), so the probe changes only
+  /// which pairs are dropped early, and the models not at all where it drops none of the pairs the first pass
+  /// would have kept (docs/SFM.md, "Session 17"). 0 iterations: no probe.
+  int verify_probe_iterations = 100;
+  int verify_probe_min_inliers = 12;
+  int verify_probe_max_matches = 200;
   double min_init_angle_rad = 3.0 * 3.14159265358979323846 / 180;  ///< median parallax of the initial pair
   int init_candidates = 12;           ///< pairs (most inliers first) tried as the initial pair
   int min_init_points = 15;           ///< points the initial pair must triangulate
@@ -301,6 +310,15 @@ class IncrementalMapper {
           up.score = cv::SCORE_METHOD_MAGSAC;
           return cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
         };
+        if (opt_.verify_probe_iterations > 0 && n < opt_.verify_probe_max_matches) {
+          magsac(opt_.verify_probe_iterations);
+          const int probe_inliers = mask.empty() ? 0 : cv::countNonZero(mask);
+          if (probe_inliers < opt_.verify_probe_min_inliers) {
+            out.tried = true;
+            out.stats = {pair.i, pair.j, n, probe_inliers};
+            continue;
+          }
+        }
         cv::Mat E = magsac(opt_.verify_iterations);
         const int first_inliers = mask.empty() ? 0 : cv::countNonZero(mask);
         if (first_inliers < opt_.min_verified_matches && first_inliers >= opt_.verify_retry_min_inliers &&
