@@ -2,6 +2,7 @@
 // descriptors, for every row remainder (1-5 rows past a multiple of 6) and a padded last panel; the AVX2
 // nearest-neighbour scan gives the scalar scan's nearest, second nearest and column nearest, ties included.
 #include <catch2/catch.hpp>
+#include <initializer_list>
 #include <limits>
 #include <vector>
 #include <opencv2/core.hpp>
@@ -10,6 +11,39 @@
 #include "fovea/algo/sfm/descriptor_dots_vnni.hpp"
 
 using fovea::sfm::DescriptorPanels;
+
+namespace {
+
+using ScanRow = fovea::sfm::RowNearest (*)(const float*, int, float, const float*, float*, int*, int);
+
+// A vector scan against the scalar scan matchFeatures uses without it, over every column: 40 rows of small
+// integer distances (so that equal values, ties, are common) for each column count. (Unused on ARM, where
+// neither vector scan exists.)
+[[maybe_unused]] void checkScanAgainstScalar(ScanRow scan, unsigned seed, std::initializer_list<int> column_counts) {
+  cv::RNG rng(seed);
+  for (const int cols : column_counts) {
+    std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max()), ref_best = col_best;
+    std::vector<int> col_arg(static_cast<std::size_t>(cols), -1), ref_arg = col_arg;
+    std::vector<float> norms_b(static_cast<std::size_t>(cols));
+    for (float& n : norms_b) n = static_cast<float>(rng.uniform(0, 20));
+    int differ = 0;
+    for (int row = 0; row < 40; ++row) {
+      std::vector<float> dots(static_cast<std::size_t>(cols));
+      for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
+      const float norm_a = static_cast<float>(rng.uniform(0, 20));
+      const auto got = scan(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
+      auto ref = fovea::sfm::rowNearestStart();
+      fovea::sfm::scanRowScalar(dots.data(), 0, cols, norm_a, norms_b.data(), ref_best.data(), ref_arg.data(), row, ref);
+      differ += (got.best != ref.best || got.second != ref.second || got.arg != ref.arg) ? 1 : 0;
+    }
+    INFO(cols << " columns");
+    CHECK(differ == 0);
+    CHECK(col_best == ref_best);
+    CHECK(col_arg == ref_arg);
+  }
+}
+
+}  // namespace
 
 TEST_CASE("the descriptor-product kernel equals cv::gemm bit for bit", "[algo][sfm]") {
   if (!fovea::sfm::descriptorDotsAvx2Available()) {
@@ -53,29 +87,7 @@ TEST_CASE("the AVX2 nearest-neighbour scan equals the scalar scan, ties included
     return;
   }
 #if FOVEA_DESCRIPTOR_DOTS_AVX2  // (the scan exists only in x86-64 builds)
-  cv::RNG rng(5);
-  for (const int cols : {1, 7, 8, 29, 300}) {
-    // Small integer distances, so equal values (ties) are common.
-    std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max()), ref_best = col_best;
-    std::vector<int> col_arg(static_cast<std::size_t>(cols), -1), ref_arg = col_arg;
-    std::vector<float> norms_b(static_cast<std::size_t>(cols));
-    for (float& n : norms_b) n = static_cast<float>(rng.uniform(0, 20));
-    int differ = 0;
-    for (int row = 0; row < 40; ++row) {
-      std::vector<float> dots(static_cast<std::size_t>(cols));
-      for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
-      const float norm_a = static_cast<float>(rng.uniform(0, 20));
-      const auto got = fovea::sfm::scanRowAvx2(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
-      // The reference: the scalar scan matchFeatures uses without AVX2, over every column.
-      auto ref = fovea::sfm::rowNearestStart();
-      fovea::sfm::scanRowScalar(dots.data(), 0, cols, norm_a, norms_b.data(), ref_best.data(), ref_arg.data(), row, ref);
-      differ += (got.best != ref.best || got.second != ref.second || got.arg != ref.arg) ? 1 : 0;
-    }
-    INFO(cols << " columns");
-    CHECK(differ == 0);
-    CHECK(col_best == ref_best);
-    CHECK(col_arg == ref_arg);
-  }
+  checkScanAgainstScalar(fovea::sfm::scanRowAvx2, 5, {1, 7, 8, 29, 300});
 #endif
 }
 
@@ -127,27 +139,6 @@ TEST_CASE("the AVX-512 nearest-neighbour scan equals the scalar scan, ties inclu
     return;
   }
 #if FOVEA_DESCRIPTOR_DOTS_VNNI
-  cv::RNG rng(7);
-  for (const int cols : {1, 15, 16, 17, 31, 300}) {
-    // Small integer distances, so equal values (ties) are common.
-    std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max()), ref_best = col_best;
-    std::vector<int> col_arg(static_cast<std::size_t>(cols), -1), ref_arg = col_arg;
-    std::vector<float> norms_b(static_cast<std::size_t>(cols));
-    for (float& n : norms_b) n = static_cast<float>(rng.uniform(0, 20));
-    int differ = 0;
-    for (int row = 0; row < 40; ++row) {
-      std::vector<float> dots(static_cast<std::size_t>(cols));
-      for (float& d : dots) d = -2.0f * static_cast<float>(rng.uniform(0, 12));
-      const float norm_a = static_cast<float>(rng.uniform(0, 20));
-      const auto got = fovea::sfm::scanRowAvx512(dots.data(), cols, norm_a, norms_b.data(), col_best.data(), col_arg.data(), row);
-      auto ref = fovea::sfm::rowNearestStart();
-      fovea::sfm::scanRowScalar(dots.data(), 0, cols, norm_a, norms_b.data(), ref_best.data(), ref_arg.data(), row, ref);
-      differ += (got.best != ref.best || got.second != ref.second || got.arg != ref.arg) ? 1 : 0;
-    }
-    INFO(cols << " columns");
-    CHECK(differ == 0);
-    CHECK(col_best == ref_best);
-    CHECK(col_arg == ref_arg);
-  }
+  checkScanAgainstScalar(fovea::sfm::scanRowAvx512, 7, {1, 15, 16, 17, 31, 300});
 #endif
 }

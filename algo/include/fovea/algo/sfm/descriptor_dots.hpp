@@ -91,6 +91,28 @@ inline RowNearest rowNearestStart() {
   return {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), -1};
 }
 
+/// The end of a vector scan (scanRowAvx2's 8 lanes, scanRowAvx512's 16): each lane kept its own nearest
+/// (`best`, first column `arg`, -1 when it saw none) and second nearest; the row's nearest is the smallest
+/// best, the lowest column on ties (the scalar scan's first occurrence), and its second nearest the smallest of
+/// every second and of the other lanes' bests.
+inline RowNearest mergeScanLanes(const float* best, const float* second, const int* arg, int lanes) {
+  RowNearest out = rowNearestStart();
+  int chosen = -1;
+  for (int l = 0; l < lanes; ++l) {
+    if (arg[l] < 0) continue;
+    if (best[l] < out.best || (best[l] == out.best && arg[l] < out.arg)) {
+      out.best = best[l];
+      out.arg = arg[l];
+      chosen = l;
+    }
+  }
+  for (int l = 0; l < lanes; ++l) {
+    out.second = std::min(out.second, second[l]);
+    if (l != chosen && arg[l] >= 0) out.second = std::min(out.second, best[l]);
+  }
+  return out;
+}
+
 #if FOVEA_DESCRIPTOR_DOTS_AVX2
 /// True when this CPU runs the AVX2 + FMA kernel.
 inline bool descriptorDotsAvx2Available() {
@@ -202,20 +224,7 @@ __attribute__((target("avx2,fma"))) inline RowNearest scanRowAvx2(const float* d
   _mm256_store_ps(lane_b1, b1);
   _mm256_store_ps(lane_b2, b2);
   _mm256_store_si256(reinterpret_cast<__m256i*>(lane_a1), a1);
-  RowNearest out = rowNearestStart();
-  int chosen = -1;
-  for (int l = 0; l < 8; ++l) {
-    if (lane_a1[l] < 0) continue;
-    if (lane_b1[l] < out.best || (lane_b1[l] == out.best && lane_a1[l] < out.arg)) {
-      out.best = lane_b1[l];
-      out.arg = lane_a1[l];
-      chosen = l;
-    }
-  }
-  for (int l = 0; l < 8; ++l) {
-    out.second = std::min(out.second, lane_b2[l]);
-    if (l != chosen && lane_a1[l] >= 0) out.second = std::min(out.second, lane_b1[l]);
-  }
+  RowNearest out = mergeScanLanes(lane_b1, lane_b2, lane_a1, 8);
   scanRowScalar(dots, vec_cols, cols, norm_a, norms_b, col_best, col_arg, row, out);
   return out;
 }

@@ -60,6 +60,9 @@ inline void packDescriptorPanelsU8(const cv::Mat& B, DescriptorPanelsU8& out) {
   }
 }
 
+/// The rows the kernel writes for `rows` rows of A: a multiple of eight.
+[[nodiscard]] inline int vnniPaddedRowsOf(int rows) { return (rows + 7) / 8 * 8; }
+
 /// A's rows as the kernel reads them: a - 128 as int8, each row padded to the panels' dimension groups, the
 /// row count padded to the kernel's eight. Reused across blocks (resized, not freed).
 struct ShiftedRows {
@@ -71,7 +74,7 @@ inline void shiftDescriptorRows(const cv::Mat& A, int r0, int r1, int groups, Sh
   FOVEA_ASSERT(A.type() == CV_8U && (A.cols + 3) / 4 == groups, "uint8 rows of the panels' dimensions");
   out.rows = r1 - r0;
   out.stride = groups * 4;
-  const int padded_rows = (out.rows + 7) / 8 * 8;
+  const int padded_rows = vnniPaddedRowsOf(out.rows);
   // Padding bytes are -128 paired with B's zero padding, or rows whose products are never read.
   out.values.assign(static_cast<std::size_t>(padded_rows) * static_cast<std::size_t>(out.stride), std::int8_t{-128});
   for (int r = r0; r < r1; ++r) {
@@ -153,7 +156,7 @@ FOVEA_VNNI_TARGET inline void dotsEightRowsVnni(const std::int8_t* a, std::size_
 }  // namespace detail
 
 /// out (A.rows x B.paddedRows(), row stride out_stride, which must hold eight rows past every multiple of
-/// eight: the caller's block is sized for paddedRowsOf(rows)) = scale * A.B^T for shifted rows A. Call only when
+/// eight: the caller's block is sized for vnniPaddedRowsOf(rows)) = scale * A.B^T for shifted rows A. Call only when
 /// descriptorDotsVnniAvailable().
 inline void descriptorDotsVnni(const ShiftedRows& A, const DescriptorPanelsU8& B, float scale, float* out,
                                std::size_t out_stride) {
@@ -199,20 +202,7 @@ FOVEA_VNNI_TARGET inline RowNearest scanRowAvx512(const float* dots, int cols, f
   _mm512_store_ps(lane_b1, b1);
   _mm512_store_ps(lane_b2, b2);
   _mm512_store_si512(lane_a1, a1);
-  RowNearest out = rowNearestStart();
-  int chosen = -1;
-  for (int l = 0; l < 16; ++l) {
-    if (lane_a1[l] < 0) continue;
-    if (lane_b1[l] < out.best || (lane_b1[l] == out.best && lane_a1[l] < out.arg)) {
-      out.best = lane_b1[l];
-      out.arg = lane_a1[l];
-      chosen = l;
-    }
-  }
-  for (int l = 0; l < 16; ++l) {
-    out.second = std::min(out.second, lane_b2[l]);
-    if (l != chosen && lane_a1[l] >= 0) out.second = std::min(out.second, lane_b1[l]);
-  }
+  RowNearest out = mergeScanLanes(lane_b1, lane_b2, lane_a1, 16);
   scanRowScalar(dots, vec_cols, cols, norm_a, norms_b, col_best, col_arg, row, out);
   return out;
 }
@@ -223,7 +213,5 @@ inline bool descriptorDotsVnniAvailable() { return false; }
 inline void descriptorDotsVnni(const ShiftedRows&, const DescriptorPanelsU8&, float, float*, std::size_t) {}
 #endif
 
-/// The rows the kernel writes for `rows` rows of A: a multiple of eight.
-[[nodiscard]] inline int vnniPaddedRowsOf(int rows) { return (rows + 7) / 8 * 8; }
 
 }  // namespace fovea::sfm
