@@ -31,9 +31,10 @@ struct FeatureOptions {
   int detect_factor = 3;    ///< ORB: detect this many times max_features before spreading
   /// SIFT: a tile keeps at most this many times max_features times its share of the image's area (margin
   /// included, as OpenCV counts before the mask) of its strongest keypoints before the spread. Every one kept
-  /// is described, in the detection's own pass over the scale space, so the factor is a time bound: at 2 a
-  /// 1024 px photo of fountain-P11 (~10000 keypoints) takes as long as detecting there and describing the
-  /// spread's 3000 in a second pass did, and a 640x480 frame (~2000) is 20 % faster (docs/SFM.md).
+  /// is described, in the detection's own pass over the scale space, so the factor is a time bound: at 2
+  /// fountain-P11's 1024 px photos (13261 keypoints in the first one's four tiles) take as long as detecting
+  /// and describing the spread's 3000 in a second pass did, and the orbit's 640x480 frames (~2000 keypoints)
+  /// 15-20 % less (docs/SFM.md, "Session 17").
   double sift_tile_factor = 2.0;
   double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
   /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
