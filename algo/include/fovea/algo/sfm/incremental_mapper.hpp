@@ -560,9 +560,7 @@ class IncrementalMapper {
     cv::Matx33d R;
     cv::Vec3d t;
     if (cv::recoverPose(cv::Mat(v.E), m1, m2, cv::Mat(Kcv), R, t) < opt_.min_verified_matches / 2) return false;
-    Eigen::Matrix3d Re;
-    Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
-    v.T_j_i = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+    v.T_j_i = unitBaselinePose(R, t);
     v.has_pose = true;
     return true;
   }

@@ -47,6 +47,13 @@ struct TwoViewResult {
   double median_angle_rad = 0; ///< median triangulation angle of the accepted points (parallax)
 };
 
+/// recoverPose's (R, t) as a pose, the baseline scaled to unit length (an essential matrix has no scale).
+[[nodiscard]] inline geo::Pose3d unitBaselinePose(const cv::Matx33d& R, const cv::Vec3d& t) {
+  Eigen::Matrix3d Re;
+  Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
+  return geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+}
+
 /// OpenCV's findEssentialMat (USAC) and recoverPose: the pose, and the inliers in front of both cameras marked
 /// in `accepted`. Allocates internally.
 [[nodiscard]] inline Expected<RelativePose> opencvRelativePose(std::span<const Eigen::Vector2d> px1,
@@ -73,9 +80,7 @@ struct TwoViewResult {
   cv::Vec3d t;
   result.pose_inliers = cv::recoverPose(E, m1, m2, Kcv, R, t, mask);
   if (mask.data != accepted.data()) return fail(Errc::kDegenerate, "recoverPose replaced the inlier mask");
-  Eigen::Matrix3d Re;
-  Re << R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2);
-  result.T_2_1 = geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
+  result.T_2_1 = unitBaselinePose(R, t);
   return result;
 }
 
