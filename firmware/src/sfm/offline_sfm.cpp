@@ -147,9 +147,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   for (const fs::path& f : *files) result.names.push_back(f.filename().string());
   // The first image fixes the size and the intrinsics; then every image is decoded and its features detected.
   // ORB: images in parallel (one per task, cv::parallel_for_ over `threads` workers). SIFT: one image at a time,
-  // each detection parallel inside OpenCV: SIFT's scale space of one 640x480 image (upsampled 2x, 6 Gaussian and
-  // 5 DoG float layers per octave) is ~70 MB, which two images at once doubled in the peak RSS, for no gain in
-  // time (measured: docs/SFM.md).
+  // each detection parallel inside (sift.cpp), in one scale space kept for the whole stage (`sift` below): a
+  // tile's (upsampled 2x, 6 Gaussian and 5 DoG float layers per octave) is ~27 MB at 640x480 and ~70 MB at
+  // 1024 px, which two images at once would double in the peak RSS (docs/SFM.md).
   // With --max-image-size a JPEG decodes at the coarsest DCT scale that still reaches it (ImageReadOptions):
   // most of a large photo's decode time and memory, for the same resize to the working size after.
   hal::ImageReadOptions read_options;
@@ -183,6 +183,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   }
   std::vector<Error> errors(files->size(), Error{});
   std::vector<std::uint8_t> failed(files->size(), 0);
+  std::optional<::fovea::sfm::SiftExtractor> sift;  // SIFT's scale space, for the features stage only
   auto detect = [&](const cv::Range& range) {
     for (int ii = range.start; ii < range.end; ++ii) {
       const auto i = static_cast<std::size_t>(ii);
@@ -212,7 +213,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       im.height_px = bgr.rows;
       cv::Mat gray;
       cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
-      auto feats = ::fovea::sfm::detectFeatures(gray, o.features);
+      auto feats = sift ? ::fovea::sfm::detectFeatures(gray, o.features, *sift) : ::fovea::sfm::detectFeatures(gray, o.features);
       if (!feats) {
         errors[i] = feats.error();
         failed[i] = 1;
@@ -246,7 +247,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   };
   const cv::Range all_images(0, static_cast<int>(files->size()));
   if (o.features.kind == ::fovea::sfm::FeatureKind::kSift) {
+    sift.emplace();
     detect(all_images);
+    sift.reset();  // its scale space goes before matching
   } else {
     cv::parallel_for_(all_images, detect);
   }

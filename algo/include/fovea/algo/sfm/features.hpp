@@ -15,6 +15,7 @@
 #include "fovea/algo/sfm/descriptor_dots.hpp"
 #include "fovea/algo/sfm/descriptor_dots_vnni.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
+#include "fovea/algo/sfm/sift.hpp"
 
 namespace fovea::sfm {
 
@@ -63,8 +64,11 @@ struct ImageFeatures {
 
 /// Detects up to max_features features in an 8-bit grey image, spread over the grid: each cell keeps its
 /// strongest responses up to an equal share, and the unused share of sparse cells goes to the strongest of the
-/// rest. The detector allocates (OpenCV): once per image offline, not on the streaming path.
-[[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options) {
+/// rest. SIFT runs in `sift`'s scale space, which a caller detecting many images keeps between them (allocated
+/// once) and lets go after (it is one tile's, ~27 MB at 640x480). ORB allocates per image (OpenCV); neither is
+/// for the streaming path.
+[[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options,
+                                                            SiftExtractor& sift) {
   if (gray.empty() || gray.type() != CV_8UC1) return fail(Errc::kInvalidArgument, "features need an 8-bit grey image");
   if (options.max_features <= 0 || options.grid_cols <= 0 || options.grid_rows <= 0 || !(options.sift_tile_factor >= 1.0)) {
     return fail(Errc::kInvalidConfig, "feature count and grid must be positive, the SIFT tile factor at least 1");
@@ -80,15 +84,7 @@ struct ImageFeatures {
   if (options.sift_first_octave != -1 && options.sift_first_octave != 0) {
     return fail(Errc::kInvalidConfig, "SIFT's first octave must be -1 or 0");
   }
-  // `src` is what the detector sees: the image, or for a first octave of 0 its exact half (an odd last row or
-  // column is left out so that every output pixel averages 2 x 2 input pixels).
-  const bool halved = options.kind == FeatureKind::kSift && options.sift_first_octave == 0;
-  cv::Mat src = gray;
-  if (halved) {
-    if (gray.cols < 16 || gray.rows < 16) return fail(Errc::kInvalidArgument, "image too small for SIFT at octave 0");
-    cv::resize(gray(cv::Rect(0, 0, gray.cols & ~1, gray.rows & ~1)), src, cv::Size(gray.cols / 2, gray.rows / 2), 0, 0,
-               cv::INTER_AREA);
-  }
+  const cv::Mat& src = gray;
   // Tile t: its own part `cores[t]`, detected over `rois[t]` (the part grown by the margin, clipped).
   // (ORB's pyramid is 8-bit and small: one pass.)
   const bool tiled = options.kind == FeatureKind::kSift;
@@ -104,9 +100,8 @@ struct ImageFeatures {
       rois.emplace_back(rx0, ry0, std::min(src.cols, x1 + m) - rx0, std::min(src.rows, y1 + m) - ry0);
     }
   }
-  // SIFT per tile detects and describes in one pass, over one scale space (detect() then compute() built it
-  // twice); the mask keeps the margin's keypoints out, grown by a pixel beyond the core so that the core test
-  // below (OpenCV's mask rounds, it floors) decides alone. ORB describes only the kept ones, after the spread.
+  // SIFT per tile detects and describes in one pass over one scale space, keeping the keypoints of the tile's
+  // core only (the margin is context). ORB describes only the kept ones, after the spread.
   struct Candidate {
     cv::KeyPoint kp;  // in the image's pixels
     int tile, row;    // its descriptor: row `row` of tile_descriptors[tile] (SIFT)
@@ -114,20 +109,20 @@ struct ImageFeatures {
   std::vector<Candidate> all;
   std::vector<cv::KeyPoint> tile_kps;
   std::vector<cv::Mat> tile_descriptors(rois.size());
-  cv::Mat mask;
+  std::vector<SiftKeypoint> sift_kps;
   for (std::size_t t = 0; t < rois.size(); ++t) {
     if (rois[t].width < 8 || rois[t].height < 8) continue;
     tile_kps.clear();
     if (tiled) {
-      mask.create(rois[t].size(), CV_8U);
-      mask.setTo(0);
-      const cv::Rect core_in_roi = cores[t] - rois[t].tl();
-      const cv::Rect grown(core_in_roi.x - 1, core_in_roi.y - 1, core_in_roi.width + 2, core_in_roi.height + 2);
-      mask(grown & cv::Rect(cv::Point(0, 0), rois[t].size())).setTo(255);
       const double share = static_cast<double>(rois[t].area()) / (static_cast<double>(src.cols) * src.rows);
-      const int cap = static_cast<int>(std::ceil(options.sift_tile_factor * options.max_features * share));
-      detector = cv::SIFT::create(cap, 3, options.sift_contrast, 10.0, 1.6, CV_8U);
-      detector->detectAndCompute(src(rois[t]), mask, tile_kps, tile_descriptors[t]);
+      SiftOptions so;
+      so.contrast = options.sift_contrast;
+      so.upsample = options.sift_first_octave == -1;
+      so.max_keypoints = static_cast<int>(std::ceil(options.sift_tile_factor * options.max_features * share));
+      FOVEA_TRY(sift.extract(src(rois[t]), cores[t] - rois[t].tl(), so, sift_kps, tile_descriptors[t]));
+      for (const SiftKeypoint& k : sift_kps) {
+        tile_kps.emplace_back(k.x_px, k.y_px, 2.0f * k.sigma_px, k.angle_rad * (180.0f / 3.14159265f), k.response, k.octave);
+      }
     } else {
       detector->detect(src(rois[t]), tile_kps);
     }
@@ -178,16 +173,15 @@ struct ImageFeatures {
       d.row(kept[k].row).copyTo(out.descriptors.row(static_cast<int>(k)));
     }
   }
-  // OpenCV's SIFT reports a keypoint at half its first octave's pixel coordinate, but that octave's pixel u is
-  // the source's (u + 0.5) / 2 - 0.5 (pixel centres at integers): every SIFT keypoint is 0.25 px right of and
-  // below where it is, which is a principal point off by that much, ~0.03 deg of rotation per camera at
-  // f = 460 px. Measured on Gaussian blobs at known sub-pixel centres (features_test.cpp): +0.251 px before this
-  // correction. On the halved image the same bias and the halving's own half pixel cancel: full = 2 * pt.
-  const double scale = halved ? 2.0 : 1.0;
-  const double shift = options.kind == FeatureKind::kSift && !halved ? -0.25 : 0.0;
   out.px.reserve(kept.size());
-  for (const Candidate& c : kept) out.px.emplace_back(c.kp.pt.x * scale + shift, c.kp.pt.y * scale + shift);
+  for (const Candidate& c : kept) out.px.emplace_back(c.kp.pt.x, c.kp.pt.y);
   return out;
+}
+
+/// The same, with a scale space of its own for this one image.
+[[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options) {
+  SiftExtractor sift;
+  return detectFeatures(gray, options, sift);
 }
 
 /// Squared norm of each descriptor row, in float. uint8 rows (SIFT as held) sum exactly in integers: 128 x

@@ -1,0 +1,548 @@
+// fovea's SIFT: the scale space, the extrema scan and refinement, orientations and descriptors (sift.hpp says
+// why it is fovea's own). The constants are Lowe's (IJCV 2004) unless a comment says otherwise.
+#include "fovea/algo/sfm/sift.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace fovea::sfm {
+namespace {
+
+constexpr int kBorder = 5;              // extrema closer to an octave's edge than this are not searched
+constexpr int kMaxRefineSteps = 5;      // Newton steps before an extremum that keeps moving is dropped
+constexpr float kInputBlur = 0.5f;      // the blur a camera image is assumed to have, in its pixels
+constexpr int kOrientationBins = 36;
+constexpr float kOrientationSigma = 1.5f;         // the orientation window's Gaussian, in keypoint scales
+constexpr float kOrientationRadius = 3.0f * 1.5f; // its radius, in keypoint scales
+constexpr float kOrientationPeak = 0.8f;          // a second peak this high makes a second keypoint
+constexpr int kDescWidth = 4;                     // 4 x 4 cells ...
+constexpr int kDescBins = 8;                      // ... of 8 orientation bins: 128 values
+constexpr float kDescCellScales = 3.0f;           // a cell's width, in keypoint scales
+constexpr float kDescClip = 0.2f;                 // normalised values are clipped here, then renormalised
+constexpr float kDescByteScale = 512.0f;          // unit vector to bytes (values rarely pass 0.5)
+constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
+
+// atan2 in [0, 2 pi), branch-free so that loops over arrays of it vectorise: an odd minimax polynomial for
+// atan on [0, 1] (Hastings' coefficients, error ~1e-5 rad, far below the 10 and 45 deg bins it feeds) and the
+// octant unfolding.
+inline float angle2Pi(float y, float x) {
+  // Every candidate value is computed unconditionally, then selected: a select of computed values is what the
+  // vectoriser turns into blends (a conditional subtraction could trap, so it keeps it a branch).
+  const float ax = std::fabs(x), ay = std::fabs(y);
+  const bool steep = ay > ax;
+  const float lo = steep ? ax : ay, hi = steep ? ay : ax;
+  const float t = lo / (hi + 1e-30f), s = t * t;
+  const float r0 = (((((-0.01172120f * s + 0.05265332f) * s - 0.11643287f) * s + 0.19354346f) * s - 0.33262347f) * s +
+                    0.99997726f) * t;
+  const float r0_flip = 0.5f * std::numbers::pi_v<float> - r0;
+  const float r1 = steep ? r0_flip : r0;
+  const float r1_flip = std::numbers::pi_v<float> - r1;
+  const float r2 = x < 0 ? r1_flip : r1;
+  const float r2_flip = kTwoPi - r2;
+  return y < 0 ? r2_flip : r2;
+}
+
+// flags[x] = 1 where pixel x of the centre row `c1` of DoG layer c is above `thr` and no smaller than any of its
+// 26 neighbours, or below -thr and no larger (ties count, as Lowe's >= test). p0..n2: rows y-1, y, y+1 of the
+// layers below (p), at (c) and above (n). Written as selects over plain arrays so that it vectorises.
+[[gnu::always_inline]] inline void scanExtremaRowBody(const float* p0, const float* p1, const float* p2,
+                                                      const float* c0, const float* c1, const float* c2,
+                                                      const float* n0, const float* n1, const float* n2, int x0,
+                                                      int x1, float thr, std::uint32_t* flags) {
+  for (int x = x0; x < x1; ++x) {
+    float hi = c1[x - 1], lo = c1[x - 1];
+    auto take = [&](float a) {
+      hi = a > hi ? a : hi;
+      lo = a < lo ? a : lo;
+    };
+    take(c1[x + 1]);
+    take(c0[x - 1]), take(c0[x]), take(c0[x + 1]);
+    take(c2[x - 1]), take(c2[x]), take(c2[x + 1]);
+    take(p0[x - 1]), take(p0[x]), take(p0[x + 1]);
+    take(p1[x - 1]), take(p1[x]), take(p1[x + 1]);
+    take(p2[x - 1]), take(p2[x]), take(p2[x + 1]);
+    take(n0[x - 1]), take(n0[x]), take(n0[x + 1]);
+    take(n1[x - 1]), take(n1[x]), take(n1[x + 1]);
+    take(n2[x - 1]), take(n2[x]), take(n2[x + 1]);
+    const float v = c1[x];
+    flags[x] = static_cast<std::uint32_t>(((v > thr) & (v >= hi)) | ((v < -thr) & (v <= lo)));
+  }
+}
+
+// The scan compiled for the baseline (SSE2 on x86-64, NEON on ARM) and, on x86-64, for AVX2 (8 lanes), chosen
+// once at run time: the same comparisons, so the same flags on either.
+void scanExtremaRowBaseline(const float* p0, const float* p1, const float* p2, const float* c0, const float* c1,
+                            const float* c2, const float* n0, const float* n1, const float* n2, int x0, int x1, float thr,
+                            std::uint32_t* flags) {
+  scanExtremaRowBody(p0, p1, p2, c0, c1, c2, n0, n1, n2, x0, x1, thr, flags);
+}
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx2"))) void scanExtremaRowAvx2(const float* p0, const float* p1, const float* p2,
+                                                        const float* c0, const float* c1, const float* c2,
+                                                        const float* n0, const float* n1, const float* n2, int x0,
+                                                        int x1, float thr, std::uint32_t* flags) {
+  scanExtremaRowBody(p0, p1, p2, c0, c1, c2, n0, n1, n2, x0, x1, thr, flags);
+}
+#endif
+using ScanRow = void (*)(const float*, const float*, const float*, const float*, const float*, const float*,
+                         const float*, const float*, const float*, int, int, float, std::uint32_t*);
+ScanRow scanExtremaRow() {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const ScanRow chosen = __builtin_cpu_supports("avx2") ? scanExtremaRowAvx2 : scanExtremaRowBaseline;
+  return chosen;
+#else
+  return scanExtremaRowBaseline;
+#endif
+}
+
+struct OctaveView {
+  int w, h;
+  const float* dog;    // layer 0 of the DoG stack
+  const float* gauss;  // layer 0 of the Gaussian stack
+  [[nodiscard]] const float* dogLayer(int l) const { return dog + static_cast<std::size_t>(l) * size(); }
+  [[nodiscard]] const float* gaussLayer(int l) const { return gauss + static_cast<std::size_t>(l) * size(); }
+  [[nodiscard]] std::size_t size() const { return static_cast<std::size_t>(w) * static_cast<std::size_t>(h); }
+};
+
+// Newton steps on the DoG's quadratic model around (layer, r, c) of octave `ov`, as Lowe's 3.1: moves to the
+// neighbouring sample while the offset passes half a sample, then the contrast and edge tests. False: dropped.
+bool refineExtremum(const OctaveView& ov, int& layer, int& r, int& c, const SiftOptions& options, Eigen::Vector3f& X,
+                    float& contrast) {
+  const int S = options.octave_layers;
+  const int w = ov.w;
+  for (int step = 0;; ++step) {
+    if (step >= kMaxRefineSteps) return false;
+    const float* p = ov.dogLayer(layer - 1) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
+    const float* m = ov.dogLayer(layer) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
+    const float* n = ov.dogLayer(layer + 1) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
+    const float v = m[0];
+    const Eigen::Vector3f g(0.5f * (m[1] - m[-1]), 0.5f * (m[w] - m[-w]), 0.5f * (n[0] - p[0]));
+    const float dxx = m[1] + m[-1] - 2 * v, dyy = m[w] + m[-w] - 2 * v, dss = n[0] + p[0] - 2 * v;
+    const float dxy = 0.25f * (m[w + 1] - m[w - 1] - m[-w + 1] + m[-w - 1]);
+    const float dxs = 0.25f * (n[1] - n[-1] - p[1] + p[-1]);
+    const float dys = 0.25f * (n[w] - n[-w] - p[w] + p[-w]);
+    Eigen::Matrix3f H;
+    H << dxx, dxy, dxs, dxy, dyy, dys, dxs, dys, dss;
+    const Eigen::FullPivLU<Eigen::Matrix3f> lu(H);
+    if (!lu.isInvertible()) return false;
+    X = -lu.solve(g);
+    if (!X.allFinite() || X.cwiseAbs().maxCoeff() > 1e6f) return false;
+    if (X.cwiseAbs().maxCoeff() < 0.5f) {
+      contrast = v + 0.5f * g.dot(X);
+      if (std::fabs(contrast) * static_cast<float>(S) < static_cast<float>(options.contrast)) return false;
+      // Edges: the ratio of the principal curvatures, from the 2x2 spatial Hessian's trace and determinant.
+      const float tr = dxx + dyy, det = dxx * dyy - dxy * dxy;
+      const float ratio = static_cast<float>(options.edge_ratio);
+      return det > 0 && tr * tr * ratio < (ratio + 1) * (ratio + 1) * det;
+    }
+    c += static_cast<int>(std::lround(X(0)));
+    r += static_cast<int>(std::lround(X(1)));
+    layer += static_cast<int>(std::lround(X(2)));
+    if (layer < 1 || layer > S || c < kBorder || c >= ov.w - kBorder || r < kBorder || r >= ov.h - kBorder) {
+      return false;
+    }
+  }
+}
+
+// Scratch of one worker: gradient samples of a window, then their angles and weighted magnitudes.
+struct WindowSamples {
+  std::vector<float> dx, dy, weight, a, b;  // a, b: the samples' positions (bins), for the descriptor
+  std::vector<float> angle, magnitude;
+  void resize(std::size_t n) {
+    for (auto* v : {&dx, &dy, &weight, &a, &b, &angle, &magnitude}) {
+      if (v->size() < n) v->resize(n);
+    }
+  }
+  // angle = atan2(dy, dx) in [0, 2 pi), magnitude = |(dx, dy)| * weight, for the first n: vectorised loops.
+  void polar(std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) angle[i] = angle2Pi(dy[i], dx[i]);
+    for (std::size_t i = 0; i < n; ++i) magnitude[i] = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i]) * weight[i];
+  }
+};
+
+// One worker thread's scratch, kept for the thread's life: OpenCV's parallel_for_ may hand out one keypoint per
+// chunk, and scratch made per chunk was allocated and zeroed per keypoint (most of describe's time).
+struct Scratch {
+  WindowSamples samples;
+  std::vector<float> axis;
+  std::vector<std::uint32_t> flags;  // words, not bytes: byte output made the scan 32 pixels wide and spill
+};
+Scratch& threadScratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+// Gaussian weights exp(k * i^2) for i in [-radius, radius], at out[i + radius]: the window weights are products
+// of two (exp of a sum of squares), so a window of (2r + 1)^2 samples needs 2 (2r + 1) exponentials.
+void axisWeights(int radius, float k, std::vector<float>& out) {
+  out.resize(static_cast<std::size_t>(2 * radius + 1));
+  for (int i = -radius; i <= radius; ++i) out[static_cast<std::size_t>(i + radius)] = std::exp(k * static_cast<float>(i * i));
+}
+
+// The dominant orientations of the window around (x, y) of Gaussian image `img` at scale sigma (Lowe's 5):
+// a 36-bin histogram of gradient angles weighted by magnitude and a Gaussian of 1.5 sigma, smoothed, each peak
+// within 80 % of the highest interpolated by a parabola. Returns how many angles it wrote.
+int dominantOrientations(const float* img, int w, int h, float xf, float yf, float sigma, WindowSamples& ws,
+                         std::vector<float>& axis, std::array<float, kOrientationBins>& angles) {
+  const int x = static_cast<int>(std::lround(xf)), y = static_cast<int>(std::lround(yf));
+  const int radius = static_cast<int>(std::lround(kOrientationRadius * sigma));
+  const float ws_sigma = kOrientationSigma * sigma;
+  axisWeights(radius, -1.0f / (2.0f * ws_sigma * ws_sigma), axis);
+  ws.resize(static_cast<std::size_t>((2 * radius + 1) * (2 * radius + 1)));
+  std::size_t n = 0;
+  for (int i = -radius; i <= radius; ++i) {
+    const int yy = y + i;
+    if (yy <= 0 || yy >= h - 1) continue;
+    const float* row = img + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
+    const float wi = axis[static_cast<std::size_t>(i + radius)];
+    for (int j = -radius; j <= radius; ++j) {
+      const int xx = x + j;
+      if (xx <= 0 || xx >= w - 1) continue;
+      ws.dx[n] = row[xx + 1] - row[xx - 1];
+      ws.dy[n] = row[xx - w] - row[xx + w];  // y up
+      ws.weight[n] = wi * axis[static_cast<std::size_t>(j + radius)];
+      ++n;
+    }
+  }
+  ws.polar(n);
+  std::array<float, kOrientationBins + 4> raw{};  // two bins of wrap-around on each side for the smoothing
+  constexpr float kBinsPerRad = kOrientationBins / kTwoPi;
+  for (std::size_t k = 0; k < n; ++k) {
+    int bin = static_cast<int>(std::lround(ws.angle[k] * kBinsPerRad));
+    bin = bin >= kOrientationBins ? bin - kOrientationBins : bin;
+    raw[static_cast<std::size_t>(bin + 2)] += ws.magnitude[k];
+  }
+  raw[0] = raw[kOrientationBins];
+  raw[1] = raw[kOrientationBins + 1];
+  raw[kOrientationBins + 2] = raw[2];
+  raw[kOrientationBins + 3] = raw[3];
+  std::array<float, kOrientationBins> hist{};
+  float peak = 0;
+  for (int b = 0; b < kOrientationBins; ++b) {
+    const float* q = raw.data() + b + 2;
+    hist[static_cast<std::size_t>(b)] = (q[-2] + q[2]) * (1.0f / 16) + (q[-1] + q[1]) * (4.0f / 16) + q[0] * (6.0f / 16);
+    peak = std::max(peak, hist[static_cast<std::size_t>(b)]);
+  }
+  int count = 0;
+  for (int b = 0; b < kOrientationBins; ++b) {
+    const float l = hist[static_cast<std::size_t>(b > 0 ? b - 1 : kOrientationBins - 1)];
+    const float r = hist[static_cast<std::size_t>(b < kOrientationBins - 1 ? b + 1 : 0)];
+    const float m = hist[static_cast<std::size_t>(b)];
+    if (m > l && m > r && m >= kOrientationPeak * peak) {
+      float bin = static_cast<float>(b) + 0.5f * (l - r) / (l - 2 * m + r);
+      bin = bin < 0 ? bin + kOrientationBins : (bin >= kOrientationBins ? bin - kOrientationBins : bin);
+      angles[static_cast<std::size_t>(count++)] = bin / kBinsPerRad;
+    }
+  }
+  return count;
+}
+
+// Lowe's descriptor (his 6.1): gradients of the window rotated to the keypoint's angle, weighted by a Gaussian
+// of half the descriptor's width, spread trilinearly over 4 x 4 cells x 8 angle bins, normalised, clipped at
+// 0.2, renormalised, then scaled to bytes.
+void describe(const float* img, int w, int h, const SiftKeypoint& kp, WindowSamples& ws, std::vector<float>& axis,
+              std::uint8_t* out) {
+  constexpr int d = kDescWidth, nb = kDescBins;
+  const int x = static_cast<int>(std::lround(kp.x_oct)), y = static_cast<int>(std::lround(kp.y_oct));
+  const float cell = kDescCellScales * kp.sigma_oct;
+  const float cos_t = std::cos(kp.angle_rad) / cell, sin_t = std::sin(kp.angle_rad) / cell;
+  int radius = static_cast<int>(std::lround(cell * std::numbers::sqrt2_v<float> * (d + 1) * 0.5f));
+  radius = std::min(radius, static_cast<int>(std::sqrt(static_cast<double>(w) * w + static_cast<double>(h) * h)));
+  // The weight's Gaussian has sigma d / 2 cells; a sample's squared distance in cells is (i^2 + j^2) / cell^2.
+  axisWeights(radius, -1.0f / (2.0f * 0.25f * d * d * cell * cell), axis);
+  ws.resize(static_cast<std::size_t>((2 * radius + 1) * (2 * radius + 1)));
+  // Row i's samples in the rotated cells form one run of columns: the cell coordinates are linear in j, so the
+  // run is where both lie in (-1, d), found in closed form and widened by a column on each side for rounding
+  // (the exact test stays in the loop). The window's square has twice the samples of the rotated one.
+  auto run = [&](float slope, float offset, int& lo, int& hi) {
+    // j with -1 < slope * j + offset < d, intersected into [lo, hi].
+    if (std::fabs(slope) < 1e-12f) {
+      if (!(offset > -1 && offset < d)) hi = lo - 1;
+      return;
+    }
+    float a = (-1 - offset) / slope, b = (d - offset) / slope;
+    if (a > b) std::swap(a, b);
+    lo = std::max(lo, static_cast<int>(std::floor(a)));
+    hi = std::min(hi, static_cast<int>(std::ceil(b)));
+  };
+  std::size_t n = 0;
+  for (int i = -radius; i <= radius; ++i) {
+    const int yy = y + i;
+    if (yy <= 0 || yy >= h - 1) continue;
+    const float* row = img + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
+    const float wi = axis[static_cast<std::size_t>(i + radius)];
+    const float fi = static_cast<float>(i);
+    int j0 = std::max(-radius, 1 - x), j1 = std::min(radius, w - 2 - x);
+    run(sin_t, fi * cos_t + 0.5f * d - 0.5f, j0, j1);
+    run(cos_t, -fi * sin_t + 0.5f * d - 0.5f, j0, j1);
+    // The cell coordinates of column j, one expression for the trim and the loop, so that they agree.
+    auto cells = [&](int j, float& rb, float& cb) {
+      rb = static_cast<float>(j) * sin_t + fi * cos_t + (0.5f * d - 0.5f);
+      cb = static_cast<float>(j) * cos_t - fi * sin_t + (0.5f * d - 0.5f);
+    };
+    auto inside = [&](int j) {
+      float rb, cb;
+      cells(j, rb, cb);
+      return rb > -1 && rb < d && cb > -1 && cb < d;
+    };
+    while (j0 <= j1 && !inside(j0)) ++j0;
+    while (j1 >= j0 && !inside(j1)) --j1;
+    // Between two inside ends every column is inside (the run is convex): a dense loop, no tests.
+    for (int j = j0; j <= j1; ++j, ++n) {
+      cells(j, ws.a[n], ws.b[n]);
+      const int xx = x + j;
+      ws.dx[n] = row[xx + 1] - row[xx - 1];
+      ws.dy[n] = row[xx - w] - row[xx + w];
+      ws.weight[n] = wi * axis[static_cast<std::size_t>(j + radius)];
+    }
+  }
+  ws.polar(n);
+  // (d + 2) x (d + 2) cells of nb + 2 bins: the trilinear spread's neighbours need no bounds tests.
+  // Four histograms, sample k adding into copy k % 4: neighbouring samples mostly hit the same bins, and one
+  // histogram would chain every addition on the one before through memory.
+  constexpr int kStrideC = nb + 2, kStrideR = (d + 2) * kStrideC, kHist = (d + 2) * kStrideR, kCopies = 4;
+  std::array<float, kCopies * kHist> hist{};
+  constexpr float kBinsPerRad = nb / kTwoPi;
+  for (std::size_t k = 0; k < n; ++k) {
+    float ob = (ws.angle[k] - kp.angle_rad) * kBinsPerRad;
+    ob = ob < 0 ? ob + nb : ob;
+    ob = ob >= nb ? ob - nb : ob;
+    const float rb = ws.a[k], cb = ws.b[k];
+    // (clamped: a sample the loop's rounding puts a hair outside (-1, d) stays inside the histogram)
+    const int r0 = std::clamp(static_cast<int>(std::floor(rb)), -1, d - 1);
+    const int c0 = std::clamp(static_cast<int>(std::floor(cb)), -1, d - 1);
+    const int o0 = std::min(static_cast<int>(ob), nb - 1);
+    const float fr = rb - static_cast<float>(r0), fc = cb - static_cast<float>(c0), fo = ob - static_cast<float>(o0);
+    const float mag = ws.magnitude[k];
+    const float v1 = mag * fr, v0 = mag - v1;
+    const float v11 = v1 * fc, v10 = v1 - v11, v01 = v0 * fc, v00 = v0 - v01;
+    float* hb = hist.data() + (k % kCopies) * kHist + (r0 + 1) * kStrideR + (c0 + 1) * kStrideC + o0;
+    const float v001 = v00 * fo, v011 = v01 * fo, v101 = v10 * fo, v111 = v11 * fo;
+    hb[0] += v00 - v001;
+    hb[1] += v001;
+    hb[kStrideC] += v01 - v011;
+    hb[kStrideC + 1] += v011;
+    hb[kStrideR] += v10 - v101;
+    hb[kStrideR + 1] += v101;
+    hb[kStrideR + kStrideC] += v11 - v111;
+    hb[kStrideR + kStrideC + 1] += v111;
+  }
+  for (int c = 1; c < kCopies; ++c) {
+    for (int k = 0; k < kHist; ++k) hist[static_cast<std::size_t>(k)] += hist[static_cast<std::size_t>(c * kHist + k)];
+  }
+  std::array<float, d * d * nb> desc{};
+  for (int i = 0; i < d; ++i) {
+    for (int j = 0; j < d; ++j) {
+      float* hb = hist.data() + (i + 1) * kStrideR + (j + 1) * kStrideC;
+      hb[0] += hb[nb];  // bin nb is angle bin 0 again, nb + 1 bin 1
+      hb[1] += hb[nb + 1];
+      for (int k = 0; k < nb; ++k) desc[static_cast<std::size_t>((i * d + j) * nb + k)] = hb[k];
+    }
+  }
+  float norm2 = 0;
+  for (float v : desc) norm2 += v * v;
+  const float clip = kDescClip * std::sqrt(norm2);
+  norm2 = 0;
+  for (float& v : desc) {
+    v = std::min(v, clip);
+    norm2 += v * v;
+  }
+  const float scale = kDescByteScale / std::max(std::sqrt(norm2), 1e-7f);
+  for (std::size_t k = 0; k < desc.size(); ++k) {
+    out[k] = static_cast<std::uint8_t>(std::min(255.0f, std::nearbyint(desc[k] * scale)));
+  }
+}
+
+}  // namespace
+
+void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& options) {
+  const int S = options.octave_layers;
+  const int base_w = options.upsample ? 2 * gray.cols : gray.cols, base_h = options.upsample ? 2 * gray.rows : gray.rows;
+  // Octaves while the next still has a searchable interior.
+  octaves_.clear();
+  std::size_t total = 0;
+  for (int w = base_w, h = base_h; std::min(w, h) >= 2 * kBorder + 8; w /= 2, h /= 2) {
+    Octave oc{w, h, total, 0};
+    const std::size_t a = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+    oc.dog = oc.gauss + static_cast<std::size_t>(S + 3) * a;
+    total = oc.dog + static_cast<std::size_t>(S + 2) * a;
+    octaves_.push_back(oc);
+  }
+  if (storage_.size() < total) {
+    // Nothing in it is kept across calls: free, then allocate, so that a growth (a tile a pixel taller) never
+    // holds the old buffer and the new one at once, as a copying resize would (fountain-P11: 75 -> 125 MB).
+    storage_ = std::vector<float>();
+    storage_.resize(total);
+  }
+  if (octaves_.empty()) return;
+
+  // The base, intensities in [0, 1], in the slot of octave 0's DoG stack (free until the DoG is taken). The 2x
+  // upsampling is linear with pixel centres kept (output pixel u is input pixel u / 2 - 0.25, weights 3/4 and
+  // 1/4), so every output pixel has the same smoothing; copying input pixels to the even outputs instead leaves
+  // them sharper than the odd ones, which pulled keypoints toward the grid (templeSparseRing 1.9 -> 2.5 mm).
+  float* base = dog(0, 0);
+  cv::Mat base_mat(base_h, base_w, CV_32F, base);
+  if (options.upsample) {
+    gray.convertTo(input_, CV_32F, 1.0 / 255.0);
+    cv::resize(input_, base_mat, base_mat.size(), 0, 0, cv::INTER_LINEAR);
+  } else {
+    gray.convertTo(base_mat, CV_32F, 1.0 / 255.0);
+  }
+  // The blur each Gaussian image adds to the one before: layer i has total blur sigma * k^i, k = 2^(1/S).
+  const double have = kInputBlur * (options.upsample ? 2.0 : 1.0);
+  std::vector<double> step(static_cast<std::size_t>(S + 3));
+  step[0] = std::sqrt(std::max(options.sigma * options.sigma - have * have, 0.01));
+  const double k = std::pow(2.0, 1.0 / S);
+  for (int i = 1; i < S + 3; ++i) {
+    const double prev = options.sigma * std::pow(k, i - 1), total_i = prev * k;
+    step[static_cast<std::size_t>(i)] = std::sqrt(total_i * total_i - prev * prev);
+  }
+  for (int o = 0; o < static_cast<int>(octaves_.size()); ++o) {
+    const Octave& oc = octaves_[static_cast<std::size_t>(o)];
+    auto mat = [&](float* p) { return cv::Mat(oc.h, oc.w, CV_32F, p); };
+    if (o == 0) {
+      cv::GaussianBlur(base_mat, mat(gauss(0, 0)), cv::Size(), step[0], step[0]);
+    } else {
+      // Layer S of the octave before has twice this octave's base blur: every second pixel of it.
+      const Octave& prev = octaves_[static_cast<std::size_t>(o - 1)];
+      const float* src = gauss(o - 1, S);
+      float* dst = gauss(o, 0);
+      for (int y = 0; y < oc.h; ++y) {
+        const float* srow = src + static_cast<std::size_t>(2 * y) * static_cast<std::size_t>(prev.w);
+        float* drow = dst + static_cast<std::size_t>(y) * static_cast<std::size_t>(oc.w);
+        for (int x = 0; x < oc.w; ++x) drow[x] = srow[2 * x];
+      }
+    }
+    // Each blur in row stripes on the workers (OpenCV's float blur runs on one thread): a filter on a row-range
+    // view reads the rows beyond it from the whole image, so the stripes give the whole-image blur to the bit.
+    // Each stripe takes its rows' DoG layer too, once both Gaussian images have them.
+    const int stripes = std::min(oc.h / 16 + 1, 4 * std::max(1, cv::getNumThreads()));
+    for (int i = 1; i < S + 3; ++i) {
+      const double s = step[static_cast<std::size_t>(i)];
+      const cv::Mat src = mat(gauss(o, i - 1)), dst = mat(gauss(o, i)), dog_i = mat(dog(o, i - 1));
+      cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+          const int y0 = oc.h * k / stripes, y1 = oc.h * (k + 1) / stripes;
+          cv::Mat out = dst.rowRange(y0, y1);
+          cv::GaussianBlur(src.rowRange(y0, y1), out, cv::Size(), s, s);
+          cv::subtract(out, src.rowRange(y0, y1), dog_i.rowRange(y0, y1));
+        }
+      });
+    }
+  }
+}
+
+void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options) {
+  const int S = options.octave_layers;
+  const float thr = static_cast<float>(0.5 * options.contrast / S);
+  // Octave o's pixel u is octave 0's u * 2^o (each octave takes every second pixel); octave 0's is the input's
+  // u / 2 - 0.25 when upsampled (above), u itself when not.
+  const float to_input = options.upsample ? 0.5f : 1.0f, shift = options.upsample ? -0.25f : 0.0f;
+  // Jobs: stripes of rows of each searched layer of each octave; each job's keypoints in its own list.
+  struct Job {
+    int octave, layer, y0, y1;
+  };
+  std::vector<Job> jobs;
+  constexpr int kStripeRows = 32;
+  for (int o = 0; o < static_cast<int>(octaves_.size()); ++o) {
+    const Octave& oc = octaves_[static_cast<std::size_t>(o)];
+    for (int l = 1; l <= S; ++l) {
+      for (int y = kBorder; y < oc.h - kBorder; y += kStripeRows) jobs.push_back({o, l, y, std::min(y + kStripeRows, oc.h - kBorder)});
+    }
+  }
+  if (found_.size() < jobs.size()) found_.resize(jobs.size());
+  const ScanRow scan = scanExtremaRow();
+  cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& range) {
+    Scratch& scratch = threadScratch();
+    std::vector<std::uint32_t>& flags = scratch.flags;
+    std::array<float, kOrientationBins> angles{};
+    for (int jn = range.start; jn < range.end; ++jn) {
+      const Job& job = jobs[static_cast<std::size_t>(jn)];
+      std::vector<SiftKeypoint>& out = found_[static_cast<std::size_t>(jn)];
+      out.clear();
+      const Octave& oc = octaves_[static_cast<std::size_t>(job.octave)];
+      const OctaveView ov{oc.w, oc.h, storage_.data() + oc.dog, storage_.data() + oc.gauss};
+      const float octave_to_input = to_input * static_cast<float>(1 << job.octave);
+      flags.assign(static_cast<std::size_t>(oc.w), 0);
+      const std::size_t w = static_cast<std::size_t>(oc.w);
+      for (int y = job.y0; y < job.y1; ++y) {
+        const float* p = ov.dogLayer(job.layer - 1) + static_cast<std::size_t>(y) * w;
+        const float* c = ov.dogLayer(job.layer) + static_cast<std::size_t>(y) * w;
+        const float* n = ov.dogLayer(job.layer + 1) + static_cast<std::size_t>(y) * w;
+        scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, kBorder, oc.w - kBorder, thr, flags.data());
+        for (int x = kBorder; x < oc.w - kBorder; ++x) {
+          if (!flags[static_cast<std::size_t>(x)]) continue;
+          int layer = job.layer, r = y, cc = x;
+          Eigen::Vector3f X;
+          float contrast = 0;
+          if (!refineExtremum(ov, layer, r, cc, options, X, contrast)) continue;
+          SiftKeypoint kp;
+          kp.octave = static_cast<std::int16_t>(job.octave);
+          kp.layer = static_cast<std::int16_t>(layer);
+          kp.x_oct = static_cast<float>(cc) + X(0);
+          kp.y_oct = static_cast<float>(r) + X(1);
+          kp.sigma_oct = static_cast<float>(options.sigma * std::pow(2.0, (layer + X(2)) / S));
+          kp.x_px = kp.x_oct * octave_to_input + shift;
+          kp.y_px = kp.y_oct * octave_to_input + shift;
+          kp.sigma_px = kp.sigma_oct * octave_to_input;
+          kp.response = std::fabs(contrast);
+          if (!keep.contains(cv::Point(static_cast<int>(std::floor(kp.x_px)), static_cast<int>(std::floor(kp.y_px))))) {
+            continue;
+          }
+          // Steps from two neighbouring samples can end on the same one: keep it once (its sample decides).
+          if (!out.empty() && (r != y || cc != x)) {
+            bool seen = false;
+            for (const SiftKeypoint& q : out) {
+              seen = seen || (q.layer == kp.layer && q.x_oct == kp.x_oct && q.y_oct == kp.y_oct);
+            }
+            if (seen) continue;
+          }
+          const int count = dominantOrientations(ov.gaussLayer(layer), oc.w, oc.h, kp.x_oct, kp.y_oct, kp.sigma_oct,
+                                                 scratch.samples, scratch.axis, angles);
+          for (int a = 0; a < count; ++a) {
+            kp.angle_rad = angles[static_cast<std::size_t>(a)];
+            out.push_back(kp);
+          }
+        }
+      }
+    }
+  });
+  all_.clear();
+  for (std::size_t j = 0; j < jobs.size(); ++j) all_.insert(all_.end(), found_[j].begin(), found_[j].end());
+}
+
+Status SiftExtractor::extract(const cv::Mat& gray, const cv::Rect& keep, const SiftOptions& options,
+                              std::vector<SiftKeypoint>& keypoints, cv::Mat& descriptors) {
+  keypoints.clear();
+  if (gray.empty() || gray.type() != CV_8UC1) return fail(Errc::kInvalidArgument, "SIFT needs an 8-bit grey image");
+  if (options.octave_layers < 1 || options.octave_layers > 8 || !(options.sigma > 0) || !(options.contrast >= 0) ||
+      !(options.edge_ratio > 1) || options.max_keypoints < 0) {
+    return fail(Errc::kInvalidConfig, "SIFT options out of range (layers 1-8, sigma > 0, contrast >= 0, edge ratio > 1)");
+  }
+  buildScaleSpace(gray, options);
+  findExtrema(keep, options);
+  // The strongest first; equal responses keep the scan's order, so the result does not depend on the sort.
+  std::stable_sort(all_.begin(), all_.end(), [](const SiftKeypoint& a, const SiftKeypoint& b) { return a.response > b.response; });
+  const std::size_t kept = options.max_keypoints > 0 ? std::min(all_.size(), static_cast<std::size_t>(options.max_keypoints))
+                                                     : all_.size();
+  keypoints.assign(all_.begin(), all_.begin() + static_cast<std::ptrdiff_t>(kept));
+  descriptors.create(static_cast<int>(kept), kDescriptorBytes, CV_8U);
+  if (kept == 0) return {};
+  cv::parallel_for_(cv::Range(0, static_cast<int>(kept)), [&](const cv::Range& range) {
+    Scratch& scratch = threadScratch();
+    for (int i = range.start; i < range.end; ++i) {
+      const SiftKeypoint& kp = keypoints[static_cast<std::size_t>(i)];
+      const Octave& oc = octaves_[static_cast<std::size_t>(kp.octave)];
+      describe(gauss(kp.octave, kp.layer), oc.w, oc.h, kp, scratch.samples, scratch.axis, descriptors.ptr<std::uint8_t>(i));
+    }
+  });
+  return {};
+}
+
+}  // namespace fovea::sfm
