@@ -214,7 +214,7 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
   std::array<float, kOrientationBins + 4> raw{};  // two bins of wrap-around on each side for the smoothing
   constexpr float kBinsPerRad = kOrientationBins / kTwoPi;
   for (std::size_t k = 0; k < n; ++k) {
-    int bin = static_cast<int>(std::lround(ws.angle[k] * kBinsPerRad));
+    int bin = static_cast<int>(ws.angle[k] * kBinsPerRad + 0.5f);  // angles >= 0: rounds
     bin = bin >= kOrientationBins ? bin - kOrientationBins : bin;
     raw[static_cast<std::size_t>(bin + 2)] += ws.magnitude[k];
   }
@@ -303,46 +303,46 @@ void describe(const float* img, int w, int h, const SiftKeypoint& kp, WindowSamp
     }
   }
   ws.polar(n);
-  // (d + 2) x (d + 2) cells of nb + 2 bins: the trilinear spread's neighbours need no bounds tests.
-  // Four histograms, sample k adding into copy k % 4: neighbouring samples mostly hit the same bins, and one
-  // histogram would chain every addition on the one before through memory.
-  constexpr int kStrideC = nb + 2, kStrideR = (d + 2) * kStrideC, kHist = (d + 2) * kStrideR, kCopies = 4;
-  std::array<float, kCopies * kHist> hist{};
+  // Each cell's nb angle bins are one vector (GCC's vector extension: AVX, SSE or NEON registers as the target
+  // has them). A sample adds its weighted magnitude, split between its two angle bins (a two-hot vector), into
+  // its four neighbouring cells, of (d + 2) x (d + 2) so that the neighbours need no bounds tests. Two copies
+  // alternate: neighbouring samples mostly hit the same cells, and one copy would chain each addition on the one
+  // before through memory. (Eight scalar additions per sample, with floorf calls, were half of describe.)
+  static_assert((nb & (nb - 1)) == 0, "the angle bins wrap by a mask");
+  using Bins = float __attribute__((vector_size(nb * sizeof(float))));
+  constexpr int kCellsRow = d + 2, kCells = kCellsRow * kCellsRow, kCopies = 2;
+  static const Bins kUnit[nb] = {{1, 0, 0, 0, 0, 0, 0, 0}, {0, 1, 0, 0, 0, 0, 0, 0}, {0, 0, 1, 0, 0, 0, 0, 0},
+                                 {0, 0, 0, 1, 0, 0, 0, 0}, {0, 0, 0, 0, 1, 0, 0, 0}, {0, 0, 0, 0, 0, 1, 0, 0},
+                                 {0, 0, 0, 0, 0, 0, 1, 0}, {0, 0, 0, 0, 0, 0, 0, 1}};
+  Bins cells[kCopies][kCells] = {};
   constexpr float kBinsPerRad = nb / kTwoPi;
   for (std::size_t k = 0; k < n; ++k) {
     float ob = (ws.angle[k] - kp.angle_rad) * kBinsPerRad;
     ob = ob < 0 ? ob + nb : ob;
     ob = ob >= nb ? ob - nb : ob;
+    const int o0 = std::min(static_cast<int>(ob), nb - 1);  // ob >= 0: truncation is the floor
+    const float fo = ob - static_cast<float>(o0);
+    const Bins angle_w = kUnit[o0] * (1 - fo) + kUnit[(o0 + 1) & (nb - 1)] * fo;
     const float rb = ws.a[k], cb = ws.b[k];
-    // (clamped: a sample the loop's rounding puts a hair outside (-1, d) stays inside the histogram)
-    const int r0 = std::clamp(static_cast<int>(std::floor(rb)), -1, d - 1);
-    const int c0 = std::clamp(static_cast<int>(std::floor(cb)), -1, d - 1);
-    const int o0 = std::min(static_cast<int>(ob), nb - 1);
-    const float fr = rb - static_cast<float>(r0), fc = cb - static_cast<float>(c0), fo = ob - static_cast<float>(o0);
+    // rb, cb in (-1, d): floor(v) = int(v + 1) - 1; clamped for a sample the loop's rounding put a hair outside.
+    const int r0 = std::clamp(static_cast<int>(rb + 1) - 1, -1, d - 1);
+    const int c0 = std::clamp(static_cast<int>(cb + 1) - 1, -1, d - 1);
+    const float fr = rb - static_cast<float>(r0), fc = cb - static_cast<float>(c0);
     const float mag = ws.magnitude[k];
     const float v1 = mag * fr, v0 = mag - v1;
     const float v11 = v1 * fc, v10 = v1 - v11, v01 = v0 * fc, v00 = v0 - v01;
-    float* hb = hist.data() + (k % kCopies) * kHist + (r0 + 1) * kStrideR + (c0 + 1) * kStrideC + o0;
-    const float v001 = v00 * fo, v011 = v01 * fo, v101 = v10 * fo, v111 = v11 * fo;
-    hb[0] += v00 - v001;
-    hb[1] += v001;
-    hb[kStrideC] += v01 - v011;
-    hb[kStrideC + 1] += v011;
-    hb[kStrideR] += v10 - v101;
-    hb[kStrideR + 1] += v101;
-    hb[kStrideR + kStrideC] += v11 - v111;
-    hb[kStrideR + kStrideC + 1] += v111;
-  }
-  for (int c = 1; c < kCopies; ++c) {
-    for (int k = 0; k < kHist; ++k) hist[static_cast<std::size_t>(k)] += hist[static_cast<std::size_t>(c * kHist + k)];
+    Bins* cell = cells[k & (kCopies - 1)] + (r0 + 1) * kCellsRow + (c0 + 1);
+    cell[0] += angle_w * v00;
+    cell[1] += angle_w * v01;
+    cell[kCellsRow] += angle_w * v10;
+    cell[kCellsRow + 1] += angle_w * v11;
   }
   std::array<float, d * d * nb> desc{};
   for (int i = 0; i < d; ++i) {
     for (int j = 0; j < d; ++j) {
-      float* hb = hist.data() + (i + 1) * kStrideR + (j + 1) * kStrideC;
-      hb[0] += hb[nb];  // bin nb is angle bin 0 again, nb + 1 bin 1
-      hb[1] += hb[nb + 1];
-      for (int k = 0; k < nb; ++k) desc[static_cast<std::size_t>((i * d + j) * nb + k)] = hb[k];
+      const int c = (i + 1) * kCellsRow + (j + 1);
+      const Bins sum = cells[0][c] + cells[1][c];
+      for (int k = 0; k < nb; ++k) desc[static_cast<std::size_t>((i * d + j) * nb + k)] = sum[k];
     }
   }
   float norm2 = 0;
