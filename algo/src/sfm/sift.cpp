@@ -160,7 +160,7 @@ struct WindowSamples {
     }
   }
   // angle = atan2(dy, dx) in [0, 2 pi), magnitude = |(dx, dy)| * weight, for the first n: vectorised loops.
-  void polar(std::size_t n) {
+  [[gnu::always_inline]] void polar(std::size_t n) {
     for (std::size_t i = 0; i < n; ++i) angle[i] = angle2Pi(dy[i], dx[i]);
     for (std::size_t i = 0; i < n; ++i) magnitude[i] = std::sqrt(dx[i] * dx[i] + dy[i] * dy[i]) * weight[i];
   }
@@ -246,8 +246,8 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
 // Lowe's descriptor (his 6.1): gradients of the window rotated to the keypoint's angle, weighted by a Gaussian
 // of half the descriptor's width, spread trilinearly over 4 x 4 cells x 8 angle bins, normalised, clipped at
 // 0.2, renormalised, then scaled to bytes.
-void describe(const float* img, int w, int h, const SiftKeypoint& kp, WindowSamples& ws, std::vector<float>& axis,
-              std::uint8_t* out) {
+[[gnu::always_inline]] inline void describeBody(const float* img, int w, int h, const SiftKeypoint& kp,
+                                               WindowSamples& ws, std::vector<float>& axis, std::uint8_t* out) {
   constexpr int d = kDescWidth, nb = kDescBins;
   const int x = static_cast<int>(std::lround(kp.x_oct)), y = static_cast<int>(std::lround(kp.y_oct));
   const float cell = kDescCellScales * kp.sigma_oct;
@@ -359,6 +359,29 @@ void describe(const float* img, int w, int h, const SiftKeypoint& kp, WindowSamp
   }
 }
 
+// describe compiled for the baseline and, on x86-64, for AVX2 (the cells' 8 bins one register, the window's
+// angles 8 at a time), chosen once at run time. Reached through WindowSamples::polar's inlined loops too.
+void describeBaseline(const float* img, int w, int h, const SiftKeypoint& kp, WindowSamples& ws,
+                      std::vector<float>& axis, std::uint8_t* out) {
+  describeBody(img, w, h, kp, ws, axis, out);
+}
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx2"))) void describeAvx2(const float* img, int w, int h, const SiftKeypoint& kp,
+                                                  WindowSamples& ws, std::vector<float>& axis, std::uint8_t* out) {
+  describeBody(img, w, h, kp, ws, axis, out);
+}
+#endif
+using Describe = void (*)(const float*, int, int, const SiftKeypoint&, WindowSamples&, std::vector<float>&,
+                          std::uint8_t*);
+Describe describeFunction() {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const Describe chosen = __builtin_cpu_supports("avx2") ? describeAvx2 : describeBaseline;
+  return chosen;
+#else
+  return describeBaseline;
+#endif
+}
+
 }  // namespace
 
 void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& options) {
@@ -403,11 +426,26 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
     const double prev = options.sigma * std::pow(k, i - 1), total_i = prev * k;
     step[static_cast<std::size_t>(i)] = std::sqrt(total_i * total_i - prev * prev);
   }
+  // Each blur in row stripes on the workers (OpenCV's float blur runs on one thread): a filter on a row-range
+  // view reads the rows beyond it from the whole image, so the stripes give the whole-image blur to the bit.
+  // A stripe takes its rows of the DoG layer `dog_out` too (when given), once both Gaussian images have them.
+  const int workers = std::max(1, cv::getNumThreads());
+  auto blur = [&](const cv::Mat& src, const cv::Mat& dst, double sigma, const cv::Mat* dog_out) {
+    const int stripes = std::min(src.rows / 16 + 1, 4 * workers);
+    cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const int y0 = src.rows * k / stripes, y1 = src.rows * (k + 1) / stripes;
+        cv::Mat out = dst.rowRange(y0, y1);
+        cv::GaussianBlur(src.rowRange(y0, y1), out, cv::Size(), sigma, sigma);
+        if (dog_out) cv::subtract(out, src.rowRange(y0, y1), dog_out->rowRange(y0, y1));
+      }
+    });
+  };
   for (int o = 0; o < static_cast<int>(octaves_.size()); ++o) {
     const Octave& oc = octaves_[static_cast<std::size_t>(o)];
     auto mat = [&](float* p) { return cv::Mat(oc.h, oc.w, CV_32F, p); };
     if (o == 0) {
-      cv::GaussianBlur(base_mat, mat(gauss(0, 0)), cv::Size(), step[0], step[0]);
+      blur(base_mat, mat(gauss(0, 0)), step[0], nullptr);
     } else {
       // Layer S of the octave before has twice this octave's base blur: every second pixel of it.
       const Octave& prev = octaves_[static_cast<std::size_t>(o - 1)];
@@ -419,21 +457,9 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
         for (int x = 0; x < oc.w; ++x) drow[x] = srow[2 * x];
       }
     }
-    // Each blur in row stripes on the workers (OpenCV's float blur runs on one thread): a filter on a row-range
-    // view reads the rows beyond it from the whole image, so the stripes give the whole-image blur to the bit.
-    // Each stripe takes its rows' DoG layer too, once both Gaussian images have them.
-    const int stripes = std::min(oc.h / 16 + 1, 4 * std::max(1, cv::getNumThreads()));
     for (int i = 1; i < S + 3; ++i) {
-      const double s = step[static_cast<std::size_t>(i)];
-      const cv::Mat src = mat(gauss(o, i - 1)), dst = mat(gauss(o, i)), dog_i = mat(dog(o, i - 1));
-      cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
-        for (int k = range.start; k < range.end; ++k) {
-          const int y0 = oc.h * k / stripes, y1 = oc.h * (k + 1) / stripes;
-          cv::Mat out = dst.rowRange(y0, y1);
-          cv::GaussianBlur(src.rowRange(y0, y1), out, cv::Size(), s, s);
-          cv::subtract(out, src.rowRange(y0, y1), dog_i.rowRange(y0, y1));
-        }
-      });
+      const cv::Mat dog_i = mat(dog(o, i - 1));
+      blur(mat(gauss(o, i - 1)), mat(gauss(o, i)), step[static_cast<std::size_t>(i)], &dog_i);
     }
   }
 }
@@ -477,6 +503,14 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
         const float* n = ov.dogLayer(job.layer + 1) + static_cast<std::size_t>(y) * w;
         scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, kBorder, oc.w - kBorder, thr, flags.data());
         for (int x = kBorder; x < oc.w - kBorder; ++x) {
+          // Extrema are a few per thousand pixels: skip runs of eight empty words with one test.
+          if (x + 8 <= oc.w - kBorder) {
+            const std::uint32_t* f = flags.data() + x;
+            if ((f[0] | f[1] | f[2] | f[3] | f[4] | f[5] | f[6] | f[7]) == 0) {
+              x += 7;
+              continue;
+            }
+          }
           if (!flags[static_cast<std::size_t>(x)]) continue;
           int layer = job.layer, r = y, cc = x;
           Eigen::Vector3f X;
@@ -534,6 +568,7 @@ Status SiftExtractor::extract(const cv::Mat& gray, const cv::Rect& keep, const S
   keypoints.assign(all_.begin(), all_.begin() + static_cast<std::ptrdiff_t>(kept));
   descriptors.create(static_cast<int>(kept), kDescriptorBytes, CV_8U);
   if (kept == 0) return {};
+  const Describe describe = describeFunction();
   cv::parallel_for_(cv::Range(0, static_cast<int>(kept)), [&](const cv::Range& range) {
     Scratch& scratch = threadScratch();
     for (int i = range.start; i < range.end; ++i) {
