@@ -109,8 +109,9 @@ Command addSfmCommand(CLI::App& app) {
   sub->add_option("--overlap", o->run.overlap, "sequential matching: each image with the next N (wrapping around)")
       ->capture_default_str();
   sub->add_option("--shortlist", o->run.shortlist_features,
-                  "match every pair on this many features first; in full only each image's 8 best pairs and pairs with 60+ matches (0: all pairs in full)")
-      ->capture_default_str();
+                  "match every pair on this many features first; in full only each image's 8 best pairs and pairs with 60+ matches (0: all pairs in full; -1: 500 from 30 images up, else 0)")
+      ->capture_default_str()
+      ->check(CLI::Range(-1, 1 << 20));
   sub->add_option("--threads", o->run.threads, "workers for features and matching (0: one per core)")->capture_default_str();
   sub->add_flag("--verbose", o->run.verbose, "per-image feature counts, pair inliers, registrations, bundle adjustments");
   return {sub, [o] { return runSfm(*o); }};

@@ -140,7 +140,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   if (!store) return std::unexpected(store.error());
   // Shortlist heads: the first shortlist_features descriptors of each image, kept in memory (64 KB per image).
   std::vector<::fovea::sfm::ImageFeatures> heads(files->size());
-  const bool shortlist = o.shortlist_features > 0;
+  const int shortlist_features = effectiveShortlistFeatures(o, static_cast<int>(files->size()));
+  const bool shortlist = shortlist_features > 0;
+  result.shortlist_features = shortlist_features;
   geo::CameraIntrinsics K;
   ::fovea::sfm::MapperInput input;
   input.keypoints_px.resize(files->size());
@@ -240,7 +242,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       if (shortlist) {
         heads[i].binary = im.features.binary;
         heads[i].descriptors =
-            im.features.descriptors.rowRange(0, std::min(im.features.descriptors.rows, o.shortlist_features)).clone();
+            im.features.descriptors.rowRange(0, std::min(im.features.descriptors.rows, shortlist_features)).clone();
       }
       im.features.descriptors.release();
     }
@@ -370,13 +372,15 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
 }
 
 void printSummary(const OfflineSfmResult& r, std::FILE* out) {
+  char shortlist[48] = "";
+  if (r.shortlist_features > 0) std::snprintf(shortlist, sizeof shortlist, " after a %d-feature shortlist", r.shortlist_features);
   std::fprintf(out,
                "fovea sfm: registered %d/%d images, %d points, mean track length %.2f, %.0f observations per image, "
                "reprojection RMSE %.3f px, %.2f s (features %.2f s, matching %.2f s: %d candidate pairs, %d matched in "
-               "full, %d verified; mapping %.2f s)\n",
+               "full%s, %d verified; mapping %.2f s)\n",
                r.stats.registered, r.stats.images, r.stats.points, r.stats.mean_track_length, r.stats.observations_per_image,
-               r.stats.rmse_px, r.wall_s, r.features_s, r.matching_s, r.candidate_pairs, r.matched_pairs, r.verified_pairs,
-               r.mapping_s);
+               r.stats.rmse_px, r.wall_s, r.features_s, r.matching_s, r.candidate_pairs, r.matched_pairs, shortlist,
+               r.verified_pairs, r.mapping_s);
 }
 
 Expected<std::vector<hal::TruthCamera>> loadTruth(const fs::path& path, const std::vector<std::string>& image_names) {

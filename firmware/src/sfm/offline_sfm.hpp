@@ -35,7 +35,14 @@ struct OfflineSfmOptions {
   int exhaustive_max_images = 40;
   int overlap = 8;
   double ratio = 0.8;            ///< Lowe's ratio test
-  int shortlist_features = 0;    ///< > 0: pairs are first matched on this many features per image (0: all in full)
+  /// > 0: pairs are first matched on this many features per image, and only the promising ones in full; 0: all in
+  /// full; -1 (auto): kAutoShortlistFeatures from shortlist_auto_min_images images up, else all in full. Full
+  /// matching grows with the square of the images: 190 pairs at 20 (the orbit: 0.33 s, and the shortlist there
+  /// cost accuracy, ATE 7.0 -> 8.8 mm), 780 at 40 (the drive-by: 7.1 -> 5.0 s end to end with it, 40/40, ATE
+  /// 1.25 -> 1.48 mm; docs/SFM.md "Session 18").
+  int shortlist_features = -1;
+  int shortlist_auto_min_images = 30;
+  static constexpr int kAutoShortlistFeatures = 500;
   int shortlist_min_matches = 60;  ///< shortlist matches that always earn a full match
   int shortlist_neighbours = 8;    ///< and each image's this many best shortlist pairs are matched in full
   ::fovea::sfm::FeatureOptions features{};
@@ -44,9 +51,17 @@ struct OfflineSfmOptions {
   bool verbose = false;
 };
 
+/// The shortlist a run of `images` images uses: the option when set (>= 0), else (auto) the 500-feature one from
+/// shortlist_auto_min_images images up and none below.
+[[nodiscard]] inline int effectiveShortlistFeatures(const OfflineSfmOptions& o, int images) {
+  if (o.shortlist_features >= 0) return o.shortlist_features;
+  return images >= o.shortlist_auto_min_images ? OfflineSfmOptions::kAutoShortlistFeatures : 0;
+}
+
 struct OfflineSfmResult {
   ::fovea::sfm::ReconstructionStats stats;
   int verified_pairs = 0, candidate_pairs = 0, matched_pairs = 0;
+  int shortlist_features = 0;  ///< the shortlist the run used (0: every candidate pair matched in full)
   double features_s = 0, matching_s = 0, mapping_s = 0, wall_s = 0;
   std::vector<std::string> names;
   std::string intrinsics_source;

@@ -107,6 +107,18 @@ TEST_CASE("fovea sfm names each bad input", "[fw][sfm]") {
   CHECK_FALSE(fs::exists(out / "points3D.txt"));
 }
 
+TEST_CASE("fovea sfm shortlists pairs from 30 images up unless told", "[fw][sfm]") {
+  OfflineSfmOptions o;
+  CHECK(o.shortlist_features == -1);  // auto is the default
+  CHECK(fovea::fw::sfm::effectiveShortlistFeatures(o, 2) == 0);
+  CHECK(fovea::fw::sfm::effectiveShortlistFeatures(o, o.shortlist_auto_min_images - 1) == 0);
+  CHECK(fovea::fw::sfm::effectiveShortlistFeatures(o, o.shortlist_auto_min_images) == OfflineSfmOptions::kAutoShortlistFeatures);
+  o.shortlist_features = 0;  // --shortlist 0: every pair in full, whatever the size
+  CHECK(fovea::fw::sfm::effectiveShortlistFeatures(o, 500) == 0);
+  o.shortlist_features = 200;  // an explicit shortlist, whatever the size
+  CHECK(fovea::fw::sfm::effectiveShortlistFeatures(o, 5) == 200);
+}
+
 TEST_CASE("fovea sfm registers templeSparseRing by the scoring rule", "[.][sfm-data]") {
   FOVEA_REQUIRE_DATA(set, "middlebury-templeSparseRing");
   TempDir dir("sfm_temple");
