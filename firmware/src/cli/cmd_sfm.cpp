@@ -45,15 +45,16 @@ int runSfm(SfmCliOptions& o) {
     printError("sfm", makeError(Errc::kInvalidConfig, "unknown --pairs (auto, exhaustive, sequential)", "%s", o.pairs.c_str()));
     return 2;
   }
-  // One malloc arena: OpenCV's worker threads each got their own, and each arena kept its own high-water mark of
-  // SIFT's scale-space layers, so the peak RSS held one per thread. Measured on the orbit set (docs/SFM.md "Peak
-  // memory"): 1.6-3.2 MB less, no slower. A fixed 1 MB mmap threshold took 5 MB off but doubled the run time
-  // (every layer mapped and zeroed afresh).
+  // One malloc arena: OpenCV's worker threads each got their own, and each arena kept its own high-water mark, so
+  // the peak RSS held one per thread. Measured on the orbit set with OpenCV's SIFT, whose layers were such blocks
+  // (docs/SFM.md "Peak memory"): 1.6-3.2 MB less, no slower. A fixed 1 MB mmap threshold took 5 MB off but
+  // doubled the run time (every layer mapped and zeroed afresh).
   mallopt(M_ARENA_MAX, 1);
   // A fixed 8 MB mmap threshold: blocks that big (the bundle adjuster's Jacobian blocks, re-sized as the model
-  // grows) are mapped and go back to the kernel when freed. glibc's default raises its threshold after the first
-  // large free, and a freed 10-20 MB block in the middle of the heap then stays resident under the next one. SIFT's
-  // tile layers (2-5 MB) stay below it, reused from the heap. Drive-by, 40 images: peak 52.0 -> 48.1 MB, no slower.
+  // grows, and SIFT's scale space, one 27-70 MB buffer for the features stage) are mapped and go back to the
+  // kernel when freed. glibc's default raises its threshold after the first large free, and a freed 10-20 MB
+  // block in the middle of the heap then stays resident under the next one. Drive-by, 40 images: peak 52.0 ->
+  // 48.1 MB, no slower.
   mallopt(M_MMAP_THRESHOLD, 8 << 20);
   // Free memory at the heap's top goes back to the kernel only past 32 MB (or at the phase ends, where
   // offline_sfm calls malloc_trim): at glibc's 128 KB the matcher's per-pair distance block (3 MB), freed at the
@@ -101,7 +102,7 @@ Command addSfmCommand(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(-1, 0));
   sub->add_option("--sift-contrast", o->run.features.sift_contrast,
-                  "SIFT's contrast threshold (OpenCV's default 0.04 finds few features on plain objects)")
+                  "SIFT's contrast threshold (Lowe's 0.04 finds few features on plain objects)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--pairs", o->pairs, "auto (exhaustive up to 40 images, else sequential), exhaustive, sequential")

@@ -50,8 +50,8 @@ cv::Mat blobImage(int w, int h, std::vector<Eigen::Vector2d>& centres) {
 }  // namespace
 
 TEST_CASE("SIFT keypoints sit on the blob centres, at either first octave", "[algo][sfm]") {
-  // OpenCV's SIFT alone puts every keypoint +0.25 px off in x and y (a principal point error for the whole
-  // model); detectFeatures corrects it, and its first-octave-0 path must agree with the -1 one.
+  // A keypoint 0.25 px off in x and y (OpenCV's SIFT's, from its upsampling) is a principal point error for the
+  // whole model: fovea's SIFT maps its octaves to the image exactly, at either first octave.
   std::vector<Eigen::Vector2d> centres;
   const cv::Mat img = blobImage(320, 240, centres);
   for (const int octave : {-1, 0}) {

@@ -31,31 +31,27 @@ struct FeatureOptions {
   int grid_rows = 6;        ///< its share (max_features / cells, times 2 when neighbours have fewer) strongest
   int detect_factor = 3;    ///< ORB: detect this many times max_features before spreading
   /// SIFT: a tile keeps at most this many times max_features times its share of the image's area (margin
-  /// included, as OpenCV counts before the mask) of its strongest keypoints before the spread. Every one kept
-  /// is described, in the detection's own pass over the scale space, so the factor is a time bound: at 2
-  /// fountain-P11's 1024 px photos (13261 keypoints in the first one's four tiles) take as long as detecting
-  /// and describing the spread's 3000 in a second pass did, and the orbit's 640x480 frames (~2000 keypoints)
-  /// 15-20 % less (docs/SFM.md, "Session 17").
+  /// included) of its strongest keypoints for the spread below. Every one kept is described while the tile's
+  /// scale space is there, so the factor bounds the descriptor work: fountain-P11's 1024 px photos have 13261
+  /// keypoints in the first one's four tiles, the spread keeps 3000 (docs/SFM.md, "Session 17").
   double sift_tile_factor = 2.0;
-  double sift_contrast = 0.01;  ///< SIFT's contrast threshold (OpenCV's default 0.04 finds few on plain objects)
+  double sift_contrast = 0.01;  ///< SIFT's contrast threshold (Lowe's 0.04, OpenCV's default, finds few on plain objects)
   /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
-  /// keypoints of its own part: OpenCV's SIFT holds a float scale space of the 2x upsampled input (~70 MB at
-  /// 640x480), so tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 102 -> 53 MB on
-  /// templeSparseRing, docs/SFM.md). Descriptors are computed per tile too; a keypoint near a
-  /// tile's edge sees the margin, not the whole image, so the coarsest scales differ slightly from one pass.
+  /// keypoints of its own part: SIFT holds a float scale space of the 2x upsampled input (~70 MB at 640x480), so
+  /// tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 102 -> 53 MB on templeSparseRing,
+  /// docs/SFM.md). Descriptors are computed per tile too; a keypoint near a tile's edge sees the margin, not the
+  /// whole image, so the coarsest scales differ slightly from one pass.
   int tiles_x = 2;
   int tiles_y = 2;
   int tile_margin_px = 64;
   /// SIFT's first octave, as COLMAP names it: -1 (Lowe's, OpenCV's and COLMAP's default) builds the scale space
   /// on the image upsampled 2x; 0 on the image itself, which is a quarter of the pixels (~3x faster, a quarter of
-  /// the memory) and gives up the finest-scale keypoints. OpenCV has no switch for it, so 0 runs OpenCV's SIFT
-  /// on the image halved by area averaging: its upsampled first octave is then the image's own resolution.
+  /// the memory) and gives up the finest-scale keypoints.
   int sift_first_octave = -1;
 };
 
 /// Keypoints (pixels, as detected: undistort before mapping) and their descriptors (one row each, CV_8U: ORB's
-/// 32 bytes; SIFT's 128 values, which OpenCV saturates to 0..255 in its float output anyway, so uint8 holds the
-/// same descriptor in a quarter of the memory).
+/// 32 bytes; SIFT's 128 values, bytes as Lowe's and OpenCV's are: the normalised vector times 512, saturated).
 struct ImageFeatures {
   std::vector<Eigen::Vector2d> px;
   cv::Mat descriptors;
