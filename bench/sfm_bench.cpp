@@ -4,6 +4,8 @@
 //  - sfm_match_3000x3000.*: matchFeatures on one pair of 3000 SIFT-sized uint8 descriptor sets, with the
 //    kernel this CPU picks (AVX-512 VNNI where it has it) against OpenCV's brute-force matcher (knnMatch both
 //    ways, the mutual ratio test's work) and against fovea's AVX2 float kernel, in the same process.
+//  - sfm_sift_tile.vs_opencv: fovea's SIFT (sift.hpp) on one 384 x 304 tile (a 640x480 image's 2 x 2 tile with
+//    its margin) against OpenCV's SIFT with the same settings, one thread, scale spaces warm.
 //  - the real rows (templeSparseRing, a simulated orbit) come from scripts/bench_sfm, which runs `fovea sfm` and
 //    COLMAP 3.8 side by side; they are skipped in --quick (COLMAP takes tens of seconds per set) and say so.
 #include <sys/resource.h>
@@ -25,6 +27,7 @@
 #include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
+#include "fovea/algo/sfm/sift.hpp"
 
 namespace {
 
@@ -131,6 +134,44 @@ void matchRows(bool quick) {
   row("sfm_match_3000x3000.vs_avx2", "fovea's AVX2 + FMA float kernel (DotsKernel::kAvx2)", avx2);
 }
 
+void siftRow(bool quick) {
+  // Blobs and lines of random grey levels, lightly blurred: keypoints at many scales (~1500 on this tile).
+  cv::Mat tile(304, 384, CV_8UC1, cv::Scalar(128));
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> x(0, tile.cols - 1), y(0, tile.rows - 1), r(2, 14), g(0, 255);
+  for (int k = 0; k < 700; ++k) cv::circle(tile, {x(rng), y(rng)}, r(rng), cv::Scalar(g(rng)), cv::FILLED);
+  for (int k = 0; k < 100; ++k) cv::line(tile, {x(rng), y(rng)}, {x(rng), y(rng)}, cv::Scalar(g(rng)), 2);
+  cv::GaussianBlur(tile, tile, {0, 0}, 0.8);
+  const int runs = quick ? 3 : 11;
+  fovea::sfm::SiftExtractor sift;
+  const fovea::sfm::SiftOptions options;  // fovea sfm's: contrast 0.01, 3 layers, upsampled first octave
+  std::vector<fovea::sfm::SiftKeypoint> ours_kps;
+  cv::Mat ours_desc;
+  const cv::Ptr<cv::SIFT> opencv = cv::SIFT::create(0, 3, options.contrast, options.edge_ratio, options.sigma, CV_8U);
+  std::vector<cv::KeyPoint> their_kps;
+  cv::Mat their_desc;
+  std::vector<double> ours, theirs;
+  for (int r = 0; r <= runs; ++r) {  // run 0 warms both (their allocations, our scale space)
+    auto t0 = std::chrono::steady_clock::now();
+    if (!sift.extract(tile, cv::Rect(0, 0, tile.cols, tile.rows), options, ours_kps, ours_desc)) {
+      std::fprintf(stderr, "sfm bench: fovea's SIFT failed\n");
+      return;
+    }
+    auto t1 = std::chrono::steady_clock::now();
+    opencv->detectAndCompute(tile, cv::noArray(), their_kps, their_desc);
+    auto t2 = std::chrono::steady_clock::now();
+    if (r == 0) continue;
+    ours.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    theirs.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  const double m = fovea::bench::median(ours), bm = fovea::bench::median(theirs);
+  std::printf("{\"name\": \"sfm_sift_tile.vs_opencv\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": "
+              "\"cv::SIFT detectAndCompute, the same settings\", \"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, "
+              "\"allocs_per_frame\": null, \"inputs\": \"one synthetic 384 x 304 tile, contrast %.2f, first octave -1, "
+              "median of %d after a warm-up, one thread; %zu keypoints (OpenCV %zu)\"}\n",
+              m, fovea::bench::spread(ours), bm, bm / m, peakRssMb(), options.contrast, runs, ours_kps.size(), their_kps.size());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -141,6 +182,7 @@ int main(int argc, char** argv) {
   syntheticRow(quick);
   cv::setNumThreads(1);  // the matcher rows: one thread, as each of fovea sfm's matching workers runs
   matchRows(quick);
+  siftRow(quick);
   std::fflush(stdout);
   if (quick) return 0;
   // The side-by-side rows: scripts/bench_sfm with this build's fovea (build/<preset>/bench/ -> ../firmware/fovea).

@@ -103,30 +103,36 @@ ScanRow scanExtremaRow() {
 
 struct OctaveView {
   int w, h;
-  const float* dog;    // layer 0 of the DoG stack
   const float* gauss;  // layer 0 of the Gaussian stack
-  [[nodiscard]] const float* dogLayer(int l) const { return dog + static_cast<std::size_t>(l) * size(); }
   [[nodiscard]] const float* gaussLayer(int l) const { return gauss + static_cast<std::size_t>(l) * size(); }
   [[nodiscard]] std::size_t size() const { return static_cast<std::size_t>(w) * static_cast<std::size_t>(h); }
 };
 
 // Newton steps on the DoG's quadratic model around (layer, r, c) of octave `ov`, as Lowe's 3.1: moves to the
 // neighbouring sample while the offset passes half a sample, then the contrast and edge tests. False: dropped.
+// The DoG is not stored: its 3 x 3 x 3 samples here are differences of the Gaussian images.
 bool refineExtremum(const OctaveView& ov, int& layer, int& r, int& c, const SiftOptions& options, Eigen::Vector3f& X,
                     float& contrast) {
   const int S = options.octave_layers;
   const int w = ov.w;
   for (int step = 0;; ++step) {
     if (step >= kMaxRefineSteps) return false;
-    const float* p = ov.dogLayer(layer - 1) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
-    const float* m = ov.dogLayer(layer) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
-    const float* n = ov.dogLayer(layer + 1) + static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + c;
-    const float v = m[0];
-    const Eigen::Vector3f g(0.5f * (m[1] - m[-1]), 0.5f * (m[w] - m[-w]), 0.5f * (n[0] - p[0]));
-    const float dxx = m[1] + m[-1] - 2 * v, dyy = m[w] + m[-w] - 2 * v, dss = n[0] + p[0] - 2 * v;
-    const float dxy = 0.25f * (m[w + 1] - m[w - 1] - m[-w + 1] + m[-w - 1]);
-    const float dxs = 0.25f * (n[1] - n[-1] - p[1] + p[-1]);
-    const float dys = 0.25f * (n[w] - n[-w] - p[w] + p[-w]);
+    float D[3][3][3];  // [layer - 1 .. + 1][row - 1 .. + 1][column - 1 .. + 1]
+    for (int dl = 0; dl < 3; ++dl) {
+      const float* g0 = ov.gaussLayer(layer - 1 + dl);
+      const float* g1 = ov.gaussLayer(layer + dl);
+      for (int dr = 0; dr < 3; ++dr) {
+        const std::size_t at = static_cast<std::size_t>(r - 1 + dr) * static_cast<std::size_t>(w) + static_cast<std::size_t>(c - 1);
+        for (int dc = 0; dc < 3; ++dc) D[dl][dr][dc] = g1[at + static_cast<std::size_t>(dc)] - g0[at + static_cast<std::size_t>(dc)];
+      }
+    }
+    const float(&m)[3][3] = D[1];
+    const float v = m[1][1];
+    const Eigen::Vector3f g(0.5f * (m[1][2] - m[1][0]), 0.5f * (m[2][1] - m[0][1]), 0.5f * (D[2][1][1] - D[0][1][1]));
+    const float dxx = m[1][2] + m[1][0] - 2 * v, dyy = m[2][1] + m[0][1] - 2 * v, dss = D[2][1][1] + D[0][1][1] - 2 * v;
+    const float dxy = 0.25f * (m[2][2] - m[2][0] - m[0][2] + m[0][0]);
+    const float dxs = 0.25f * (D[2][1][2] - D[2][1][0] - D[0][1][2] + D[0][1][0]);
+    const float dys = 0.25f * (D[2][2][1] - D[2][0][1] - D[0][2][1] + D[0][0][1]);
     Eigen::Matrix3f H;
     H << dxx, dxy, dxs, dxy, dyy, dys, dxs, dys, dss;
     const Eigen::FullPivLU<Eigen::Matrix3f> lu(H);
@@ -171,6 +177,7 @@ struct WindowSamples {
 struct Scratch {
   WindowSamples samples;
   std::vector<float> axis;
+  std::vector<float> dog_rows;  // a scan job's DoG: 3 layers x its rows and one above and below
   std::vector<std::uint32_t> flags;  // words, not bytes: byte output made the scan 32 pixels wide and spill
 };
 Scratch& threadScratch() {
@@ -391,10 +398,8 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
   octaves_.clear();
   std::size_t total = 0;
   for (int w = base_w, h = base_h; std::min(w, h) >= 2 * kBorder + 8; w /= 2, h /= 2) {
-    Octave oc{w, h, total, 0};
-    const std::size_t a = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-    oc.dog = oc.gauss + static_cast<std::size_t>(S + 3) * a;
-    total = oc.dog + static_cast<std::size_t>(S + 2) * a;
+    Octave oc{w, h, total};
+    total += static_cast<std::size_t>(S + 3) * static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
     octaves_.push_back(oc);
   }
   if (storage_.size() < total) {
@@ -405,11 +410,12 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
   }
   if (octaves_.empty()) return;
 
-  // The base, intensities in [0, 1], in the slot of octave 0's DoG stack (free until the DoG is taken). The 2x
+  // The base, intensities in [0, 1], in the slot of octave 0's Gaussian layer 1 (free until that is blurred
+  // from layer 0, which is blurred from the base). The 2x
   // upsampling is linear with pixel centres kept (output pixel u is input pixel u / 2 - 0.25, weights 3/4 and
   // 1/4), so every output pixel has the same smoothing; copying input pixels to the even outputs instead leaves
   // them sharper than the odd ones, which pulled keypoints toward the grid (templeSparseRing 1.9 -> 2.5 mm).
-  float* base = dog(0, 0);
+  float* base = gauss(0, 1);
   cv::Mat base_mat(base_h, base_w, CV_32F, base);
   if (options.upsample) {
     gray.convertTo(input_, CV_32F, 1.0 / 255.0);
@@ -428,16 +434,14 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
   }
   // Each blur in row stripes on the workers (OpenCV's float blur runs on one thread): a filter on a row-range
   // view reads the rows beyond it from the whole image, so the stripes give the whole-image blur to the bit.
-  // A stripe takes its rows of the DoG layer `dog_out` too (when given), once both Gaussian images have them.
   const int workers = std::max(1, cv::getNumThreads());
-  auto blur = [&](const cv::Mat& src, const cv::Mat& dst, double sigma, const cv::Mat* dog_out) {
+  auto blur = [&](const cv::Mat& src, const cv::Mat& dst, double sigma) {
     const int stripes = std::min(src.rows / 16 + 1, 4 * workers);
     cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
       for (int k = range.start; k < range.end; ++k) {
         const int y0 = src.rows * k / stripes, y1 = src.rows * (k + 1) / stripes;
         cv::Mat out = dst.rowRange(y0, y1);
         cv::GaussianBlur(src.rowRange(y0, y1), out, cv::Size(), sigma, sigma);
-        if (dog_out) cv::subtract(out, src.rowRange(y0, y1), dog_out->rowRange(y0, y1));
       }
     });
   };
@@ -445,7 +449,7 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
     const Octave& oc = octaves_[static_cast<std::size_t>(o)];
     auto mat = [&](float* p) { return cv::Mat(oc.h, oc.w, CV_32F, p); };
     if (o == 0) {
-      blur(base_mat, mat(gauss(0, 0)), step[0], nullptr);
+      blur(base_mat, mat(gauss(0, 0)), step[0]);
     } else {
       // Layer S of the octave before has twice this octave's base blur: every second pixel of it.
       const Octave& prev = octaves_[static_cast<std::size_t>(o - 1)];
@@ -457,10 +461,7 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
         for (int x = 0; x < oc.w; ++x) drow[x] = srow[2 * x];
       }
     }
-    for (int i = 1; i < S + 3; ++i) {
-      const cv::Mat dog_i = mat(dog(o, i - 1));
-      blur(mat(gauss(o, i - 1)), mat(gauss(o, i)), step[static_cast<std::size_t>(i)], &dog_i);
-    }
+    for (int i = 1; i < S + 3; ++i) blur(mat(gauss(o, i - 1)), mat(gauss(o, i)), step[static_cast<std::size_t>(i)]);
   }
 }
 
@@ -493,14 +494,25 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
       std::vector<SiftKeypoint>& out = found_[static_cast<std::size_t>(jn)];
       out.clear();
       const Octave& oc = octaves_[static_cast<std::size_t>(job.octave)];
-      const OctaveView ov{oc.w, oc.h, storage_.data() + oc.dog, storage_.data() + oc.gauss};
+      const OctaveView ov{oc.w, oc.h, storage_.data() + oc.gauss};
       const float octave_to_input = to_input * static_cast<float>(1 << job.octave);
       flags.assign(static_cast<std::size_t>(oc.w), 0);
       const std::size_t w = static_cast<std::size_t>(oc.w);
+      // The job's DoG rows, y0 - 1 .. y1, of layers layer - 1 .. layer + 1: differences of the Gaussian images
+      // (stored, the DoG would be 5 more layers per octave: 27 -> 15 MB for a 640x480 image's tile).
+      const std::size_t rows = static_cast<std::size_t>(job.y1 - job.y0 + 2), layer_floats = rows * w;
+      scratch.dog_rows.resize(3 * layer_floats);
+      for (int k = 0; k < 3; ++k) {
+        const float* g0 = ov.gaussLayer(job.layer - 1 + k) + static_cast<std::size_t>(job.y0 - 1) * w;
+        const float* g1 = ov.gaussLayer(job.layer + k) + static_cast<std::size_t>(job.y0 - 1) * w;
+        float* __restrict d = scratch.dog_rows.data() + static_cast<std::size_t>(k) * layer_floats;
+        for (std::size_t i = 0; i < layer_floats; ++i) d[i] = g1[i] - g0[i];
+      }
       for (int y = job.y0; y < job.y1; ++y) {
-        const float* p = ov.dogLayer(job.layer - 1) + static_cast<std::size_t>(y) * w;
-        const float* c = ov.dogLayer(job.layer) + static_cast<std::size_t>(y) * w;
-        const float* n = ov.dogLayer(job.layer + 1) + static_cast<std::size_t>(y) * w;
+        const std::size_t row = static_cast<std::size_t>(y - job.y0 + 1) * w;
+        const float* p = scratch.dog_rows.data() + row;
+        const float* c = p + layer_floats;
+        const float* n = c + layer_floats;
         scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, kBorder, oc.w - kBorder, thr, flags.data());
         for (int x = kBorder; x < oc.w - kBorder; ++x) {
           // Extrema are a few per thousand pixels: skip runs of eight empty words with one test.

@@ -56,11 +56,12 @@ int runSfm(SfmCliOptions& o) {
   // block in the middle of the heap then stays resident under the next one. Drive-by, 40 images: peak 52.0 ->
   // 48.1 MB, no slower.
   mallopt(M_MMAP_THRESHOLD, 8 << 20);
-  // Free memory at the heap's top goes back to the kernel only past 32 MB (or at the phase ends, where
-  // offline_sfm calls malloc_trim): at glibc's 128 KB the matcher's per-pair distance block (3 MB), freed at the
-  // top of the heap, was returned and page-faulted back for every pair (orbit: matching 0.34 -> 0.46 s once
-  // SIFT's scale space left the heap for its own mapping).
-  mallopt(M_TRIM_THRESHOLD, 32 << 20);
+  // Free memory at the heap's top goes back to the kernel past 8 MB (and at the phase ends, where offline_sfm
+  // calls malloc_trim): at glibc's 128 KB the matcher's per-pair distance block (3 MB), freed at the top of the
+  // heap, was returned and page-faulted back for every pair (orbit: matching 0.34 -> 0.46 s once SIFT's scale
+  // space left the heap for its own mapping). 32 MB kept 5 MB more resident in the drive-by's mapping (peak
+  // 46.6 -> 51.6 MB); 4 and 8 MB measure alike.
+  mallopt(M_TRIM_THRESHOLD, 8 << 20);
   auto result = sfm::runOfflineSfm(o.run);
   if (!result) {
     printError("sfm", result.error());

@@ -58,14 +58,11 @@ class SiftExtractor {
  private:
   struct Octave {
     int w = 0, h = 0;
-    std::size_t gauss = 0, dog = 0;  // offsets into storage_ of layer 0 of each stack
+    std::size_t gauss = 0;  // offset into storage_ of its Gaussian layer 0 (S + 3 layers; the DoG is not stored)
   };
   [[nodiscard]] float* gauss(int o, int layer) {
     return storage_.data() + octaves_[static_cast<std::size_t>(o)].gauss +
            static_cast<std::size_t>(layer) * area(o);
-  }
-  [[nodiscard]] float* dog(int o, int layer) {
-    return storage_.data() + octaves_[static_cast<std::size_t>(o)].dog + static_cast<std::size_t>(layer) * area(o);
   }
   [[nodiscard]] std::size_t area(int o) const {
     const Octave& oc = octaves_[static_cast<std::size_t>(o)];
