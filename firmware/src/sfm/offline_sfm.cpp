@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <future>
 #include <cmath>
 #include <malloc.h>
 #include <mutex>
@@ -186,16 +187,26 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::vector<Error> errors(files->size(), Error{});
   std::vector<std::uint8_t> failed(files->size(), 0);
   std::optional<::fovea::sfm::SiftExtractor> sift;  // SIFT's scale space, for the features stage only
-  auto detect = [&](const cv::Range& range) {
-    for (int ii = range.start; ii < range.end; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
+  // An image's decoding, apart from its features, so that SIFT's can decode the next image while this one is
+  // detected (SIFT keeps two cores only ~80 % busy).
+  struct Decoded {
+    Expected<cv::Mat> read;
+    hal::ImageFileInfo info;
+  };
+  auto decode = [&](std::size_t i) {
+    Decoded d{cv::Mat(), first_info};
+    d.read = i == 0 ? std::move(*first_photo) : hal::readImageFile((*files)[i].string(), read_options, &d.info);
+    return d;
+  };
+  auto detectOne = [&](std::size_t i, Decoded decoded) {
+    {
       const fs::path& f = (*files)[i];
-      hal::ImageFileInfo info = first_info;
-      auto read = i == 0 ? std::move(*first_photo) : hal::readImageFile(f.string(), read_options, &info);
+      const hal::ImageFileInfo& info = decoded.info;
+      auto& read = decoded.read;
       if (!read) {
         errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
         failed[i] = 1;
-        continue;
+        return;
       }
       cv::Mat bgr = std::move(*read);
       LoadedImage& im = images[i];
@@ -204,7 +215,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
                               f.filename().string().c_str(), info.source_width_px, info.source_height_px,
                               result.names[0].c_str(), source_w, source_h);
         failed[i] = 1;
-        continue;
+        return;
       }
       if (bgr.cols != input.width_px || bgr.rows != input.height_px) {  // --max-image-size
         cv::Mat small;
@@ -219,7 +230,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       if (!feats) {
         errors[i] = feats.error();
         failed[i] = 1;
-        continue;
+        return;
       }
       im.features = std::move(*feats);
       im.rgb.reserve(im.features.px.size());
@@ -234,10 +245,10 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
         kps.push_back(u ? *u : p);
       }
       std::vector<Eigen::Vector2d>().swap(im.features.px);  // the undistorted copy above is what the mapper reads
-      if (auto put = store->put(ii, im.features.descriptors); !put) {
+      if (auto put = store->put(static_cast<int>(i), im.features.descriptors); !put) {
         errors[i] = put.error();
         failed[i] = 1;
-        continue;
+        return;
       }
       if (shortlist) {
         heads[i].binary = im.features.binary;
@@ -250,10 +261,17 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   const cv::Range all_images(0, static_cast<int>(files->size()));
   if (o.features.kind == ::fovea::sfm::FeatureKind::kSift) {
     sift.emplace();
-    detect(all_images);
+    std::future<Decoded> next = std::async(std::launch::async, decode, std::size_t{0});
+    for (std::size_t i = 0; i < files->size(); ++i) {
+      Decoded decoded = next.get();
+      if (i + 1 < files->size()) next = std::async(std::launch::async, decode, i + 1);
+      detectOne(i, std::move(decoded));
+    }
     sift.reset();  // its scale space goes before matching
   } else {
-    cv::parallel_for_(all_images, detect);
+    cv::parallel_for_(all_images, [&](const cv::Range& range) {
+      for (int i = range.start; i < range.end; ++i) detectOne(static_cast<std::size_t>(i), decode(static_cast<std::size_t>(i)));
+    });
   }
   for (std::size_t i = 0; i < files->size(); ++i) {
     if (failed[i]) return std::unexpected(errors[i]);
