@@ -32,8 +32,8 @@ constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
 // atan on [0, 1] (Hastings' coefficients, error ~1e-5 rad, far below the 10 and 45 deg bins it feeds) and the
 // octant unfolding.
 inline float angle2Pi(float y, float x) {
-  // Every candidate value is computed unconditionally, then selected: a select of computed values is what the
-  // vectoriser turns into blends (a conditional subtraction could trap, so it keeps it a branch).
+  // Every candidate value is computed unconditionally, then selected: with -fno-trapping-math (this file's
+  // flags, algo/CMakeLists.txt) the vectoriser turns the selects into blends; without it they stay branches.
   const float ax = std::fabs(x), ay = std::fabs(y);
   const bool steep = ay > ax;
   const float lo = steep ? ax : ay, hi = steep ? ay : ax;
@@ -314,7 +314,7 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
   // has them). A sample adds its weighted magnitude, split between its two angle bins (a two-hot vector), into
   // its four neighbouring cells, of (d + 2) x (d + 2) so that the neighbours need no bounds tests. Two copies
   // alternate: neighbouring samples mostly hit the same cells, and one copy would chain each addition on the one
-  // before through memory. (Eight scalar additions per sample, with floorf calls, were half of describe.)
+  // before through memory.
   static_assert((nb & (nb - 1)) == 0, "the angle bins wrap by a mask");
   using Bins = float __attribute__((vector_size(nb * sizeof(float))));
   constexpr int kCellsRow = d + 2, kCells = kCellsRow * kCellsRow, kCopies = 2;

@@ -42,7 +42,9 @@ struct SiftKeypoint {
 };
 
 /// Detects and describes; holds the scale space between calls, so a second call on an image no larger
-/// allocates nothing for it (the extrema lists and descriptor rows grow to their high-water marks).
+/// allocates no scale space (it is the memory: ~15 MB for a 640x480 image's tile). The job list, the keypoint
+/// lists and the descriptor rows are small and allocated per call: it is for `fovea sfm`; the streaming path
+/// does not use SIFT.
 class SiftExtractor {
  public:
   /// Keypoints of an 8-bit grey image whose position (floored) lies in `keep` (image pixels), the
