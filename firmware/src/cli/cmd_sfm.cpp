@@ -99,7 +99,7 @@ Command addSfmCommand(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
   sub->add_option("--sift-first-octave", o->run.features.sift_first_octave,
-                  "-1: SIFT on the image upsampled 2x (COLMAP's default); 0: on the image itself, ~3x faster, fewer fine-scale features")
+                  "-1: SIFT on the image upsampled 2x (COLMAP's default); 0: on the image itself, features ~2.5x faster, fewer fine-scale features")
       ->capture_default_str()
       ->check(CLI::Range(-1, 0));
   sub->add_option("--sift-contrast", o->run.features.sift_contrast,

@@ -9,6 +9,7 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <limits>
+#include <numbers>
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
@@ -37,16 +38,16 @@ struct FeatureOptions {
   double sift_tile_factor = 2.0;
   double sift_contrast = 0.01;  ///< SIFT's contrast threshold (Lowe's 0.04, OpenCV's default, finds few on plain objects)
   /// The detector runs on tiles_x x tiles_y tiles, each grown by tile_margin_px on every side, keeping the
-  /// keypoints of its own part: SIFT holds a float scale space of the 2x upsampled input (~70 MB at 640x480), so
-  /// tiles bound that peak to one tile's share (2 x 2: `fovea sfm`'s peak RSS 102 -> 53 MB on templeSparseRing,
-  /// docs/SFM.md). Descriptors are computed per tile too; a keypoint near a tile's edge sees the margin, not the
+  /// keypoints of its own part: SIFT holds a float scale space of the 2x upsampled input (~40 MB for a whole
+  /// 640x480 image), so tiles bound that peak to one tile's share (~15 MB; with OpenCV's SIFT, 2 x 2 took
+  /// `fovea sfm`'s peak RSS 102 -> 53 MB on templeSparseRing, docs/SFM.md). Descriptors are computed per tile too; a keypoint near a tile's edge sees the margin, not the
   /// whole image, so the coarsest scales differ slightly from one pass.
   int tiles_x = 2;
   int tiles_y = 2;
   int tile_margin_px = 64;
   /// SIFT's first octave, as COLMAP names it: -1 (Lowe's, OpenCV's and COLMAP's default) builds the scale space
-  /// on the image upsampled 2x; 0 on the image itself, which is a quarter of the pixels (~3x faster, a quarter of
-  /// the memory) and gives up the finest-scale keypoints.
+  /// on the image upsampled 2x; 0 on the image itself, which is a quarter of the pixels (features ~2.5x faster on
+  /// the orbit, peak RSS 37.5 -> 23.6 MB) and gives up the finest-scale keypoints.
   int sift_first_octave = -1;
 };
 
@@ -61,7 +62,7 @@ struct ImageFeatures {
 /// Detects up to max_features features in an 8-bit grey image, spread over the grid: each cell keeps its
 /// strongest responses up to an equal share, and the unused share of sparse cells goes to the strongest of the
 /// rest. SIFT runs in `sift`'s scale space, which a caller detecting many images keeps between them (allocated
-/// once) and lets go after (it is one tile's, ~27 MB at 640x480). ORB allocates per image (OpenCV); neither is
+/// once) and lets go after (it is one tile's, ~15 MB at 640x480). ORB allocates per image (OpenCV); neither is
 /// for the streaming path.
 [[nodiscard]] inline Expected<ImageFeatures> detectFeatures(const cv::Mat& gray, const FeatureOptions& options,
                                                             SiftExtractor& sift) {
@@ -80,7 +81,6 @@ struct ImageFeatures {
   if (options.sift_first_octave != -1 && options.sift_first_octave != 0) {
     return fail(Errc::kInvalidConfig, "SIFT's first octave must be -1 or 0");
   }
-  const cv::Mat& src = gray;
   // Tile t: its own part `cores[t]`, detected over `rois[t]` (the part grown by the margin, clipped).
   // (ORB's pyramid is 8-bit and small: one pass.)
   const bool tiled = options.kind == FeatureKind::kSift;
@@ -88,12 +88,12 @@ struct ImageFeatures {
   std::vector<cv::Rect> cores, rois;
   for (int ty = 0; ty < tiles_y; ++ty) {
     for (int tx = 0; tx < tiles_x; ++tx) {
-      const int x0 = src.cols * tx / tiles_x, x1 = src.cols * (tx + 1) / tiles_x;
-      const int y0 = src.rows * ty / tiles_y, y1 = src.rows * (ty + 1) / tiles_y;
+      const int x0 = gray.cols * tx / tiles_x, x1 = gray.cols * (tx + 1) / tiles_x;
+      const int y0 = gray.rows * ty / tiles_y, y1 = gray.rows * (ty + 1) / tiles_y;
       cores.emplace_back(x0, y0, x1 - x0, y1 - y0);
       const int m = options.tile_margin_px;
       const int rx0 = std::max(0, x0 - m), ry0 = std::max(0, y0 - m);
-      rois.emplace_back(rx0, ry0, std::min(src.cols, x1 + m) - rx0, std::min(src.rows, y1 + m) - ry0);
+      rois.emplace_back(rx0, ry0, std::min(gray.cols, x1 + m) - rx0, std::min(gray.rows, y1 + m) - ry0);
     }
   }
   // SIFT per tile detects and describes in one pass over one scale space, keeping the keypoints of the tile's
@@ -110,24 +110,24 @@ struct ImageFeatures {
     if (rois[t].width < 8 || rois[t].height < 8) continue;
     tile_kps.clear();
     if (tiled) {
-      const double share = static_cast<double>(rois[t].area()) / (static_cast<double>(src.cols) * src.rows);
+      const double share = static_cast<double>(rois[t].area()) / (static_cast<double>(gray.cols) * gray.rows);
       SiftOptions so;
       so.contrast = options.sift_contrast;
       so.upsample = options.sift_first_octave == -1;
       so.max_keypoints = static_cast<int>(std::ceil(options.sift_tile_factor * options.max_features * share));
-      FOVEA_TRY(sift.extract(src(rois[t]), cores[t] - rois[t].tl(), so, sift_kps, tile_descriptors[t]));
+      FOVEA_TRY(sift.extract(gray(rois[t]), cores[t] - rois[t].tl(), so, sift_kps, tile_descriptors[t]));
       for (const SiftKeypoint& k : sift_kps) {
-        tile_kps.emplace_back(k.x_px, k.y_px, 2.0f * k.sigma_px, k.angle_rad * (180.0f / 3.14159265f), k.response, k.octave);
+        tile_kps.emplace_back(k.x_px, k.y_px, 2.0f * k.sigma_px, k.angle_rad * (180.0f / std::numbers::pi_v<float>), k.response, k.octave);
       }
     } else {
-      detector->detect(src(rois[t]), tile_kps);
+      detector->detect(gray(rois[t]), tile_kps);
     }
     for (std::size_t i = 0; i < tile_kps.size(); ++i) {
       cv::KeyPoint k = tile_kps[i];
       k.pt.x += static_cast<float>(rois[t].x);
       k.pt.y += static_cast<float>(rois[t].y);
       const int xi = static_cast<int>(std::floor(k.pt.x)), yi = static_cast<int>(std::floor(k.pt.y));
-      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, src.cols - 1), std::clamp(yi, 0, src.rows - 1)))) continue;
+      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, gray.cols - 1), std::clamp(yi, 0, gray.rows - 1)))) continue;
       all.push_back({k, static_cast<int>(t), static_cast<int>(i)});
     }
   }
@@ -139,8 +139,8 @@ struct ImageFeatures {
   std::vector<Candidate> kept, rest;
   kept.reserve(static_cast<std::size_t>(options.max_features));
   for (const Candidate& c : all) {
-    const int cx = std::clamp(static_cast<int>(c.kp.pt.x * options.grid_cols / src.cols), 0, options.grid_cols - 1);
-    const int cy = std::clamp(static_cast<int>(c.kp.pt.y * options.grid_rows / src.rows), 0, options.grid_rows - 1);
+    const int cx = std::clamp(static_cast<int>(c.kp.pt.x * options.grid_cols / gray.cols), 0, options.grid_cols - 1);
+    const int cy = std::clamp(static_cast<int>(c.kp.pt.y * options.grid_rows / gray.rows), 0, options.grid_rows - 1);
     int& u = used[static_cast<std::size_t>(cy * options.grid_cols + cx)];
     if (u < quota) {
       ++u;
@@ -159,7 +159,7 @@ struct ImageFeatures {
     std::vector<cv::KeyPoint> kps;
     kps.reserve(kept.size());
     for (const Candidate& c : kept) kps.push_back(c.kp);
-    detector->compute(src, kps, out.descriptors);
+    detector->compute(gray, kps, out.descriptors);
     if (out.descriptors.rows != static_cast<int>(kept.size())) return fail(Errc::kState, "the detector dropped keypoints");
   } else if (!kept.empty()) {
     out.descriptors.create(static_cast<int>(kept.size()), tile_descriptors[static_cast<std::size_t>(kept[0].tile)].cols, CV_8U);
