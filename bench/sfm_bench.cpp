@@ -23,6 +23,7 @@
 #include <opencv2/features2d.hpp>
 
 #include "../tests/algo/sfm/mapper_input.hpp"
+#include "../tests/algo/sfm/textured_image.hpp"
 #include "bench_stats.hpp"
 #include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
@@ -135,13 +136,8 @@ void matchRows(bool quick) {
 }
 
 void siftRow(bool quick) {
-  // Blobs and lines of random grey levels, lightly blurred: keypoints at many scales (~1500 on this tile).
-  cv::Mat tile(304, 384, CV_8UC1, cv::Scalar(128));
-  std::mt19937 rng(11);
-  std::uniform_int_distribution<int> x(0, tile.cols - 1), y(0, tile.rows - 1), r(2, 14), g(0, 255);
-  for (int k = 0; k < 700; ++k) cv::circle(tile, {x(rng), y(rng)}, r(rng), cv::Scalar(g(rng)), cv::FILLED);
-  for (int k = 0; k < 100; ++k) cv::line(tile, {x(rng), y(rng)}, {x(rng), y(rng)}, cv::Scalar(g(rng)), 2);
-  cv::GaussianBlur(tile, tile, {0, 0}, 0.8);
+  // Dense texture: 2788 keypoints on this tile (measured; the row prints its count).
+  const cv::Mat tile = fovea::test::texturedImage(384, 304, 11, 700, 100);
   const int runs = quick ? 3 : 11;
   fovea::sfm::SiftExtractor sift;
   const fovea::sfm::SiftOptions options;  // fovea sfm's: contrast 0.01, 3 layers, upsampled first octave

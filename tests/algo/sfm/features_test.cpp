@@ -8,23 +8,14 @@
 #include <random>
 
 #include "fovea/algo/sfm/features.hpp"
+#include "textured_image.hpp"
 
 using fovea::sfm::detectFeatures;
 using fovea::sfm::FeatureOptions;
 using fovea::sfm::matchFeatures;
+using fovea::test::texturedImage;
 
 namespace {
-
-// Blobs and lines of random grey levels on a mid-grey ground, lightly blurred: corners and blobs at many scales.
-cv::Mat texturedImage(int w, int h, unsigned seed) {
-  cv::Mat img(h, w, CV_8UC1, cv::Scalar(128));
-  std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> x(0, w - 1), y(0, h - 1), r(2, 14), g(0, 255);
-  for (int k = 0; k < 400; ++k) cv::circle(img, {x(rng), y(rng)}, r(rng), cv::Scalar(g(rng)), cv::FILLED);
-  for (int k = 0; k < 60; ++k) cv::line(img, {x(rng), y(rng)}, {x(rng), y(rng)}, cv::Scalar(g(rng)), 2);
-  cv::GaussianBlur(img, img, {0, 0}, 0.8);
-  return img;
-}
 
 // Gaussian blobs (sigma 2.5 px) on a 40 px grid, each centre jittered to a random sub-pixel position (`centres`).
 cv::Mat blobImage(int w, int h, std::vector<Eigen::Vector2d>& centres) {

@@ -8,10 +8,10 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <random>
 
 #include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/sift.hpp"
+#include "textured_image.hpp"
 
 using fovea::Errc;
 using fovea::sfm::ImageFeatures;
@@ -21,16 +21,8 @@ using fovea::sfm::SiftOptions;
 
 namespace {
 
-// Blobs and lines of random grey levels on a mid-grey ground, lightly blurred: keypoints at many scales.
-cv::Mat texturedImage(int w, int h, unsigned seed) {
-  cv::Mat img(h, w, CV_8UC1, cv::Scalar(128));
-  std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> x(0, w - 1), y(0, h - 1), r(2, 14), g(0, 255);
-  for (int k = 0; k < 500; ++k) cv::circle(img, {x(rng), y(rng)}, r(rng), cv::Scalar(g(rng)), cv::FILLED);
-  for (int k = 0; k < 80; ++k) cv::line(img, {x(rng), y(rng)}, {x(rng), y(rng)}, cv::Scalar(g(rng)), 2);
-  cv::GaussianBlur(img, img, {0, 0}, 0.8);
-  return img;
-}
+// The tests' texture: denser than features_test's (500 blobs, 80 lines), for more keypoints per image.
+cv::Mat texturedImage(int w, int h, unsigned seed) { return fovea::test::texturedImage(w, h, seed, 500, 80); }
 
 struct Extracted {
   std::vector<SiftKeypoint> keypoints;
