@@ -199,64 +199,62 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     return d;
   };
   auto detectOne = [&](std::size_t i, Decoded decoded) {
-    {
-      const fs::path& f = (*files)[i];
-      const hal::ImageFileInfo& info = decoded.info;
-      auto& read = decoded.read;
-      if (!read) {
-        errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
-        failed[i] = 1;
-        return;
-      }
-      cv::Mat bgr = std::move(*read);
-      LoadedImage& im = images[i];
-      if (info.source_width_px != source_w || info.source_height_px != source_h) {
-        errors[i] = makeError(Errc::kBadInput, "photos differ in size (one camera, one size)", "%s is %dx%d, %s is %dx%d",
-                              f.filename().string().c_str(), info.source_width_px, info.source_height_px,
-                              result.names[0].c_str(), source_w, source_h);
-        failed[i] = 1;
-        return;
-      }
-      if (bgr.cols != input.width_px || bgr.rows != input.height_px) {  // --max-image-size
-        cv::Mat small;
-        cv::resize(bgr, small, cv::Size(input.width_px, input.height_px), 0, 0, cv::INTER_AREA);
-        bgr = small;
-      }
-      im.width_px = bgr.cols;
-      im.height_px = bgr.rows;
-      cv::Mat gray;
-      cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
-      auto feats = sift ? ::fovea::sfm::detectFeatures(gray, o.features, *sift) : ::fovea::sfm::detectFeatures(gray, o.features);
-      if (!feats) {
-        errors[i] = feats.error();
-        failed[i] = 1;
-        return;
-      }
-      im.features = std::move(*feats);
-      im.rgb.reserve(im.features.px.size());
-      auto& kps = input.keypoints_px[i];
-      kps.reserve(im.features.px.size());
-      for (const Eigen::Vector2d& p : im.features.px) {
-        const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, bgr.cols - 1);
-        const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, bgr.rows - 1);
-        const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
-        im.rgb.push_back({c[2], c[1], c[0]});
-        auto u = geo::undistortPixel<double>(K, p);
-        kps.push_back(u ? *u : p);
-      }
-      std::vector<Eigen::Vector2d>().swap(im.features.px);  // the undistorted copy above is what the mapper reads
-      if (auto put = store->put(static_cast<int>(i), im.features.descriptors); !put) {
-        errors[i] = put.error();
-        failed[i] = 1;
-        return;
-      }
-      if (shortlist) {
-        heads[i].binary = im.features.binary;
-        heads[i].descriptors =
-            im.features.descriptors.rowRange(0, std::min(im.features.descriptors.rows, shortlist_features)).clone();
-      }
-      im.features.descriptors.release();
+    const fs::path& f = (*files)[i];
+    const hal::ImageFileInfo& info = decoded.info;
+    auto& read = decoded.read;
+    if (!read) {
+      errors[i] = makeError(Errc::kBadInput, "cannot decode image", "%s (%s)", f.string().c_str(), read.error().message);
+      failed[i] = 1;
+      return;
     }
+    cv::Mat bgr = std::move(*read);
+    LoadedImage& im = images[i];
+    if (info.source_width_px != source_w || info.source_height_px != source_h) {
+      errors[i] = makeError(Errc::kBadInput, "photos differ in size (one camera, one size)", "%s is %dx%d, %s is %dx%d",
+                            f.filename().string().c_str(), info.source_width_px, info.source_height_px,
+                            result.names[0].c_str(), source_w, source_h);
+      failed[i] = 1;
+      return;
+    }
+    if (bgr.cols != input.width_px || bgr.rows != input.height_px) {  // --max-image-size
+      cv::Mat small;
+      cv::resize(bgr, small, cv::Size(input.width_px, input.height_px), 0, 0, cv::INTER_AREA);
+      bgr = small;
+    }
+    im.width_px = bgr.cols;
+    im.height_px = bgr.rows;
+    cv::Mat gray;
+    cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+    auto feats = sift ? ::fovea::sfm::detectFeatures(gray, o.features, *sift) : ::fovea::sfm::detectFeatures(gray, o.features);
+    if (!feats) {
+      errors[i] = feats.error();
+      failed[i] = 1;
+      return;
+    }
+    im.features = std::move(*feats);
+    im.rgb.reserve(im.features.px.size());
+    auto& kps = input.keypoints_px[i];
+    kps.reserve(im.features.px.size());
+    for (const Eigen::Vector2d& p : im.features.px) {
+      const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, bgr.cols - 1);
+      const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, bgr.rows - 1);
+      const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+      im.rgb.push_back({c[2], c[1], c[0]});
+      auto u = geo::undistortPixel<double>(K, p);
+      kps.push_back(u ? *u : p);
+    }
+    std::vector<Eigen::Vector2d>().swap(im.features.px);  // the undistorted copy above is what the mapper reads
+    if (auto put = store->put(static_cast<int>(i), im.features.descriptors); !put) {
+      errors[i] = put.error();
+      failed[i] = 1;
+      return;
+    }
+    if (shortlist) {
+      heads[i].binary = im.features.binary;
+      heads[i].descriptors =
+          im.features.descriptors.rowRange(0, std::min(im.features.descriptors.rows, shortlist_features)).clone();
+    }
+    im.features.descriptors.release();
   };
   const cv::Range all_images(0, static_cast<int>(files->size()));
   if (o.features.kind == ::fovea::sfm::FeatureKind::kSift) {

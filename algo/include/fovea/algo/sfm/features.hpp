@@ -126,8 +126,7 @@ struct ImageFeatures {
       cv::KeyPoint k = tile_kps[i];
       k.pt.x += static_cast<float>(rois[t].x);
       k.pt.y += static_cast<float>(rois[t].y);
-      const int xi = static_cast<int>(std::floor(k.pt.x)), yi = static_cast<int>(std::floor(k.pt.y));
-      if (!cores[t].contains(cv::Point(std::clamp(xi, 0, gray.cols - 1), std::clamp(yi, 0, gray.rows - 1)))) continue;
+      // Every one is in the tile's core: SIFT keeps only those (its keep rectangle), ORB's one tile is the image.
       all.push_back({k, static_cast<int>(t), static_cast<int>(i)});
     }
   }
