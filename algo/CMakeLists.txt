@@ -4,7 +4,8 @@
 add_library(fovea_algo STATIC
   src/sfm/five_point.cpp
   src/sfm/p3p.cpp
-  src/sfm/sift.cpp)
+  src/sfm/sift.cpp
+  src/sfm/gaussian_blur.cpp)
 add_library(fovea::algo ALIAS fovea_algo)
 target_include_directories(fovea_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fovea_algo PUBLIC

@@ -2,6 +2,9 @@
 // why it is fovea's own). The constants are Lowe's (IJCV 2004) unless a comment says otherwise.
 #include "fovea/algo/sfm/sift.hpp"
 
+#include "fovea/algo/core/cpu_features.hpp"
+#include "fovea/algo/sfm/gaussian_blur.hpp"
+
 #include <Eigen/Core>
 #include <Eigen/LU>
 #include <algorithm>
@@ -55,7 +58,18 @@ inline float angle2Pi(float y, float x) {
                                                       const float* c0, const float* c1, const float* c2,
                                                       const float* n0, const float* n1, const float* n2, int x0,
                                                       int x1, float thr, std::uint32_t* flags) {
-  for (int x = x0; x < x1; ++x) {
+  // Lowe's pre-filter first, a block at a time: a block with no sample beyond the threshold has no extremum,
+  // and on a plain background (templeSparseRing's black) most blocks are such.
+  constexpr int kBlock = 32;
+  for (int b0 = x0; b0 < x1; b0 += kBlock) {
+    const int b1 = std::min(x1, b0 + kBlock);
+    int candidates = 0;
+    for (int x = b0; x < b1; ++x) candidates += (c1[x] > thr) | (c1[x] < -thr);
+    if (candidates == 0) {
+      for (int x = b0; x < b1; ++x) flags[x] = 0;
+      continue;
+    }
+  for (int x = b0; x < b1; ++x) {
     float hi = c1[x - 1], lo = c1[x - 1];
     auto take = [&](float a) {
       hi = a > hi ? a : hi;
@@ -72,6 +86,7 @@ inline float angle2Pi(float y, float x) {
     take(n2[x - 1]), take(n2[x]), take(n2[x + 1]);
     const float v = c1[x];
     flags[x] = static_cast<std::uint32_t>(((v > thr) & (v >= hi)) | ((v < -thr) & (v <= lo)));
+  }
   }
 }
 
@@ -170,6 +185,7 @@ struct Scratch {
   std::vector<float> axis;
   std::vector<float> dog_rows;  // a scan job's DoG: 3 layers x its rows and one above and below
   std::vector<std::uint32_t> flags;  // words, not bytes: byte output made the scan 32 pixels wide and spill
+  std::vector<float> blur_row;       // a blur's column pass: one row and its reflected ends
 };
 Scratch& threadScratch() {
   thread_local Scratch scratch;
@@ -376,10 +392,6 @@ using ScanRow = void (*)(const float*, const float*, const float*, const float*,
 using Describe = void (*)(const float*, int, int, const SiftKeypoint&, WindowSamples&, std::vector<float>&,
                           std::uint8_t*);
 #if defined(__x86_64__) && defined(__GNUC__)
-bool cpuHasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has;
-}
 ScanRow scanExtremaRow() { return cpuHasAvx2() ? scanExtremaRowAvx2 : scanExtremaRowBaseline; }
 Describe describeFunction() { return cpuHasAvx2() ? describeAvx2 : describeBaseline; }
 #else
@@ -430,16 +442,20 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
     const double prev = options.sigma * std::pow(k, i - 1), total_i = prev * k;
     step[static_cast<std::size_t>(i)] = std::sqrt(total_i * total_i - prev * prev);
   }
-  // Each blur in row stripes on the workers (OpenCV's float blur runs on one thread): a filter on a row-range
-  // view reads the rows beyond it from the whole image, so the stripes give the whole-image blur to the bit.
+  // Each blur in row stripes on the workers (gaussian_blur.hpp: a stripe reads the rows beyond it from the
+  // whole image, so the stripes give the whole-image blur to the bit).
   const int workers = std::max(1, cv::getNumThreads());
+  std::array<float, kGaussianMaxRadius + 1> taps{};
   auto blur = [&](const cv::Mat& src, const cv::Mat& dst, double sigma) {
+    const int r = gaussianHalfKernel(sigma, taps);
     const int stripes = std::min(src.rows / 16 + 1, 4 * workers);
     cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
+      std::vector<float>& row = threadScratch().blur_row;
+      if (row.size() < static_cast<std::size_t>(src.cols + 2 * r)) row.resize(static_cast<std::size_t>(src.cols + 2 * r));
       for (int k = range.start; k < range.end; ++k) {
         const int y0 = src.rows * k / stripes, y1 = src.rows * (k + 1) / stripes;
-        cv::Mat out = dst.rowRange(y0, y1);
-        cv::GaussianBlur(src.rowRange(y0, y1), out, cv::Size(), sigma, sigma);
+        gaussianBlurRows(src.ptr<float>(), const_cast<float*>(dst.ptr<float>()), src.cols, src.rows, y0, y1, taps.data(), r,
+                         row.data());
       }
     });
   };
@@ -469,19 +485,45 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
   // Octave o's pixel u is octave 0's u * 2^o (each octave takes every second pixel); octave 0's is the input's
   // u / 2 - 0.25 when upsampled (above), u itself when not.
   const float to_input = options.upsample ? 0.5f : 1.0f, shift = options.upsample ? -0.25f : 0.0f;
-  // Jobs: stripes of rows of each searched layer of each octave; each job's keypoints in its own list.
+  // Only samples near the keep rectangle are searched: keypoints outside it are dropped, and the tile's margin
+  // is there for the blur's and the descriptors' support, not for the search (it was a third of the scan's
+  // work at a 640x480 image's 2 x 2 tiles). A sample can end its refinement a few samples away from where it
+  // started (one per Newton step), so the search reaches kMaxRefineSteps + 1 samples beyond the rectangle.
+  struct Span {
+    int x0, x1, y0, y1;
+  };
+  std::vector<Span> spans;
+  // Jobs: stripes of rows of each octave, each searching layers 1..S; each (layer, stripe) has its own list of
+  // keypoints, merged in (octave, layer, stripe) order. Stripes stay on the grid kBorder + k * kStripeRows
+  // whatever the rectangle, so each list holds the same keypoints as a search of the whole octave would.
   struct Job {
-    int octave, layer, y0, y1;
+    int octave, y0, y1, stripe;
   };
   std::vector<Job> jobs;
+  std::vector<int> first_list, stripes_of;  // per octave: its (layer 1, stripe 0) list's index, its stripes
+  int lists = 0;
   constexpr int kStripeRows = 32;
+  constexpr int kReach = kMaxRefineSteps + 1;
   for (int o = 0; o < static_cast<int>(octaves_.size()); ++o) {
     const Octave& oc = octaves_[static_cast<std::size_t>(o)];
-    for (int l = 1; l <= S; ++l) {
-      for (int y = kBorder; y < oc.h - kBorder; y += kStripeRows) jobs.push_back({o, l, y, std::min(y + kStripeRows, oc.h - kBorder)});
+    const float scale = to_input * static_cast<float>(1 << o);
+    auto lo = [&](int px, int limit) { return std::max(limit, static_cast<int>(std::floor((static_cast<float>(px) - shift) / scale)) - kReach); };
+    auto hi = [&](int px, int limit) { return std::min(limit, static_cast<int>(std::ceil((static_cast<float>(px) - shift) / scale)) + kReach); };
+    const Span sp{lo(keep.x, kBorder), hi(keep.x + keep.width, oc.w - kBorder), lo(keep.y, kBorder),
+                  hi(keep.y + keep.height, oc.h - kBorder)};
+    spans.push_back(sp);
+    const int stripes = std::max(0, (oc.h - 2 * kBorder + kStripeRows - 1) / kStripeRows);
+    first_list.push_back(lists);
+    stripes_of.push_back(stripes);
+    lists += S * stripes;
+    if (sp.x0 >= sp.x1) continue;
+    for (int k = 0; k < stripes; ++k) {
+      const int y0 = std::max(sp.y0, kBorder + k * kStripeRows), y1 = std::min(sp.y1, kBorder + (k + 1) * kStripeRows);
+      if (y0 < y1) jobs.push_back({o, y0, y1, k});
     }
   }
-  if (found_.size() < jobs.size()) found_.resize(jobs.size());
+  if (found_.size() < static_cast<std::size_t>(lists)) found_.resize(static_cast<std::size_t>(lists));
+  for (int k = 0; k < lists; ++k) found_[static_cast<std::size_t>(k)].clear();
   const ScanRow scan = scanExtremaRow();
   cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& range) {
     Scratch& scratch = threadScratch();
@@ -489,32 +531,41 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
     std::array<float, kOrientationBins> angles{};
     for (int jn = range.start; jn < range.end; ++jn) {
       const Job& job = jobs[static_cast<std::size_t>(jn)];
-      std::vector<SiftKeypoint>& out = found_[static_cast<std::size_t>(jn)];
-      out.clear();
       const Octave& oc = octaves_[static_cast<std::size_t>(job.octave)];
+      const Span& sp = spans[static_cast<std::size_t>(job.octave)];
       const OctaveView ov{oc.w, oc.h, storage_.data() + oc.gauss};
       const float octave_to_input = to_input * static_cast<float>(1 << job.octave);
       flags.assign(static_cast<std::size_t>(oc.w), 0);
       const std::size_t w = static_cast<std::size_t>(oc.w);
-      // The job's DoG rows, y0 - 1 .. y1, of layers layer - 1 .. layer + 1: differences of the Gaussian images
-      // (stored, the DoG would be 5 more layers per octave: 27 -> 15 MB for a 640x480 image's tile).
+      // The job's DoG rows, y0 - 1 .. y1, of layers 0 .. S + 1, columns x0 - 1 .. x1: differences of the
+      // Gaussian images (stored, the DoG would be 5 more layers per octave: 27 -> 15 MB for a 640x480 image's
+      // tile).
       const std::size_t rows = static_cast<std::size_t>(job.y1 - job.y0 + 2), layer_floats = rows * w;
-      scratch.dog_rows.resize(3 * layer_floats);
-      for (int k = 0; k < 3; ++k) {
-        const float* g0 = ov.gaussLayer(job.layer - 1 + k) + static_cast<std::size_t>(job.y0 - 1) * w;
-        const float* g1 = ov.gaussLayer(job.layer + k) + static_cast<std::size_t>(job.y0 - 1) * w;
-        float* __restrict d = scratch.dog_rows.data() + static_cast<std::size_t>(k) * layer_floats;
-        for (std::size_t i = 0; i < layer_floats; ++i) d[i] = g1[i] - g0[i];
+      scratch.dog_rows.resize(static_cast<std::size_t>(S + 2) * layer_floats);
+      const std::size_t cx0 = static_cast<std::size_t>(sp.x0 - 1), cx1 = static_cast<std::size_t>(sp.x1 + 1);
+      for (int k = 0; k < S + 2; ++k) {
+        for (std::size_t rr = 0; rr < rows; ++rr) {
+          const std::size_t at = (static_cast<std::size_t>(job.y0 - 1) + rr) * w;
+          const float* __restrict g0 = ov.gaussLayer(k) + at;
+          const float* __restrict g1 = ov.gaussLayer(k + 1) + at;
+          float* __restrict d = scratch.dog_rows.data() + static_cast<std::size_t>(k) * layer_floats + rr * w;
+          for (std::size_t i = cx0; i < cx1; ++i) d[i] = g1[i] - g0[i];
+        }
       }
+      for (int job_layer = 1; job_layer <= S; ++job_layer) {
+      const std::size_t o = static_cast<std::size_t>(job.octave);
+      std::vector<SiftKeypoint>& out =
+          found_[static_cast<std::size_t>(first_list[o] + (job_layer - 1) * stripes_of[o] + job.stripe)];
+      const float* dog_below = scratch.dog_rows.data() + static_cast<std::size_t>(job_layer - 1) * layer_floats;
       for (int y = job.y0; y < job.y1; ++y) {
         const std::size_t row = static_cast<std::size_t>(y - job.y0 + 1) * w;
-        const float* p = scratch.dog_rows.data() + row;
+        const float* p = dog_below + row;
         const float* c = p + layer_floats;
         const float* n = c + layer_floats;
-        scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, kBorder, oc.w - kBorder, thr, flags.data());
-        for (int x = kBorder; x < oc.w - kBorder; ++x) {
+        scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, sp.x0, sp.x1, thr, flags.data());
+        for (int x = sp.x0; x < sp.x1; ++x) {
           // Extrema are a few per thousand pixels: skip runs of eight empty words with one test.
-          if (x + 8 <= oc.w - kBorder) {
+          if (x + 8 <= sp.x1) {
             const std::uint32_t* f = flags.data() + x;
             if ((f[0] | f[1] | f[2] | f[3] | f[4] | f[5] | f[6] | f[7]) == 0) {
               x += 7;
@@ -522,7 +573,7 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
             }
           }
           if (!flags[static_cast<std::size_t>(x)]) continue;
-          int layer = job.layer, r = y, cc = x;
+          int layer = job_layer, r = y, cc = x;
           Eigen::Vector3f X;
           float contrast = 0;
           if (!refineExtremum(ov, layer, r, cc, options, X, contrast)) continue;
@@ -555,19 +606,22 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
           }
         }
       }
+      }
     }
   });
   all_.clear();
-  for (std::size_t j = 0; j < jobs.size(); ++j) all_.insert(all_.end(), found_[j].begin(), found_[j].end());
+  for (int k = 0; k < lists; ++k) all_.insert(all_.end(), found_[static_cast<std::size_t>(k)].begin(), found_[static_cast<std::size_t>(k)].end());
 }
 
 Status SiftExtractor::extract(const cv::Mat& gray, const cv::Rect& keep, const SiftOptions& options,
                               std::vector<SiftKeypoint>& keypoints, cv::Mat& descriptors) {
   keypoints.clear();
   if (gray.empty() || gray.type() != CV_8UC1) return fail(Errc::kInvalidArgument, "SIFT needs an 8-bit grey image");
-  if (options.octave_layers < 1 || options.octave_layers > 8 || !(options.sigma > 0) || !(options.contrast >= 0) ||
-      !(options.edge_ratio > 1) || options.max_keypoints < 0) {
-    return fail(Errc::kInvalidConfig, "SIFT options out of range (layers 1-8, sigma > 0, contrast >= 0, edge ratio > 1)");
+  // (sigma up to 4: the widest blur step, 6.9 sigma at one layer an octave, stays within the blur's kernels)
+  if (options.octave_layers < 1 || options.octave_layers > 8 || !(options.sigma > 0 && options.sigma <= 4) ||
+      !(options.contrast >= 0) || !(options.edge_ratio > 1) || options.max_keypoints < 0) {
+    return fail(Errc::kInvalidConfig,
+                "SIFT options out of range (layers 1-8, sigma 0-4, contrast >= 0, edge ratio > 1)");
   }
   buildScaleSpace(gray, options);
   findExtrema(keep, options);
