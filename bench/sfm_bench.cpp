@@ -6,11 +6,14 @@
 //    ways, the mutual ratio test's work) and against fovea's AVX2 float kernel, in the same process.
 //  - sfm_sift_tile.vs_opencv: fovea's SIFT (sift.hpp) on one 384 x 304 tile (a 640x480 image's 2 x 2 tile with
 //    its margin) against OpenCV's SIFT with the same settings, one thread, scale spaces warm.
+//  - sfm_gaussian_blur.vs_opencv: fovea's Gaussian blur (gaussian_blur.hpp) against cv::GaussianBlur on one
+//    SIFT octave's six blurs of a 768 x 608 float image, one thread.
 //  - the real rows (templeSparseRing, a simulated orbit) come from scripts/bench_sfm, which runs `fovea sfm` and
 //    COLMAP 3.8 side by side; they are skipped in --quick (COLMAP takes tens of seconds per set) and say so.
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -26,6 +29,7 @@
 #include "../tests/algo/sfm/textured_image.hpp"
 #include "bench_stats.hpp"
 #include "fovea/algo/sfm/features.hpp"
+#include "fovea/algo/sfm/gaussian_blur.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 #include "fovea/algo/sfm/sift.hpp"
@@ -168,6 +172,45 @@ void siftRow(bool quick) {
               m, fovea::bench::spread(ours), bm, bm / m, peakRssMb(), options.contrast, runs, ours_kps.size(), their_kps.size());
 }
 
+void blurRow(bool quick) {
+  // One octave's blurs of a 640x480 image's upsampled tile (768 x 608): the six steps SIFT's scale space makes
+  // at sigma 1.6, 3 layers (1.25, 1.23, 1.55, 1.95, 2.45, 3.09), one thread, each layer from the one before.
+  const cv::Mat tile = fovea::test::texturedImage(768, 608, 5);
+  cv::Mat base;
+  tile.convertTo(base, CV_32F, 1.0 / 255.0);
+  const std::vector<double> sigmas = {1.249, 1.226, 1.545, 1.946, 2.452, 3.089};
+  std::vector<cv::Mat> ours(sigmas.size() + 1), theirs(sigmas.size() + 1);
+  for (auto* layers : {&ours, &theirs}) {
+    (*layers)[0] = base;
+    for (std::size_t i = 1; i < layers->size(); ++i) (*layers)[i].create(base.size(), CV_32F);
+  }
+  std::vector<float> scratch(static_cast<std::size_t>(base.cols + 2 * fovea::sfm::kGaussianMaxRadius));
+  std::array<float, fovea::sfm::kGaussianMaxRadius + 1> taps{};
+  const int runs = quick ? 3 : 11;
+  std::vector<double> ours_ms, theirs_ms;
+  for (int r = 0; r <= runs; ++r) {  // run 0 warms both
+    auto t0 = std::chrono::steady_clock::now();
+    for (std::size_t i = 0; i < sigmas.size(); ++i) {
+      const int rad = fovea::sfm::gaussianHalfKernel(sigmas[i], taps);
+      fovea::sfm::gaussianBlurRows(ours[i].ptr<float>(), ours[i + 1].ptr<float>(), base.cols, base.rows, 0, base.rows,
+                                   taps.data(), rad, scratch.data());
+    }
+    auto t1 = std::chrono::steady_clock::now();
+    for (std::size_t i = 0; i < sigmas.size(); ++i) cv::GaussianBlur(theirs[i], theirs[i + 1], cv::Size(), sigmas[i], sigmas[i]);
+    auto t2 = std::chrono::steady_clock::now();
+    if (r == 0) continue;
+    ours_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    theirs_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  const double m = fovea::bench::median(ours_ms), bm = fovea::bench::median(theirs_ms);
+  const double diff = cv::norm(ours.back(), theirs.back(), cv::NORM_INF);
+  std::printf("{\"name\": \"sfm_gaussian_blur.vs_opencv\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": "
+              "\"cv::GaussianBlur on CV_32F, the same sigmas\", \"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, "
+              "\"allocs_per_frame\": null, \"inputs\": \"one synthetic 768 x 608 float image, six blurs in a chain (one SIFT "
+              "octave), median of %d after a warm-up, one thread; largest difference of the last layer %.1e\"}\n",
+              m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), runs, diff);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -179,6 +222,7 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);  // the matcher rows: one thread, as each of fovea sfm's matching workers runs
   matchRows(quick);
   siftRow(quick);
+  blurRow(quick);
   std::fflush(stdout);
   if (quick) return 0;
   // The side-by-side rows: scripts/bench_sfm with this build's fovea (build/<preset>/bench/ -> ../firmware/fovea).

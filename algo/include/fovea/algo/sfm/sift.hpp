@@ -6,8 +6,10 @@
 // to 0, so every pixel of every DoG layer goes through its scalar 26-neighbour test, and every extremum gets an
 // orientation before the keypoint cap drops most of them; its scale space is allocated afresh for every call.
 // Here the neighbour test is a vectorised row scan behind the pre-filter Lowe describes (half the contrast
-// threshold), keypoints outside the caller's `keep` rectangle are dropped before their orientation, only the
-// capped strongest are described, and the scale space lives in one buffer reused across calls.
+// threshold, a block of samples at a time), only the caller's `keep` rectangle (and the few samples a
+// refinement can move) is searched, keypoints outside it are dropped before their orientation, only the capped
+// strongest are described, the scale space lives in one buffer reused across calls, and its blurs are fovea's
+// own (gaussian_blur.hpp: OpenCV 4.6's float row filter chains each output's taps on one accumulator).
 //
 // Coordinates: pixel centres at integers. The 2x upsampled first octave's pixel u is input pixel u / 2 - 0.25
 // (linear interpolation that keeps pixel centres), and each octave takes every second pixel of the one before,
