@@ -113,7 +113,8 @@ void matchRows(bool quick) {
     return ms;
   };
   std::size_t matches = 0;
-  const auto ours = timeRuns([&] { matches = fovea::sfm::matchFeatures(a, b, 0.8).size(); });
+  fovea::sfm::MatchScratch scratch;  // as each of fovea sfm's matching workers keeps one
+  const auto ours = timeRuns([&] { matches = fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAuto, scratch).size(); });
   const DotsKernel used = fovea::sfm::resolveDotsKernel(DotsKernel::kAuto, a.descriptors, b.descriptors);
   const char* used_name = used == DotsKernel::kVnni ? "AVX-512 VNNI" : used == DotsKernel::kAvx2 ? "AVX2" : "cv::gemm";
   cv::Mat fa, fb;
@@ -125,7 +126,8 @@ void matchRows(bool quick) {
     bf.knnMatch(fa, fb, ab, 2);
     bf.knnMatch(fb, fa, ba, 1);
   });
-  const auto avx2 = timeRuns([&] { (void)fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAvx2); });
+  fovea::sfm::MatchScratch avx2_scratch;
+  const auto avx2 = timeRuns([&] { (void)fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAvx2, avx2_scratch); });
   const double m = fovea::bench::median(ours);
   const auto row = [&](const char* name, const char* baseline, const std::vector<double>& base) {
     const double bm = fovea::bench::median(base);

@@ -57,10 +57,11 @@ int runSfm(SfmCliOptions& o) {
   // 48.1 MB, no slower.
   mallopt(M_MMAP_THRESHOLD, 8 << 20);
   // Free memory at the heap's top goes back to the kernel past 8 MB (and at the phase ends, where offline_sfm
-  // calls malloc_trim): at glibc's 128 KB the matcher's per-pair distance block (3 MB), freed at the top of the
-  // heap, was returned and page-faulted back for every pair (orbit: matching 0.34 -> 0.46 s once SIFT's scale
-  // space left the heap for its own mapping). 32 MB kept 5 MB more resident in the drive-by's mapping (peak
-  // 46.6 -> 51.6 MB); 4 and 8 MB measure alike.
+  // calls malloc_trim): at glibc's 128 KB, blocks freed at the top of the heap were returned and page-faulted
+  // back each time they were taken again. First measured on the matcher's per-pair block (orbit: matching 0.34
+  // -> 0.46 s), which now lives in a scratch per worker; without the threshold the drive-by's features still
+  // take 2.07 -> 2.16 s and its mapping 1.41 -> 1.47-1.52 s (session 19). 32 MB kept 5 MB more resident in the
+  // drive-by's mapping (peak 46.6 -> 51.6 MB); 4 and 8 MB measure alike.
   mallopt(M_TRIM_THRESHOLD, 8 << 20);
   auto result = sfm::runOfflineSfm(o.run);
   if (!result) {

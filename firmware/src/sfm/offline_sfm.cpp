@@ -7,6 +7,7 @@
 #include <future>
 #include <cmath>
 #include <malloc.h>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <opencv2/core/utility.hpp>
@@ -25,6 +26,32 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// The matcher's scratch, one per worker at a time: OpenCV's pool hands out a pair or two per chunk, so scratch
+// made per chunk was made per pair (132 chunks for the orbit's 190 pairs). Taken at a chunk's start, given back
+// at its end; all of it goes with the pool, after the matching.
+class MatchScratchPool {
+ public:
+  std::unique_ptr<::fovea::sfm::MatchScratch> take() {
+    const std::lock_guard lock(mutex_);
+    if (free_.empty()) return std::make_unique<::fovea::sfm::MatchScratch>();
+    auto s = std::move(free_.back());
+    free_.pop_back();
+    return s;
+  }
+  void give(std::unique_ptr<::fovea::sfm::MatchScratch> s) {
+    const std::lock_guard lock(mutex_);
+    free_.push_back(std::move(s));
+  }
+  void clear() {
+    const std::lock_guard lock(mutex_);
+    free_.clear();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<::fovea::sfm::MatchScratch>> free_;
+};
 
 bool isImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -297,12 +324,17 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::vector<std::uint8_t> full(candidates.size(), shortlist ? 0 : 1);
   std::vector<int> quick_count(candidates.size(), 0);
   if (shortlist) {
+    MatchScratchPool pool;
     cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
+      auto scratch = pool.take();
       for (int k = range.start; k < range.end; ++k) {
         const auto& pair = candidates[static_cast<std::size_t>(k)];
         quick_count[static_cast<std::size_t>(k)] = static_cast<int>(
-            ::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)], heads[static_cast<std::size_t>(pair.j)], o.ratio).size());
+            ::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)], heads[static_cast<std::size_t>(pair.j)], o.ratio,
+                                        ::fovea::sfm::DotsKernel::kAuto, *scratch)
+                .size());
       }
+      pool.give(std::move(scratch));
     });
     if (o.verbose) {
       for (std::size_t k = 0; k < candidates.size(); ++k) {
@@ -328,8 +360,10 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::mutex read_error_mutex;
   std::optional<Error> read_error;
   const bool binary = o.features.kind == ::fovea::sfm::FeatureKind::kOrb;
+  MatchScratchPool pool;
   cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
     ::fovea::sfm::ImageFeatures fa, fb;
+    auto scratch = pool.take();
     fa.binary = fb.binary = binary;
     int have_a = -1;
     for (int k = range.start; k < range.end; ++k) {
@@ -346,9 +380,11 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
         if (!read_error) read_error = read.error();
         continue;
       }
-      pair.matches = ::fovea::sfm::matchFeatures(fa, fb, o.ratio);
+      pair.matches = ::fovea::sfm::matchFeatures(fa, fb, o.ratio, ::fovea::sfm::DotsKernel::kAuto, *scratch);
     }
+    pool.give(std::move(scratch));
   });
+  pool.clear();  // before the mapping, whose peak it would add to
   if (read_error) return std::unexpected(*read_error);
   result.matched_pairs = static_cast<int>(std::count(full.begin(), full.end(), std::uint8_t{1}));
   for (auto& pair : candidates) {

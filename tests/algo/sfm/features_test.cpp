@@ -157,6 +157,26 @@ TEST_CASE("every matching kernel gives the same matches", "[algo][sfm]") {
     for (std::size_t i = 0; i < got.size(); ++i) differ += (got[i].a != reference[i].a || got[i].b != reference[i].b) ? 1 : 0;
     CHECK(differ == 0);
   }
+  // One scratch reused across pairs of other sizes and kernels (what a matching worker does): the matches of
+  // fresh scratch, whatever the pair before left in it.
+  {
+    fovea::sfm::MatchScratch scratch;
+    fovea::sfm::ImageFeatures small_a = *a, small_b = *b;
+    small_a.descriptors = a->descriptors.rowRange(0, 37).clone();
+    small_b.descriptors = b->descriptors.rowRange(0, 101).clone();
+    for (const DotsKernel k : {DotsKernel::kVnni, DotsKernel::kAvx2, DotsKernel::kGemm, DotsKernel::kAuto}) {
+      for (const auto* pair : {&small_a, &*a, &small_a}) {
+        const fovea::sfm::ImageFeatures& pa = *pair;
+        const fovea::sfm::ImageFeatures& pb = pair == &small_a ? small_b : *b;
+        const auto fresh = matchFeatures(pa, pb, 0.8, k);
+        const auto reused = matchFeatures(pa, pb, 0.8, k, scratch);
+        REQUIRE(reused.size() == fresh.size());
+        int differ = 0;
+        for (std::size_t i = 0; i < fresh.size(); ++i) differ += (reused[i].a != fresh[i].a || reused[i].b != fresh[i].b) ? 1 : 0;
+        CHECK(differ == 0);
+      }
+    }
+  }
   // Sets smaller than a kernel's blocks (8 rows, 32 columns): the padding must not produce matches.
   for (const int rows : {2, 5, 9, 33}) {
     fovea::sfm::ImageFeatures sa = *a, sb = *b;

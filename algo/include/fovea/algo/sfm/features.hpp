@@ -218,10 +218,23 @@ enum class DotsKernel : std::uint8_t {
   return DotsKernel::kGemm;
 }
 
+/// What matchFeatures works in (B's panels, a block of products, the per-row and per-column nearest): a caller
+/// matching many pairs keeps one per worker, so that only its first pair allocates (a 3000-feature pair's is
+/// ~1.6 MB; freed and taken again per pair it was page-faulted back each time once it sat at the heap's top).
+struct MatchScratch {
+  std::vector<float> norms_a, norms_b, col_best, block;
+  std::vector<int> col_arg, row_arg;
+  std::vector<std::uint8_t> row_ok;
+  DescriptorPanels panels;       // B in float panels: the AVX2 kernel
+  DescriptorPanelsU8 panels_u8;  // B in uint8 panels: the VNNI kernel
+  ShiftedRows shifted;           // a block of A, shifted to int8: the VNNI kernel
+  cv::Mat B, A_block, dots;      // cv::gemm's
+};
+
 /// Matches descriptors of two images: nearest neighbour by Hamming or L2 distance with Lowe's ratio test
-/// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature).
-[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
-                                                             double ratio = 0.8, DotsKernel kernel = DotsKernel::kAuto) {
+/// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature), in `scratch`.
+[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b, double ratio,
+                                                             DotsKernel kernel, MatchScratch& scratch) {
   std::vector<FeatureMatch> out;
   if (a.descriptors.empty() || b.descriptors.empty() || a.descriptors.rows < 2 || b.descriptors.rows < 2) return out;
   if (a.binary) {
@@ -244,22 +257,27 @@ enum class DotsKernel : std::uint8_t {
   // features; VNNI: uint8, 384 KB), one block of A's rows and the block's products (96 rows: 1.2 MB), so two
   // workers add at most ~5 MB to the peak, not the ~20 MB of whole float copies and their squared temporaries.
   const int rows = a.descriptors.rows, cols = b.descriptors.rows;
-  std::vector<float> nav, nbv;
+  std::vector<float>& nav = scratch.norms_a;
+  std::vector<float>& nbv = scratch.norms_b;
   descriptorSquaredNorms(a.descriptors, nav);
   descriptorSquaredNorms(b.descriptors, nbv);
-  std::vector<float> col_best(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
-  std::vector<int> col_arg(static_cast<std::size_t>(cols), -1);
-  std::vector<int> row_arg(static_cast<std::size_t>(rows), -1);
-  std::vector<std::uint8_t> row_ok(static_cast<std::size_t>(rows), 0);
+  std::vector<float>& col_best = scratch.col_best;
+  std::vector<int>& col_arg = scratch.col_arg;
+  std::vector<int>& row_arg = scratch.row_arg;
+  std::vector<std::uint8_t>& row_ok = scratch.row_ok;
+  col_best.assign(static_cast<std::size_t>(cols), std::numeric_limits<float>::max());
+  col_arg.assign(static_cast<std::size_t>(cols), -1);
+  row_arg.assign(static_cast<std::size_t>(rows), -1);
+  row_ok.assign(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
   // Blocks of rows bound the products held at once (a multiple of the kernels' six and eight rows).
   constexpr int kBlockRows = 96;
   const DotsKernel used = resolveDotsKernel(kernel, a.descriptors, b.descriptors);
-  DescriptorPanels panels;       // B in float panels: the AVX2 kernel
-  DescriptorPanelsU8 panels_u8;  // B in uint8 panels: the VNNI kernel
-  ShiftedRows shifted;           // a block of A, shifted to int8: the VNNI kernel
-  cv::Mat B;                     // B in float: cv::gemm
-  std::vector<float> block;
+  DescriptorPanels& panels = scratch.panels;
+  DescriptorPanelsU8& panels_u8 = scratch.panels_u8;
+  ShiftedRows& shifted = scratch.shifted;
+  cv::Mat& B = scratch.B;
+  std::vector<float>& block = scratch.block;
   std::size_t block_stride = 0;
   if (used == DotsKernel::kVnni) {
     packDescriptorPanelsU8(b.descriptors, panels_u8);
@@ -272,7 +290,8 @@ enum class DotsKernel : std::uint8_t {
   } else {
     b.descriptors.convertTo(B, CV_32F);
   }
-  cv::Mat A_block, dots;
+  cv::Mat& A_block = scratch.A_block;
+  cv::Mat& dots = scratch.dots;
   for (int r0 = 0; r0 < rows; r0 += kBlockRows) {
     const int r1 = std::min(rows, r0 + kBlockRows);
     if (used == DotsKernel::kVnni) {
@@ -306,6 +325,13 @@ enum class DotsKernel : std::uint8_t {
     if (row_ok[static_cast<std::size_t>(r)] && col_arg[static_cast<std::size_t>(c)] == r) out.push_back({r, c});
   }
   return out;
+}
+
+/// matchFeatures in scratch of its own (allocated and freed in the call).
+[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
+                                                             double ratio = 0.8, DotsKernel kernel = DotsKernel::kAuto) {
+  MatchScratch scratch;
+  return matchFeatures(a, b, ratio, kernel, scratch);
 }
 
 }  // namespace fovea::sfm
