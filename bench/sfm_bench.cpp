@@ -19,18 +19,17 @@
 #include <cstring>
 #include <filesystem>
 #include <numeric>
+#include <opencv2/features2d.hpp>
 #include <random>
 #include <string>
 #include <vector>
 
-#include <opencv2/features2d.hpp>
-
 #include "../tests/algo/sfm/mapper_input.hpp"
 #include "../tests/algo/sfm/textured_image.hpp"
 #include "bench_stats.hpp"
+#include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/gaussian_blur.hpp"
-#include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 #include "fovea/algo/sfm/sift.hpp"
 
@@ -114,7 +113,8 @@ void matchRows(bool quick) {
   };
   std::size_t matches = 0;
   fovea::sfm::MatchScratch scratch;  // as each of fovea sfm's matching workers keeps one
-  const auto ours = timeRuns([&] { matches = fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAuto, scratch).size(); });
+  const auto ours =
+      timeRuns([&] { matches = fovea::sfm::matchFeatures(a, b, 0.8, DotsKernel::kAuto, scratch).size(); });
   const DotsKernel used = fovea::sfm::resolveDotsKernel(DotsKernel::kAuto, a.descriptors, b.descriptors);
   const char* used_name = used == DotsKernel::kVnni ? "AVX-512 VNNI" : used == DotsKernel::kAvx2 ? "AVX2" : "cv::gemm";
   cv::Mat fa, fb;
@@ -198,7 +198,8 @@ void blurRow(bool quick) {
                                    taps.data(), rad, scratch.data());
     }
     auto t1 = std::chrono::steady_clock::now();
-    for (std::size_t i = 0; i < sigmas.size(); ++i) cv::GaussianBlur(theirs[i], theirs[i + 1], cv::Size(), sigmas[i], sigmas[i]);
+    for (std::size_t i = 0; i < sigmas.size(); ++i)
+      cv::GaussianBlur(theirs[i], theirs[i + 1], cv::Size(), sigmas[i], sigmas[i]);
     auto t2 = std::chrono::steady_clock::now();
     if (r == 0) continue;
     ours_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
@@ -206,11 +207,12 @@ void blurRow(bool quick) {
   }
   const double m = fovea::bench::median(ours_ms), bm = fovea::bench::median(theirs_ms);
   const double diff = cv::norm(ours.back(), theirs.back(), cv::NORM_INF);
-  std::printf("{\"name\": \"sfm_gaussian_blur.vs_opencv\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": "
-              "\"cv::GaussianBlur on CV_32F, the same sigmas\", \"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, "
-              "\"allocs_per_frame\": null, \"inputs\": \"one synthetic 768 x 608 float image, six blurs in a chain (one SIFT "
-              "octave), median of %d after a warm-up, one thread; largest difference of the last layer %.1e\"}\n",
-              m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), runs, diff);
+  std::printf(
+      "{\"name\": \"sfm_gaussian_blur.vs_opencv\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, \"baseline\": "
+      "\"cv::GaussianBlur on CV_32F, the same sigmas\", \"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, "
+      "\"allocs_per_frame\": null, \"inputs\": \"one synthetic 768 x 608 float image, six blurs in a chain (one SIFT "
+      "octave), median of %d after a warm-up, one thread; largest difference of the last layer %.1e\"}\n",
+      m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), runs, diff);
 }
 
 }  // namespace

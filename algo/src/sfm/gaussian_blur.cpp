@@ -84,13 +84,20 @@ template <int R>
 [[gnu::always_inline]] inline void blurRowsBody(const float* src, float* dst, int w, int h, int y0, int y1,
                                                 const float* c, int r, float* col) {
   switch (r) {
-    case 5: return blurRowsRadius<5>(src, dst, w, h, y0, y1, c, r, col);
-    case 6: return blurRowsRadius<6>(src, dst, w, h, y0, y1, c, r, col);
-    case 7: return blurRowsRadius<7>(src, dst, w, h, y0, y1, c, r, col);
-    case 8: return blurRowsRadius<8>(src, dst, w, h, y0, y1, c, r, col);
-    case 10: return blurRowsRadius<10>(src, dst, w, h, y0, y1, c, r, col);
-    case 12: return blurRowsRadius<12>(src, dst, w, h, y0, y1, c, r, col);
-    default: return blurRowsRadius<0>(src, dst, w, h, y0, y1, c, r, col);
+    case 5:
+      return blurRowsRadius<5>(src, dst, w, h, y0, y1, c, r, col);
+    case 6:
+      return blurRowsRadius<6>(src, dst, w, h, y0, y1, c, r, col);
+    case 7:
+      return blurRowsRadius<7>(src, dst, w, h, y0, y1, c, r, col);
+    case 8:
+      return blurRowsRadius<8>(src, dst, w, h, y0, y1, c, r, col);
+    case 10:
+      return blurRowsRadius<10>(src, dst, w, h, y0, y1, c, r, col);
+    case 12:
+      return blurRowsRadius<12>(src, dst, w, h, y0, y1, c, r, col);
+    default:
+      return blurRowsRadius<0>(src, dst, w, h, y0, y1, c, r, col);
   }
 }
 
@@ -116,16 +123,17 @@ int gaussianHalfKernel(double sigma, std::array<float, kGaussianMaxRadius + 1>& 
     g[static_cast<std::size_t>(k)] = std::exp(-0.5 * k * k / (sigma * sigma));
     sum += (k == 0 ? 1.0 : 2.0) * g[static_cast<std::size_t>(k)];
   }
-  for (int k = 0; k <= r; ++k) taps[static_cast<std::size_t>(k)] = static_cast<float>(g[static_cast<std::size_t>(k)] / sum);
+  for (int k = 0; k <= r; ++k)
+    taps[static_cast<std::size_t>(k)] = static_cast<float>(g[static_cast<std::size_t>(k)] / sum);
   return r;
 }
 
-void gaussianBlurRows(const float* src, float* dst, int w, int h, int y0, int y1, const float* taps, int r, float* row) {
+void gaussianBlurRows(const float* src, float* dst, int w, int h, int y0, int y1, const float* taps, int r,
+                      float* row) {
 #if defined(__x86_64__) && defined(__GNUC__)
   if (cpuHasAvx2()) return blurRowsAvx2(src, dst, w, h, y0, y1, taps, r, row);
 #endif
   blurRowsBaseline(src, dst, w, h, y0, y1, taps, r, row);
 }
-
 
 }  // namespace fovea::sfm

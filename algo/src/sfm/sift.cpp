@@ -2,9 +2,6 @@
 // why it is fovea's own). The constants are Lowe's (IJCV 2004) unless a comment says otherwise.
 #include "fovea/algo/sfm/sift.hpp"
 
-#include "fovea/algo/core/cpu_features.hpp"
-#include "fovea/algo/sfm/gaussian_blur.hpp"
-
 #include <Eigen/Core>
 #include <Eigen/LU>
 #include <algorithm>
@@ -13,6 +10,9 @@
 #include <numbers>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "fovea/algo/core/cpu_features.hpp"
+#include "fovea/algo/sfm/gaussian_blur.hpp"
 
 namespace fovea::sfm {
 namespace {
@@ -69,24 +69,24 @@ inline float angle2Pi(float y, float x) {
       for (int x = b0; x < b1; ++x) flags[x] = 0;
       continue;
     }
-  for (int x = b0; x < b1; ++x) {
-    float hi = c1[x - 1], lo = c1[x - 1];
-    auto take = [&](float a) {
-      hi = a > hi ? a : hi;
-      lo = a < lo ? a : lo;
-    };
-    take(c1[x + 1]);
-    take(c0[x - 1]), take(c0[x]), take(c0[x + 1]);
-    take(c2[x - 1]), take(c2[x]), take(c2[x + 1]);
-    take(p0[x - 1]), take(p0[x]), take(p0[x + 1]);
-    take(p1[x - 1]), take(p1[x]), take(p1[x + 1]);
-    take(p2[x - 1]), take(p2[x]), take(p2[x + 1]);
-    take(n0[x - 1]), take(n0[x]), take(n0[x + 1]);
-    take(n1[x - 1]), take(n1[x]), take(n1[x + 1]);
-    take(n2[x - 1]), take(n2[x]), take(n2[x + 1]);
-    const float v = c1[x];
-    flags[x] = static_cast<std::uint32_t>(((v > thr) & (v >= hi)) | ((v < -thr) & (v <= lo)));
-  }
+    for (int x = b0; x < b1; ++x) {
+      float hi = c1[x - 1], lo = c1[x - 1];
+      auto take = [&](float a) {
+        hi = a > hi ? a : hi;
+        lo = a < lo ? a : lo;
+      };
+      take(c1[x + 1]);
+      take(c0[x - 1]), take(c0[x]), take(c0[x + 1]);
+      take(c2[x - 1]), take(c2[x]), take(c2[x + 1]);
+      take(p0[x - 1]), take(p0[x]), take(p0[x + 1]);
+      take(p1[x - 1]), take(p1[x]), take(p1[x + 1]);
+      take(p2[x - 1]), take(p2[x]), take(p2[x + 1]);
+      take(n0[x - 1]), take(n0[x]), take(n0[x + 1]);
+      take(n1[x - 1]), take(n1[x]), take(n1[x + 1]);
+      take(n2[x - 1]), take(n2[x]), take(n2[x + 1]);
+      const float v = c1[x];
+      flags[x] = static_cast<std::uint32_t>(((v > thr) & (v >= hi)) | ((v < -thr) & (v <= lo)));
+    }
   }
 }
 
@@ -451,11 +451,12 @@ void SiftExtractor::buildScaleSpace(const cv::Mat& gray, const SiftOptions& opti
     const int stripes = std::min(src.rows / 16 + 1, 4 * workers);
     cv::parallel_for_(cv::Range(0, stripes), [&](const cv::Range& range) {
       std::vector<float>& row = threadScratch().blur_row;
-      if (row.size() < static_cast<std::size_t>(src.cols + 2 * r)) row.resize(static_cast<std::size_t>(src.cols + 2 * r));
+      if (row.size() < static_cast<std::size_t>(src.cols + 2 * r))
+        row.resize(static_cast<std::size_t>(src.cols + 2 * r));
       for (int k = range.start; k < range.end; ++k) {
         const int y0 = src.rows * k / stripes, y1 = src.rows * (k + 1) / stripes;
-        gaussianBlurRows(src.ptr<float>(), const_cast<float*>(dst.ptr<float>()), src.cols, src.rows, y0, y1, taps.data(), r,
-                         row.data());
+        gaussianBlurRows(src.ptr<float>(), const_cast<float*>(dst.ptr<float>()), src.cols, src.rows, y0, y1,
+                         taps.data(), r, row.data());
       }
     });
   };
@@ -507,8 +508,12 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
   for (int o = 0; o < static_cast<int>(octaves_.size()); ++o) {
     const Octave& oc = octaves_[static_cast<std::size_t>(o)];
     const float scale = to_input * static_cast<float>(1 << o);
-    auto lo = [&](int px, int limit) { return std::max(limit, static_cast<int>(std::floor((static_cast<float>(px) - shift) / scale)) - kReach); };
-    auto hi = [&](int px, int limit) { return std::min(limit, static_cast<int>(std::ceil((static_cast<float>(px) - shift) / scale)) + kReach); };
+    auto lo = [&](int px, int limit) {
+      return std::max(limit, static_cast<int>(std::floor((static_cast<float>(px) - shift) / scale)) - kReach);
+    };
+    auto hi = [&](int px, int limit) {
+      return std::min(limit, static_cast<int>(std::ceil((static_cast<float>(px) - shift) / scale)) + kReach);
+    };
     const Span sp{lo(keep.x, kBorder), hi(keep.x + keep.width, oc.w - kBorder), lo(keep.y, kBorder),
                   hi(keep.y + keep.height, oc.h - kBorder)};
     spans.push_back(sp);
@@ -553,64 +558,66 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
         }
       }
       for (int job_layer = 1; job_layer <= S; ++job_layer) {
-      const std::size_t o = static_cast<std::size_t>(job.octave);
-      std::vector<SiftKeypoint>& out =
-          found_[static_cast<std::size_t>(first_list[o] + (job_layer - 1) * stripes_of[o] + job.stripe)];
-      const float* dog_below = scratch.dog_rows.data() + static_cast<std::size_t>(job_layer - 1) * layer_floats;
-      for (int y = job.y0; y < job.y1; ++y) {
-        const std::size_t row = static_cast<std::size_t>(y - job.y0 + 1) * w;
-        const float* p = dog_below + row;
-        const float* c = p + layer_floats;
-        const float* n = c + layer_floats;
-        scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, sp.x0, sp.x1, thr, flags.data());
-        for (int x = sp.x0; x < sp.x1; ++x) {
-          // Extrema are a few per thousand pixels: skip runs of eight empty words with one test.
-          if (x + 8 <= sp.x1) {
-            const std::uint32_t* f = flags.data() + x;
-            if ((f[0] | f[1] | f[2] | f[3] | f[4] | f[5] | f[6] | f[7]) == 0) {
-              x += 7;
+        const std::size_t o = static_cast<std::size_t>(job.octave);
+        std::vector<SiftKeypoint>& out =
+            found_[static_cast<std::size_t>(first_list[o] + (job_layer - 1) * stripes_of[o] + job.stripe)];
+        const float* dog_below = scratch.dog_rows.data() + static_cast<std::size_t>(job_layer - 1) * layer_floats;
+        for (int y = job.y0; y < job.y1; ++y) {
+          const std::size_t row = static_cast<std::size_t>(y - job.y0 + 1) * w;
+          const float* p = dog_below + row;
+          const float* c = p + layer_floats;
+          const float* n = c + layer_floats;
+          scan(p - w, p, p + w, c - w, c, c + w, n - w, n, n + w, sp.x0, sp.x1, thr, flags.data());
+          for (int x = sp.x0; x < sp.x1; ++x) {
+            // Extrema are a few per thousand pixels: skip runs of eight empty words with one test.
+            if (x + 8 <= sp.x1) {
+              const std::uint32_t* f = flags.data() + x;
+              if ((f[0] | f[1] | f[2] | f[3] | f[4] | f[5] | f[6] | f[7]) == 0) {
+                x += 7;
+                continue;
+              }
+            }
+            if (!flags[static_cast<std::size_t>(x)]) continue;
+            int layer = job_layer, r = y, cc = x;
+            Eigen::Vector3f X;
+            float contrast = 0;
+            if (!refineExtremum(ov, layer, r, cc, options, X, contrast)) continue;
+            SiftKeypoint kp;
+            kp.octave = static_cast<std::int16_t>(job.octave);
+            kp.layer = static_cast<std::int16_t>(layer);
+            kp.x_oct = static_cast<float>(cc) + X(0);
+            kp.y_oct = static_cast<float>(r) + X(1);
+            kp.sigma_oct = static_cast<float>(options.sigma * std::pow(2.0, (layer + X(2)) / S));
+            kp.x_px = kp.x_oct * octave_to_input + shift;
+            kp.y_px = kp.y_oct * octave_to_input + shift;
+            kp.sigma_px = kp.sigma_oct * octave_to_input;
+            kp.response = std::fabs(contrast);
+            if (!keep.contains(
+                    cv::Point(static_cast<int>(std::floor(kp.x_px)), static_cast<int>(std::floor(kp.y_px))))) {
               continue;
             }
-          }
-          if (!flags[static_cast<std::size_t>(x)]) continue;
-          int layer = job_layer, r = y, cc = x;
-          Eigen::Vector3f X;
-          float contrast = 0;
-          if (!refineExtremum(ov, layer, r, cc, options, X, contrast)) continue;
-          SiftKeypoint kp;
-          kp.octave = static_cast<std::int16_t>(job.octave);
-          kp.layer = static_cast<std::int16_t>(layer);
-          kp.x_oct = static_cast<float>(cc) + X(0);
-          kp.y_oct = static_cast<float>(r) + X(1);
-          kp.sigma_oct = static_cast<float>(options.sigma * std::pow(2.0, (layer + X(2)) / S));
-          kp.x_px = kp.x_oct * octave_to_input + shift;
-          kp.y_px = kp.y_oct * octave_to_input + shift;
-          kp.sigma_px = kp.sigma_oct * octave_to_input;
-          kp.response = std::fabs(contrast);
-          if (!keep.contains(cv::Point(static_cast<int>(std::floor(kp.x_px)), static_cast<int>(std::floor(kp.y_px))))) {
-            continue;
-          }
-          // Steps from two neighbouring samples can end on the same one: keep it once (its sample decides).
-          if (!out.empty() && (r != y || cc != x)) {
-            bool seen = false;
-            for (const SiftKeypoint& q : out) {
-              seen = seen || (q.layer == kp.layer && q.x_oct == kp.x_oct && q.y_oct == kp.y_oct);
+            // Steps from two neighbouring samples can end on the same one: keep it once (its sample decides).
+            if (!out.empty() && (r != y || cc != x)) {
+              bool seen = false;
+              for (const SiftKeypoint& q : out) {
+                seen = seen || (q.layer == kp.layer && q.x_oct == kp.x_oct && q.y_oct == kp.y_oct);
+              }
+              if (seen) continue;
             }
-            if (seen) continue;
-          }
-          const int count = dominantOrientations(ov.gaussLayer(layer), oc.w, oc.h, kp.x_oct, kp.y_oct, kp.sigma_oct,
-                                                 scratch.samples, scratch.axis, angles);
-          for (int a = 0; a < count; ++a) {
-            kp.angle_rad = angles[static_cast<std::size_t>(a)];
-            out.push_back(kp);
+            const int count = dominantOrientations(ov.gaussLayer(layer), oc.w, oc.h, kp.x_oct, kp.y_oct, kp.sigma_oct,
+                                                   scratch.samples, scratch.axis, angles);
+            for (int a = 0; a < count; ++a) {
+              kp.angle_rad = angles[static_cast<std::size_t>(a)];
+              out.push_back(kp);
+            }
           }
         }
-      }
       }
     }
   });
   all_.clear();
-  for (int k = 0; k < lists; ++k) all_.insert(all_.end(), found_[static_cast<std::size_t>(k)].begin(), found_[static_cast<std::size_t>(k)].end());
+  for (int k = 0; k < lists; ++k)
+    all_.insert(all_.end(), found_[static_cast<std::size_t>(k)].begin(), found_[static_cast<std::size_t>(k)].end());
 }
 
 Status SiftExtractor::extract(const cv::Mat& gray, const cv::Rect& keep, const SiftOptions& options,

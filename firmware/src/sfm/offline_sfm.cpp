@@ -1,23 +1,24 @@
 // `fovea sfm`: photos -> features -> matches -> IncrementalMapper -> COLMAP text model, PLY and TUM files.
 #include "sfm/offline_sfm.hpp"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
-#include <future>
 #include <cmath>
-#include <malloc.h>
+#include <future>
 #include <memory>
 #include <mutex>
-#include <optional>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "calib/exif_focal.hpp"
-#include "sfm/descriptor_store.hpp"
-#include "sfm/model_output.hpp"
 #include "fovea/hal/calibration_io.hpp"
 #include "fovea/hal/image_file.hpp"
+#include "sfm/descriptor_store.hpp"
+#include "sfm/model_output.hpp"
 
 namespace fovea::fw::sfm {
 namespace {
@@ -329,10 +330,11 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       auto scratch = pool.take();
       for (int k = range.start; k < range.end; ++k) {
         const auto& pair = candidates[static_cast<std::size_t>(k)];
-        quick_count[static_cast<std::size_t>(k)] = static_cast<int>(
-            ::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)], heads[static_cast<std::size_t>(pair.j)], o.ratio,
-                                        ::fovea::sfm::DotsKernel::kAuto, *scratch)
-                .size());
+        quick_count[static_cast<std::size_t>(k)] =
+            static_cast<int>(::fovea::sfm::matchFeatures(heads[static_cast<std::size_t>(pair.i)],
+                                                         heads[static_cast<std::size_t>(pair.j)], o.ratio,
+                                                         ::fovea::sfm::DotsKernel::kAuto, *scratch)
+                                 .size());
       }
       pool.give(std::move(scratch));
     });

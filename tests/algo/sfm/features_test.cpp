@@ -172,7 +172,8 @@ TEST_CASE("every matching kernel gives the same matches", "[algo][sfm]") {
         const auto reused = matchFeatures(pa, pb, 0.8, k, scratch);
         REQUIRE(reused.size() == fresh.size());
         int differ = 0;
-        for (std::size_t i = 0; i < fresh.size(); ++i) differ += (reused[i].a != fresh[i].a || reused[i].b != fresh[i].b) ? 1 : 0;
+        for (std::size_t i = 0; i < fresh.size(); ++i)
+          differ += (reused[i].a != fresh[i].a || reused[i].b != fresh[i].b) ? 1 : 0;
         CHECK(differ == 0);
       }
     }

@@ -24,7 +24,8 @@ cv::Mat foveaBlur(const cv::Mat& src, double sigma, int stripes) {
   std::vector<float> row(static_cast<std::size_t>(src.cols + 2 * r));
   for (int k = 0; k < stripes; ++k) {
     const int y0 = src.rows * k / stripes, y1 = src.rows * (k + 1) / stripes;
-    fovea::sfm::gaussianBlurRows(src.ptr<float>(), dst.ptr<float>(), src.cols, src.rows, y0, y1, taps.data(), r, row.data());
+    fovea::sfm::gaussianBlurRows(src.ptr<float>(), dst.ptr<float>(), src.cols, src.rows, y0, y1, taps.data(), r,
+                                 row.data());
   }
   return dst;
 }

@@ -233,8 +233,8 @@ struct MatchScratch {
 
 /// Matches descriptors of two images: nearest neighbour by Hamming or L2 distance with Lowe's ratio test
 /// (`ratio`), kept only when mutual (b's nearest neighbour in a is the same feature), in `scratch`.
-[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b, double ratio,
-                                                             DotsKernel kernel, MatchScratch& scratch) {
+[[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
+                                                             double ratio, DotsKernel kernel, MatchScratch& scratch) {
   std::vector<FeatureMatch> out;
   if (a.descriptors.empty() || b.descriptors.empty() || a.descriptors.rows < 2 || b.descriptors.rows < 2) return out;
   if (a.binary) {
@@ -329,7 +329,8 @@ struct MatchScratch {
 
 /// matchFeatures in scratch of its own (allocated and freed in the call).
 [[nodiscard]] inline std::vector<FeatureMatch> matchFeatures(const ImageFeatures& a, const ImageFeatures& b,
-                                                             double ratio = 0.8, DotsKernel kernel = DotsKernel::kAuto) {
+                                                             double ratio = 0.8,
+                                                             DotsKernel kernel = DotsKernel::kAuto) {
   MatchScratch scratch;
   return matchFeatures(a, b, ratio, kernel, scratch);
 }
