@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstddef>
 
+#include "fovea/algo/core/assert.hpp"
 #include "fovea/algo/core/cpu_features.hpp"
 
 namespace fovea::sfm {
@@ -79,26 +80,21 @@ template <int R>
   }
 }
 
-// The radii the default scale space uses (sigma 1.6, 3 layers: steps of 1.23-3.09 at 4 sigma: 5-12) at compile
-// time, any other through the general loop.
+// The radii the default scale space uses at compile time (sigma 1.6, 3 layers: the base blur 1.25 or 1.52 and
+// the steps 1.23, 1.55, 1.95, 2.45, 3.09 make radii 5, 6, 5, 6, 8, 10, 13 at 4 sigma), any other through the
+// general loop.
 [[gnu::always_inline]] inline void blurRowsBody(const float* src, float* dst, int w, int h, int y0, int y1,
                                                 const float* c, int r, float* col) {
+  // clang-format off
   switch (r) {
-    case 5:
-      return blurRowsRadius<5>(src, dst, w, h, y0, y1, c, r, col);
-    case 6:
-      return blurRowsRadius<6>(src, dst, w, h, y0, y1, c, r, col);
-    case 7:
-      return blurRowsRadius<7>(src, dst, w, h, y0, y1, c, r, col);
-    case 8:
-      return blurRowsRadius<8>(src, dst, w, h, y0, y1, c, r, col);
-    case 10:
-      return blurRowsRadius<10>(src, dst, w, h, y0, y1, c, r, col);
-    case 12:
-      return blurRowsRadius<12>(src, dst, w, h, y0, y1, c, r, col);
-    default:
-      return blurRowsRadius<0>(src, dst, w, h, y0, y1, c, r, col);
+    case 5: return blurRowsRadius<5>(src, dst, w, h, y0, y1, c, r, col);
+    case 6: return blurRowsRadius<6>(src, dst, w, h, y0, y1, c, r, col);
+    case 8: return blurRowsRadius<8>(src, dst, w, h, y0, y1, c, r, col);
+    case 10: return blurRowsRadius<10>(src, dst, w, h, y0, y1, c, r, col);
+    case 13: return blurRowsRadius<13>(src, dst, w, h, y0, y1, c, r, col);
+    default: return blurRowsRadius<0>(src, dst, w, h, y0, y1, c, r, col);
   }
+  // clang-format on
 }
 
 void blurRowsBaseline(const float* src, float* dst, int w, int h, int y0, int y1, const float* c, int r, float* col) {
@@ -115,6 +111,8 @@ __attribute__((target("avx2"))) void blurRowsAvx2(const float* src, float* dst, 
 }  // namespace
 
 int gaussianHalfKernel(double sigma, std::array<float, kGaussianMaxRadius + 1>& taps) {
+  FOVEA_ASSERT(sigma > 0 && sigma <= 32, "a Gaussian's sigma in (0, 32]: its kernel fits the taps");
+  // (clamped all the same: with the assertions compiled out, a wider kernel is cut, not written past the taps)
   const int r = std::clamp((static_cast<int>(std::lround(sigma * 4 * 2 + 1)) | 1) / 2, 0, kGaussianMaxRadius);
   // In double, normalised over the whole kernel (both halves), then rounded to float once.
   std::array<double, kGaussianMaxRadius + 1> g{};

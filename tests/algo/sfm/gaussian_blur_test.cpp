@@ -49,7 +49,8 @@ TEST_CASE("the half kernel is OpenCV's float Gaussian", "[algo][sfm]") {
 }
 
 TEST_CASE("fovea's blur matches OpenCV's float GaussianBlur, borders included", "[algo][sfm]") {
-  // The radii SIFT's default scale space uses (5, 6, 8, 10, 12, compiled in), 7, and others (the general path);
+  // The radii SIFT's default scale space uses (5, 6, 8, 10, 13, compiled in) and others (1, 3, 7, 20: the general
+  // path);
   // images down to narrower than the kernel (reflected more than once) and a single row or column.
   const std::vector<double> sigmas = {0.3, 0.8, 1.25, 1.226, 1.545, 1.8, 1.946, 2.452, 3.09, 5.0};
   const std::vector<cv::Size> sizes = {{203, 117}, {64, 48}, {17, 13}, {5, 4}, {1, 9}, {9, 1}};
