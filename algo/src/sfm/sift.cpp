@@ -183,7 +183,7 @@ struct WindowSamples {
 struct Scratch {
   WindowSamples samples;
   std::vector<float> axis;
-  std::vector<float> dog_rows;  // a scan job's DoG: 3 layers x its rows and one above and below
+  std::vector<float> dog_rows;  // a scan job's DoG: S + 2 layers x its rows and one above and below
   std::vector<std::uint32_t> flags;  // words, not bytes: byte output made the scan 32 pixels wide and spill
   std::vector<float> blur_row;       // a blur's column pass: one row and its reflected ends
 };
@@ -490,10 +490,12 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
   // is there for the blur's and the descriptors' support, not for the search (it was a third of the scan's
   // work at a 640x480 image's 2 x 2 tiles). A sample can end its refinement a few samples away from where it
   // started (one per Newton step), so the search reaches kMaxRefineSteps + 1 samples beyond the rectangle.
-  struct Span {
-    int x0, x1, y0, y1;
+  struct OctaveSearch {
+    int x0, x1, y0, y1;  // the samples searched
+    int first_list;      // the index of its (layer 1, stripe 0) list of keypoints
+    int stripes;
   };
-  std::vector<Span> spans;
+  std::vector<OctaveSearch> searches;
   // Jobs: stripes of rows of each octave, each searching layers 1..S; each (layer, stripe) has its own list of
   // keypoints, merged in (octave, layer, stripe) order. Stripes stay on the grid kBorder + k * kStripeRows
   // whatever the rectangle, so each list holds the same keypoints as a search of the whole octave would.
@@ -501,7 +503,6 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
     int octave, y0, y1, stripe;
   };
   std::vector<Job> jobs;
-  std::vector<int> first_list, stripes_of;  // per octave: its (layer 1, stripe 0) list's index, its stripes
   int lists = 0;
   constexpr int kStripeRows = 32;
   constexpr int kReach = kMaxRefineSteps + 1;
@@ -514,12 +515,10 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
     auto hi = [&](int px, int limit) {
       return std::min(limit, static_cast<int>(std::ceil((static_cast<float>(px) - shift) / scale)) + kReach);
     };
-    const Span sp{lo(keep.x, kBorder), hi(keep.x + keep.width, oc.w - kBorder), lo(keep.y, kBorder),
-                  hi(keep.y + keep.height, oc.h - kBorder)};
-    spans.push_back(sp);
     const int stripes = std::max(0, (oc.h - 2 * kBorder + kStripeRows - 1) / kStripeRows);
-    first_list.push_back(lists);
-    stripes_of.push_back(stripes);
+    const OctaveSearch sp{lo(keep.x, kBorder), hi(keep.x + keep.width, oc.w - kBorder), lo(keep.y, kBorder),
+                          hi(keep.y + keep.height, oc.h - kBorder), lists, stripes};
+    searches.push_back(sp);
     lists += S * stripes;
     if (sp.x0 >= sp.x1) continue;
     for (int k = 0; k < stripes; ++k) {
@@ -537,7 +536,7 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
     for (int jn = range.start; jn < range.end; ++jn) {
       const Job& job = jobs[static_cast<std::size_t>(jn)];
       const Octave& oc = octaves_[static_cast<std::size_t>(job.octave)];
-      const Span& sp = spans[static_cast<std::size_t>(job.octave)];
+      const OctaveSearch& sp = searches[static_cast<std::size_t>(job.octave)];
       const OctaveView ov{oc.w, oc.h, storage_.data() + oc.gauss};
       const float octave_to_input = to_input * static_cast<float>(1 << job.octave);
       flags.assign(static_cast<std::size_t>(oc.w), 0);
@@ -558,9 +557,8 @@ void SiftExtractor::findExtrema(const cv::Rect& keep, const SiftOptions& options
         }
       }
       for (int job_layer = 1; job_layer <= S; ++job_layer) {
-        const std::size_t o = static_cast<std::size_t>(job.octave);
         std::vector<SiftKeypoint>& out =
-            found_[static_cast<std::size_t>(first_list[o] + (job_layer - 1) * stripes_of[o] + job.stripe)];
+            found_[static_cast<std::size_t>(sp.first_list + (job_layer - 1) * sp.stripes + job.stripe)];
         const float* dog_below = scratch.dog_rows.data() + static_cast<std::size_t>(job_layer - 1) * layer_floats;
         for (int y = job.y0; y < job.y1; ++y) {
           const std::size_t row = static_cast<std::size_t>(y - job.y0 + 1) * w;

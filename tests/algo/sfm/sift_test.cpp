@@ -167,5 +167,13 @@ TEST_CASE("fovea's SIFT takes tiny, flat and bad inputs without a crash", "[algo
     bad = SiftOptions{};
     bad.edge_ratio = 1.0;
     CHECK_FALSE(sift.extract(texturedImage(160, 120, 1), cv::Rect(0, 0, 160, 120), bad, kps, d).has_value());
+    // A sigma past 4 would need blur kernels wider than gaussian_blur.hpp's.
+    bad = SiftOptions{};
+    bad.sigma = 4.5;
+    auto wide = sift.extract(texturedImage(160, 120, 1), cv::Rect(0, 0, 160, 120), bad, kps, d);
+    REQUIRE_FALSE(wide.has_value());
+    CHECK(wide.error().code == Errc::kInvalidConfig);
+    bad.sigma = 4.0;  // the largest accepted
+    CHECK(sift.extract(texturedImage(160, 120, 1), cv::Rect(0, 0, 160, 120), bad, kps, d).has_value());
   }
 }
