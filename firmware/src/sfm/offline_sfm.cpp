@@ -30,7 +30,7 @@ double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>
 
 // The matcher's scratch, one per worker at a time: OpenCV's pool hands out a pair or two per chunk, so scratch
 // made per chunk was made per pair (132 chunks for the orbit's 190 pairs). Taken at a chunk's start, given back
-// at its end; all of it goes with the pool, after the matching.
+// at its end; the shortlist's and the full matching's chunks share it, and clear() lets it go after them.
 class MatchScratchPool {
  public:
   std::unique_ptr<::fovea::sfm::MatchScratch> take() {
@@ -324,8 +324,8 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   // out costs (shortlist / max_features)^2 of a full match.
   std::vector<std::uint8_t> full(candidates.size(), shortlist ? 0 : 1);
   std::vector<int> quick_count(candidates.size(), 0);
+  MatchScratchPool pool;
   if (shortlist) {
-    MatchScratchPool pool;
     cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
       auto scratch = pool.take();
       for (int k = range.start; k < range.end; ++k) {
@@ -362,7 +362,6 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::mutex read_error_mutex;
   std::optional<Error> read_error;
   const bool binary = o.features.kind == ::fovea::sfm::FeatureKind::kOrb;
-  MatchScratchPool pool;
   cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
     ::fovea::sfm::ImageFeatures fa, fb;
     auto scratch = pool.take();
