@@ -54,7 +54,6 @@ TEST_CASE("fovea's blur matches OpenCV's float GaussianBlur, borders included", 
   // images down to narrower than the kernel (reflected more than once) and a single row or column.
   const std::vector<double> sigmas = {0.3, 0.8, 1.25, 1.226, 1.545, 1.8, 1.946, 2.452, 3.09, 5.0};
   const std::vector<cv::Size> sizes = {{203, 117}, {64, 48}, {17, 13}, {5, 4}, {1, 9}, {9, 1}};
-  int compared = 0;
   for (const cv::Size& size : sizes) {
     const cv::Mat src = randomImage(size.width, size.height, 7 + static_cast<std::uint64_t>(size.area()));
     for (const double sigma : sigmas) {
@@ -64,10 +63,8 @@ TEST_CASE("fovea's blur matches OpenCV's float GaussianBlur, borders included", 
       const double diff = cv::norm(got, want, cv::NORM_INF);
       INFO("size " << size.width << "x" << size.height << ", sigma " << sigma);
       CHECK(diff < 2e-6);
-      ++compared;
     }
   }
-  CHECK(compared == static_cast<int>(sizes.size() * sigmas.size()));
 }
 
 TEST_CASE("fovea's blur in stripes of rows is the whole-image blur to the bit", "[algo][sfm]") {

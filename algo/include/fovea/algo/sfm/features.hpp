@@ -220,7 +220,8 @@ enum class DotsKernel : std::uint8_t {
 
 /// What matchFeatures works in (B's panels, a block of products, the per-row and per-column nearest): a caller
 /// matching many pairs keeps one per worker, so that only its first pair allocates (a 3000-feature pair's is
-/// ~1.6 MB; freed and taken again per pair it was page-faulted back each time once it sat at the heap's top).
+/// ~1.6 MB by its sizes, most of it the 96-row block of products; freed and taken again per pair, it was
+/// page-faulted back each time once it sat at the heap's top).
 struct MatchScratch {
   std::vector<float> norms_a, norms_b, col_best, block;
   std::vector<int> col_arg, row_arg;
