@@ -2,6 +2,7 @@
 #include "fovea/hal/sfm_io.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -86,6 +87,33 @@ bool toRotation(const Eigen::Matrix3d& M, Eigen::Matrix3d& R) {
   return true;
 }
 
+// COLMAP puts the image's top-left corner at (0, 0), so the top-left pixel's centre is (0.5, 0.5) in its files
+// (its SIFT adds 0.5 to VLFeat's keypoints); fovea, like OpenCV, puts that centre at (0, 0). An SfmModel holds
+// fovea's coordinates, the files COLMAP's: the principal point and the keypoints move by half a pixel on the way
+// out and back on the way in, so that COLMAP and OpenMVS undistort and densify fovea's model with its camera.
+constexpr double kColmapPixelOffset = 0.5;
+
+// Index of cx in a COLMAP camera model's parameters (cy follows it); -1 for a model COLMAP 3.8 does not have.
+int principalPointIndex(const std::string& model) {
+  static constexpr std::array<const char*, 5> kOneFocal = {"SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL",
+                                                           "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE"};
+  static constexpr std::array<const char*, 6> kTwoFocals = {"PINHOLE",     "OPENCV", "OPENCV_FISHEYE",
+                                                            "FULL_OPENCV", "FOV",    "THIN_PRISM_FISHEYE"};
+  if (std::find(kOneFocal.begin(), kOneFocal.end(), model) != kOneFocal.end()) return 1;
+  if (std::find(kTwoFocals.begin(), kTwoFocals.end(), model) != kTwoFocals.end()) return 2;
+  return -1;
+}
+
+// Moves a camera's principal point by `offset` (COLMAP's from fovea's: +0.5). False when the model has none
+// this knows or too few parameters to hold one.
+bool shiftPrincipalPoint(SfmCamera& c, double offset) {
+  const int i = principalPointIndex(c.model);
+  if (i < 0 || c.params.size() < static_cast<std::size_t>(i) + 2) return false;
+  c.params[static_cast<std::size_t>(i)] += offset;
+  c.params[static_cast<std::size_t>(i) + 1] += offset;
+  return true;
+}
+
 }  // namespace
 
 Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) {
@@ -99,7 +127,11 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
     out << "# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
         << "# Number of cameras: " << model.cameras.size() << "\n";
     out.precision(17);
-    for (const SfmCamera& c : model.cameras) {
+    for (SfmCamera c : model.cameras) {
+      if (!shiftPrincipalPoint(c, kColmapPixelOffset)) {
+        return std::unexpected(makeError(Errc::kInvalidArgument, "cannot write camera: not a COLMAP model with a principal point",
+                                         "camera %u, model %s, %zu parameters", c.id, c.model.c_str(), c.params.size()));
+      }
       out << c.id << ' ' << c.model << ' ' << c.width_px << ' ' << c.height_px;
       for (double p : c.params) out << ' ' << p;
       out << '\n';
@@ -128,7 +160,8 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
       for (std::size_t k = 0; k < im.points2d_px.size(); ++k) {
         if (k > 0) out << ' ';
         const std::int64_t id = k < im.point3d_ids.size() ? im.point3d_ids[k] : -1;
-        out << im.points2d_px[k].x() << ' ' << im.points2d_px[k].y() << ' ' << id;
+        out << im.points2d_px[k].x() + kColmapPixelOffset << ' ' << im.points2d_px[k].y() + kColmapPixelOffset << ' '
+            << id;
       }
       out << '\n';
     }
@@ -180,6 +213,9 @@ Expected<SfmModel> readColmapText(const std::filesystem::path& dir) {
         if (!parseDouble(f[k], v)) return badLine("cameras.txt: camera parameter is not a finite number", path, number);
         c.params.push_back(v);
       }
+      // A model this does not know keeps its parameters as written (fovea projects only the pinhole and
+      // radial ones; their poses are scored all the same).
+      shiftPrincipalPoint(c, -kColmapPixelOffset);
       model.cameras.push_back(std::move(c));
     }
   }
@@ -233,7 +269,7 @@ Expected<SfmModel> readColmapText(const std::filesystem::path& dir) {
           if (!parseDouble(pf[i], x) || !parseDouble(pf[i + 1], y) || !parseInt(pf[i + 2], pid)) {
             return badLine("images.txt: malformed POINTS2D triple", path, pnumber);
           }
-          im.points2d_px.emplace_back(x, y);
+          im.points2d_px.emplace_back(x - kColmapPixelOffset, y - kColmapPixelOffset);
           im.point3d_ids.push_back(pid);
         }
         ++k;

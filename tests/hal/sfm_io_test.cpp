@@ -63,6 +63,36 @@ TEST_CASE("COLMAP text model round trip", "[hal][sfm]") {
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("COLMAP files hold COLMAP's pixel coordinates (the top-left pixel's centre at 0.5)", "[hal][sfm]") {
+  const auto dir = tempDir("convention");
+  REQUIRE(fovea::hal::writeColmapText(sampleModel(), dir).has_value());
+  auto slurp = [](const std::filesystem::path& path) {
+    std::ifstream in(path);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  // fovea's principal point (320, 240) and keypoints (10.5, 20.25), (30, 40) are COLMAP's +0.5.
+  REQUIRE(slurp(dir / "cameras.txt").find("\n1 PINHOLE 640 480 500.5 501.25 320.5 240.5\n") != std::string::npos);
+  REQUIRE(slurp(dir / "images.txt").find("\n11 20.75 1 30.5 40.5 -1\n") != std::string::npos);
+  // A model as COLMAP writes it: the one-focal models hold cx at index 1; a model COLMAP does not have keeps
+  // its parameters.
+  {
+    std::ofstream out(dir / "cameras.txt");
+    out << "1 SIMPLE_RADIAL 640 480 500 320.5 240.5 0.01\n2 SOMETHING_ELSE 640 480 1 2 3\n";
+  }
+  const auto back = fovea::hal::readColmapText(dir);
+  REQUIRE(back.has_value());
+  REQUIRE(back->cameras[0].params == std::vector<double>{500, 320, 240, 0.01});
+  REQUIRE(back->cameras[1].params == std::vector<double>{1, 2, 3});
+  REQUIRE(back->images[0].points2d_px[0] == Eigen::Vector2d(10.5, 20.25));
+  // fovea writes only models it can shift.
+  SfmModel odd = sampleModel();
+  odd.cameras[0].model = "SOMETHING_ELSE";
+  const auto refused = fovea::hal::writeColmapText(odd, dir);
+  REQUIRE_FALSE(refused.has_value());
+  REQUIRE(refused.error().code == fovea::Errc::kInvalidArgument);
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("malformed COLMAP files are reported with file and line", "[hal][sfm]") {
   const auto dir = tempDir("bad");
   REQUIRE(fovea::hal::writeColmapText(sampleModel(), dir).has_value());

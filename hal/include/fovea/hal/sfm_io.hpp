@@ -48,18 +48,24 @@ struct SfmPoint {
   std::vector<SfmTrackElement> track;
 };
 
-/// A sparse reconstruction as COLMAP's text model holds it. Host-side data (the offline tools and scoring);
-/// the coprocessor's map lives in fixed pools and is converted to this only when written.
+/// A sparse reconstruction as COLMAP's text model holds it, in fovea's pixel coordinates: the top-left pixel's
+/// centre is (0, 0), as in OpenCV, for the keypoints and the principal point. COLMAP's files put it at
+/// (0.5, 0.5); writeColmapText and readColmapText move both by half a pixel. Host-side data (the offline tools
+/// and scoring); the coprocessor's map lives in fixed pools and is converted to this only when written.
 struct SfmModel {
   std::vector<SfmCamera> cameras;
   std::vector<SfmImage> images;
   std::vector<SfmPoint> points;
 };
 
-/// Writes DIR/cameras.txt, DIR/images.txt and DIR/points3D.txt (creating DIR). kIo naming the file on failure.
+/// Writes DIR/cameras.txt, DIR/images.txt and DIR/points3D.txt (creating DIR), in COLMAP's pixel coordinates
+/// (+0.5 on the principal point and the keypoints). kIo naming the file on failure; kInvalidArgument for a
+/// camera that is not a COLMAP model with a principal point.
 [[nodiscard]] Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir);
-/// Reads the three files from DIR. kNotFound for a missing file; kBadInput naming the file and line for a
-/// malformed one (wrong field count, non-number, unknown camera of an image, NaN).
+/// Reads the three files from DIR into fovea's pixel coordinates (-0.5 on the principal point of the COLMAP
+/// models and on the keypoints; a model COLMAP 3.8 does not have keeps its parameters). kNotFound for a missing
+/// file; kBadInput naming the file and line for a malformed one (wrong field count, non-number, unknown camera
+/// of an image, NaN).
 [[nodiscard]] Expected<SfmModel> readColmapText(const std::filesystem::path& dir);
 
 /// One pose of a TUM trajectory: "timestamp tx ty tz qx qy qz qw", the camera's pose in the world
