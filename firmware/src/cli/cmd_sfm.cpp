@@ -123,6 +123,7 @@ Command addSfmCommand(CLI::App& app) {
 struct ScoreCliOptions {
   std::string model, truth, images, json;
   double max_position_fraction = 0.05, max_rotation_deg = 2.0;
+  bool per_image = false;
 };
 
 int runScore(const ScoreCliOptions& o) {
@@ -172,6 +173,25 @@ int runScore(const ScoreCliOptions& o) {
   }
   std::printf(", reprojection RMSE %.3f px over %d observations, %d points, mean track length %.2f\n",
               s->reprojection_rmse_px, s->observations, s->points, s->mean_track_length);
+  const Eigen::Vector3d bias_deg = s->rotation_bias_camera_rad * kDeg;
+  if (o.per_image) {
+    for (const auto& e : s->per_image) {
+      if (!e.registered) {
+        std::printf("  %s: not registered\n", e.name.c_str());
+      } else if (t.correct == 0) {
+        std::printf("  %s: registered\n", e.name.c_str());
+      } else {
+        const Eigen::Vector3d r = e.rotation_error_camera_rad * kDeg;
+        std::printf("  %s: %s, centre error %.4g, rotation error %.4f deg (camera x %+.4f y %+.4f z %+.4f)\n",
+                    e.name.c_str(), e.correct ? "correct" : "outside the rule", e.centre_error_m,
+                    e.rotation_error_rad * kDeg, r.x(), r.y(), r.z());
+      }
+    }
+    if (t.correct > 0) {
+      std::printf("  rotation bias shared by the correct cameras (camera axes): x %+.4f y %+.4f z %+.4f deg\n",
+                  bias_deg.x(), bias_deg.y(), bias_deg.z());
+    }
+  }
   if (!o.json.empty()) {
     hal::json::Json doc = {{"images", t.images},
                       {"registered", t.registered},
@@ -188,7 +208,19 @@ int runScore(const ScoreCliOptions& o) {
                       {"reprojection_rmse_px", s->reprojection_rmse_px},
                       {"points", s->points},
                       {"observations", s->observations},
-                      {"mean_track_length", s->mean_track_length}};
+                      {"mean_track_length", s->mean_track_length},
+                      {"rotation_bias_camera_deg", {bias_deg.x(), bias_deg.y(), bias_deg.z()}}};
+    hal::json::Json per_image = hal::json::Json::array();
+    for (const auto& e : s->per_image) {
+      const Eigen::Vector3d r = e.rotation_error_camera_rad * kDeg;
+      per_image.push_back({{"name", e.name},
+                           {"registered", e.registered},
+                           {"correct", e.correct},
+                           {"centre_error", e.centre_error_m},
+                           {"rotation_error_deg", e.rotation_error_rad * kDeg},
+                           {"rotation_error_camera_deg", {r.x(), r.y(), r.z()}}});
+    }
+    doc["per_image"] = std::move(per_image);
     if (auto w = hal::writeTextFile(o.json, doc.dump(2) + "\n"); !w) {
       printError("sfm-score", w.error());
       return 1;
@@ -206,7 +238,9 @@ Command addSfmScoreCommand(CLI::App& app) {
                   "Middlebury *_par.txt, Strecha gt_dense_cameras/, a COLMAP text model folder, or a TUM file (with --images)")
       ->required();
   sub->add_option("--images", o->images, "image folder: names the rows of a TUM truth (name order)");
-  sub->add_option("--json", o->json, "also write the score as JSON here");
+  sub->add_option("--json", o->json, "also write the score as JSON here (with each image's errors)");
+  sub->add_flag("--per-image", o->per_image,
+                "also print each image's centre and rotation error, and the rotation bias the cameras share (camera axes)");
   sub->add_option("--max-position-fraction", o->max_position_fraction, "registration rule: centre within this fraction of the truth radius")
       ->capture_default_str();
   sub->add_option("--max-rotation-deg", o->max_rotation_deg, "registration rule: rotation within this")->capture_default_str();

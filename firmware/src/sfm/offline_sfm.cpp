@@ -525,6 +525,20 @@ Expected<ModelScore> scoreModel(const hal::SfmModel& model, const std::vector<ha
   auto score = ::fovea::sfm::scoreTrajectory(est, gt, reg, rule, se, st, correct);
   if (!score) return std::unexpected(score.error());
   s.trajectory = *score;
+  const ::fovea::sfm::Sim3& a = score->alignment;
+  s.per_image.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    ImageError& e = s.per_image[i];
+    e.name = truth[i].name;
+    e.registered = reg[i] != 0;
+    e.correct = correct[i] != 0;
+    if (!e.registered || score->correct == 0) continue;  // no trusted alignment without a correct image
+    e.centre_error_m = (a * est[i].t - gt[i].t).norm();
+    const geo::Pose3d error(gt[i].R.transpose() * (a.R * est[i].R), Eigen::Vector3d::Zero());
+    e.rotation_error_camera_rad = error.rotationVector();
+    e.rotation_error_rad = e.rotation_error_camera_rad.norm();
+    if (e.correct) s.rotation_bias_camera_rad += e.rotation_error_camera_rad / score->correct;
+  }
   // Reprojection RMSE over the model's tracks.
   double sq = 0;
   for (const auto& p : model.points) {

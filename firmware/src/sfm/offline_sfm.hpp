@@ -88,8 +88,24 @@ void printSummary(const OfflineSfmResult& result, std::FILE* out);
 [[nodiscard]] Expected<std::vector<hal::TruthCamera>> loadTruth(const std::filesystem::path& path,
                                                                 const std::vector<std::string>& image_names);
 
+/// One truth image's errors after the trajectory's Sim(3) (zeros where the image is not registered).
+struct ImageError {
+  std::string name;  ///< the truth camera's
+  bool registered = false;
+  bool correct = false;  ///< within the registration rule
+  double centre_error_m = 0;
+  double rotation_error_rad = 0;
+  /// The rotation error as a rotation vector in the camera's axes (x right, y down, z forward): the estimate's
+  /// rotation is the truth's followed by this one. A part shared by every camera is a bias, not noise: half a
+  /// pixel of principal point tilts every camera by 0.5 px / f about y (cx) or x (cy).
+  Eigen::Vector3d rotation_error_camera_rad = Eigen::Vector3d::Zero();
+};
+
 struct ModelScore {
   ::fovea::sfm::TrajectoryScore trajectory;
+  std::vector<ImageError> per_image;  ///< in truth order
+  /// Mean of rotation_error_camera_rad over the correct images: the rotation bias every camera shares.
+  Eigen::Vector3d rotation_bias_camera_rad = Eigen::Vector3d::Zero();
   int model_images = 0;           ///< images in the model
   int matched_images = 0;         ///< of those, with a truth camera of the same name
   int points = 0;
@@ -100,7 +116,7 @@ struct ModelScore {
 
 /// Scores a COLMAP text model against truth cameras (by image name; the file name part is compared when the
 /// full relative names differ): registration by the rule of evaluation.hpp, ATE after Sim(3), rotation error,
-/// RPE, and the model's own reprojection RMSE.
+/// RPE, each image's errors and the rotation bias the cameras share, and the model's own reprojection RMSE.
 [[nodiscard]] Expected<ModelScore> scoreModel(const hal::SfmModel& model, const std::vector<hal::TruthCamera>& truth,
                                               const ::fovea::sfm::RegistrationRule& rule);
 
