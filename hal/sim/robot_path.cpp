@@ -77,6 +77,7 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
   if (name == "orbit") {
     RobotPath path;
     path.name = "orbit";
+    path.loop = true;
     constexpr int kKeys = 25;
     for (int i = 0; i < kKeys; ++i) {
       const double a = 2 * std::numbers::pi * i / (kKeys - 1);
@@ -98,6 +99,7 @@ Expected<RobotPath> presetPath(std::string_view name, double duration_s) {
   if (name == "spin") {
     RobotPath path;
     path.name = "spin";
+    path.loop = true;
     constexpr int kKeys = 13;
     for (int i = 0; i < kKeys; ++i) {
       path.keys.push_back({duration_s * i / (kKeys - 1), 3.6, 4.8, 2 * std::numbers::pi * i / (kKeys - 1)});

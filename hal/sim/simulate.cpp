@@ -48,6 +48,10 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
   if (preset) {
     auto p = presetPath(config.path_name, std::max(dt_s, (frames - 1) * dt_s));
     if (!p) return std::unexpected(p.error());
+    // Once around a loop in `frames` steps: frame i at i / frames of it, never back at the start (before
+    // session 20 the last frame of an orbit was the first again, a zero-baseline pair in every SfM set).
+    if (p->loop) p = presetPath(config.path_name, frames * dt_s);
+    if (!p) return std::unexpected(p.error());
     path = std::move(*p);
   } else {
     // A path file sets the duration: at most one frame per 1/fps over its span.

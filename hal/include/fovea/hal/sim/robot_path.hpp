@@ -24,6 +24,9 @@ struct PathKey {
 struct RobotPath {
   std::string name;
   std::vector<PathKey> keys;  ///< strictly increasing time_s
+  /// The path ends where it started (the orbit, the spin): N frames over it are spread over N steps of the
+  /// loop, so that the last is not the first again (a zero-baseline duplicate).
+  bool loop = false;
 
   [[nodiscard]] double startS() const { return keys.empty() ? 0 : keys.front().time_s; }
   [[nodiscard]] double endS() const { return keys.empty() ? 0 : keys.back().time_s; }
@@ -34,7 +37,7 @@ struct RobotPath {
 /// Names of the presets, for --help.
 [[nodiscard]] std::vector<std::string_view> pathPresetNames();
 
-/// A preset lasting `duration_s`:
+/// A preset lasting `duration_s` (a loop's `duration_s` is once around):
 ///  - "drive-by": past the blue stage tags (15, 16), the wing notes, then turning to the blue speaker (7, 8);
 ///  - "orbit": a circle of 1.6 m radius around (3.0, 5.0), facing its centre (textured carpet, notes, walls);
 ///  - "static-grid": standing at (5.5, 2.4) facing +X, swaying +-8 degrees, with a grid of notes ahead;
