@@ -93,30 +93,47 @@ bool toRotation(const Eigen::Matrix3d& M, Eigen::Matrix3d& R) {
 // out and back on the way in, so that COLMAP and OpenMVS undistort and densify fovea's model with its camera.
 constexpr double kColmapPixelOffset = 0.5;
 
-// Index of cx in a COLMAP camera model's parameters (cy follows it); -1 for a model COLMAP 3.8 does not have.
-int principalPointIndex(const std::string& model) {
-  static constexpr std::array<const char*, 5> kOneFocal = {"SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL",
-                                                           "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE"};
-  static constexpr std::array<const char*, 6> kTwoFocals = {"PINHOLE",     "OPENCV", "OPENCV_FISHEYE",
-                                                            "FULL_OPENCV", "FOV",    "THIN_PRISM_FISHEYE"};
-  if (std::find(kOneFocal.begin(), kOneFocal.end(), model) != kOneFocal.end()) return 1;
-  if (std::find(kTwoFocals.begin(), kTwoFocals.end(), model) != kTwoFocals.end()) return 2;
-  return -1;
+// COLMAP 3.8's camera models: where cx sits in the parameters (cy follows it) and how many there are.
+struct ColmapModelShape {
+  const char* name;
+  int cx_index, params;
+};
+constexpr std::array<ColmapModelShape, 11> kColmapModels = {{{"SIMPLE_PINHOLE", 1, 3},
+                                                             {"PINHOLE", 2, 4},
+                                                             {"SIMPLE_RADIAL", 1, 4},
+                                                             {"RADIAL", 1, 5},
+                                                             {"OPENCV", 2, 8},
+                                                             {"OPENCV_FISHEYE", 2, 8},
+                                                             {"FULL_OPENCV", 2, 12},
+                                                             {"FOV", 2, 5},
+                                                             {"SIMPLE_RADIAL_FISHEYE", 1, 4},
+                                                             {"RADIAL_FISHEYE", 1, 5},
+                                                             {"THIN_PRISM_FISHEYE", 2, 12}}};
+
+const ColmapModelShape* colmapModel(const std::string& name) {
+  for (const ColmapModelShape& m : kColmapModels) {
+    if (name == m.name) return &m;
+  }
+  return nullptr;
 }
 
-// Moves a camera's principal point by `offset` (COLMAP's from fovea's: +0.5). False when the model has none
-// this knows or too few parameters to hold one.
-bool shiftPrincipalPoint(SfmCamera& c, double offset) {
-  const int i = principalPointIndex(c.model);
-  if (i < 0 || c.params.size() < static_cast<std::size_t>(i) + 2) return false;
-  c.params[static_cast<std::size_t>(i)] += offset;
-  c.params[static_cast<std::size_t>(i) + 1] += offset;
-  return true;
+// Moves a COLMAP model's principal point by `offset` (COLMAP's from fovea's: +0.5).
+void shiftPrincipalPoint(SfmCamera& c, const ColmapModelShape& shape, double offset) {
+  c.params[static_cast<std::size_t>(shape.cx_index)] += offset;
+  c.params[static_cast<std::size_t>(shape.cx_index) + 1] += offset;
 }
 
 }  // namespace
 
 Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) {
+  // Every camera is checked before any file is written (no half-written model).
+  for (const SfmCamera& c : model.cameras) {
+    const ColmapModelShape* shape = colmapModel(c.model);
+    if (shape == nullptr || static_cast<int>(c.params.size()) != shape->params) {
+      return std::unexpected(makeError(Errc::kInvalidArgument, "cannot write camera: not a COLMAP 3.8 model with its parameter count",
+                                       "camera %u, model %s, %zu parameters", c.id, c.model.c_str(), c.params.size()));
+    }
+  }
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return std::unexpected(makeError(Errc::kIo, "cannot create directory", "%s: %s", dir.c_str(), ec.message().c_str()));
@@ -128,10 +145,7 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
         << "# Number of cameras: " << model.cameras.size() << "\n";
     out.precision(17);
     for (SfmCamera c : model.cameras) {
-      if (!shiftPrincipalPoint(c, kColmapPixelOffset)) {
-        return std::unexpected(makeError(Errc::kInvalidArgument, "cannot write camera: not a COLMAP model with a principal point",
-                                         "camera %u, model %s, %zu parameters", c.id, c.model.c_str(), c.params.size()));
-      }
+      shiftPrincipalPoint(c, *colmapModel(c.model), kColmapPixelOffset);  // checked above
       out << c.id << ' ' << c.model << ' ' << c.width_px << ' ' << c.height_px;
       for (double p : c.params) out << ' ' << p;
       out << '\n';
@@ -213,9 +227,14 @@ Expected<SfmModel> readColmapText(const std::filesystem::path& dir) {
         if (!parseDouble(f[k], v)) return badLine("cameras.txt: camera parameter is not a finite number", path, number);
         c.params.push_back(v);
       }
-      // A model this does not know keeps its parameters as written (fovea projects only the pinhole and
-      // radial ones; their poses are scored all the same).
-      shiftPrincipalPoint(c, -kColmapPixelOffset);
+      // A model COLMAP 3.8 does not have keeps its parameters as written (fovea projects only the pinhole
+      // and radial ones; the poses are scored all the same); one it has must have its parameter count.
+      if (const ColmapModelShape* shape = colmapModel(c.model)) {
+        if (static_cast<int>(c.params.size()) != shape->params) {
+          return badLine("cameras.txt: wrong parameter count for the camera model", path, number);
+        }
+        shiftPrincipalPoint(c, *shape, -kColmapPixelOffset);
+      }
       model.cameras.push_back(std::move(c));
     }
   }

@@ -84,12 +84,26 @@ TEST_CASE("COLMAP files hold COLMAP's pixel coordinates (the top-left pixel's ce
   REQUIRE(back->cameras[0].params == std::vector<double>{500, 320, 240, 0.01});
   REQUIRE(back->cameras[1].params == std::vector<double>{1, 2, 3});
   REQUIRE(back->images[0].points2d_px[0] == Eigen::Vector2d(10.5, 20.25));
-  // fovea writes only models it can shift.
+  // A COLMAP model with another parameter count is malformed, named by file and line.
+  {
+    std::ofstream out(dir / "cameras.txt");
+    out << "# header\n1 PINHOLE 640 480 500 500 320\n";
+  }
+  const auto short_camera = fovea::hal::readColmapText(dir);
+  REQUIRE_FALSE(short_camera.has_value());
+  REQUIRE(short_camera.error().code == fovea::Errc::kBadInput);
+  REQUIRE(std::string(short_camera.error().contextView()).find("cameras.txt:2") != std::string::npos);
+  // fovea writes only COLMAP's models, with their parameter counts, and then nothing at all.
+  std::filesystem::remove_all(dir);
   SfmModel odd = sampleModel();
   odd.cameras[0].model = "SOMETHING_ELSE";
   const auto refused = fovea::hal::writeColmapText(odd, dir);
   REQUIRE_FALSE(refused.has_value());
   REQUIRE(refused.error().code == fovea::Errc::kInvalidArgument);
+  REQUIRE_FALSE(std::filesystem::exists(dir / "cameras.txt"));
+  odd.cameras[0].model = "PINHOLE";
+  odd.cameras[0].params.pop_back();
+  REQUIRE(fovea::hal::writeColmapText(odd, dir).error().code == fovea::Errc::kInvalidArgument);
   std::filesystem::remove_all(dir);
 }
 

@@ -59,13 +59,13 @@ struct SfmModel {
 };
 
 /// Writes DIR/cameras.txt, DIR/images.txt and DIR/points3D.txt (creating DIR), in COLMAP's pixel coordinates
-/// (+0.5 on the principal point and the keypoints). kIo naming the file on failure; kInvalidArgument for a
-/// camera that is not a COLMAP model with a principal point.
+/// (+0.5 on the principal point and the keypoints). kIo naming the file on failure; kInvalidArgument, before
+/// any file is written, for a camera that is not a COLMAP 3.8 model with that model's parameter count.
 [[nodiscard]] Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir);
 /// Reads the three files from DIR into fovea's pixel coordinates (-0.5 on the principal point of the COLMAP
 /// models and on the keypoints; a model COLMAP 3.8 does not have keeps its parameters). kNotFound for a missing
-/// file; kBadInput naming the file and line for a malformed one (wrong field count, non-number, unknown camera
-/// of an image, NaN).
+/// file; kBadInput naming the file and line for a malformed one (wrong field count, a COLMAP model with another
+/// parameter count, non-number, unknown camera of an image, NaN).
 [[nodiscard]] Expected<SfmModel> readColmapText(const std::filesystem::path& dir);
 
 /// One pose of a TUM trajectory: "timestamp tx ty tz qx qy qz qw", the camera's pose in the world
