@@ -215,14 +215,21 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
     if (yy <= 0 || yy >= h - 1) continue;
     const float* row = img + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
     const float wi = axis[static_cast<std::size_t>(i + radius)];
-    for (int j = -radius; j <= radius; ++j) {
-      const int xx = x + j;
-      if (xx <= 0 || xx >= w - 1) continue;
-      ws.dx[n] = row[xx + 1] - row[xx - 1];
-      ws.dy[n] = row[xx - w] - row[xx + w];  // y up
-      ws.weight[n] = wi * axis[static_cast<std::size_t>(j + radius)];
-      ++n;
+    // Columns with both neighbours in the image, in a loop through restrict pointers that vectorises.
+    const int j0 = std::max(-radius, 1 - x), j1 = std::min(radius, w - 2 - x);
+    if (j1 < j0) continue;
+    float* __restrict pdx = ws.dx.data() + n;
+    float* __restrict pdy = ws.dy.data() + n;
+    float* __restrict pw = ws.weight.data() + n;
+    const float* __restrict src = row + x + j0;
+    const float* __restrict wj = axis.data() + (j0 + radius);
+    const int len = j1 - j0 + 1;
+    for (int q = 0; q < len; ++q) {
+      pdx[q] = src[q + 1] - src[q - 1];
+      pdy[q] = src[q - w] - src[q + w];  // y up
+      pw[q] = wi * wj[q];
     }
+    n += static_cast<std::size_t>(len);
   }
   ws.polar(n);
   std::array<float, kOrientationBins + 4> raw{};  // two bins of wrap-around on each side for the smoothing
@@ -307,14 +314,25 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
     };
     while (j0 <= j1 && !inside(j0)) ++j0;
     while (j1 >= j0 && !inside(j1)) --j1;
-    // Between two inside ends every column is inside (the run is convex): a dense loop, no tests.
-    for (int j = j0; j <= j1; ++j, ++n) {
-      cells(j, ws.a[n], ws.b[n]);
-      const int xx = x + j;
-      ws.dx[n] = row[xx + 1] - row[xx - 1];
-      ws.dy[n] = row[xx - w] - row[xx + w];
-      ws.weight[n] = wi * axis[static_cast<std::size_t>(j + radius)];
+    // Between two inside ends every column is inside (the run is convex): a dense loop, no tests, through
+    // restrict pointers so that it vectorises (through the vectors' own it stayed scalar, the compiler unable
+    // to tell the stores from the image's rows).
+    const int len = j1 - j0 + 1;
+    if (len <= 0) continue;
+    float* __restrict pa = ws.a.data() + n;
+    float* __restrict pb = ws.b.data() + n;
+    float* __restrict pdx = ws.dx.data() + n;
+    float* __restrict pdy = ws.dy.data() + n;
+    float* __restrict pw = ws.weight.data() + n;
+    const float* __restrict src = row + x + j0;
+    const float* __restrict wj = axis.data() + (j0 + radius);
+    for (int q = 0; q < len; ++q) {
+      cells(j0 + q, pa[q], pb[q]);
+      pdx[q] = src[q + 1] - src[q - 1];
+      pdy[q] = src[q - w] - src[q + w];
+      pw[q] = wi * wj[q];
     }
+    n += static_cast<std::size_t>(len);
   }
   ws.polar(n);
   // Each cell's nb angle bins are one vector (GCC's vector extension: AVX, SSE or NEON registers as the target
@@ -330,26 +348,50 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
                                  {0, 0, 0, 0, 0, 0, 1, 0}, {0, 0, 0, 0, 0, 0, 0, 1}};
   Bins cells[kCopies][kCells] = {};
   constexpr float kBinsPerRad = nb / kTwoPi;
-  for (std::size_t k = 0; k < n; ++k) {
-    float ob = (ws.angle[k] - kp.angle_rad) * kBinsPerRad;
-    ob = ob < 0 ? ob + nb : ob;
-    ob = ob >= nb ? ob - nb : ob;
-    const int o0 = std::min(static_cast<int>(ob), nb - 1);  // ob >= 0: truncation is the floor
-    const float fo = ob - static_cast<float>(o0);
-    const Bins angle_w = kUnit[o0] * (1 - fo) + kUnit[(o0 + 1) & (nb - 1)] * fo;
-    const float rb = ws.a[k], cb = ws.b[k];
-    // rb, cb in (-1, d): floor(v) = int(v + 1) - 1; clamped for a sample the loop's rounding put a hair outside.
-    const int r0 = std::clamp(static_cast<int>(rb + 1) - 1, -1, d - 1);
-    const int c0 = std::clamp(static_cast<int>(cb + 1) - 1, -1, d - 1);
-    const float fr = rb - static_cast<float>(r0), fc = cb - static_cast<float>(c0);
-    const float mag = ws.magnitude[k];
-    const float v1 = mag * fr, v0 = mag - v1;
-    const float v11 = v1 * fc, v10 = v1 - v11, v01 = v0 * fc, v00 = v0 - v01;
-    Bins* cell = cells[k & (kCopies - 1)] + (r0 + 1) * kCellsRow + (c0 + 1);
-    cell[0] += angle_w * v00;
-    cell[1] += angle_w * v01;
-    cell[kCellsRow] += angle_w * v10;
-    cell[kCellsRow + 1] += angle_w * v11;
+  // Blocks of samples in two loops: the first, per-sample arithmetic only (angle bin, cell, the four spatial
+  // weights), vectorises; the second is the scatter into the cells, which cannot. In one loop the compiler
+  // kept all of it scalar, ~65 instructions a sample.
+  constexpr std::size_t kBlock = 32;
+  alignas(32) int cell_of[kBlock], bin_of[kBlock];
+  alignas(32) float bin_frac[kBlock], w00[kBlock], w01[kBlock], w10[kBlock], w11[kBlock];
+  const float* __restrict angles = ws.angle.data();
+  const float* __restrict rows = ws.a.data();
+  const float* __restrict cols = ws.b.data();
+  const float* __restrict mags = ws.magnitude.data();
+  const float kp_angle = kp.angle_rad;
+  for (std::size_t k0 = 0; k0 < n; k0 += kBlock) {
+    const std::size_t m = std::min(kBlock, n - k0);
+    for (std::size_t q = 0; q < m; ++q) {
+      float ob = (angles[k0 + q] - kp_angle) * kBinsPerRad;
+      ob = ob < 0 ? ob + nb : ob;
+      ob = ob >= nb ? ob - nb : ob;
+      const int o0 = std::min(static_cast<int>(ob), nb - 1);  // ob >= 0: truncation is the floor
+      bin_of[q] = o0;
+      bin_frac[q] = ob - static_cast<float>(o0);
+      const float rb = rows[k0 + q], cb = cols[k0 + q];
+      // rb, cb in (-1, d): floor(v) = int(v + 1) - 1; clamped for a sample the loop's rounding put a hair outside.
+      const int r0 = std::clamp(static_cast<int>(rb + 1) - 1, -1, d - 1);
+      const int c0 = std::clamp(static_cast<int>(cb + 1) - 1, -1, d - 1);
+      const float fr = rb - static_cast<float>(r0), fc = cb - static_cast<float>(c0);
+      const float mag = mags[k0 + q];
+      const float v1 = mag * fr, v0 = mag - v1;
+      const float v11 = v1 * fc, v01 = v0 * fc;
+      w11[q] = v11;
+      w10[q] = v1 - v11;
+      w01[q] = v01;
+      w00[q] = v0 - v01;
+      cell_of[q] = (r0 + 1) * kCellsRow + (c0 + 1);
+    }
+    for (std::size_t q = 0; q < m; ++q) {
+      const int o0 = bin_of[q];
+      const float fo = bin_frac[q];
+      const Bins angle_w = kUnit[o0] * (1 - fo) + kUnit[(o0 + 1) & (nb - 1)] * fo;
+      Bins* cell = cells[(k0 + q) & (kCopies - 1)] + cell_of[q];
+      cell[0] += angle_w * w00[q];
+      cell[1] += angle_w * w01[q];
+      cell[kCellsRow] += angle_w * w10[q];
+      cell[kCellsRow + 1] += angle_w * w11[q];
+    }
   }
   std::array<float, d * d * nb> desc{};
   for (int i = 0; i < d; ++i) {
