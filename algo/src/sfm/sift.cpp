@@ -199,6 +199,30 @@ void axisWeights(int radius, float k, std::vector<float>& out) {
   for (int i = -radius; i <= radius; ++i) out[static_cast<std::size_t>(i + radius)] = std::exp(k * static_cast<float>(i * i));
 }
 
+// One row of a window's samples, columns j0 .. j0 + len - 1 of `src` (the row at column j0): the gradients
+// (central differences, y up) and the weights wi * wj. Restrict parameters: GCC 12 vectorises this loop, not
+// the same loop through local restrict pointers ("no vectype for stmt").
+[[gnu::always_inline]] inline void gatherGradients(const float* __restrict src, int w, const float* __restrict wj,
+                                                   float wi, int len, float* __restrict dx, float* __restrict dy,
+                                                   float* __restrict weight) {
+  for (int q = 0; q < len; ++q) {
+    dx[q] = src[q + 1] - src[q - 1];
+    dy[q] = src[q - w] - src[q + w];  // y up
+    weight[q] = wi * wj[q];
+  }
+}
+
+// The descriptor's cell coordinates of columns j0 .. j0 + len - 1 of one window row: row bin
+// (j sin + fi cos) + centre, column bin (j cos - fi sin) + centre, in that order of operations.
+[[gnu::always_inline]] inline void gatherCells(int j0, int len, float sin_t, float cos_t, float fi_cos, float fi_sin,
+                                               float centre, float* __restrict rb, float* __restrict cb) {
+  for (int q = 0; q < len; ++q) {
+    const float jf = static_cast<float>(j0 + q);
+    rb[q] = (jf * sin_t + fi_cos) + centre;
+    cb[q] = (jf * cos_t - fi_sin) + centre;
+  }
+}
+
 // The dominant orientations of the window around (x, y) of Gaussian image `img` at scale sigma (Lowe's 5):
 // a 36-bin histogram of gradient angles weighted by magnitude and a Gaussian of 1.5 sigma, smoothed, each peak
 // within 80 % of the highest interpolated by a parabola. Returns how many angles it wrote.
@@ -215,20 +239,12 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
     if (yy <= 0 || yy >= h - 1) continue;
     const float* row = img + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
     const float wi = axis[static_cast<std::size_t>(i + radius)];
-    // Columns with both neighbours in the image, in a loop through restrict pointers that vectorises.
+    // The columns with both neighbours in the image.
     const int j0 = std::max(-radius, 1 - x), j1 = std::min(radius, w - 2 - x);
     if (j1 < j0) continue;
-    float* __restrict pdx = ws.dx.data() + n;
-    float* __restrict pdy = ws.dy.data() + n;
-    float* __restrict pw = ws.weight.data() + n;
-    const float* __restrict src = row + x + j0;
-    const float* __restrict wj = axis.data() + (j0 + radius);
     const int len = j1 - j0 + 1;
-    for (int q = 0; q < len; ++q) {
-      pdx[q] = src[q + 1] - src[q - 1];
-      pdy[q] = src[q - w] - src[q + w];  // y up
-      pw[q] = wi * wj[q];
-    }
+    gatherGradients(row + x + j0, w, axis.data() + (j0 + radius), wi, len, ws.dx.data() + n, ws.dy.data() + n,
+                    ws.weight.data() + n);
     n += static_cast<std::size_t>(len);
   }
   ws.polar(n);
@@ -314,24 +330,13 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
     };
     while (j0 <= j1 && !inside(j0)) ++j0;
     while (j1 >= j0 && !inside(j1)) --j1;
-    // Between two inside ends every column is inside (the run is convex): a dense loop, no tests, through
-    // restrict pointers so that it vectorises (through the vectors' own it stayed scalar, the compiler unable
-    // to tell the stores from the image's rows).
+    // Between two inside ends every column is inside (the run is convex): dense loops, no tests, that
+    // vectorise (cells() written out, the same operations in the same order).
     const int len = j1 - j0 + 1;
     if (len <= 0) continue;
-    float* __restrict pa = ws.a.data() + n;
-    float* __restrict pb = ws.b.data() + n;
-    float* __restrict pdx = ws.dx.data() + n;
-    float* __restrict pdy = ws.dy.data() + n;
-    float* __restrict pw = ws.weight.data() + n;
-    const float* __restrict src = row + x + j0;
-    const float* __restrict wj = axis.data() + (j0 + radius);
-    for (int q = 0; q < len; ++q) {
-      cells(j0 + q, pa[q], pb[q]);
-      pdx[q] = src[q + 1] - src[q - 1];
-      pdy[q] = src[q - w] - src[q + w];
-      pw[q] = wi * wj[q];
-    }
+    gatherCells(j0, len, sin_t, cos_t, fi * cos_t, fi * sin_t, 0.5f * d - 0.5f, ws.a.data() + n, ws.b.data() + n);
+    gatherGradients(row + x + j0, w, axis.data() + (j0 + radius), wi, len, ws.dx.data() + n, ws.dy.data() + n,
+                    ws.weight.data() + n);
     n += static_cast<std::size_t>(len);
   }
   ws.polar(n);
