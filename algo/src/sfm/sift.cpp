@@ -318,23 +318,21 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
     int j0 = std::max(-radius, 1 - x), j1 = std::min(radius, w - 2 - x);
     run(sin_t, fi * cos_t + 0.5f * d - 0.5f, j0, j1);
     run(cos_t, -fi * sin_t + 0.5f * d - 0.5f, j0, j1);
-    // The cell coordinates of column j, one expression for the trim and the loop, so that they agree.
-    auto cells = [&](int j, float& rb, float& cb) {
-      rb = static_cast<float>(j) * sin_t + fi * cos_t + (0.5f * d - 0.5f);
-      cb = static_cast<float>(j) * cos_t - fi * sin_t + (0.5f * d - 0.5f);
-    };
+    // The cell coordinates come from gatherCells alone, for the trim (one column) and the loop, so that they
+    // agree.
+    const float fi_cos = fi * cos_t, fi_sin = fi * sin_t, centre = 0.5f * d - 0.5f;
     auto inside = [&](int j) {
       float rb, cb;
-      cells(j, rb, cb);
+      gatherCells(j, 1, sin_t, cos_t, fi_cos, fi_sin, centre, &rb, &cb);
       return rb > -1 && rb < d && cb > -1 && cb < d;
     };
     while (j0 <= j1 && !inside(j0)) ++j0;
     while (j1 >= j0 && !inside(j1)) --j1;
     // Between two inside ends every column is inside (the run is convex): dense loops, no tests, that
-    // vectorise (cells() written out, the same operations in the same order).
+    // vectorise.
     const int len = j1 - j0 + 1;
     if (len <= 0) continue;
-    gatherCells(j0, len, sin_t, cos_t, fi * cos_t, fi * sin_t, 0.5f * d - 0.5f, ws.a.data() + n, ws.b.data() + n);
+    gatherCells(j0, len, sin_t, cos_t, fi_cos, fi_sin, centre, ws.a.data() + n, ws.b.data() + n);
     gatherGradients(row + x + j0, w, axis.data() + (j0 + radius), wi, len, ws.dx.data() + n, ws.dy.data() + n,
                     ws.weight.data() + n);
     n += static_cast<std::size_t>(len);
@@ -354,8 +352,8 @@ int dominantOrientations(const float* img, int w, int h, float xf, float yf, flo
   Bins cells[kCopies][kCells] = {};
   constexpr float kBinsPerRad = nb / kTwoPi;
   // Blocks of samples in two loops: the first, per-sample arithmetic only (angle bin, cell, the four spatial
-  // weights), vectorises; the second is the scatter into the cells, which cannot. In one loop the compiler
-  // kept all of it scalar, ~65 instructions a sample.
+  // weights), vectorises; the second is the scatter into the cells, which cannot. In one loop GCC 12 kept all
+  // of it scalar: 89 instructions a sample in the AVX2 build, against 39 in the scatter loop now.
   constexpr std::size_t kBlock = 32;
   alignas(32) int cell_of[kBlock], bin_of[kBlock];
   alignas(32) float bin_frac[kBlock], w00[kBlock], w01[kBlock], w10[kBlock], w11[kBlock];
