@@ -39,6 +39,20 @@ SfmModel sampleModel() {
   return m;
 }
 
+// Overwrites `file` in the model folder `dir` with `text` and checks that reading the model fails with
+// kBadInput naming "file:line".
+void requireBadLine(const std::filesystem::path& dir, const char* file, const char* text, int line) {
+  {
+    std::ofstream out(dir / file);
+    out << text;
+  }
+  const auto r = fovea::hal::readColmapText(dir);
+  REQUIRE_FALSE(r.has_value());
+  REQUIRE(r.error().code == fovea::Errc::kBadInput);
+  const std::string where = std::string(file) + ":" + std::to_string(line);
+  REQUIRE(std::string(r.error().contextView()).find(where) != std::string::npos);
+}
+
 }  // namespace
 
 TEST_CASE("COLMAP text model round trip", "[hal][sfm]") {
@@ -85,14 +99,7 @@ TEST_CASE("COLMAP files hold COLMAP's pixel coordinates (the top-left pixel's ce
   REQUIRE(back->cameras[1].params == std::vector<double>{1, 2, 3});
   REQUIRE(back->images[0].points2d_px[0] == Eigen::Vector2d(10.5, 20.25));
   // A COLMAP model with another parameter count is malformed, named by file and line.
-  {
-    std::ofstream out(dir / "cameras.txt");
-    out << "# header\n1 PINHOLE 640 480 500 500 320\n";
-  }
-  const auto short_camera = fovea::hal::readColmapText(dir);
-  REQUIRE_FALSE(short_camera.has_value());
-  REQUIRE(short_camera.error().code == fovea::Errc::kBadInput);
-  REQUIRE(std::string(short_camera.error().contextView()).find("cameras.txt:2") != std::string::npos);
+  requireBadLine(dir, "cameras.txt", "# header\n1 PINHOLE 640 480 500 500 320\n", 2);
   // fovea writes only COLMAP's models, with their parameter counts, and then nothing at all.
   std::filesystem::remove_all(dir);
   SfmModel odd = sampleModel();
@@ -110,14 +117,7 @@ TEST_CASE("COLMAP files hold COLMAP's pixel coordinates (the top-left pixel's ce
 TEST_CASE("malformed COLMAP files are reported with file and line", "[hal][sfm]") {
   const auto dir = tempDir("bad");
   REQUIRE(fovea::hal::writeColmapText(sampleModel(), dir).has_value());
-  {
-    std::ofstream out(dir / "points3D.txt");
-    out << "# header\n1 0.1 0.2 nan 1 2 3 0.5\n";
-  }
-  const auto r = fovea::hal::readColmapText(dir);
-  REQUIRE_FALSE(r.has_value());
-  REQUIRE(r.error().code == fovea::Errc::kBadInput);
-  REQUIRE(std::string(r.error().contextView()).find("points3D.txt:2") != std::string::npos);
+  requireBadLine(dir, "points3D.txt", "# header\n1 0.1 0.2 nan 1 2 3 0.5\n", 2);
   std::filesystem::remove(dir / "cameras.txt");
   REQUIRE(fovea::hal::readColmapText(dir).error().code == fovea::Errc::kNotFound);
   std::filesystem::remove_all(dir);

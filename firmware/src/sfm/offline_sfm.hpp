@@ -88,7 +88,8 @@ void printSummary(const OfflineSfmResult& result, std::FILE* out);
 [[nodiscard]] Expected<std::vector<hal::TruthCamera>> loadTruth(const std::filesystem::path& path,
                                                                 const std::vector<std::string>& image_names);
 
-/// One truth image's errors after the trajectory's Sim(3) (zeros where the image is not registered).
+/// One truth image's errors after the trajectory's Sim(3) (zeros where the image is not registered, and for
+/// every image when none is correct: the alignment is then not trusted).
 struct ImageError {
   std::string name;  ///< the truth camera's
   bool registered = false;
