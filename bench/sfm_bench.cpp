@@ -8,6 +8,9 @@
 //    its margin) against OpenCV's SIFT with the same settings, one thread, scale spaces warm.
 //  - sfm_gaussian_blur.vs_opencv: fovea's Gaussian blur (gaussian_blur.hpp) against cv::GaussianBlur on one
 //    SIFT octave's six blurs of a 768 x 608 float image, one thread.
+//  - sfm_relative_pose.vs_opencv_magsac: the pair verification's two estimators on synthetic pairs with 60 %
+//    chance matches: fovea's five-point MSAC (relative_pose.hpp) against OpenCV's USAC MAGSAC++ and recoverPose,
+//    both bounded at 300 iterations, one thread.
 //  - the real rows (templeSparseRing, a simulated orbit) come from scripts/bench_sfm, which runs `fovea sfm` and
 //    COLMAP 3.8 side by side; they are skipped in --quick (COLMAP takes tens of seconds per set) and say so.
 #include <sys/resource.h>
@@ -31,6 +34,7 @@
 #include "fovea/algo/sfm/features.hpp"
 #include "fovea/algo/sfm/gaussian_blur.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
+#include "fovea/algo/sfm/relative_pose.hpp"
 #include "fovea/algo/sfm/sift.hpp"
 
 namespace {
@@ -215,6 +219,87 @@ void blurRow(bool quick) {
       m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), runs, diff);
 }
 
+// Pair verification's estimator on one synthetic pair: 400 matches at 640x480 (f = 500 px), 60 % of them
+// chance matches, 0.5 px noise on the rest; each estimator bounded at 300 iterations (the verification's first
+// pass), every pair of fovea sfm's verification through either.
+void relativePoseRow(bool quick) {
+  const fovea::sfm::Pinhole<double> K{500.0, 500.0, 319.5, 239.5};
+  const int problems = quick ? 3 : 9, matches = 400;
+  std::mt19937 rng(21);
+  std::normal_distribution<double> noise(0, 0.5);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> ours_ms, theirs_ms, ours_deg, theirs_deg;
+  for (int problem = 0; problem <= problems; ++problem) {  // problem 0 warms both
+    const Eigen::Vector3d axis = Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+    const fovea::geo::Pose3d T_2_1(
+        Eigen::AngleAxisd((5 + 15 * u(rng)) * 3.14159265358979323846 / 180, axis).toRotationMatrix(),
+        Eigen::Vector3d(u(rng) - 0.5, 0.2 * (u(rng) - 0.5), 0.3 * (u(rng) - 0.5)).normalized() * 0.5);
+    std::vector<Eigen::Vector2d> p1, p2;
+    while (static_cast<int>(p1.size()) < matches) {
+      const Eigen::Vector3d ray((u(rng) * 640 - K.cx_px) / K.fx_px, (u(rng) * 480 - K.cy_px) / K.fy_px, 1.0);
+      const Eigen::Vector3d X = (2 + 8 * u(rng)) * ray, Y = T_2_1 * X;
+      if (Y.z() < 0.5) continue;
+      const Eigen::Vector2d a(K.fx_px * ray.x() + K.cx_px, K.fy_px * ray.y() + K.cy_px);
+      Eigen::Vector2d b(K.fx_px * Y.x() / Y.z() + K.cx_px, K.fy_px * Y.y() / Y.z() + K.cy_px);
+      if (b.x() < 0 || b.x() >= 640 || b.y() < 0 || b.y() >= 480) continue;
+      if (u(rng) < 0.6) b = {640 * u(rng), 480 * u(rng)};
+      p1.push_back(a + Eigen::Vector2d(noise(rng), noise(rng)));
+      p2.push_back(b + Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+    std::vector<std::uint8_t> flags(p1.size());
+    fovea::sfm::RelativePoseOptions ro;
+    ro.threshold_px = 2.0;
+    ro.confidence = 0.9999;
+    ro.max_iterations = 300;
+    auto t0 = std::chrono::steady_clock::now();
+    const auto ours = fovea::sfm::estimateRelativePose(p1, p2, K, ro, flags);
+    auto t1 = std::chrono::steady_clock::now();
+    cv::UsacParams up;
+    up.confidence = 0.9999;
+    up.threshold = 2.0;
+    up.maxIterations = 300;
+    up.isParallel = false;
+    up.loIterations = 10;
+    up.loMethod = cv::LOCAL_OPTIM_SIGMA;
+    up.loSampleSize = 20;
+    up.neighborsSearch = cv::NEIGH_GRID;
+    up.randomGeneratorState = 0;
+    up.sampler = cv::SAMPLING_UNIFORM;
+    up.score = cv::SCORE_METHOD_MAGSAC;
+    const int n = static_cast<int>(p1.size());
+    const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
+    const cv::Mat Km(cv::Matx33d(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1)),
+        none = cv::Mat::zeros(1, 5, CV_64F);
+    cv::Mat mask, R, t;
+    const cv::Mat E = cv::findEssentialMat(m1, m2, Km, Km, none, none, mask, up);
+    const bool theirs_ok = E.rows == 3 && E.cols == 3 && cv::recoverPose(E, m1, m2, Km, R, t, mask) > 0;
+    auto t2 = std::chrono::steady_clock::now();
+    if (problem == 0) continue;
+    if (!ours || !theirs_ok) {
+      std::fprintf(stderr, "sfm bench: relative pose failed (fovea %d, OpenCV %d)\n", ours.has_value() ? 1 : 0,
+                   theirs_ok ? 1 : 0);
+      return;
+    }
+    ours_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    theirs_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    Eigen::Matrix3d Rcv;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) Rcv(r, c) = R.at<double>(r, c);
+    }
+    ours_deg.push_back(Eigen::AngleAxisd(ours->T_2_1.R * T_2_1.R.transpose()).angle() * 180 / 3.14159265358979323846);
+    theirs_deg.push_back(Eigen::AngleAxisd(Rcv * T_2_1.R.transpose()).angle() * 180 / 3.14159265358979323846);
+  }
+  const double m = fovea::bench::median(ours_ms), bm = fovea::bench::median(theirs_ms);
+  std::printf(
+      "{\"name\": \"sfm_relative_pose.vs_opencv_magsac\", \"fovea_ms\": %.3f, \"fovea_spread_ms\": %.3f, "
+      "\"baseline\": \"cv::findEssentialMat USAC MAGSAC++ (the verification's UsacParams) and cv::recoverPose\", "
+      "\"baseline_ms\": %.3f, \"ratio\": %.2f, \"peak_rss_mb\": %.1f, \"allocs_per_frame\": null, \"inputs\": "
+      "\"%d synthetic pairs of %d matches (60 %% chance matches, 0.5 px noise, 640x480, f 500 px), both bounded at "
+      "300 iterations, 2 px, one thread; rotation error median %.3f deg (OpenCV %.3f)\"}\n",
+      m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), problems, matches, fovea::bench::median(ours_deg),
+      fovea::bench::median(theirs_deg));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -227,6 +312,7 @@ int main(int argc, char** argv) {
   matchRows(quick);
   siftRow(quick);
   blurRow(quick);
+  relativePoseRow(quick);
   std::fflush(stdout);
   if (quick) return 0;
   // The side-by-side rows: scripts/bench_sfm with this build's fovea (build/<preset>/bench/ -> ../firmware/fovea).

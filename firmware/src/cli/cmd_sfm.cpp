@@ -18,7 +18,7 @@ namespace cmd_sfm {  // named after the file, not anonymous (commands.hpp)
 
 struct SfmCliOptions {
   sfm::OfflineSfmOptions run;
-  std::string images, out, features = "sift", pairs = "auto";
+  std::string images, out, features = "sift", pairs = "auto", verify_estimator = "five-point";
   double focal_px = 0;
 };
 
@@ -43,6 +43,15 @@ int runSfm(SfmCliOptions& o) {
     o.run.pairs = sfm::PairSelection::kSequential;
   } else {
     printError("sfm", makeError(Errc::kInvalidConfig, "unknown --pairs (auto, exhaustive, sequential)", "%s", o.pairs.c_str()));
+    return 2;
+  }
+  if (o.verify_estimator == "magsac") {
+    o.run.mapper.verify_method = ::fovea::sfm::EssentialMethod::kMagsac;
+  } else if (o.verify_estimator == "five-point") {
+    o.run.mapper.verify_method = ::fovea::sfm::EssentialMethod::kFivePoint;
+  } else {
+    printError("sfm", makeError(Errc::kInvalidConfig, "unknown --verify-estimator (magsac, five-point)", "%s",
+                                o.verify_estimator.c_str()));
     return 2;
   }
   // One malloc arena: OpenCV's worker threads each got their own, and each arena kept its own high-water mark, so
@@ -115,6 +124,10 @@ Command addSfmCommand(CLI::App& app) {
                   "match every pair on this many features first; in full only each image's 8 best pairs and pairs with 60+ matches (0: all pairs in full; -1: 500 from 30 images up, else 0)")
       ->capture_default_str()
       ->check(CLI::Range(-1, 1 << 20));
+  sub->add_option("--verify-estimator", o->verify_estimator,
+                  "pair verification: five-point (fovea's five-point LO-MSAC, which also gives each pair's pose) or "
+                  "magsac (OpenCV's MAGSAC++)")
+      ->capture_default_str();
   sub->add_option("--threads", o->run.threads, "workers for features and matching (0: one per core)")->capture_default_str();
   sub->add_flag("--verbose", o->run.verbose, "per-image feature counts, pair inliers, registrations, bundle adjustments");
   return {sub, [o] { return runSfm(*o); }};

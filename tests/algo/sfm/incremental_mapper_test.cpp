@@ -11,6 +11,7 @@
 #include "fovea/algo/sfm/evaluation.hpp"
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
+using fovea::sfm::EssentialMethod;
 using fovea::sfm::FeatureMatch;
 using fovea::sfm::ImagePair;
 using fovea::sfm::IncrementalMapper;
@@ -27,27 +28,42 @@ TEST_CASE("incremental mapper recovers a ring of cameras from noisy projections"
   const int n = 8;
   const auto pb = fovea::test::makeRingProblem(n, 200, 0.5, 0.03, 11, 2.0);
   const MapperInput in = inputFrom(pb, 0.05, 5);
-  IncrementalMapper mapper(in, MapperOptions{});
-  auto rec = mapper.reconstruct();
-  REQUIRE(rec.has_value());
-  CHECK(rec->registeredCount() == n);
-  const auto stats = fovea::sfm::reconstructionStats(*rec, in);
-  CHECK(stats.points > 160);
-  CHECK(stats.rmse_px < 0.8);
-  CHECK(stats.mean_track_length > 5);
-  std::vector<fovea::geo::Pose3d> est, truth;
-  for (int c = 0; c < n; ++c) {
-    est.push_back(rec->T_camera_world[static_cast<std::size_t>(c)].inverse());
-    truth.push_back(pb.T_camera_world[static_cast<std::size_t>(c)].inverse());
+  // Either pair estimator: OpenCV's MAGSAC++ (the default) or fovea's five-point MSAC.
+  for (const EssentialMethod method : {EssentialMethod::kMagsac, EssentialMethod::kFivePoint}) {
+    INFO("verify_method " << static_cast<int>(method));
+    MapperOptions options;
+    options.verify_method = method;
+    IncrementalMapper mapper(in, options);
+    auto rec = mapper.reconstruct();
+    REQUIRE(rec.has_value());
+    CHECK(rec->registeredCount() == n);
+    const auto stats = fovea::sfm::reconstructionStats(*rec, in);
+    CHECK(stats.points > 160);
+    CHECK(stats.rmse_px < 0.8);
+    CHECK(stats.mean_track_length > 5);
+    std::vector<fovea::geo::Pose3d> est, truth;
+    for (int c = 0; c < n; ++c) {
+      est.push_back(rec->T_camera_world[static_cast<std::size_t>(c)].inverse());
+      truth.push_back(pb.T_camera_world[static_cast<std::size_t>(c)].inverse());
+    }
+    std::vector<std::uint8_t> reg(rec->registered.begin(), rec->registered.end()), correct(n, 0);
+    std::vector<Eigen::Vector3d> s1(n), s2(n);
+    auto score = fovea::sfm::scoreTrajectory(est, truth, reg, {}, s1, s2, correct);
+    REQUIRE(score.has_value());
+    CHECK(score->correct == n);
+    // 0.5 px noise at f = 500 px, 4 m away: the centres to ~1 cm, the rotations to a few hundredths of a degree.
+    CHECK(score->ate_fraction < 0.005);
+    CHECK(score->rotation_mean_rad < 0.1 * 3.14159265358979323846 / 180);
   }
-  std::vector<std::uint8_t> reg(rec->registered.begin(), rec->registered.end()), correct(n, 0);
-  std::vector<Eigen::Vector3d> s1(n), s2(n);
-  auto score = fovea::sfm::scoreTrajectory(est, truth, reg, {}, s1, s2, correct);
-  REQUIRE(score.has_value());
-  CHECK(score->correct == n);
-  // 0.5 px noise at f = 500 px, 4 m away: the centres to ~1 cm, the rotations to a few hundredths of a degree.
-  CHECK(score->ate_fraction < 0.005);
-  CHECK(score->rotation_mean_rad < 0.1 * 3.14159265358979323846 / 180);
+}
+
+TEST_CASE("incremental mapper refuses a pair estimator it does not run", "[algo][sfm]") {
+  const auto pb = fovea::test::makeRingProblem(3, 60, 0.0, 0.0, 3);
+  MapperOptions options;
+  options.verify_method = EssentialMethod::kAccurate;
+  auto rec = IncrementalMapper(inputFrom(pb, 0.0, 1), options).reconstruct();
+  REQUIRE_FALSE(rec.has_value());
+  CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
 }
 
 TEST_CASE("incremental mapper refuses one image, no overlap and identical views with a reason", "[algo][sfm]") {
@@ -98,26 +114,36 @@ TEST_CASE("the verification probe drops a pair of chance matches early and chang
     p.matches.clear();
     for (int k = 0; k < 80; ++k) p.matches.push_back({fa(rng), fb(rng)});
   }
-  MapperOptions probe_off;
-  probe_off.verify_probe_iterations = 0;
-  auto with = IncrementalMapper(in, MapperOptions{}).reconstruct();
-  auto without = IncrementalMapper(in, probe_off).reconstruct();
-  REQUIRE(with.has_value());
-  REQUIRE(without.has_value());
-  CHECK(with->verified_pairs == without->verified_pairs);
-  int chance_inliers = -1;
-  for (const auto& ps : with->pair_stats) {
-    if (ps.i == 0 && ps.j == 4) chance_inliers = ps.inliers;
+  for (const EssentialMethod method : {EssentialMethod::kMagsac, EssentialMethod::kFivePoint}) {
+    INFO("verify_method " << static_cast<int>(method));
+    MapperOptions probe_on, probe_off;
+    probe_on.verify_method = probe_off.verify_method = method;
+    probe_off.verify_probe_iterations = 0;
+    auto with = IncrementalMapper(in, probe_on).reconstruct();
+    auto without = IncrementalMapper(in, probe_off).reconstruct();
+    REQUIRE(with.has_value());
+    REQUIRE(without.has_value());
+    CHECK(with->verified_pairs == without->verified_pairs);
+    int chance_inliers = -1;
+    for (const auto& ps : with->pair_stats) {
+      if (ps.i == 0 && ps.j == 4) chance_inliers = ps.inliers;
+    }
+    CHECK(chance_inliers >= 0);
+    if (method == EssentialMethod::kMagsac) {
+      CHECK(chance_inliers < MapperOptions{}.verify_probe_min_inliers);  // dropped by the probe
+    } else {
+      // The five-point MSAC's refined model gathers more chance inliers (12 of the 80 here, the probe's bar):
+      // the pair goes on to the first pass, which drops it.
+      CHECK(chance_inliers < MapperOptions{}.min_verified_matches);
+    }
+    // The pairs the probe keeps are verified as without it: the same model, exactly.
+    int differ = 0;
+    for (int c = 0; c < n; ++c) {
+      const auto& a = with->T_camera_world[static_cast<std::size_t>(c)];
+      const auto& b = without->T_camera_world[static_cast<std::size_t>(c)];
+      differ += (a.R != b.R || a.t != b.t) ? 1 : 0;
+    }
+    CHECK(differ == 0);
+    CHECK(with->points.size() == without->points.size());
   }
-  CHECK(chance_inliers >= 0);
-  CHECK(chance_inliers < MapperOptions{}.verify_probe_min_inliers);  // dropped by the probe
-  // The pairs the probe keeps are verified as without it: the same model, exactly.
-  int differ = 0;
-  for (int c = 0; c < n; ++c) {
-    const auto& a = with->T_camera_world[static_cast<std::size_t>(c)];
-    const auto& b = without->T_camera_world[static_cast<std::size_t>(c)];
-    differ += (a.R != b.R || a.t != b.t) ? 1 : 0;
-  }
-  CHECK(differ == 0);
-  CHECK(with->points.size() == without->points.size());
 }

@@ -1,9 +1,12 @@
 // The essential matrices of five correspondences, in fixed-size Eigen (no allocation), and the four poses of an
-// essential matrix. The formulation is Stewenius, Engels and Nister's (2006): E in the four-dimensional null
-// space of the five epipolar constraints, E = x X + y Y + z Z + W; det(E) = 0 and 2 E E^T E - tr(E E^T) E = 0
-// give ten cubics in x, y, z; eliminated over their ten cubic monomials they are a Groebner basis whose
-// standard monomials are the ten of degree <= 2, and the eigenvectors of the action matrix of x on those are
-// the (up to ten) solutions. Cost: a 9x5 QR, a 10x10 LU and a 10x10 eigen-decomposition per sample.
+// essential matrix. E lies in the four-dimensional null space of the five epipolar constraints, E = x X + y Y +
+// z Z + W; det(E) = 0 and 2 E E^T E - tr(E E^T) E = 0 give ten cubics in x, y, z. The solver is Nister's (2004):
+// Gauss-Jordan elimination of ten of their twenty monomials leaves three equations linear in (x, y, 1) with
+// coefficients polynomial in z, B(z) (x, y, 1)^T = 0; det B(z) is a degree-10 polynomial whose real roots Sturm
+// sequences isolate, and (x, y) is B(z)'s null vector, refined with z by two Newton steps on the three equations.
+// Cost: ~6 us a sample (-O3, x86-64 baseline), against ~20 us for the 10x10 eigen-decomposition of the action
+// matrix that Stewenius, Engels and Nister's (2006) Groebner-basis formulation needs (fovea's solver until
+// session 21; the same solutions, 2000 of 2000 random samples within 1e-9 of the true E).
 #pragma once
 
 #include <Eigen/Core>
@@ -22,8 +25,7 @@ struct FivePointSample {
 
 /// Writes the essential matrices E with x2^T E x1 = 0 for all five pairs (unit Frobenius norm, up to ten, the
 /// real solutions) and returns how many. A degenerate sample (repeated or collinear points) gives 0.
-/// Compiled once, in algo/src/sfm/five_point.cpp: inline, its 10x10 eigen-decomposition cost ~20 s of compile
-/// time (gcc 12, -O0 -g) in every translation unit that included this header.
+/// Compiled once, in algo/src/sfm/five_point.cpp.
 int solveFivePoint(const FivePointSample& s, std::array<Eigen::Matrix3d, 10>& out);
 
 /// The four (R, t) with E ~ [t]x R, |t| = 1: the two rotations U W V^T, U W^T V^T with t = +-u_3.

@@ -20,6 +20,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
+#include <optional>
 #include <span>
 #include <utility>
 #include <vector>
@@ -76,6 +77,10 @@ struct MapperOptions {
   int verify_probe_iterations = 100;
   int verify_probe_min_inliers = 12;
   int verify_probe_max_matches = 200;
+  /// The pairs' estimator: kFivePoint (estimateRelativePose: fovea's five-point LO-MSAC, which also gives each
+  /// pair's pose; no allocation, the same answer with any OpenCV) or kMagsac (OpenCV's USAC MAGSAC++, the default
+  /// until session 21). Compared in docs/SFM.md, "Session 21".
+  EssentialMethod verify_method = EssentialMethod::kFivePoint;
   double min_init_angle_rad = 3.0 * 3.14159265358979323846 / 180;  ///< median parallax of the initial pair
   int init_candidates = 12;           ///< pairs (most inliers first) tried as the initial pair
   int min_init_points = 15;           ///< points the initial pair must triangulate
@@ -192,6 +197,9 @@ class IncrementalMapper {
   [[nodiscard]] Expected<Reconstruction> reconstruct() {
     const int n_images = static_cast<int>(in_.keypoints_px.size());
     if (n_images == 0) return fail(Errc::kInvalidArgument, "no images");
+    if (opt_.verify_method != EssentialMethod::kMagsac && opt_.verify_method != EssentialMethod::kFivePoint) {
+      return fail(Errc::kInvalidArgument, "pair verification runs MAGSAC++ or the five-point MSAC only");
+    }
     if (n_images < 2) return fail(Errc::kDegenerate, "one image: structure from motion needs two or more views");
     if (n_images > BundleAdjuster<double>::kMaxCamerasLimit) {
       return std::unexpected(makeError(Errc::kCapacity, "too many images for the bundle adjuster", "%d > %d",
@@ -278,6 +286,7 @@ class IncrementalMapper {
     std::vector<Outcome> outcomes(in_.pairs.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(in_.pairs.size())), [&](const cv::Range& range) {
       std::vector<Eigen::Vector2d> p1, p2;
+      std::vector<std::uint8_t> flags;
       for (int k = range.start; k < range.end; ++k) {
         const ImagePair& pair = in_.pairs[static_cast<std::size_t>(k)];
         Outcome& out = outcomes[static_cast<std::size_t>(k)];
@@ -289,13 +298,37 @@ class IncrementalMapper {
           p2.push_back(kp(pair.j, m.b));
         }
         const int n = static_cast<int>(p1.size());
-        const cv::Mat m1(n, 1, CV_64FC2, p1.data());
-        const cv::Mat m2(n, 1, CV_64FC2, p2.data());
-        const cv::Matx33d Kcv(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1);
-        cv::Mat mask;
-        // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
-        const cv::Mat Km(Kcv), no_distortion = cv::Mat::zeros(1, 5, CV_64F);
-        auto magsac = [&](int iterations) {
+        // One pass of the pair's estimator: E, its inlier flags (the Sampson error within verify_threshold_px,
+        // as MAGSAC++'s mask), and with kFivePoint also the relative pose; returns the inliers, 0 without a model.
+        cv::Matx33d E;
+        std::optional<geo::Pose3d> T_j_i;
+        flags.assign(static_cast<std::size_t>(n), 0);
+        auto estimate = [&](int iterations) -> int {
+          T_j_i.reset();
+          if (opt_.verify_method == EssentialMethod::kFivePoint) {
+            RelativePoseOptions ro;
+            ro.threshold_px = opt_.verify_threshold_px;
+            ro.confidence = 0.9999;
+            ro.max_iterations = iterations;
+            ro.seed = 0x5EED ^ (static_cast<std::uint64_t>(pair.i) << 32) ^ static_cast<std::uint64_t>(pair.j);
+            const auto rp = estimateRelativePose(p1, p2, in_.K, ro, flags);
+            if (!rp) return 0;
+            const Eigen::Matrix3d Ee = hat<double>(rp->T_2_1.t) * rp->T_2_1.R;
+            const double thr2 = relative_pose_detail::sampsonThreshold2(in_.K, opt_.verify_threshold_px);
+            int count = 0;
+            for (std::size_t q = 0; q < p1.size(); ++q) {
+              flags[q] =
+                  relative_pose_detail::sampsonSquared(Ee, in_.K.normalised(p1[q]), in_.K.normalised(p2[q])) <= thr2;
+              count += flags[q];
+            }
+            E = cv::Matx33d(Ee(0, 0), Ee(0, 1), Ee(0, 2), Ee(1, 0), Ee(1, 1), Ee(1, 2), Ee(2, 0), Ee(2, 1), Ee(2, 2));
+            if (rp->pose_inliers >= opt_.min_verified_matches / 2) T_j_i = rp->T_2_1;
+            return count;
+          }
+          // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
+          const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
+          const cv::Mat Km(cv::Matx33d(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1));
+          const cv::Mat no_distortion = cv::Mat::zeros(1, 5, CV_64F);
           cv::UsacParams up;
           up.confidence = 0.9999;
           up.threshold = opt_.verify_threshold_px;
@@ -308,31 +341,39 @@ class IncrementalMapper {
           up.randomGeneratorState = 0;  // each pair the same result with any thread count
           up.sampler = cv::SAMPLING_UNIFORM;
           up.score = cv::SCORE_METHOD_MAGSAC;
-          return cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
+          cv::Mat mask;
+          const cv::Mat Em = cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
+          if (Em.rows != 3 || Em.cols != 3 || mask.empty()) return 0;
+          E = cv::Matx33d(Em);
+          int count = 0;
+          for (int q = 0; q < n; ++q) {
+            flags[static_cast<std::size_t>(q)] = mask.at<std::uint8_t>(q) != 0;
+            count += flags[static_cast<std::size_t>(q)];
+          }
+          return count;
         };
         if (opt_.verify_probe_iterations > 0 && n < opt_.verify_probe_max_matches) {
-          magsac(opt_.verify_probe_iterations);
-          const int probe_inliers = mask.empty() ? 0 : cv::countNonZero(mask);
+          const int probe_inliers = estimate(opt_.verify_probe_iterations);
           if (probe_inliers < opt_.verify_probe_min_inliers) {
             out.tried = true;
             out.stats = {pair.i, pair.j, n, probe_inliers};
             continue;
           }
         }
-        cv::Mat E = magsac(opt_.verify_iterations);
-        const int first_inliers = mask.empty() ? 0 : cv::countNonZero(mask);
-        if (first_inliers < opt_.min_verified_matches && first_inliers >= opt_.verify_retry_min_inliers &&
+        int inliers = estimate(opt_.verify_iterations);
+        if (inliers < opt_.min_verified_matches && inliers >= opt_.verify_retry_min_inliers &&
             opt_.verify_retry_iterations > opt_.verify_iterations) {
-          E = magsac(opt_.verify_retry_iterations);
+          inliers = estimate(opt_.verify_retry_iterations);
         }
-        if (E.rows != 3 || E.cols != 3 || mask.empty()) continue;
-        Verified v{pair.i, pair.j, {}, cv::Matx33d(E), geo::Pose3d(), false, false};
+        if (inliers == 0) continue;
+        const bool posed = opt_.verify_method == EssentialMethod::kFivePoint;  // relativePose() has nothing to add
+        Verified v{pair.i, pair.j, {}, E, T_j_i.value_or(geo::Pose3d()), posed, T_j_i.has_value()};
         for (int q = 0; q < n; ++q) {
-          if (mask.at<std::uint8_t>(q)) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
+          if (flags[static_cast<std::size_t>(q)]) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
         }
         out.tried = true;
-        out.stats = {pair.i, pair.j, n, static_cast<int>(v.inliers.size())};
-        if (static_cast<int>(v.inliers.size()) < opt_.min_verified_matches) continue;
+        out.stats = {pair.i, pair.j, n, inliers};
+        if (inliers < opt_.min_verified_matches) continue;
         out.v = std::move(v);
         out.kept = true;
       }

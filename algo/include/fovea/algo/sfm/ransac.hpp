@@ -66,33 +66,49 @@ struct MsacBest {
 /// MSAC (Torr and Zisserman 2000): minimal samples of K of the n data (n >= K), each solved by
 /// `solve(sample, models)` into up to MaxModels models (it returns how many); a model scores the sum of
 /// min(squared_error(model, i), thr2) over the data, a partial sum already above the best stopping early; the
-/// lowest score wins, and the iteration count adapts to its inlier fraction. Deterministic for a seed; fixed
-/// size, no allocation.
-template <int K, class Model, int MaxModels, class Solve, class SquaredError>
+/// lowest score wins, and the iteration count adapts to its inlier fraction. With `improve(best, improved)`
+/// it is LO-MSAC (Chum, Matas and Kittler 2003): each new best model is handed to it, and what it writes (a model
+/// fitted to the best's inliers, say) is scored the same way and replaces the best when lower (up to three rounds), so
+/// the iteration count adapts to the improved model's inliers. Deterministic for a seed; fixed size, no allocation.
+template <int K, class Model, int MaxModels, class Solve, class SquaredError, class Improve>
 MsacBest<Model> msacSearch(std::uint32_t n, double thr2, double confidence, int max_iterations, std::uint64_t seed,
-                           Solve&& solve, SquaredError&& squared_error) {
+                           Solve&& solve, SquaredError&& squared_error, Improve&& improve) {
   SampleRng rng(seed);
   MsacBest<Model> best;
   std::array<Model, MaxModels> models;
+  Model improved{};
   const int cap = std::max(1, max_iterations);
+  // Scores `model` into `best` if it beats it; true when it did.
+  auto consider = [&](const Model& model) {
+    double score = 0;
+    int count = 0;
+    for (std::uint32_t i = 0; i < n && score < best.score; ++i) {
+      const double e2 = squared_error(model, i);
+      count += e2 <= thr2 ? 1 : 0;
+      score += std::min(e2, thr2);
+    }
+    if (!(score < best.score)) return false;
+    best = {model, score, count};
+    return true;
+  };
   for (int it = 0, needed = cap; it < needed; ++it) {
     const int m = solve(drawSample<K>(rng, n), models);
     for (int j = 0; j < m; ++j) {
-      const Model& model = models[static_cast<std::size_t>(j)];
-      double score = 0;
-      int count = 0;
-      for (std::uint32_t i = 0; i < n && score < best.score; ++i) {
-        const double e2 = squared_error(model, i);
-        count += e2 <= thr2 ? 1 : 0;
-        score += std::min(e2, thr2);
+      if (!consider(models[static_cast<std::size_t>(j)])) continue;
+      for (int round = 0; round < 3 && improve(best.model, improved) && consider(improved); ++round) {
       }
-      if (score < best.score) {
-        best = {model, score, count};
-        needed = ransacIterationsFor(static_cast<double>(count) / n, K, confidence, cap);
-      }
+      needed = ransacIterationsFor(static_cast<double>(best.inliers) / n, K, confidence, cap);
     }
   }
   return best;
+}
+
+/// Plain MSAC: msacSearch without local optimisation.
+template <int K, class Model, int MaxModels, class Solve, class SquaredError>
+MsacBest<Model> msacSearch(std::uint32_t n, double thr2, double confidence, int max_iterations, std::uint64_t seed,
+                           Solve&& solve, SquaredError&& squared_error) {
+  return msacSearch<K, Model, MaxModels>(n, thr2, confidence, max_iterations, seed, solve, squared_error,
+                                         [](const Model&, Model&) { return false; });
 }
 
 }  // namespace fovea::sfm

@@ -28,6 +28,10 @@ struct RelativePoseOptions {
   double confidence = 0.999;
   int max_iterations = 1000;
   int refine_rounds = 3;      ///< refine then re-count the inliers, this many times
+  /// LO-MSAC: each new best sample's model refined on its inliers with this many Levenberg-Marquardt
+  /// iterations and scored again (0: plain MSAC). On 60 % chance matches and 300 samples it keeps the search
+  /// from ending on a poor minimal model: docs/SFM.md, "Session 21".
+  int local_iterations = 5;
   std::uint64_t seed = 0x5EED;
 };
 
@@ -157,6 +161,30 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
   std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
   if (n < 5) return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
   const double thr2 = sampsonThreshold2(K, options.threshold_px);
+  // Flags the matches that fit T (within the threshold, and in front of both cameras when `cheiral`); counts them.
+  auto classify = [&](const geo::Pose3d& T, bool cheiral, double scale = 1) {
+    const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
+    int count = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const bool in = fitsPose(T, E, K.normalised(px1[i]), K.normalised(px2[i]), scale * scale * thr2, cheiral);
+      inliers[i] = in ? 1 : 0;
+      count += in ? 1 : 0;
+    }
+    return count;
+  };
+  // Of E's four decompositions, the one with most inliers in front of both cameras.
+  auto cheiralPose = [&](const Eigen::Matrix3d& E) {
+    geo::Pose3d T;
+    int best_front = -1;
+    for (const geo::Pose3d& candidate : decomposeEssential(E)) {
+      const int front = classify(candidate, true);
+      if (front > best_front) {
+        best_front = front;
+        T = candidate;
+      }
+    }
+    return T;
+  };
   const auto best = msacSearch<5, Eigen::Matrix3d, 10>(
       static_cast<std::uint32_t>(n), thr2, options.confidence, options.max_iterations, options.seed,
       [&](const std::array<std::uint32_t, 5>& idx, std::array<Eigen::Matrix3d, 10>& models) {
@@ -167,28 +195,24 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
         }
         return solveFivePoint(s, models);
       },
-      [&](const Eigen::Matrix3d& E, std::uint32_t i) { return sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i])); });
+      [&](const Eigen::Matrix3d& E, std::uint32_t i) {
+        return sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i]));
+      },
+      [&](const Eigen::Matrix3d& E, Eigen::Matrix3d& improved) {
+        // Local optimisation (LO+ of Lebeda, Matas and Chum 2012): the pose of E fitted to the matches within
+        // 3, 2, then 1 thresholds of it, so that a model from a sample near but off the truth gathers the inliers
+        // it missed; `inliers` is scratch until the end.
+        if (options.local_iterations <= 0) return false;
+        geo::Pose3d T = cheiralPose(E);
+        for (const double scale : {3.0, 2.0, 1.0}) {
+          classify(T, false, scale);
+          refineRelativePose(px1, px2, K, inliers, options.local_iterations, T);
+        }
+        improved = hat<double>(T.t) * T.R;
+        return true;
+      });
   if (best.inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
-  auto classify = [&](const geo::Pose3d& T, bool cheiral) {
-    const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
-    int count = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const bool in = fitsPose(T, E, K.normalised(px1[i]), K.normalised(px2[i]), thr2, cheiral);
-      inliers[i] = in ? 1 : 0;
-      count += in ? 1 : 0;
-    }
-    return count;
-  };
-  // Of E's four decompositions, the one with most inliers in front of both cameras.
-  geo::Pose3d T;
-  int best_front = -1;
-  for (const geo::Pose3d& candidate : decomposeEssential(best.model)) {
-    const int front = classify(candidate, true);
-    if (front > best_front) {
-      best_front = front;
-      T = candidate;
-    }
-  }
+  geo::Pose3d T = cheiralPose(best.model);
   RelativePose result;
   for (int round = 0; round < options.refine_rounds; ++round) {
     classify(T, false);
