@@ -58,9 +58,9 @@ struct MapperInput {
 };
 
 struct MapperOptions {
-  double verify_threshold_px = 2.0;   ///< Sampson threshold of the pairwise essential matrix (MAGSAC++)
+  double verify_threshold_px = 2.0;   ///< Sampson threshold of the pairwise essential matrix
   int min_verified_matches = 25;      ///< a pair with fewer essential inliers is dropped
-  /// MAGSAC++ iterations of the verification's first pass. Most pairs either overlap well, and their model is
+  /// Iterations of the verification's first pass. Most pairs either overlap well, and their model is
   /// found within these, or not at all (a handful of chance inliers); a pair whose first pass ends with at least
   /// verify_retry_min_inliers but under min_verified_matches is run again with verify_retry_iterations (1000:
   /// OpenCV's method overload, which ignores its bound, behaves like that). Measured in docs/SFM.md,
@@ -260,6 +260,71 @@ class IncrementalMapper {
     return in_.keypoints_px[static_cast<std::size_t>(image)][static_cast<std::size_t>(feature)];
   }
 
+  // One verification pass over a pair's matched pixels p1 <-> p2: the essential matrix, the inlier flags (the
+  // matches within verify_threshold_px of E, as MAGSAC++'s mask: no cheirality) and, for the five-point
+  // estimator, the relative pose. Returns the inliers; 0 without a model.
+  struct PairModel {
+    cv::Matx33d E;
+    std::optional<geo::Pose3d> T_j_i;
+  };
+
+  int fivePointPass(const ImagePair& pair, std::span<const Eigen::Vector2d> p1, std::span<const Eigen::Vector2d> p2,
+                    int iterations, std::vector<std::uint8_t>& flags, PairModel& model) const {
+    RelativePoseOptions ro;
+    ro.threshold_px = opt_.verify_threshold_px;
+    ro.confidence = 0.9999;
+    ro.max_iterations = iterations;
+    ro.seed = 0x5EED ^ (static_cast<std::uint64_t>(pair.i) << 32) ^ static_cast<std::uint64_t>(pair.j);
+    model.T_j_i.reset();
+    flags.assign(p1.size(), 0);
+    const auto rp = estimateRelativePose(p1, p2, in_.K, ro, flags);
+    if (!rp) return 0;
+    const Eigen::Matrix3d E = hat<double>(rp->T_2_1.t) * rp->T_2_1.R;
+    const double thr2 = relative_pose_detail::sampsonThreshold2(in_.K, opt_.verify_threshold_px);
+    int count = 0;
+    for (std::size_t q = 0; q < p1.size(); ++q) {
+      flags[q] = relative_pose_detail::sampsonSquared(E, in_.K.normalised(p1[q]), in_.K.normalised(p2[q])) <= thr2;
+      count += flags[q];
+    }
+    model.E = cv::Matx33d(E(0, 0), E(0, 1), E(0, 2), E(1, 0), E(1, 1), E(1, 2), E(2, 0), E(2, 1), E(2, 2));
+    // As recoverPose's bar in relativePose(): half of min_verified_matches in front of both cameras.
+    if (rp->pose_inliers >= opt_.min_verified_matches / 2) model.T_j_i = rp->T_2_1;
+    return count;
+  }
+
+  int magsacPass(std::vector<Eigen::Vector2d>& p1, std::vector<Eigen::Vector2d>& p2, int iterations,
+                 std::vector<std::uint8_t>& flags, PairModel& model) const {
+    const int n = static_cast<int>(p1.size());
+    model.T_j_i.reset();
+    flags.assign(p1.size(), 0);
+    // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
+    const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
+    const cv::Mat K(cv::Matx33d(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1));
+    const cv::Mat no_distortion = cv::Mat::zeros(1, 5, CV_64F);
+    cv::UsacParams up;
+    up.confidence = 0.9999;
+    up.threshold = opt_.verify_threshold_px;
+    up.maxIterations = iterations;
+    up.isParallel = false;  // pairs run in parallel already
+    up.loIterations = 10;
+    up.loMethod = cv::LOCAL_OPTIM_SIGMA;
+    up.loSampleSize = 20;
+    up.neighborsSearch = cv::NEIGH_GRID;
+    up.randomGeneratorState = 0;  // each pair the same result with any thread count
+    up.sampler = cv::SAMPLING_UNIFORM;
+    up.score = cv::SCORE_METHOD_MAGSAC;
+    cv::Mat mask;
+    const cv::Mat E = cv::findEssentialMat(m1, m2, K, K, no_distortion, no_distortion, mask, up);
+    if (E.rows != 3 || E.cols != 3 || mask.empty()) return 0;
+    model.E = cv::Matx33d(E);
+    int count = 0;
+    for (int q = 0; q < n; ++q) {
+      flags[static_cast<std::size_t>(q)] = mask.at<std::uint8_t>(q) != 0;
+      count += flags[static_cast<std::size_t>(q)];
+    }
+    return count;
+  }
+
   Status verifyPairs() {
     const int n_images = r_.imageCount();
     for (const ImagePair& pair : in_.pairs) {
@@ -298,59 +363,11 @@ class IncrementalMapper {
           p2.push_back(kp(pair.j, m.b));
         }
         const int n = static_cast<int>(p1.size());
-        // One pass of the pair's estimator: E, its inlier flags (the Sampson error within verify_threshold_px,
-        // as MAGSAC++'s mask), and with kFivePoint also the relative pose; returns the inliers, 0 without a model.
-        cv::Matx33d E;
-        std::optional<geo::Pose3d> T_j_i;
-        flags.assign(static_cast<std::size_t>(n), 0);
-        auto estimate = [&](int iterations) -> int {
-          T_j_i.reset();
-          if (opt_.verify_method == EssentialMethod::kFivePoint) {
-            RelativePoseOptions ro;
-            ro.threshold_px = opt_.verify_threshold_px;
-            ro.confidence = 0.9999;
-            ro.max_iterations = iterations;
-            ro.seed = 0x5EED ^ (static_cast<std::uint64_t>(pair.i) << 32) ^ static_cast<std::uint64_t>(pair.j);
-            const auto rp = estimateRelativePose(p1, p2, in_.K, ro, flags);
-            if (!rp) return 0;
-            const Eigen::Matrix3d Ee = hat<double>(rp->T_2_1.t) * rp->T_2_1.R;
-            const double thr2 = relative_pose_detail::sampsonThreshold2(in_.K, opt_.verify_threshold_px);
-            int count = 0;
-            for (std::size_t q = 0; q < p1.size(); ++q) {
-              flags[q] =
-                  relative_pose_detail::sampsonSquared(Ee, in_.K.normalised(p1[q]), in_.K.normalised(p2[q])) <= thr2;
-              count += flags[q];
-            }
-            E = cv::Matx33d(Ee(0, 0), Ee(0, 1), Ee(0, 2), Ee(1, 0), Ee(1, 1), Ee(1, 2), Ee(2, 0), Ee(2, 1), Ee(2, 2));
-            if (rp->pose_inliers >= opt_.min_verified_matches / 2) T_j_i = rp->T_2_1;
-            return count;
-          }
-          // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
-          const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
-          const cv::Mat Km(cv::Matx33d(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1));
-          const cv::Mat no_distortion = cv::Mat::zeros(1, 5, CV_64F);
-          cv::UsacParams up;
-          up.confidence = 0.9999;
-          up.threshold = opt_.verify_threshold_px;
-          up.maxIterations = iterations;
-          up.isParallel = false;  // pairs run in parallel already
-          up.loIterations = 10;
-          up.loMethod = cv::LOCAL_OPTIM_SIGMA;
-          up.loSampleSize = 20;
-          up.neighborsSearch = cv::NEIGH_GRID;
-          up.randomGeneratorState = 0;  // each pair the same result with any thread count
-          up.sampler = cv::SAMPLING_UNIFORM;
-          up.score = cv::SCORE_METHOD_MAGSAC;
-          cv::Mat mask;
-          const cv::Mat Em = cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
-          if (Em.rows != 3 || Em.cols != 3 || mask.empty()) return 0;
-          E = cv::Matx33d(Em);
-          int count = 0;
-          for (int q = 0; q < n; ++q) {
-            flags[static_cast<std::size_t>(q)] = mask.at<std::uint8_t>(q) != 0;
-            count += flags[static_cast<std::size_t>(q)];
-          }
-          return count;
+        PairModel model;
+        auto estimate = [&](int iterations) {
+          return opt_.verify_method == EssentialMethod::kFivePoint
+                     ? fivePointPass(pair, p1, p2, iterations, flags, model)
+                     : magsacPass(p1, p2, iterations, flags, model);
         };
         if (opt_.verify_probe_iterations > 0 && n < opt_.verify_probe_max_matches) {
           const int probe_inliers = estimate(opt_.verify_probe_iterations);
@@ -367,7 +384,7 @@ class IncrementalMapper {
         }
         if (inliers == 0) continue;
         const bool posed = opt_.verify_method == EssentialMethod::kFivePoint;  // relativePose() has nothing to add
-        Verified v{pair.i, pair.j, {}, E, T_j_i.value_or(geo::Pose3d()), posed, T_j_i.has_value()};
+        Verified v{pair.i, pair.j, {}, model.E, model.T_j_i.value_or(geo::Pose3d()), posed, model.T_j_i.has_value()};
         for (int q = 0; q < n; ++q) {
           if (flags[static_cast<std::size_t>(q)]) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
         }
