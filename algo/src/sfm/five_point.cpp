@@ -240,8 +240,8 @@ int realRoots(Univariate f, std::array<double, kMaxDegree>& roots) {
       roots[static_cast<std::size_t>(count++)] = polishRoot(f, df, v.a, v.b);
       continue;
     }
-    // An interval that would not split in 50 halvings holds no sign change of f: a double root, or, in double,
-    // a complex pair close to the axis that the counts take for two real roots. Neither is a solution to keep.
+    // Still unresolved after 50 halvings (the counts say roots, f keeps its sign): a double root, or, in double,
+    // a complex pair close to the axis that the counts take for two real roots. Neither is kept.
     if (v.depth >= 50 || top + 2 > static_cast<int>(stack.size())) continue;
     const double mid = 0.5 * (v.a + v.b);
     const int cm = s.signChanges(mid);
