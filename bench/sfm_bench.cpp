@@ -9,7 +9,7 @@
 //  - sfm_gaussian_blur.vs_opencv: fovea's Gaussian blur (gaussian_blur.hpp) against cv::GaussianBlur on one
 //    SIFT octave's six blurs of a 768 x 608 float image, one thread.
 //  - sfm_relative_pose.vs_opencv_magsac: the pair verification's two estimators on synthetic pairs with 60 %
-//    chance matches: fovea's five-point MSAC (relative_pose.hpp) against OpenCV's USAC MAGSAC++ and recoverPose,
+//    chance matches: fovea's five-point LO-MSAC (relative_pose.hpp) against OpenCV's USAC MAGSAC++ and recoverPose,
 //    both bounded at 300 iterations, one thread.
 //  - the real rows (templeSparseRing, a simulated orbit) come from scripts/bench_sfm, which runs `fovea sfm` and
 //    COLMAP 3.8 side by side; they are skipped in --quick (COLMAP takes tens of seconds per set) and say so.
@@ -36,6 +36,7 @@
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 #include "fovea/algo/sfm/relative_pose.hpp"
 #include "fovea/algo/sfm/sift.hpp"
+#include "fovea/algo/sfm/two_view.hpp"
 
 namespace {
 
@@ -219,9 +220,8 @@ void blurRow(bool quick) {
       m, fovea::bench::spread(ours_ms), bm, bm / m, peakRssMb(), runs, diff);
 }
 
-// Pair verification's estimator on one synthetic pair: 400 matches at 640x480 (f = 500 px), 60 % of them
-// chance matches, 0.5 px noise on the rest; each estimator bounded at 300 iterations (the verification's first
-// pass), every pair of fovea sfm's verification through either.
+// Pair verification's two estimators on synthetic pairs: 400 matches at 640x480 (f = 500 px), 60 % of them
+// chance matches, 0.5 px noise on the rest; each bounded at 300 iterations, as the verification's first pass.
 void relativePoseRow(bool quick) {
   const fovea::sfm::Pinhole<double> K{500.0, 500.0, 319.5, 239.5};
   const int problems = quick ? 3 : 9, matches = 400;
@@ -254,24 +254,11 @@ void relativePoseRow(bool quick) {
     auto t0 = std::chrono::steady_clock::now();
     const auto ours = fovea::sfm::estimateRelativePose(p1, p2, K, ro, flags);
     auto t1 = std::chrono::steady_clock::now();
-    cv::UsacParams up;
-    up.confidence = 0.9999;
-    up.threshold = 2.0;
-    up.maxIterations = 300;
-    up.isParallel = false;
-    up.loIterations = 10;
-    up.loMethod = cv::LOCAL_OPTIM_SIGMA;
-    up.loSampleSize = 20;
-    up.neighborsSearch = cv::NEIGH_GRID;
-    up.randomGeneratorState = 0;
-    up.sampler = cv::SAMPLING_UNIFORM;
-    up.score = cv::SCORE_METHOD_MAGSAC;
     const int n = static_cast<int>(p1.size());
     const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
-    const cv::Mat Km(cv::Matx33d(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1)),
-        none = cv::Mat::zeros(1, 5, CV_64F);
+    const cv::Mat Km(cv::Matx33d(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1));
     cv::Mat mask, R, t;
-    const cv::Mat E = cv::findEssentialMat(m1, m2, Km, Km, none, none, mask, up);
+    const cv::Mat E = fovea::sfm::magsacEssential(m1, m2, K, 2.0, 300, mask);  // as the verification runs it
     const bool theirs_ok = E.rows == 3 && E.cols == 3 && cv::recoverPose(E, m1, m2, Km, R, t, mask) > 0;
     auto t2 = std::chrono::steady_clock::now();
     if (problem == 0) continue;

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <tuple>
+#include <utility>
 
 namespace fovea::sfm {
 
@@ -82,6 +84,16 @@ struct Univariate {
     for (int i = degree - 1; i >= 0; --i) v = v * z + c[static_cast<std::size_t>(i)];
     return v;
   }
+
+  /// The value and the derivative at z, by one Horner loop.
+  [[nodiscard]] std::pair<double, double> withDerivative(double z) const {
+    double v = c[static_cast<std::size_t>(degree)], dv = 0;
+    for (int i = degree - 1; i >= 0; --i) {
+      dv = dv * z + v;
+      v = v * z + c[static_cast<std::size_t>(i)];
+    }
+    return {v, dv};
+  }
 };
 
 Univariate times(const Univariate& a, const Univariate& b) {
@@ -112,33 +124,16 @@ Univariate minus(const Univariate& a, const Univariate& b) {
 }
 
 // Sign changes along a Sturm sequence evaluated at z: the number of distinct real roots above z, up to a
-// constant (Sturm's theorem), so count(a) - count(b) is how many lie in (a, b]. The sequence's coefficients are
-// also kept by power, so that one Horner loop evaluates every polynomial at once (in vector lanes: the
-// polynomials one after another would be eleven dependent chains, most of the solver's time).
+// constant (Sturm's theorem), so count(a) - count(b) is how many lie in (a, b].
 struct SturmSequence {
-  static constexpr int kLanes = 12;  // kMaxDegree + 1 polynomials, padded to a multiple of 4
   std::array<Univariate, kMaxDegree + 1> p;
-  std::array<std::array<double, kLanes>, kMaxDegree + 1> by_power{};  ///< [power][polynomial], zero beyond
   int length = 0;
 
-  void transpose() {
-    for (int i = 0; i < length; ++i) {
-      const Univariate& q = p[static_cast<std::size_t>(i)];
-      for (int k = 0; k <= q.degree; ++k)
-        by_power[static_cast<std::size_t>(k)][static_cast<std::size_t>(i)] = q.c[static_cast<std::size_t>(k)];
-    }
-  }
-
   [[nodiscard]] int signChanges(double z) const {
-    std::array<double, kLanes> v{};
-    for (int k = kMaxDegree; k >= 0; --k) {
-      const auto& c = by_power[static_cast<std::size_t>(k)];
-      for (std::size_t i = 0; i < v.size(); ++i) v[i] = v[i] * z + c[i];
-    }
     int changes = 0;
     double last = 0;
     for (int i = 0; i < length; ++i) {
-      const double x = v[static_cast<std::size_t>(i)];
+      const double x = p[static_cast<std::size_t>(i)].at(z);
       if (x == 0) continue;
       if (last != 0 && (x < 0) != (last < 0)) ++changes;
       last = x;
@@ -173,19 +168,18 @@ SturmSequence sturmSequence(const Univariate& f) {
     for (int i = 0; i <= r.degree; ++i) r.c[static_cast<std::size_t>(i)] = -r.c[static_cast<std::size_t>(i)];
     s.p[static_cast<std::size_t>(s.length++)] = r;
   }
-  s.transpose();
   return s;
 }
 
-// The root of f in (a, b], where f changes sign, to about 1e-10 relative (the solver's Newton step on the three
-// equations finishes it): Newton steps, and a bisection instead whenever a step would leave the bracket or
+// The root of f in (a, b], where f changes sign, to about 1e-10 relative (the solver's Newton steps on the three
+// equations finish it): Newton steps, and a bisection instead whenever a step would leave the bracket or
 // shrinks slower than a bisection would (Newton creeps from far away: a tenth of the way a step on a degree-10
 // polynomial).
-double polishRoot(const Univariate& f, const Univariate& df, double a, double b) {
+double polishRoot(const Univariate& f, double a, double b) {
   const bool negative_at_a = f.at(a) < 0;
   double step_before = b - a, step = step_before;
   double z = 0.5 * (a + b);
-  double fz = f.at(z), dz = df.at(z);
+  auto [fz, dz] = f.withDerivative(z);
   for (int it = 0; it < 100; ++it) {
     const bool leaves = ((z - b) * dz - fz) * ((z - a) * dz - fz) > 0;
     if (leaves || std::abs(2 * fz) > std::abs(step_before * dz)) {
@@ -198,9 +192,8 @@ double polishRoot(const Univariate& f, const Univariate& df, double a, double b)
       z -= step;
     }
     if (std::abs(step) <= 1e-10 * std::max(1.0, std::abs(z))) return z;
-    fz = f.at(z);
+    std::tie(fz, dz) = f.withDerivative(z);
     if (fz == 0) return z;
-    dz = df.at(z);
     if ((fz < 0) == negative_at_a) {
       a = z;
     } else {
@@ -223,7 +216,6 @@ int realRoots(Univariate f, std::array<double, kMaxDegree>& roots) {
   for (int i = 0; i < f.degree; ++i) bound = std::max(bound, std::abs(f.c[static_cast<std::size_t>(i)]));
   bound += 1;
   const SturmSequence s = sturmSequence(f);
-  const Univariate& df = s.p[1];
   struct Interval {
     double a, b;
     int ca, cb;  // sign changes at a and at b
@@ -237,7 +229,7 @@ int realRoots(Univariate f, std::array<double, kMaxDegree>& roots) {
     const int inside = v.ca - v.cb;
     if (inside <= 0) continue;
     if (inside == 1 && (f.at(v.a) < 0) != (f.at(v.b) < 0)) {
-      roots[static_cast<std::size_t>(count++)] = polishRoot(f, df, v.a, v.b);
+      roots[static_cast<std::size_t>(count++)] = polishRoot(f, v.a, v.b);
       continue;
     }
     // Still unresolved after 50 halvings (the counts say roots, f keeps its sign): a double root, or, in double,
@@ -321,26 +313,20 @@ int solveFivePoint(const FivePointSample& s, std::array<Eigen::Matrix3d, 10>& ou
   const Univariate d = plus(plus(times(B[0][0], cofactor0), times(B[0][1], cofactor1)), times(B[0][2], cofactor2));
   std::array<double, kMaxDegree> zs;
   const int n_roots = realRoots(d, zs);
+  // B(z) and its derivative, entry by entry.
+  const auto evaluate = [&B](double z, Eigen::Matrix3d& Bz, Eigen::Matrix3d& dBz) {
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) {
+        std::tie(Bz(r, c), dBz(r, c)) = B[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)].withDerivative(z);
+      }
+    }
+  };
   int count = 0;
   for (int k = 0; k < n_roots; ++k) {
     double z = zs[static_cast<std::size_t>(k)];
     // (x, y, 1) spans the null space of B(z): the largest cross product of two of its rows.
-    const auto evaluate = [&B](double zz, Eigen::Matrix3d& Bz, Eigen::Matrix3d* dBz) {
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) {
-          const Univariate& p = B[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)];
-          double v = p.c[static_cast<std::size_t>(p.degree)], dv = 0;
-          for (int i = p.degree - 1; i >= 0; --i) {
-            dv = dv * zz + v;
-            v = v * zz + p.c[static_cast<std::size_t>(i)];
-          }
-          Bz(r, c) = v;
-          if (dBz != nullptr) (*dBz)(r, c) = dv;
-        }
-      }
-    };
     Eigen::Matrix3d Bz, dBz;
-    evaluate(z, Bz, nullptr);
+    evaluate(z, Bz, dBz);
     Eigen::Vector3d v = Bz.row(0).cross(Bz.row(1));
     for (const Eigen::Vector3d& w :
          {Eigen::Vector3d(Bz.row(0).cross(Bz.row(2))), Eigen::Vector3d(Bz.row(1).cross(Bz.row(2)))}) {
@@ -351,7 +337,7 @@ int solveFivePoint(const FivePointSample& s, std::array<Eigen::Matrix3d, 10>& ou
     // Newton on B(z) (x, y, 1) = 0 in (x, y, z) together: the determinant's root is ill-conditioned where roots
     // cluster, the three equations much less so.
     for (int it = 0; it < 8; ++it) {
-      evaluate(z, Bz, &dBz);
+      evaluate(z, Bz, dBz);
       const Eigen::Vector3d f = Bz * Eigen::Vector3d(x, y, 1);
       Eigen::Matrix3d J;
       J.col(0) = Bz.col(0);

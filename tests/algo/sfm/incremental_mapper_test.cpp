@@ -28,7 +28,7 @@ TEST_CASE("incremental mapper recovers a ring of cameras from noisy projections"
   const int n = 8;
   const auto pb = fovea::test::makeRingProblem(n, 200, 0.5, 0.03, 11, 2.0);
   const MapperInput in = inputFrom(pb, 0.05, 5);
-  // Either pair estimator: OpenCV's MAGSAC++ (the default) or fovea's five-point MSAC.
+  // Either pair estimator: fovea's five-point LO-MSAC (the default) or OpenCV's MAGSAC++.
   for (const EssentialMethod method : {EssentialMethod::kMagsac, EssentialMethod::kFivePoint}) {
     INFO("verify_method " << static_cast<int>(method));
     MapperOptions options;
@@ -132,7 +132,7 @@ TEST_CASE("the verification probe drops a pair of chance matches early and chang
     if (method == EssentialMethod::kMagsac) {
       CHECK(chance_inliers < MapperOptions{}.verify_probe_min_inliers);  // dropped by the probe
     } else {
-      // The five-point MSAC's refined model gathers more chance inliers (12 of the 80 here, the probe's bar):
+      // The five-point LO-MSAC's refined model gathers more chance inliers (12 of the 80 here, the probe's bar):
       // the pair goes on to the first pass, which drops it.
       CHECK(chance_inliers < MapperOptions{}.min_verified_matches);
     }

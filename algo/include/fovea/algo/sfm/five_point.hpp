@@ -3,10 +3,12 @@
 // z Z + W; det(E) = 0 and 2 E E^T E - tr(E E^T) E = 0 give ten cubics in x, y, z. The solver is Nister's (2004):
 // Gauss-Jordan elimination of ten of their twenty monomials leaves three equations linear in (x, y, 1) with
 // coefficients polynomial in z, B(z) (x, y, 1)^T = 0; det B(z) is a degree-10 polynomial whose real roots Sturm
-// sequences isolate, and (x, y) is B(z)'s null vector, refined with z by two Newton steps on the three equations.
-// Cost: ~6 us a sample (-O3, x86-64 baseline), against ~20 us for the 10x10 eigen-decomposition of the action
-// matrix that Stewenius, Engels and Nister's (2006) Groebner-basis formulation needs (fovea's solver until
-// session 21; the same solutions, 2000 of 2000 random samples within 1e-9 of the true E).
+// sequences isolate, and (x, y) is B(z)'s null vector, refined with z by Newton steps on the three equations
+// (at most eight); a solution that is not essential is dropped. Cost: ~6 us a sample (-O3, x86-64 baseline),
+// against ~20 us for the 10x10 eigen-decomposition of the action matrix that Stewenius, Engels and Nister's
+// (2006) Groebner-basis formulation needs (fovea's solver until session 21). Measured in docs/SFM.md ("Two-view
+// and multi-view geometry"): the true E within 4e-10 in 2000 of 2000 random samples, missed in 0.14 % of
+// near-planar ones (near-double roots) against 0.01 % for the eigen-decomposition.
 #pragma once
 
 #include <Eigen/Core>

@@ -275,21 +275,16 @@ class IncrementalMapper {
     ro.confidence = 0.9999;
     ro.max_iterations = iterations;
     ro.seed = 0x5EED ^ (static_cast<std::uint64_t>(pair.i) << 32) ^ static_cast<std::uint64_t>(pair.j);
+    ro.flag_in_front = false;
     model.T_j_i.reset();
     flags.assign(p1.size(), 0);
     const auto rp = estimateRelativePose(p1, p2, in_.K, ro, flags);
     if (!rp) return 0;
     const Eigen::Matrix3d E = hat<double>(rp->T_2_1.t) * rp->T_2_1.R;
-    const double thr2 = relative_pose_detail::sampsonThreshold2(in_.K, opt_.verify_threshold_px);
-    int count = 0;
-    for (std::size_t q = 0; q < p1.size(); ++q) {
-      flags[q] = relative_pose_detail::sampsonSquared(E, in_.K.normalised(p1[q]), in_.K.normalised(p2[q])) <= thr2;
-      count += flags[q];
-    }
     model.E = cv::Matx33d(E(0, 0), E(0, 1), E(0, 2), E(1, 0), E(1, 1), E(1, 2), E(2, 0), E(2, 1), E(2, 2));
     // As recoverPose's bar in relativePose(): half of min_verified_matches in front of both cameras.
     if (rp->pose_inliers >= opt_.min_verified_matches / 2) model.T_j_i = rp->T_2_1;
-    return count;
+    return rp->essential_inliers;
   }
 
   int magsacPass(std::vector<Eigen::Vector2d>& p1, std::vector<Eigen::Vector2d>& p2, int iterations,
@@ -297,24 +292,9 @@ class IncrementalMapper {
     const int n = static_cast<int>(p1.size());
     model.T_j_i.reset();
     flags.assign(p1.size(), 0);
-    // OpenCV's UsacParams overload: the only one of 4.6 that takes an iteration bound for USAC.
     const cv::Mat m1(n, 1, CV_64FC2, p1.data()), m2(n, 1, CV_64FC2, p2.data());
-    const cv::Mat K(cv::Matx33d(in_.K.fx_px, 0, in_.K.cx_px, 0, in_.K.fy_px, in_.K.cy_px, 0, 0, 1));
-    const cv::Mat no_distortion = cv::Mat::zeros(1, 5, CV_64F);
-    cv::UsacParams up;
-    up.confidence = 0.9999;
-    up.threshold = opt_.verify_threshold_px;
-    up.maxIterations = iterations;
-    up.isParallel = false;  // pairs run in parallel already
-    up.loIterations = 10;
-    up.loMethod = cv::LOCAL_OPTIM_SIGMA;
-    up.loSampleSize = 20;
-    up.neighborsSearch = cv::NEIGH_GRID;
-    up.randomGeneratorState = 0;  // each pair the same result with any thread count
-    up.sampler = cv::SAMPLING_UNIFORM;
-    up.score = cv::SCORE_METHOD_MAGSAC;
     cv::Mat mask;
-    const cv::Mat E = cv::findEssentialMat(m1, m2, K, K, no_distortion, no_distortion, mask, up);
+    const cv::Mat E = magsacEssential(m1, m2, in_.K, opt_.verify_threshold_px, iterations, mask);
     if (E.rows != 3 || E.cols != 3 || mask.empty()) return 0;
     model.E = cv::Matx33d(E);
     int count = 0;

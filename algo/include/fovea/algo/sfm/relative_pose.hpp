@@ -1,8 +1,8 @@
 // The relative pose of two calibrated views from matched pixels, fovea's own and allocation-free: five-point
-// samples scored by MSAC on the Sampson error, the best essential matrix's cheiral decomposition, then a
-// Gauss-Newton refinement of (R, t) on the inliers' Sampson errors with the inliers re-counted (RANSAC's local
-// optimisation: on noisy matches the minimal sample's model is the weak link, and the refined one is what
-// USAC's LO and MAGSAC++'s weighting buy over plain RANSAC).
+// samples scored by LO-MSAC on the Sampson error (each new best model refitted to the matches near it), the best
+// essential matrix's cheiral decomposition, then a Levenberg-Marquardt refinement of (R, t) on the inliers'
+// Sampson errors with the inliers re-counted (on noisy matches the minimal sample's model is the weak link, and
+// the refined one is what USAC's LO and MAGSAC++'s weighting buy over plain RANSAC).
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -28,11 +28,14 @@ struct RelativePoseOptions {
   double confidence = 0.999;
   int max_iterations = 1000;
   int refine_rounds = 3;      ///< refine then re-count the inliers, this many times
-  /// LO-MSAC: each new best sample's model refined on its inliers with this many Levenberg-Marquardt
-  /// iterations and scored again (0: plain MSAC). On 60 % chance matches and 300 samples it keeps the search
-  /// from ending on a poor minimal model: docs/SFM.md, "Session 21".
+  /// LO-MSAC: each new best sample's model refitted to the matches within 3, 2, then 1 thresholds of it, this
+  /// many Levenberg-Marquardt iterations at each, and scored again (0: plain MSAC). On 60 % chance matches and
+  /// 300 samples it keeps the search from ending on a poor minimal model: docs/SFM.md, "Session 21".
   int local_iterations = 5;
   std::uint64_t seed = 0x5EED;
+  /// The inlier flags written: within threshold_px and in front of both cameras (true), or within threshold_px
+  /// alone (false: the essential matrix's inliers, as MAGSAC++'s mask).
+  bool flag_in_front = true;
 };
 
 struct RelativePose {
@@ -147,9 +150,9 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
 }
 
 /// The relative pose of matched undistorted pixels px1[i] <-> px2[i] (same intrinsics K), writing each match's
-/// final inlier flag (within threshold_px and in front of both cameras) to `inliers`. Deterministic for a
-/// given seed. Errors: kInvalidArgument for mismatched lengths; kDegenerate for fewer than five matches or no
-/// model with five inliers.
+/// final inlier flag (within threshold_px and, with flag_in_front, in front of both cameras) to `inliers`.
+/// Deterministic for a given seed. Errors: kInvalidArgument for mismatched lengths; kDegenerate for fewer than five
+/// matches or no model with five inliers.
 [[nodiscard]] inline Expected<RelativePose> estimateRelativePose(std::span<const Eigen::Vector2d> px1,
                                                                  std::span<const Eigen::Vector2d> px2,
                                                                  const Pinhole<double>& K,
@@ -219,8 +222,14 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     refineRelativePose(px1, px2, K, inliers, 10, T);
   }
   result.T_2_1 = T;
-  result.essential_inliers = classify(T, false);
-  result.pose_inliers = classify(T, true);
+  // The flags the caller asked for are the ones classified last.
+  if (options.flag_in_front) {
+    result.essential_inliers = classify(T, false);
+    result.pose_inliers = classify(T, true);
+  } else {
+    result.pose_inliers = classify(T, true);
+    result.essential_inliers = classify(T, false);
+  }
   return result;
 }
 

@@ -54,6 +54,29 @@ struct TwoViewResult {
   return geo::Pose3d(Re, Eigen::Vector3d(t(0), t(1), t(2)).normalized());
 }
 
+/// OpenCV's USAC MAGSAC++ essential matrix of n x 1 CV_64FC2 pixel arrays, bounded at `iterations` (the
+/// UsacParams overload: the only one of OpenCV 4.6 that honours an iteration bound for USAC), single-threaded and
+/// seeded alike on every call (the same result with any thread count around it). Writes the inlier mask.
+/// Allocates internally.
+[[nodiscard]] inline cv::Mat magsacEssential(const cv::Mat& m1, const cv::Mat& m2, const Pinhole<double>& K,
+                                             double threshold_px, int iterations, cv::Mat& mask) {
+  const cv::Mat Km(cv::Matx33d(K.fx_px, 0, K.cx_px, 0, K.fy_px, K.cy_px, 0, 0, 1));
+  const cv::Mat no_distortion = cv::Mat::zeros(1, 5, CV_64F);
+  cv::UsacParams up;
+  up.confidence = 0.9999;
+  up.threshold = threshold_px;
+  up.maxIterations = iterations;
+  up.isParallel = false;
+  up.loIterations = 10;
+  up.loMethod = cv::LOCAL_OPTIM_SIGMA;
+  up.loSampleSize = 20;
+  up.neighborsSearch = cv::NEIGH_GRID;
+  up.randomGeneratorState = 0;
+  up.sampler = cv::SAMPLING_UNIFORM;
+  up.score = cv::SCORE_METHOD_MAGSAC;
+  return cv::findEssentialMat(m1, m2, Km, Km, no_distortion, no_distortion, mask, up);
+}
+
 /// OpenCV's findEssentialMat (USAC) and recoverPose: the pose, and the inliers in front of both cameras marked
 /// in `accepted`. Allocates internally.
 [[nodiscard]] inline Expected<RelativePose> opencvRelativePose(std::span<const Eigen::Vector2d> px1,
