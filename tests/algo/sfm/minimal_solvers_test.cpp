@@ -212,6 +212,36 @@ TEST_CASE("five-point MSAC with refinement is as accurate as OpenCV's MAGSAC++",
   CHECK(*std::max_element(own_rot.begin(), own_rot.end()) < 0.5);
 }
 
+TEST_CASE("the relative pose writes the inlier flags asked for: in front of both cameras, or essential only",
+          "[algo][sfm][minimal]") {
+  std::mt19937 rng(105);
+  const TwoViews v = randomTwoViews(rng, 300);
+  std::vector<Eigen::Vector2d> px1, px2;
+  pixelsOf(v, 0.5, 0.25, rng, px1, px2);
+  std::vector<std::uint8_t> in_front(px1.size()), essential(px1.size());
+  RelativePoseOptions options;
+  const auto a = estimateRelativePose(px1, px2, kK, options, in_front);
+  options.flag_in_front = false;
+  const auto b = estimateRelativePose(px1, px2, kK, options, essential);
+  REQUIRE(a);
+  REQUIRE(b);
+  // The same search either way; only the flags written differ.
+  CHECK(a->T_2_1.R == b->T_2_1.R);
+  CHECK(a->T_2_1.t == b->T_2_1.t);
+  CHECK(std::count(in_front.begin(), in_front.end(), 1) == a->pose_inliers);
+  CHECK(std::count(essential.begin(), essential.end(), 1) == b->essential_inliers);
+  CHECK(b->pose_inliers <= b->essential_inliers);
+  const double thr2 = relative_pose_detail::sampsonThreshold2(kK, options.threshold_px);
+  const Eigen::Matrix3d E = hat<double>(b->T_2_1.t) * b->T_2_1.R;
+  int differ = 0;
+  for (std::size_t i = 0; i < px1.size(); ++i) {
+    const bool within = relative_pose_detail::sampsonSquared(E, kK.normalised(px1[i]), kK.normalised(px2[i])) <= thr2;
+    differ += (essential[i] != 0) != within ? 1 : 0;
+    differ += in_front[i] != 0 && essential[i] == 0 ? 1 : 0;  // in front of both implies essential
+  }
+  CHECK(differ == 0);
+}
+
 TEST_CASE("fovea's relative pose and P3P registration allocate nothing", "[algo][sfm][minimal][nomalloc]") {
   std::mt19937 rng(105);
   const TwoViews v = randomTwoViews(rng, 200);
