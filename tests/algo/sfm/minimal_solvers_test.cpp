@@ -218,6 +218,18 @@ TEST_CASE("the relative pose writes the inlier flags asked for: in front of both
   const TwoViews v = randomTwoViews(rng, 300);
   std::vector<Eigen::Vector2d> px1, px2;
   pixelsOf(v, 0.5, 0.25, rng, px1, px2);
+  // Matches on the epipolar geometry whose point is behind the cameras: the pixels where -p projects in both
+  // (camera 1 sees it at p's pixel). Essential inliers, not pose inliers.
+  int behind = 0;
+  for (std::size_t i = 0; i < v.p1.size() && behind < 20; ++i) {
+    const Eigen::Vector3d q = v.T_2_1 * (-v.p1[i]);
+    const Eigen::Vector2d b = pixelOf(q);
+    if (std::abs(q.z()) < 0.5 || b.x() < 0 || b.x() >= 640 || b.y() < 0 || b.y() >= 480) continue;
+    px1.push_back(pixelOf(v.p1[i]));
+    px2.push_back(b);
+    ++behind;
+  }
+  REQUIRE(behind == 20);
   std::vector<std::uint8_t> in_front(px1.size()), essential(px1.size());
   RelativePoseOptions options;
   const auto a = estimateRelativePose(px1, px2, kK, options, in_front);
@@ -230,7 +242,7 @@ TEST_CASE("the relative pose writes the inlier flags asked for: in front of both
   CHECK(a->T_2_1.t == b->T_2_1.t);
   CHECK(std::count(in_front.begin(), in_front.end(), 1) == a->pose_inliers);
   CHECK(std::count(essential.begin(), essential.end(), 1) == b->essential_inliers);
-  CHECK(b->pose_inliers <= b->essential_inliers);
+  CHECK(b->pose_inliers + behind <= b->essential_inliers);
   const double thr2 = relative_pose_detail::sampsonThreshold2(kK, options.threshold_px);
   const Eigen::Matrix3d E = hat<double>(b->T_2_1.t) * b->T_2_1.R;
   int differ = 0;
