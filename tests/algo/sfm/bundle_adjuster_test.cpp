@@ -4,6 +4,8 @@
 #include "fovea/algo/sfm/bundle_adjuster.hpp"
 
 #include <catch2/catch.hpp>
+#include <thread>
+#include <vector>
 
 #include "algo/sfm/ba_problem.hpp"
 #include "support/alloc_counter.hpp"
@@ -206,6 +208,9 @@ TEST_CASE("observations behind their camera or disabled are skipped", "[algo][sf
 TEST_CASE("bundle adjuster reports capacity and bad input", "[algo][sfm]") {
   REQUIRE(BundleAdjuster<double>::create({.max_cameras = 0}).error().code == fovea::Errc::kInvalidConfig);
   REQUIRE(BundleAdjuster<double>::create({.max_cameras = 100000}).error().code == fovea::Errc::kInvalidConfig);
+  REQUIRE(BundleAdjuster<double>::create({.jobs = 0}).error().code == fovea::Errc::kInvalidConfig);
+  REQUIRE(BundleAdjuster<double>::create({.jobs = BundleAdjuster<double>::kMaxJobs + 1}).error().code ==
+          fovea::Errc::kInvalidConfig);
   auto ba = BundleAdjuster<double>::create({.max_cameras = 2, .max_points = 2, .max_observations = 3});
   REQUIRE(ba.has_value());
   const fovea::sfm::Pinhole<double> K{500, 500, 320, 240};
@@ -229,24 +234,90 @@ TEST_CASE("bundle adjuster reports capacity and bad input", "[algo][sfm]") {
   REQUIRE(ba->arenaBytes() > 0);
 }
 
+namespace {
+
+// A runner on real threads, one per job (the mapper's runs over cv::parallel_for_).
+void runOnThreads(int jobs, void* context, void (*job)(void*, int)) {
+  std::vector<std::thread> threads;
+  for (int k = 0; k < jobs; ++k) threads.emplace_back(job, context, k);
+  for (std::thread& t : threads) t.join();
+}
+
+}  // namespace
+
+TEST_CASE("bundle adjustment cut into jobs: the same minimum, and the same bits on any runner", "[algo][sfm]") {
+  // 12 cameras over a wide arc, ~6000 observations: above the size where the runner is used at all.
+  const auto pb = fovea::test::makeRingProblem(12, 1200, 0.5, 0.03, 61, 2.4);
+  const auto start = fovea::test::perturb(pb, 1, 0.01, 0.03, 0.03, 62);
+  REQUIRE(pb.observations.size() > 4096);
+  struct Run {
+    fovea::sfm::BaSummary<double> summary;
+    std::vector<fovea::geo::Pose3d> poses;
+    std::vector<Eigen::Vector3d> points;
+  };
+  auto run = [&](int jobs, fovea::sfm::BaRunJobs runner) {
+    auto ba = BundleAdjuster<double>::create(
+        {.max_cameras = 12, .max_points = 1200, .max_observations = 16000, .jobs = jobs});
+    REQUIRE(ba.has_value());
+    REQUIRE(fovea::test::load(*ba, pb, start, 1));
+    BaOptions<double> options;
+    options.loss = {LossKind::kHuber, 1.0};
+    options.run_jobs = runner;
+    const auto summary = ba->solve(options);
+    REQUIRE(summary.has_value());
+    Run r{*summary, {}, {}};
+    for (int c = 0; c < ba->cameraCount(); ++c) r.poses.push_back(ba->pose(c));
+    for (int p = 0; p < ba->pointCount(); ++p) r.points.push_back(ba->point(p));
+    return r;
+  };
+  const Run one = run(1, nullptr);
+  const Run five_here = run(5, nullptr);
+  const Run five_threads = run(5, runOnThreads);
+  REQUIRE(one.summary.converged());
+  REQUIRE(one.summary.successful_steps > 2);
+  // Jobs change only the order of sums: the same minimum to rounding.
+  INFO("final cost, 1 job " << one.summary.final_cost << ", 5 jobs " << five_here.summary.final_cost);
+  REQUIRE(std::abs(five_here.summary.final_cost - one.summary.final_cost) <= 1e-9 * one.summary.final_cost);
+  for (std::size_t c = 0; c < one.poses.size(); ++c) {
+    REQUIRE((five_here.poses[c].t - one.poses[c].t).norm() < 1e-9);
+  }
+  // The runner changes nothing at all: the same iterations, cost and estimate, bit for bit.
+  REQUIRE(five_threads.summary.iterations == five_here.summary.iterations);
+  REQUIRE(five_threads.summary.final_cost == five_here.summary.final_cost);
+  for (std::size_t c = 0; c < one.poses.size(); ++c) {
+    REQUIRE(five_threads.poses[c].t == five_here.poses[c].t);
+    REQUIRE(five_threads.poses[c].R == five_here.poses[c].R);
+  }
+  for (std::size_t p = 0; p < one.points.size(); ++p) REQUIRE(five_threads.points[p] == five_here.points[p]);
+  // And the storage per extra job is counted in the arena.
+  REQUIRE(BundleAdjuster<double>::arenaBytesFor({.jobs = 5}) > BundleAdjuster<double>::arenaBytesFor({.jobs = 1}));
+}
+
 TEST_CASE("bundle adjustment solve allocates nothing", "[algo][sfm][nomalloc]") {
   const auto pb = fovea::test::makeRingProblem(6, 80, 0.5, 0.05, 91);
   const auto start = fovea::test::perturb(pb, 1, 0.01, 0.03, 0.03, 92);
   auto ba = makeAdjuster();
   auto baf = BundleAdjuster<float>::create(kCapacity);
   REQUIRE(baf.has_value());
+  BundleAdjusterCapacity cut = kCapacity;
+  cut.jobs = 3;
+  auto ba3 = BundleAdjuster<double>::create(cut);
+  REQUIRE(ba3.has_value());
   REQUIRE(fovea::test::allocCountingActive());
   for (int round = 0; round < 2; ++round) {
     REQUIRE(fovea::test::load(ba, pb, start, 1));
     REQUIRE(fovea::test::load(*baf, pb, start, 1));
+    REQUIRE(fovea::test::load(*ba3, pb, start, 1));
     BaOptions<double> options;
     options.loss = {LossKind::kCauchy, 2.0};
     fovea::test::AllocGuard guard;
     const auto sd = ba.solve(options);
     const auto sf = baf->solve({.loss = {LossKind::kHuber, 2.0f}});
+    const auto s3 = ba3->solve(options);  // jobs, run here: no runner, nothing allocated either
     const auto counts = guard.counts();
     REQUIRE(sd.has_value());
     REQUIRE(sf.has_value());
+    REQUIRE(s3.has_value());
     REQUIRE(sd->successful_steps > 0);
     REQUIRE(counts.allocations == 0);
   }

@@ -2,14 +2,16 @@
 // around a point cloud, pixel noise, outlier observations and wrong matches): every image registers, the poses
 // match the truth after Sim(3) alignment, and the degenerate inputs (one image, no overlap, identical views)
 // end in a clear kDegenerate.
+#include "fovea/algo/sfm/incremental_mapper.hpp"
+
 #include <catch2/catch.hpp>
 #include <cstring>
+#include <opencv2/core/utility.hpp>
 #include <random>
 #include <vector>
 
 #include "algo/sfm/mapper_input.hpp"
 #include "fovea/algo/sfm/evaluation.hpp"
-#include "fovea/algo/sfm/incremental_mapper.hpp"
 
 using fovea::sfm::EssentialMethod;
 using fovea::sfm::FeatureMatch;
@@ -57,6 +59,35 @@ TEST_CASE("incremental mapper recovers a ring of cameras from noisy projections"
   }
 }
 
+TEST_CASE("the mapper's model is the same bits with one worker thread and with two", "[algo][sfm]") {
+  // Large enough (~6000 observations) that the bundle adjustments run their jobs on OpenCV's workers.
+  const int n = 12;
+  const auto pb = fovea::test::makeRingProblem(n, 700, 0.5, 0.02, 17, 2.4);
+  const MapperInput in = inputFrom(pb, 0.05, 5);
+  INFO("observations " << pb.observations.size());
+  REQUIRE(pb.observations.size() > 5000);  // the global adjustments hold most of them: above the runner's 4096
+  const int threads_before = cv::getNumThreads();
+  auto reconstructWith = [&](int threads) {
+    cv::setNumThreads(threads);
+    auto rec = IncrementalMapper(in, MapperOptions{}).reconstruct();
+    cv::setNumThreads(threads_before);
+    REQUIRE(rec.has_value());
+    return std::move(*rec);
+  };
+  const auto one = reconstructWith(1);
+  const auto two = reconstructWith(2);
+  REQUIRE(one.registeredCount() == n);
+  REQUIRE(two.registered == one.registered);
+  for (int c = 0; c < n; ++c) {
+    REQUIRE(two.T_camera_world[static_cast<std::size_t>(c)].R == one.T_camera_world[static_cast<std::size_t>(c)].R);
+    REQUIRE(two.T_camera_world[static_cast<std::size_t>(c)].t == one.T_camera_world[static_cast<std::size_t>(c)].t);
+  }
+  REQUIRE(two.has_point == one.has_point);
+  for (std::size_t t = 0; t < one.points.size(); ++t) {
+    if (one.has_point[t]) REQUIRE(two.points[t] == one.points[t]);
+  }
+}
+
 TEST_CASE("incremental mapper refuses a pair estimator it does not run", "[algo][sfm]") {
   const auto pb = fovea::test::makeRingProblem(3, 60, 0.0, 0.0, 3);
   MapperOptions options;
@@ -98,6 +129,18 @@ TEST_CASE("incremental mapper refuses one image, no overlap and identical views 
     auto rec = IncrementalMapper(in, MapperOptions{}).reconstruct();
     REQUIRE_FALSE(rec.has_value());
     CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
+  }
+  SECTION("bundle adjustment jobs out of range are an invalid argument") {
+    auto pb = fovea::test::makeRingProblem(3, 60, 0.0, 0.0, 3);
+    const MapperInput in = inputFrom(pb, 0.0, 1);
+    for (const int jobs : {0, 17}) {
+      MapperOptions o;
+      o.ba_jobs = jobs;
+      auto rec = IncrementalMapper(in, o).reconstruct();
+      REQUIRE_FALSE(rec.has_value());
+      CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
+      CHECK(std::strstr(rec.error().message, "jobs") != nullptr);
+    }
   }
 }
 

@@ -5,10 +5,13 @@
 #include <Eigen/Core>
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
+#include <utility>
 
 #include "fovea/algo/core/error.hpp"
 #include "fovea/algo/core/fixed_vector.hpp"
@@ -27,6 +30,11 @@ struct BundleAdjusterCapacity {
   int max_cameras = 32;          // a local window of 7 keyframes plus the fixed ones that see its points
   int max_points = 2048;         // ~300 landmarks per keyframe over the window
   int max_observations = 16384;  // 2048 points seen by 8 cameras on average
+  /// Parts each solve's work is cut into (1 to BundleAdjuster::kMaxJobs), run by BaOptions::run_jobs: points
+  /// in contiguous ranges of about equal observations, reduced-system rows by camera. The result depends on
+  /// `jobs` (the order of the sums), never on how many threads run them. Each job past the first holds its own
+  /// 6x6 block and gradient per camera.
+  int jobs = 1;
 
   bool operator==(const BundleAdjusterCapacity&) const = default;
 };
@@ -53,6 +61,10 @@ constexpr const char* baTerminationName(BaTermination t) {
   return "unknown";
 }
 
+/// Runs job(context, k) for every k in [0, jobs), in any order and on any threads, and returns when all are done
+/// (the offline mapper passes one over cv::parallel_for_). The jobs write disjoint memory.
+using BaRunJobs = void (*)(int jobs, void* context, void (*job)(void* context, int k));
+
 /// Solver settings. The defaults are Ceres' (Solver::Options, LEVENBERG_MARQUARDT), so a comparison with the
 /// same settings compares algorithms, not tolerances.
 template <class S>
@@ -66,6 +78,7 @@ struct BaOptions {
   S min_diagonal = S(1e-6);           ///< clamp of diag(J^T J) in the damping (Ceres' min_lm_diagonal)
   S max_diagonal = S(1e32);           ///< Ceres' max_lm_diagonal
   S max_lambda = S(1e32);             ///< give up (kLinearSolverFailure) beyond this damping
+  BaRunJobs run_jobs = nullptr;       ///< runs the capacity's jobs in parallel; null: one after another, here
 
   bool operator==(const BaOptions&) const = default;
 };
@@ -105,7 +118,9 @@ struct BaSummary {
 /// e.g. a second camera, or accept that the damping holds the free scale where it is). Fixed cameras still
 /// constrain the points they see: that is how a local window is held by older keyframes.
 ///
-/// Memory: create() allocates everything; clear(), add*() and solve() allocate nothing. Not thread-safe.
+/// Memory: create() allocates everything; clear(), add*() and solve() allocate nothing (a runner given in
+/// BaOptions::run_jobs may; the streaming mapper passes none). Not thread-safe; solve() is, given a runner, parallel
+/// inside.
 template <class S>
 class BundleAdjuster {
  public:
@@ -119,6 +134,8 @@ class BundleAdjuster {
 
   /// Largest max_cameras accepted: the dense reduced system of 6 * 512 rows is 75 MB in double already.
   static constexpr int kMaxCamerasLimit = 512;
+  /// Largest BundleAdjusterCapacity::jobs accepted.
+  static constexpr int kMaxJobs = 16;
 
   BundleAdjuster() = default;
   BundleAdjuster(BundleAdjuster&&) noexcept = default;
@@ -136,6 +153,10 @@ class BundleAdjuster {
       return std::unexpected(makeError(Errc::kInvalidConfig, "bundle adjuster max_cameras too large",
                                        "%d > %d", capacity.max_cameras, kMaxCamerasLimit));
     }
+    if (capacity.jobs < 1 || capacity.jobs > kMaxJobs) {
+      return std::unexpected(makeError(Errc::kInvalidConfig, "bundle adjuster jobs out of range", "%d (1 to %d)",
+                                       capacity.jobs, kMaxJobs));
+    }
     BundleAdjuster ba;
     ba.capacity_ = capacity;
     const auto nc = static_cast<std::size_t>(capacity.max_cameras);
@@ -148,6 +169,9 @@ class BundleAdjuster {
     fill(ba.pose_backup_, nc, Pose());
     fill(ba.U_, nc, Mat66::Zero().eval());
     fill(ba.gc_, nc, V6::Zero().eval());
+    const auto extra_jobs = static_cast<std::size_t>(capacity.jobs - 1);
+    fill(ba.job_U_, extra_jobs * nc, Mat66::Zero().eval());
+    fill(ba.job_gc_, extra_jobs * nc, V6::Zero().eval());
     fill(ba.V_, np, Mat33::Zero().eval());
     fill(ba.Vinv_, np, Mat33::Zero().eval());
     fill(ba.gp_, np, V3::Zero().eval());
@@ -255,10 +279,11 @@ class BundleAdjuster {
     const auto nc = static_cast<std::size_t>(capacity.max_cameras);
     const auto np = static_cast<std::size_t>(capacity.max_points);
     const auto no = static_cast<std::size_t>(capacity.max_observations);
+    const auto extra_jobs = static_cast<std::size_t>(std::max(0, capacity.jobs - 1));
     return nc * (sizeof(CameraSlot) + sizeof(int) + sizeof(Pose) + sizeof(Mat66) + sizeof(V6)) +
+           extra_jobs * nc * (sizeof(Mat66) + sizeof(V6)) +
            np * (sizeof(PointSlot) + 2 * sizeof(Mat33) + 3 * sizeof(V3) + 1 + sizeof(int)) + sizeof(int) +
-           no * (sizeof(ObservationSlot) + sizeof(int) + 1 + sizeof(Mat63)) +
-           (36 * nc * nc + 12 * nc) * sizeof(S);
+           no * (sizeof(ObservationSlot) + sizeof(int) + 1 + sizeof(Mat63)) + (36 * nc * nc + 12 * nc) * sizeof(S);
   }
 
   /// Runs Levenberg-Marquardt from the current estimate and leaves the best estimate in place. Observations
@@ -268,6 +293,10 @@ class BundleAdjuster {
   [[nodiscard]] Expected<BaSummary<S>> solve(const BaOptions<S>& options) {
     BaSummary<S> summary;
     prepare(summary);
+    // Below this a job is too short for the runner's hand-off (each iteration runs five rounds of jobs); the
+    // jobs then run here, with the same result.
+    constexpr int kParallelMinObservations = 4096;
+    run_jobs_ = summary.used_observations >= kParallelMinObservations ? options.run_jobs : nullptr;
     const S initial = linearize(options.loss);
     if (!std::isfinite(initial)) {
       return fail(Errc::kBadInput, "bundle adjustment initial cost is not finite");
@@ -399,62 +428,123 @@ class BundleAdjuster {
       if (var) ++summary.variable_points;
     }
     summary.variable_cameras = num_variable_cameras_;
+    // Job k takes the points from where the used observations before them reach k / jobs of all of them.
+    const int jobs = capacity_.jobs;
+    const auto used = static_cast<long long>(summary.used_observations);
+    job_point_begin_[0] = 0;
+    std::size_t p = 0;
+    for (int k = 1; k < jobs; ++k) {
+      const long long target = used * k / jobs;
+      while (p < np && point_obs_begin_[p] < target) ++p;
+      job_point_begin_[static_cast<std::size_t>(k)] = static_cast<int>(p);
+    }
+    job_point_begin_[static_cast<std::size_t>(jobs)] = static_cast<int>(np);
+  }
+
+  // Runs f(k) for k in [0, capacity_.jobs): through run_jobs_ when there is one, else in order here.
+  template <class F>
+  void runJobs(F&& f) const {
+    const int jobs = capacity_.jobs;
+    if (run_jobs_ == nullptr || jobs == 1) {
+      for (int k = 0; k < jobs; ++k) f(k);
+      return;
+    }
+    using Fn = std::remove_reference_t<F>;
+    run_jobs_(jobs, const_cast<void*>(static_cast<const void*>(&f)),
+              [](void* context, int k) { (*static_cast<Fn*>(context))(k); });
+  }
+
+  // The points of job k: [first, second).
+  [[nodiscard]] std::pair<std::size_t, std::size_t> jobPoints(int k) const {
+    return {index(job_point_begin_[index(k)]), index(job_point_begin_[index(k) + 1])};
   }
 
   // Evaluates the cost and builds the normal-equation blocks U, g_c, V, g_p, W of the reweighted problem at the
   // current estimate. Every used observation is in front of its camera here (prepare() checked the start, and
-  // steps that break it are rejected), so the Jacobians exist.
+  // steps that break it are rejected), so the Jacobians exist. Job k goes through its points' observations:
+  // V, g_p and W are the point's own; job 0 adds into U and g_c, job k > 0 into its own blocks, summed after in
+  // job order.
   S linearize(const RobustLoss<S>& loss) {
-    for (int v = 0; v < num_variable_cameras_; ++v) {
-      U_[index(v)].setZero();
-      gc_[index(v)].setZero();
-    }
-    for (std::size_t p = 0; p < points_.size(); ++p) {
-      V_[p].setZero();
-      gp_[p].setZero();
-    }
-    S total = S(0);
-    Eigen::Matrix<S, 2, 6> Jc;
-    Eigen::Matrix<S, 2, 3> Jp;
-    for (std::size_t o = 0; o < observations_.size(); ++o) {
-      if (!obs_used_[o]) continue;
-      const ObservationSlot& ob = observations_[o];
-      const CameraSlot& cam = cameras_[index(ob.camera)];
-      const std::size_t p = index(ob.point);
-      bool valid = false;
-      const V2 r = reprojectionResidual<S>(cam.K, cam.T_camera_world, points_[p].p_world, ob.observed_px, &Jc, &Jp,
-                                           &valid);
-      if (!valid) return std::numeric_limits<S>::infinity();
-      const LossValue<S> lv = loss.evaluate(r.squaredNorm());
-      total += S(0.5) * lv.rho;
-      const S w = lv.rho1;
-      const int v = camera_var_[index(ob.camera)];
-      if (v >= 0) {
-        addWeightedAtB<6, 6>(Jc.data(), Jc.data(), w, U_[index(v)].data());
-        addWeightedAtR<6>(Jc.data(), r, w, gc_[index(v)].data());
+    const auto nv = static_cast<std::size_t>(num_variable_cameras_);
+    std::array<S, kMaxJobs> job_cost{};
+    runJobs([&](int k) {
+      Mat66* U = k == 0 ? U_.data() : job_U_.data() + (index(k) - 1) * nv;
+      V6* gc = k == 0 ? gc_.data() : job_gc_.data() + (index(k) - 1) * nv;
+      for (std::size_t v = 0; v < nv; ++v) {
+        U[v].setZero();
+        gc[v].setZero();
       }
-      if (point_var_[p]) {
-        addWeightedAtB<3, 3>(Jp.data(), Jp.data(), w, V_[p].data());
-        addWeightedAtR<3>(Jp.data(), r, w, gp_[p].data());
-        if (v >= 0) {
-          W_[o].setZero();
-          addWeightedAtB<6, 3>(Jc.data(), Jp.data(), w, W_[o].data());
+      S total = S(0);
+      Eigen::Matrix<S, 2, 6> Jc;
+      Eigen::Matrix<S, 2, 3> Jp;
+      const auto [first, last] = jobPoints(k);
+      for (std::size_t p = first; p < last; ++p) {
+        V_[p].setZero();
+        gp_[p].setZero();
+        for (int i = point_obs_begin_[p]; i < point_obs_begin_[p + 1]; ++i) {
+          const std::size_t o = index(point_obs_[index(i)]);
+          const ObservationSlot& ob = observations_[o];
+          const CameraSlot& cam = cameras_[index(ob.camera)];
+          bool valid = false;
+          const V2 r =
+              reprojectionResidual<S>(cam.K, cam.T_camera_world, points_[p].p_world, ob.observed_px, &Jc, &Jp, &valid);
+          if (!valid) {
+            total = std::numeric_limits<S>::infinity();
+            continue;
+          }
+          const LossValue<S> lv = loss.evaluate(r.squaredNorm());
+          total += S(0.5) * lv.rho;
+          const S w = lv.rho1;
+          const int v = camera_var_[index(ob.camera)];
+          if (v >= 0) {
+            addWeightedAtB<6, 6>(Jc.data(), Jc.data(), w, U[index(v)].data());
+            addWeightedAtR<6>(Jc.data(), r, w, gc[index(v)].data());
+          }
+          if (point_var_[p]) {
+            addWeightedAtB<3, 3>(Jp.data(), Jp.data(), w, V_[p].data());
+            addWeightedAtR<3>(Jp.data(), r, w, gp_[p].data());
+            if (v >= 0) {
+              W_[o].setZero();
+              addWeightedAtB<6, 3>(Jc.data(), Jp.data(), w, W_[o].data());
+            }
+          }
         }
       }
+      job_cost[index(k)] = total;
+    });
+    S total = S(0);
+    for (int k = 0; k < capacity_.jobs; ++k) {
+      total += job_cost[index(k)];
+      if (k == 0) continue;
+      for (std::size_t v = 0; v < nv; ++v) {
+        U_[v] += job_U_[(index(k) - 1) * nv + v];
+        gc_[v] += job_gc_[(index(k) - 1) * nv + v];
+      }
     }
-    return total;
+    return std::isfinite(total) ? total : std::numeric_limits<S>::infinity();
   }
 
   // The cost over the used observations, +infinity when one of them is behind its camera.
   S evaluateUsedCost(const RobustLoss<S>& loss) const {
+    std::array<S, kMaxJobs> job_cost{};
+    runJobs([&](int k) {
+      S total = S(0);
+      const auto [first, last] = jobPoints(k);
+      for (std::size_t p = first; p < last && std::isfinite(total); ++p) {
+        for (int i = point_obs_begin_[p]; i < point_obs_begin_[p + 1]; ++i) {
+          bool valid = false;
+          const V2 r = residualPx(point_obs_[index(i)], &valid);
+          if (!valid) {
+            total = std::numeric_limits<S>::infinity();
+            break;
+          }
+          total += S(0.5) * loss.evaluate(r.squaredNorm()).rho;
+        }
+      }
+      job_cost[index(k)] = total;
+    });
     S total = S(0);
-    for (std::size_t o = 0; o < observations_.size(); ++o) {
-      if (!obs_used_[o]) continue;
-      bool valid = false;
-      const V2 r = residualPx(static_cast<int>(o), &valid);
-      if (!valid) return std::numeric_limits<S>::infinity();
-      total += S(0.5) * loss.evaluate(r.squaredNorm()).rho;
-    }
+    for (int k = 0; k < capacity_.jobs; ++k) total += job_cost[index(k)];
     return total;
   }
 
@@ -500,7 +590,10 @@ class BundleAdjuster {
   }
 
   // Solves (H + lambda D) dx = -g through the Schur complement on the points. False when the reduced camera
-  // system (or a point block) is not positive definite at this damping.
+  // system (or a point block) is not positive definite at this damping. In three parallel passes: the point
+  // blocks' inverses (job k's points), the reduced system (job k's rows: variable cameras a with a % jobs == k,
+  // each row summed over the points in order, so every entry is the same whatever `jobs` is), and after the
+  // Cholesky solve the points' back substitution.
   bool computeStep(S lambda, const BaOptions<S>& options) {
     const int n = 6 * num_variable_cameras_;
     const auto stride = static_cast<std::size_t>(n);
@@ -519,49 +612,72 @@ class BundleAdjuster {
       for (int k = 0; k < 6; ++k) d(k, k) += lambda * damp(U_[index(v)](k, k), options);
       Eigen::Map<V6>(rhs_.data() + 6 * v) = -gc_[index(v)];
     }
-    for (std::size_t p = 0; p < points_.size(); ++p) {
-      if (!point_var_[p]) continue;
-      Mat33 Vd = V_[p];
-      for (int k = 0; k < 3; ++k) Vd(k, k) += lambda * damp(V_[p](k, k), options);
-      const S det = Vd.determinant();
-      if (!(det > S(0)) || !std::isfinite(det)) return false;
-      Vinv_[p] = Vd.inverse();
-      const V3 q = Vinv_[p] * (-gp_[p]);
-      const int begin = point_obs_begin_[p];
-      const int end = point_obs_begin_[p + 1];
-      for (int i = begin; i < end; ++i) {
-        const std::size_t oi = index(point_obs_[index(i)]);
-        const int a = camera_var_[index(observations_[oi].camera)];
-        if (a < 0) continue;
-        const Mat63 Y = W_[oi] * Vinv_[p];
-        Eigen::Map<V6>(rhs_.data() + 6 * a).noalias() -= W_[oi] * q;
-        for (int j = begin; j < end; ++j) {
-          const std::size_t oj = index(point_obs_[index(j)]);
-          const int b = camera_var_[index(observations_[oj].camera)];
-          if (b < 0 || b > a) continue;  // the lower triangle of blocks is all Cholesky reads
-          subtractOuter(Y, W_[oj], A + static_cast<std::size_t>(6 * a) * stride + static_cast<std::size_t>(6 * b),
-                        stride);
+    // Pass 1: Vinv and q = Vinv (-g_p), kept in dp_ until pass 3 overwrites it with the step.
+    std::array<std::uint8_t, kMaxJobs> job_ok{};
+    runJobs([&](int k) {
+      job_ok[index(k)] = 1;
+      const auto [first, last] = jobPoints(k);
+      for (std::size_t p = first; p < last; ++p) {
+        if (!point_var_[p]) continue;
+        Mat33 Vd = V_[p];
+        for (int d = 0; d < 3; ++d) Vd(d, d) += lambda * damp(V_[p](d, d), options);
+        const S det = Vd.determinant();
+        if (!(det > S(0)) || !std::isfinite(det)) {
+          job_ok[index(k)] = 0;
+          return;
+        }
+        Vinv_[p] = Vd.inverse();
+        dp_[p] = Vinv_[p] * (-gp_[p]);
+      }
+    });
+    for (int k = 0; k < capacity_.jobs; ++k) {
+      if (!job_ok[index(k)]) return false;
+    }
+    // Pass 2: S -= W V^-1 W^T and rhs -= W V^-1 (-g_p), row block a by the job that owns it.
+    const int jobs = capacity_.jobs;
+    runJobs([&](int k) {
+      for (std::size_t p = 0; p < points_.size(); ++p) {
+        if (!point_var_[p]) continue;
+        const int begin = point_obs_begin_[p];
+        const int end = point_obs_begin_[p + 1];
+        for (int i = begin; i < end; ++i) {
+          const std::size_t oi = index(point_obs_[index(i)]);
+          const int a = camera_var_[index(observations_[oi].camera)];
+          if (a < 0 || a % jobs != k) continue;
+          const Mat63 Y = W_[oi] * Vinv_[p];
+          Eigen::Map<V6>(rhs_.data() + 6 * a).noalias() -= W_[oi] * dp_[p];
+          for (int j = begin; j < end; ++j) {
+            const std::size_t oj = index(point_obs_[index(j)]);
+            const int b = camera_var_[index(observations_[oj].camera)];
+            if (b < 0 || b > a) continue;  // the lower triangle of blocks is all Cholesky reads
+            subtractOuter(Y, W_[oj], A + static_cast<std::size_t>(6 * a) * stride + static_cast<std::size_t>(6 * b),
+                          stride);
+          }
         }
       }
-    }
+    });
     for (int i = 0; i < n; ++i) dc_[index(i)] = rhs_[index(i)];
     if (n > 0) {
       if (!choleskyFactor<S>(A, n, stride)) return false;
       choleskySolve<S>(A, n, stride, dc_.data());
     }
-    for (std::size_t p = 0; p < points_.size(); ++p) {
-      if (!point_var_[p]) {
-        dp_[p].setZero();
-        continue;
+    // Pass 3: the points' step.
+    runJobs([&](int k) {
+      const auto [first, last] = jobPoints(k);
+      for (std::size_t p = first; p < last; ++p) {
+        if (!point_var_[p]) {
+          dp_[p].setZero();
+          continue;
+        }
+        V3 r = -gp_[p];
+        for (int i = point_obs_begin_[p]; i < point_obs_begin_[p + 1]; ++i) {
+          const std::size_t oi = index(point_obs_[index(i)]);
+          const int a = camera_var_[index(observations_[oi].camera)];
+          if (a >= 0) r.noalias() -= W_[oi].transpose() * Eigen::Map<const V6>(dc_.data() + 6 * a);
+        }
+        dp_[p] = Vinv_[p] * r;
       }
-      V3 r = -gp_[p];
-      for (int i = point_obs_begin_[p]; i < point_obs_begin_[p + 1]; ++i) {
-        const std::size_t oi = index(point_obs_[index(i)]);
-        const int a = camera_var_[index(observations_[oi].camera)];
-        if (a >= 0) r.noalias() -= W_[oi].transpose() * Eigen::Map<const V6>(dc_.data() + 6 * a);
-      }
-      dp_[p] = Vinv_[p] * r;
-    }
+    });
     return true;
   }
 
@@ -633,6 +749,10 @@ class BundleAdjuster {
   FixedVector<Pose> pose_backup_;          // poses before a trial step
   FixedVector<Mat66> U_;                   // per variable camera: sum w Jc^T Jc
   FixedVector<V6> gc_;                     // per variable camera: sum w Jc^T r
+  FixedVector<Mat66> job_U_;               // jobs 1.. : their own U per variable camera, (jobs - 1) x cameras
+  FixedVector<V6> job_gc_;                 // and g_c
+  std::array<int, kMaxJobs + 1> job_point_begin_{};  // job k's points: [begin[k], begin[k + 1])
+  BaRunJobs run_jobs_ = nullptr;                     // the current solve's runner
   FixedVector<Mat33> V_;                   // per point: sum w Jp^T Jp
   FixedVector<Mat33> Vinv_;                // per point: (V + lambda D)^-1
   FixedVector<V3> gp_;                     // per point: sum w Jp^T r

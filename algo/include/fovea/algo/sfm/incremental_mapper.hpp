@@ -94,6 +94,9 @@ struct MapperOptions {
   int global_iterations = 100;
   double global_growth = 1.25;        ///< global BA when the model has grown by this factor since the last one
   RobustLoss<double> loss{LossKind::kHuber, 1.0};
+  /// Parts each bundle adjustment's work is cut into, run over OpenCV's workers (BundleAdjusterCapacity::jobs):
+  /// the model depends on this, not on the thread count.
+  int ba_jobs = 8;
   /// Progress messages (registration attempts, bundle adjustments) for --verbose; empty: silent.
   std::function<void(const char*)> log;
 };
@@ -199,6 +202,10 @@ class IncrementalMapper {
     if (n_images == 0) return fail(Errc::kInvalidArgument, "no images");
     if (opt_.verify_method != EssentialMethod::kMagsac && opt_.verify_method != EssentialMethod::kFivePoint) {
       return fail(Errc::kInvalidArgument, "pair verification runs MAGSAC++ or the five-point MSAC only");
+    }
+    if (opt_.ba_jobs < 1 || opt_.ba_jobs > BundleAdjuster<double>::kMaxJobs) {
+      return std::unexpected(makeError(Errc::kInvalidArgument, "bundle adjustment jobs out of range", "%d (1 to %d)",
+                                       opt_.ba_jobs, BundleAdjuster<double>::kMaxJobs));
     }
     if (n_images < 2) return fail(Errc::kDegenerate, "one image: structure from motion needs two or more views");
     if (n_images > BundleAdjuster<double>::kMaxCamerasLimit) {
@@ -779,8 +786,8 @@ class IncrementalMapper {
     if (points <= ba_capacity_.max_points && observations <= ba_capacity_.max_observations) return;
     ba_ = BundleAdjuster<double>();  // the old storage goes before the new is taken
     const BundleAdjusterCapacity cap{r_.imageCount(), std::max(points, ba_capacity_.max_points),
-                                     std::max(observations, ba_capacity_.max_observations)};
-    // Cannot fail: the sizes are positive and the camera count was checked in reconstruct().
+                                     std::max(observations, ba_capacity_.max_observations), opt_.ba_jobs};
+    // Cannot fail: the sizes are positive, the camera count and the jobs were checked in reconstruct().
     if (auto ba = BundleAdjuster<double>::create(cap)) {
       ba_ = std::move(*ba);
       ba_capacity_ = cap;
@@ -830,6 +837,11 @@ class IncrementalMapper {
     BaOptions<double> o;
     o.max_iterations = iterations;
     o.loss = opt_.loss;
+    o.run_jobs = [](int jobs, void* context, void (*job)(void*, int)) {
+      cv::parallel_for_(cv::Range(0, jobs), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) job(context, k);
+      });
+    };
     auto s = ba_.solve(o);
     if (!s) return;
     if (opt_.log) {
