@@ -30,10 +30,10 @@ struct BundleAdjusterCapacity {
   int max_cameras = 32;          // a local window of 7 keyframes plus the fixed ones that see its points
   int max_points = 2048;         // ~300 landmarks per keyframe over the window
   int max_observations = 16384;  // 2048 points seen by 8 cameras on average
-  /// Parts each solve's work is cut into (1 to BundleAdjuster::kMaxJobs), run by BaOptions::run_jobs: points
-  /// in contiguous ranges of about equal observations, reduced-system rows by camera. The result depends on
-  /// `jobs` (the order of the sums), never on how many threads run them. Each job past the first holds its own
-  /// 6x6 block and gradient per camera.
+  /// Parts each solve's work is cut into (1 to BundleAdjuster::kMaxJobs), run by BaOptions::run_jobs: the
+  /// points in contiguous ranges of about equal observations. The result depends on `jobs` (the order of the
+  /// sums), never on how many threads run them. Each job past the first holds its own camera blocks and its own
+  /// copy of the reduced camera system: (6 * max_cameras)^2 scalars more per job.
   int jobs = 1;
 
   bool operator==(const BundleAdjusterCapacity&) const = default;
@@ -172,6 +172,8 @@ class BundleAdjuster {
     const auto extra_jobs = static_cast<std::size_t>(capacity.jobs - 1);
     fill(ba.job_U_, extra_jobs * nc, Mat66::Zero().eval());
     fill(ba.job_gc_, extra_jobs * nc, V6::Zero().eval());
+    fill(ba.job_reduced_, extra_jobs * 36 * nc * nc, S(0));
+    fill(ba.job_rhs_, extra_jobs * 6 * nc, S(0));
     fill(ba.V_, np, Mat33::Zero().eval());
     fill(ba.Vinv_, np, Mat33::Zero().eval());
     fill(ba.gp_, np, V3::Zero().eval());
@@ -281,7 +283,7 @@ class BundleAdjuster {
     const auto no = static_cast<std::size_t>(capacity.max_observations);
     const auto extra_jobs = static_cast<std::size_t>(std::max(0, capacity.jobs - 1));
     return nc * (sizeof(CameraSlot) + sizeof(int) + sizeof(Pose) + sizeof(Mat66) + sizeof(V6)) +
-           extra_jobs * nc * (sizeof(Mat66) + sizeof(V6)) +
+           extra_jobs * (nc * (sizeof(Mat66) + sizeof(V6)) + (36 * nc * nc + 6 * nc) * sizeof(S)) +
            np * (sizeof(PointSlot) + 2 * sizeof(Mat33) + 3 * sizeof(V3) + 1 + sizeof(int)) + sizeof(int) +
            no * (sizeof(ObservationSlot) + sizeof(int) + 1 + sizeof(Mat63)) + (36 * nc * nc + 12 * nc) * sizeof(S);
   }
@@ -590,10 +592,10 @@ class BundleAdjuster {
   }
 
   // Solves (H + lambda D) dx = -g through the Schur complement on the points. False when the reduced camera
-  // system (or a point block) is not positive definite at this damping. In three parallel passes: the point
-  // blocks' inverses (job k's points), the reduced system (job k's rows: variable cameras a with a % jobs == k,
-  // each row summed over the points in order, so every entry is the same whatever `jobs` is), and after the
-  // Cholesky solve the points' back substitution.
+  // system (or a point block) is not positive definite at this damping. Three rounds of jobs, each over its
+  // points: the point blocks' inverses, the reduced system (each job's share summed apart, then added: each
+  // point's data is read once, where a split by rows read it once per camera and lost to the cache on 70 000
+  // observations), and after the Cholesky solve the points' back substitution.
   bool computeStep(S lambda, const BaOptions<S>& options) {
     const int n = 6 * num_variable_cameras_;
     const auto stride = static_cast<std::size_t>(n);
@@ -633,29 +635,50 @@ class BundleAdjuster {
     for (int k = 0; k < capacity_.jobs; ++k) {
       if (!job_ok[index(k)]) return false;
     }
-    // Pass 2: S -= W V^-1 W^T and rhs -= W V^-1 (-g_p), row block a by the job that owns it.
-    const int jobs = capacity_.jobs;
+    // Pass 2: S -= W V^-1 W^T and rhs -= W V^-1 (-g_p) over job k's points, job 0 into the system itself, job
+    // k > 0 into its own lower triangle and right-hand side, added after in job order.
+    const std::size_t area = stride * stride;
     runJobs([&](int k) {
-      for (std::size_t p = 0; p < points_.size(); ++p) {
+      S* Ak = k == 0 ? A : job_reduced_.data() + (index(k) - 1) * area;
+      S* rk = k == 0 ? rhs_.data() : job_rhs_.data() + (index(k) - 1) * stride;
+      if (k > 0) {
+        for (int i = 0; i < n; ++i) {
+          rk[i] = S(0);
+          for (int j = 0; j <= i; ++j) Ak[static_cast<std::size_t>(i) * stride + static_cast<std::size_t>(j)] = S(0);
+        }
+      }
+      const auto [first, last] = jobPoints(k);
+      for (std::size_t p = first; p < last; ++p) {
         if (!point_var_[p]) continue;
         const int begin = point_obs_begin_[p];
         const int end = point_obs_begin_[p + 1];
         for (int i = begin; i < end; ++i) {
           const std::size_t oi = index(point_obs_[index(i)]);
           const int a = camera_var_[index(observations_[oi].camera)];
-          if (a < 0 || a % jobs != k) continue;
+          if (a < 0) continue;
           const Mat63 Y = W_[oi] * Vinv_[p];
-          Eigen::Map<V6>(rhs_.data() + 6 * a).noalias() -= W_[oi] * dp_[p];
+          Eigen::Map<V6>(rk + 6 * a).noalias() -= W_[oi] * dp_[p];
           for (int j = begin; j < end; ++j) {
             const std::size_t oj = index(point_obs_[index(j)]);
             const int b = camera_var_[index(observations_[oj].camera)];
             if (b < 0 || b > a) continue;  // the lower triangle of blocks is all Cholesky reads
-            subtractOuter(Y, W_[oj], A + static_cast<std::size_t>(6 * a) * stride + static_cast<std::size_t>(6 * b),
+            subtractOuter(Y, W_[oj], Ak + static_cast<std::size_t>(6 * a) * stride + static_cast<std::size_t>(6 * b),
                           stride);
           }
         }
       }
     });
+    for (int k = 1; k < capacity_.jobs; ++k) {
+      const S* Ak = job_reduced_.data() + (index(k) - 1) * area;
+      const S* rk = job_rhs_.data() + (index(k) - 1) * stride;
+      for (int i = 0; i < n; ++i) {
+        rhs_[index(i)] += rk[i];
+        for (int j = 0; j <= i; ++j) {
+          A[static_cast<std::size_t>(i) * stride + static_cast<std::size_t>(j)] +=
+              Ak[static_cast<std::size_t>(i) * stride + static_cast<std::size_t>(j)];
+        }
+      }
+    }
     for (int i = 0; i < n; ++i) dc_[index(i)] = rhs_[index(i)];
     if (n > 0) {
       if (!choleskyFactor<S>(A, n, stride)) return false;
@@ -751,6 +774,8 @@ class BundleAdjuster {
   FixedVector<V6> gc_;                     // per variable camera: sum w Jc^T r
   FixedVector<Mat66> job_U_;               // jobs 1.. : their own U per variable camera, (jobs - 1) x cameras
   FixedVector<V6> job_gc_;                 // and g_c
+  FixedVector<S> job_reduced_;             // and their share of the reduced system, (jobs - 1) x (6 cameras)^2
+  FixedVector<S> job_rhs_;                 // and of its right-hand side
   std::array<int, kMaxJobs + 1> job_point_begin_{};  // job k's points: [begin[k], begin[k + 1])
   BaRunJobs run_jobs_ = nullptr;                     // the current solve's runner
   FixedVector<Mat33> V_;                   // per point: sum w Jp^T Jp
