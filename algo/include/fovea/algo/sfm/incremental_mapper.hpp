@@ -93,6 +93,10 @@ struct MapperOptions {
   int local_iterations = 25;
   int global_iterations = 100;
   double global_growth = 1.25;        ///< global BA when the model has grown by this factor since the last one
+  /// Where the adjustments before the last two stop (relative cost decrease of a step; the last two use
+  /// BaOptions' 1e-6). The model is adjusted again after each, so 1e-5 loses nothing measured and takes
+  /// 10-20 % off the mapping (docs/SFM.md, "Session 22").
+  double interim_function_tolerance = 1e-5;
   RobustLoss<double> loss{LossKind::kHuber, 1.0};
   /// Parts each bundle adjustment's work is cut into, run over OpenCV's workers (BundleAdjusterCapacity::jobs):
   /// the model depends on this, not on the thread count. Each part past the first holds a copy of the reduced
@@ -225,7 +229,7 @@ class IncrementalMapper {
     }
     buildTracks();
     if (auto init = initialize(); !init) return std::unexpected(init.error());
-    globalBundleAdjust();
+    globalBundleAdjust(opt_.interim_function_tolerance);
     int last_global = 2;
     // Next-best-view: register the image that sees the most (and best spread) triangulated points; retry
     // images that failed once the map has grown.
@@ -242,16 +246,17 @@ class IncrementalMapper {
       triangulateImage(next);
       const int reg = r_.registeredCount();
       if (reg >= static_cast<int>(opt_.global_growth * last_global)) {
-        globalBundleAdjust();
+        globalBundleAdjust(opt_.interim_function_tolerance);
         retriangulateAll();
         last_global = reg;
       } else {
         localBundleAdjust(next);
       }
     }
-    globalBundleAdjust();
+    // The model's last two adjustments run to the solver's own tolerance.
+    globalBundleAdjust(BaOptions<double>{}.function_tolerance);
     retriangulateAll();
-    globalBundleAdjust();
+    globalBundleAdjust(BaOptions<double>{}.function_tolerance);
     return std::move(r_);
   }
 
@@ -797,8 +802,8 @@ class IncrementalMapper {
 
   // Bundle adjustment over the cameras with variable[image] == 1 and the points `use_point`, every other
   // registered camera that sees those points held fixed; `fix_image` is held fixed too (the gauge).
-  void bundleAdjust(const std::vector<std::uint8_t>& variable, const std::vector<std::uint8_t>& use_point, int fix_image,
-                    int iterations) {
+  void bundleAdjust(const std::vector<std::uint8_t>& variable, const std::vector<std::uint8_t>& use_point,
+                    int fix_image, int iterations, double function_tolerance) {
     int need_points = 0, need_observations = 0;
     for (int t = 0; t < r_.trackCount(); ++t) {
       if (!use_point[static_cast<std::size_t>(t)] || !r_.has_point[static_cast<std::size_t>(t)]) continue;
@@ -838,6 +843,7 @@ class IncrementalMapper {
     BaOptions<double> o;
     o.max_iterations = iterations;
     o.loss = opt_.loss;
+    o.function_tolerance = function_tolerance;
     o.run_jobs = [](int jobs, void* context, void (*job)(void*, int)) {
       cv::parallel_for_(cv::Range(0, jobs), [&](const cv::Range& range) {
         for (int k = range.start; k < range.end; ++k) job(context, k);
@@ -870,10 +876,10 @@ class IncrementalMapper {
     }
   }
 
-  void globalBundleAdjust() {
+  void globalBundleAdjust(double function_tolerance) {
     std::vector<std::uint8_t> variable(r_.registered.begin(), r_.registered.end());
     std::vector<std::uint8_t> use(static_cast<std::size_t>(r_.trackCount()), 1);
-    bundleAdjust(variable, use, r_.init_a, opt_.global_iterations);
+    bundleAdjust(variable, use, r_.init_a, opt_.global_iterations, function_tolerance);
   }
 
   // Local BA: the new image and the (local_window - 1) registered images sharing most points with it are
@@ -916,7 +922,7 @@ class IncrementalMapper {
     // Gauge: with every registered image variable, hold the first initial image.
     bool any_fixed = false;
     for (int i = 0; i < n; ++i) any_fixed = any_fixed || (r_.registered[static_cast<std::size_t>(i)] && !variable[static_cast<std::size_t>(i)]);
-    bundleAdjust(variable, use, any_fixed ? -1 : r_.init_a, opt_.local_iterations);
+    bundleAdjust(variable, use, any_fixed ? -1 : r_.init_a, opt_.local_iterations, opt_.interim_function_tolerance);
   }
 
   const MapperInput& in_;
