@@ -5,6 +5,7 @@
 #include "fovea/algo/sfm/incremental_mapper.hpp"
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstring>
 #include <opencv2/core/utility.hpp>
 #include <random>
@@ -140,6 +141,17 @@ TEST_CASE("incremental mapper refuses one image, no overlap and identical views 
       REQUIRE_FALSE(rec.has_value());
       CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
       CHECK(std::strstr(rec.error().message, "jobs") != nullptr);
+    }
+  }
+  SECTION("a negative or non-finite interim tolerance is an invalid argument") {
+    auto pb = fovea::test::makeRingProblem(3, 60, 0.0, 0.0, 3);
+    const MapperInput in = inputFrom(pb, 0.0, 1);
+    for (const double tol : {-1e-5, std::nan("")}) {
+      MapperOptions o;
+      o.interim_function_tolerance = tol;
+      auto rec = IncrementalMapper(in, o).reconstruct();
+      REQUIRE_FALSE(rec.has_value());
+      CHECK(rec.error().code == fovea::Errc::kInvalidArgument);
     }
   }
 }

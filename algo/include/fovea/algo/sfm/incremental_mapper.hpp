@@ -212,6 +212,9 @@ class IncrementalMapper {
       return std::unexpected(makeError(Errc::kInvalidArgument, "bundle adjustment jobs out of range", "%d (1 to %d)",
                                        opt_.ba_jobs, BundleAdjuster<double>::kMaxJobs));
     }
+    if (!(opt_.interim_function_tolerance >= 0.0) || !std::isfinite(opt_.interim_function_tolerance)) {
+      return fail(Errc::kInvalidArgument, "the interim adjustments' function tolerance must be finite and >= 0");
+    }
     if (n_images < 2) return fail(Errc::kDegenerate, "one image: structure from motion needs two or more views");
     if (n_images > BundleAdjuster<double>::kMaxCamerasLimit) {
       return std::unexpected(makeError(Errc::kCapacity, "too many images for the bundle adjuster", "%d > %d",
