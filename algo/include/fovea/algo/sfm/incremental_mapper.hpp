@@ -100,7 +100,7 @@ struct MapperOptions {
   RobustLoss<double> loss{LossKind::kHuber, 1.0};
   /// Parts each bundle adjustment's work is cut into, run over OpenCV's workers (BundleAdjusterCapacity::jobs):
   /// the model depends on this, not on the thread count. Each part past the first holds a copy of the reduced
-  /// camera system ((6 x images)^2 doubles: 0.45 MB at 40 images), so it is the two cores this is measured on.
+  /// camera system ((6 x images)^2 doubles: 0.45 MB at 40 images); 2, the cores it was measured on.
   int ba_jobs = 2;
   /// Progress messages (registration attempts, bundle adjustments) for --verbose; empty: silent.
   std::function<void(const char*)> log;
