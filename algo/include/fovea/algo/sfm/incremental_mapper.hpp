@@ -95,7 +95,7 @@ struct MapperOptions {
   double global_growth = 1.25;        ///< global BA when the model has grown by this factor since the last one
   /// Where the adjustments before the last two stop (relative cost decrease of a step; the last two use
   /// BaOptions' 1e-6). The model is adjusted again after each, so 1e-5 loses nothing measured and takes
-  /// 10-20 % off the mapping (docs/SFM.md, "Session 22").
+  /// 7-22 % off the mapping (docs/SFM.md, "Session 22").
   double interim_function_tolerance = 1e-5;
   RobustLoss<double> loss{LossKind::kHuber, 1.0};
   /// Parts each bundle adjustment's work is cut into, run over OpenCV's workers (BundleAdjusterCapacity::jobs):

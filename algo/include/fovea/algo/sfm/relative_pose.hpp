@@ -222,13 +222,15 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     refineRelativePose(px1, px2, K, inliers, 10, T);
   }
   result.T_2_1 = T;
-  // The flags the caller asked for are the ones classified last.
-  if (options.flag_in_front) {
-    result.essential_inliers = classify(T, false);
-    result.pose_inliers = classify(T, true);
-  } else {
-    result.pose_inliers = classify(T, true);
-    result.essential_inliers = classify(T, false);
+  // Both counts in one pass (in front of both cameras is checked only within the threshold), the flags asked for.
+  const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
+    const bool within = sampsonSquared(E, x1, x2) <= thr2;
+    const bool in_front = within && inFrontOfBoth(T, x1, x2);
+    result.essential_inliers += within ? 1 : 0;
+    result.pose_inliers += in_front ? 1 : 0;
+    inliers[i] = (options.flag_in_front ? in_front : within) ? 1 : 0;
   }
   return result;
 }
