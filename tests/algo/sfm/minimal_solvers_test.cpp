@@ -254,6 +254,48 @@ TEST_CASE("the relative pose writes the inlier flags asked for: in front of both
   CHECK(differ == 0);
 }
 
+TEST_CASE("a continued relative-pose search ends where a fresh search of its length does", "[algo][sfm][minimal]") {
+  std::mt19937 rng(107);
+  const TwoViews v = randomTwoViews(rng, 150);
+  std::vector<Eigen::Vector2d> px1, px2;
+  // 75 % outliers: the adaptive count stays above every bound below, so each pass runs to its bound.
+  pixelsOf(v, 0.5, 0.75, rng, px1, px2);
+  std::vector<Eigen::Vector3d> x1, x2;
+  for (std::size_t i = 0; i < px1.size(); ++i) {
+    x1.push_back(kK.normalised(px1[i]));
+    x2.push_back(kK.normalised(px2[i]));
+  }
+  RelativePoseOptions options;
+  options.flag_in_front = false;
+  std::vector<std::uint8_t> continued(px1.size()), fresh(px1.size());
+  RelativePoseEstimator estimator(x1, x2, kK, options, continued);
+  int last_drawn = 0;
+  for (const int iterations : {20, 60, 400}) {
+    INFO(iterations << " iterations");
+    const auto a = estimator.run(iterations);
+    options.max_iterations = iterations;
+    const auto b = estimateRelativePose(px1, px2, kK, options, fresh);
+    REQUIRE(a);
+    REQUIRE(b);
+    // Bit for bit: the same samples, the same best, the same refinement (rays normalised as the pixels are).
+    CHECK(a->T_2_1.R == b->T_2_1.R);
+    CHECK(a->T_2_1.t == b->T_2_1.t);
+    CHECK(a->essential_inliers == b->essential_inliers);
+    CHECK(continued == fresh);
+    CHECK(estimator.drawn() > last_drawn);
+    CHECK(estimator.drawn() <= iterations);
+    last_drawn = estimator.drawn();
+  }
+  // The longest pass finds the pose (25 % inliers of 150 within 400 samples).
+  const auto final_pose = estimator.run(400);
+  REQUIRE(final_pose);
+  CHECK(estimator.drawn() == last_drawn);  // nothing left to draw at the same bound
+  CHECK(rotationErrorRad(final_pose->T_2_1.R, v.T_2_1.R) < 0.5 * kDeg);
+  std::vector<Eigen::Vector3d> short_x2(x2.begin(), x2.begin() + 10);
+  RelativePoseEstimator mismatched(x1, short_x2, kK, options, continued);
+  CHECK(mismatched.run(100).error().code == Errc::kInvalidArgument);
+}
+
 TEST_CASE("fovea's relative pose and P3P registration allocate nothing", "[algo][sfm][minimal][nomalloc]") {
   std::mt19937 rng(105);
   const TwoViews v = randomTwoViews(rng, 200);
@@ -271,10 +313,21 @@ TEST_CASE("fovea's relative pose and P3P registration allocate nothing", "[algo]
     world.push_back(v.p1[i]);
     px.push_back(px2[i]);  // 20 % outliers
   }
+  std::vector<Eigen::Vector3d> x1, x2;
+  for (std::size_t i = 0; i < px1.size(); ++i) {
+    x1.push_back(kK.normalised(px1[i]));
+    x2.push_back(kK.normalised(px2[i]));
+  }
+  std::vector<std::uint8_t> flags(px1.size());
   test::AllocGuard guard;
+  RelativePoseEstimator estimator(x1, x2, kK, {}, flags);
+  const auto probe = estimator.run(50);
+  const auto continued = estimator.run(500);
   const auto tv = initializeTwoView(px1, px2, kK, two_view, mask, points);
   const auto reg = registerPnp(world, px, kK, pnp, mask);
   const test::AllocCounts counts = guard.counts();
+  REQUIRE(probe);
+  REQUIRE(continued);
   REQUIRE(tv);
   REQUIRE(reg);
   CHECK(rotationErrorRad(reg->T_camera_world.R, v.T_2_1.R) < 0.1 * kDeg);

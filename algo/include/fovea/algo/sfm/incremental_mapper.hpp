@@ -284,17 +284,21 @@ class IncrementalMapper {
     std::optional<geo::Pose3d> T_j_i;
   };
 
-  int fivePointPass(const ImagePair& pair, std::span<const Eigen::Vector2d> p1, std::span<const Eigen::Vector2d> p2,
-                    int iterations, std::vector<std::uint8_t>& flags, PairModel& model) const {
+  // The five-point search of one pair, on its matches' rays (x = K^-1 (u, v, 1), normalised once): each pass
+  // continues the one before (RelativePoseEstimator), so the probe's and the first pass's samples are not drawn
+  // again by the passes after them; each pass's answer is the one a fresh search of its length would give.
+  RelativePoseOptions fivePointOptions(const ImagePair& pair) const {
     RelativePoseOptions ro;
     ro.threshold_px = opt_.verify_threshold_px;
     ro.confidence = 0.9999;
-    ro.max_iterations = iterations;
     ro.seed = 0x5EED ^ (static_cast<std::uint64_t>(pair.i) << 32) ^ static_cast<std::uint64_t>(pair.j);
     ro.flag_in_front = false;
+    return ro;
+  }
+
+  int fivePointPass(RelativePoseEstimator& estimator, int iterations, PairModel& model) const {
     model.T_j_i.reset();
-    flags.assign(p1.size(), 0);
-    const auto rp = estimateRelativePose(p1, p2, in_.K, ro, flags);
+    const auto rp = estimator.run(iterations);
     if (!rp) return 0;
     const Eigen::Matrix3d E = hat<double>(rp->T_2_1.t) * rp->T_2_1.R;
     model.E = cv::Matx33d(E(0, 0), E(0, 1), E(0, 2), E(1, 0), E(1, 1), E(1, 2), E(2, 0), E(2, 1), E(2, 2));
@@ -347,23 +351,32 @@ class IncrementalMapper {
     std::vector<Outcome> outcomes(in_.pairs.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(in_.pairs.size())), [&](const cv::Range& range) {
       std::vector<Eigen::Vector2d> p1, p2;
+      std::vector<Eigen::Vector3d> x1, x2;
       std::vector<std::uint8_t> flags;
+      const bool five_point = opt_.verify_method == EssentialMethod::kFivePoint;
       for (int k = range.start; k < range.end; ++k) {
         const ImagePair& pair = in_.pairs[static_cast<std::size_t>(k)];
         Outcome& out = outcomes[static_cast<std::size_t>(k)];
         if (static_cast<int>(pair.matches.size()) < opt_.min_verified_matches) continue;
         p1.clear();
         p2.clear();
+        x1.clear();
+        x2.clear();
         for (const FeatureMatch& m : pair.matches) {
           p1.push_back(kp(pair.i, m.a));
           p2.push_back(kp(pair.j, m.b));
+          if (five_point) {
+            x1.push_back(in_.K.normalised(p1.back()));
+            x2.push_back(in_.K.normalised(p2.back()));
+          }
         }
         const int n = static_cast<int>(p1.size());
+        flags.assign(p1.size(), 0);
         PairModel model;
+        RelativePoseEstimator estimator(x1, x2, in_.K, fivePointOptions(pair), flags);
         auto estimate = [&](int iterations) {
-          return opt_.verify_method == EssentialMethod::kFivePoint
-                     ? fivePointPass(pair, p1, p2, iterations, flags, model)
-                     : magsacPass(p1, p2, iterations, flags, model);
+          return five_point ? fivePointPass(estimator, iterations, model)
+                            : magsacPass(p1, p2, iterations, flags, model);
         };
         if (opt_.verify_probe_iterations > 0 && n < opt_.verify_probe_max_matches) {
           const int probe_inliers = estimate(opt_.verify_probe_iterations);

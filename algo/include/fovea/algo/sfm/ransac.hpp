@@ -70,37 +70,65 @@ struct MsacBest {
 /// it is LO-MSAC (Chum, Matas and Kittler 2003): each new best model is handed to it, and what it writes (a model
 /// fitted to the best's inliers, say) is scored the same way and replaces the best when lower (up to three rounds), so
 /// the iteration count adapts to the improved model's inliers. Deterministic for a seed; fixed size, no allocation.
+///
+/// The search can be continued: run(m) draws until the adaptive count or m samples in all, and a later run(m2)
+/// with m2 > m goes on from there and stops where a single run(m2) would have, with the same samples and the
+/// same best. So a short look that decides whether a longer search is worth it costs nothing on top of it.
+template <int K, class Model, int MaxModels>
+class MsacSearch {
+ public:
+  MsacSearch(std::uint32_t n, double thr2, double confidence, std::uint64_t seed)
+      : rng_(seed), n_(n), thr2_(thr2), confidence_(confidence) {}
+
+  template <class Solve, class SquaredError, class Improve>
+  const MsacBest<Model>& run(int max_iterations, Solve&& solve, SquaredError&& squared_error, Improve&& improve) {
+    const int cap = std::max(1, max_iterations);
+    // Scores `model` into best_ if it beats it; true when it did.
+    auto consider = [&](const Model& model) {
+      double score = 0;
+      int count = 0;
+      for (std::uint32_t i = 0; i < n_ && score < best_.score; ++i) {
+        const double e2 = squared_error(model, i);
+        count += e2 <= thr2_ ? 1 : 0;
+        score += std::min(e2, thr2_);
+      }
+      if (!(score < best_.score)) return false;
+      best_ = {model, score, count};
+      return true;
+    };
+    // The count a single run with this cap would have now (the cap itself until a model has inliers).
+    int needed = ransacIterationsFor(static_cast<double>(best_.inliers) / n_, K, confidence_, cap);
+    for (; drawn_ < needed; ++drawn_) {
+      const int m = solve(drawSample<K>(rng_, n_), models_);
+      for (int j = 0; j < m; ++j) {
+        if (!consider(models_[static_cast<std::size_t>(j)])) continue;
+        for (int round = 0; round < 3 && improve(best_.model, improved_) && consider(improved_); ++round) {
+        }
+        needed = ransacIterationsFor(static_cast<double>(best_.inliers) / n_, K, confidence_, cap);
+      }
+    }
+    return best_;
+  }
+
+  const MsacBest<Model>& best() const { return best_; }
+  int drawn() const { return drawn_; }  ///< samples drawn so far
+
+ private:
+  SampleRng rng_;
+  std::uint32_t n_;
+  double thr2_, confidence_;
+  MsacBest<Model> best_;
+  int drawn_ = 0;
+  std::array<Model, MaxModels> models_{};
+  Model improved_{};
+};
+
+/// One MsacSearch run from scratch.
 template <int K, class Model, int MaxModels, class Solve, class SquaredError, class Improve>
 MsacBest<Model> msacSearch(std::uint32_t n, double thr2, double confidence, int max_iterations, std::uint64_t seed,
                            Solve&& solve, SquaredError&& squared_error, Improve&& improve) {
-  SampleRng rng(seed);
-  MsacBest<Model> best;
-  std::array<Model, MaxModels> models;
-  Model improved{};
-  const int cap = std::max(1, max_iterations);
-  // Scores `model` into `best` if it beats it; true when it did.
-  auto consider = [&](const Model& model) {
-    double score = 0;
-    int count = 0;
-    for (std::uint32_t i = 0; i < n && score < best.score; ++i) {
-      const double e2 = squared_error(model, i);
-      count += e2 <= thr2 ? 1 : 0;
-      score += std::min(e2, thr2);
-    }
-    if (!(score < best.score)) return false;
-    best = {model, score, count};
-    return true;
-  };
-  for (int it = 0, needed = cap; it < needed; ++it) {
-    const int m = solve(drawSample<K>(rng, n), models);
-    for (int j = 0; j < m; ++j) {
-      if (!consider(models[static_cast<std::size_t>(j)])) continue;
-      for (int round = 0; round < 3 && improve(best.model, improved) && consider(improved); ++round) {
-      }
-      needed = ransacIterationsFor(static_cast<double>(best.inliers) / n, K, confidence, cap);
-    }
-  }
-  return best;
+  MsacSearch<K, Model, MaxModels> search(n, thr2, confidence, seed);
+  return search.run(max_iterations, solve, squared_error, improve);
 }
 
 /// Plain MSAC: msacSearch without local optimisation.

@@ -86,20 +86,32 @@ inline Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& t) {
   return B;
 }
 
-}  // namespace relative_pose_detail
+// The matches as rays K^-1 (u, v, 1): from the pixels, normalised at each use (no buffer), or read from
+// rays the caller normalised once (K.normalised, so the same values to the bit: the search is the same
+// either way, without four divisions per match and model).
+struct PixelRays {
+  std::span<const Eigen::Vector2d> px1, px2;
+  const Pinhole<double>* K;
+  std::size_t size() const { return px1.size(); }
+  Eigen::Vector3d first(std::size_t i) const { return K->normalised(px1[i]); }
+  Eigen::Vector3d second(std::size_t i) const { return K->normalised(px2[i]); }
+};
 
-/// Minimises the inliers' squared Sampson errors over (R, t), |t| = 1, from T_2_1: Levenberg-Marquardt on the
-/// five parameters (R <- Exp(w) R, t <- normalise(t + B d)), each Sampson denominator held for the step (the
-/// error is then linear in E). Fixed size, no allocation. Returns the final sum of squared Sampson errors.
-inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span<const Eigen::Vector2d> px2,
-                                 const Pinhole<double>& K, std::span<const std::uint8_t> use, int iterations,
-                                 geo::Pose3d& T_2_1) {
-  using namespace relative_pose_detail;
+struct NormalisedRays {
+  std::span<const Eigen::Vector3d> x1, x2;
+  std::size_t size() const { return x1.size(); }
+  const Eigen::Vector3d& first(std::size_t i) const { return x1[i]; }
+  const Eigen::Vector3d& second(std::size_t i) const { return x2[i]; }
+};
+
+template <class Rays>
+double refineOnRays(const Rays& rays, std::span<const std::uint8_t> use, int iterations, geo::Pose3d& T_2_1) {
+  const std::size_t n = rays.size();
   auto cost = [&](const geo::Pose3d& T) {
     const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
     double c = 0;
-    for (std::size_t i = 0; i < px1.size(); ++i) {
-      if (use[i]) c += sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i]));
+    for (std::size_t i = 0; i < n; ++i) {
+      if (use[i]) c += sampsonSquared(E, rays.first(i), rays.second(i));
     }
     return c;
   };
@@ -110,9 +122,9 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
     const Eigen::Matrix<double, 3, 2> B = tangentBasis(T_2_1.t);
     Eigen::Matrix<double, 5, 5> H = Eigen::Matrix<double, 5, 5>::Zero();
     Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
-    for (std::size_t i = 0; i < px1.size(); ++i) {
+    for (std::size_t i = 0; i < n; ++i) {
       if (!use[i]) continue;
-      const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
+      const Eigen::Vector3d x1 = rays.first(i), x2 = rays.second(i);
       const SampsonTerms st = sampsonTerms(E, x1, x2);
       if (!(st.den > 0)) continue;
       const double inv_s = 1.0 / std::sqrt(st.den);
@@ -149,34 +161,88 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
   return current;
 }
 
-/// The relative pose of matched undistorted pixels px1[i] <-> px2[i] (same intrinsics K), writing each match's
-/// final inlier flag (within threshold_px and, with flag_in_front, in front of both cameras) to `inliers`.
-/// Deterministic for a given seed. Errors: kInvalidArgument for mismatched lengths; kDegenerate for fewer than five
-/// matches or no model with five inliers.
-[[nodiscard]] inline Expected<RelativePose> estimateRelativePose(std::span<const Eigen::Vector2d> px1,
-                                                                 std::span<const Eigen::Vector2d> px2,
-                                                                 const Pinhole<double>& K,
-                                                                 const RelativePoseOptions& options,
-                                                                 std::span<std::uint8_t> inliers) {
-  using namespace relative_pose_detail;
-  const std::size_t n = px1.size();
-  if (px2.size() != n || inliers.size() != n) return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
-  std::fill(inliers.begin(), inliers.end(), std::uint8_t{0});
-  if (n < 5) return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
-  const double thr2 = sampsonThreshold2(K, options.threshold_px);
-  // Flags the matches that fit T (within the threshold, and in front of both cameras when `cheiral`); counts them.
-  auto classify = [&](const geo::Pose3d& T, bool cheiral, double scale = 1) {
+// estimateRelativePose's search over `Rays`, resumable (MsacSearch): run(m) continues the search to m samples
+// in all, then refines a copy of the best, so run(100), run(300) give what estimateRelativePose with 100 and
+// with 300 iterations would, for the cost of the second alone.
+template <class Rays>
+class RelativePoseSearch {
+ public:
+  RelativePoseSearch(const Rays& rays, double thr2, const RelativePoseOptions& options, std::span<std::uint8_t> inliers)
+      : rays_(rays),
+        thr2_(thr2),
+        options_(options),
+        inliers_(inliers),
+        search_(static_cast<std::uint32_t>(rays.size()), thr2, options.confidence, options.seed) {}
+
+  int drawn() const { return search_.drawn(); }
+
+  Expected<RelativePose> run(int max_iterations) {
+    const std::size_t n = rays_.size();
+    std::fill(inliers_.begin(), inliers_.end(), std::uint8_t{0});
+    if (n < 5)
+      return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
+    const auto& best = search_.run(
+        max_iterations,
+        [&](const std::array<std::uint32_t, 5>& idx, std::array<Eigen::Matrix3d, 10>& models) {
+          FivePointSample s;
+          for (std::size_t k = 0; k < 5; ++k) {
+            s.x1[k] = rays_.first(idx[k]);
+            s.x2[k] = rays_.second(idx[k]);
+          }
+          return solveFivePoint(s, models);
+        },
+        [&](const Eigen::Matrix3d& E, std::uint32_t i) { return sampsonSquared(E, rays_.first(i), rays_.second(i)); },
+        [&](const Eigen::Matrix3d& E, Eigen::Matrix3d& improved) {
+          // Local optimisation (LO+ of Lebeda, Matas and Chum 2012): the pose of E fitted to the matches within
+          // 3, 2, then 1 thresholds of it, so that a model from a sample near but off the truth gathers the
+          // inliers it missed; `inliers` is scratch until the end.
+          if (options_.local_iterations <= 0) return false;
+          geo::Pose3d T = cheiralPose(E);
+          for (const double scale : {3.0, 2.0, 1.0}) {
+            classify(T, false, scale);
+            refineOnRays(rays_, inliers_, options_.local_iterations, T);
+          }
+          improved = hat<double>(T.t) * T.R;
+          return true;
+        });
+    if (best.inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
+    geo::Pose3d T = cheiralPose(best.model);
+    RelativePose result;
+    for (int round = 0; round < options_.refine_rounds; ++round) {
+      classify(T, false);
+      refineOnRays(rays_, inliers_, 10, T);
+    }
+    result.T_2_1 = T;
+    // Both counts in one pass (in front of both cameras is checked only within the threshold), the flags asked
+    // for.
+    const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d x1 = rays_.first(i), x2 = rays_.second(i);
+      const bool within = sampsonSquared(E, x1, x2) <= thr2_;
+      const bool in_front = within && inFrontOfBoth(T, x1, x2);
+      result.essential_inliers += within ? 1 : 0;
+      result.pose_inliers += in_front ? 1 : 0;
+      inliers_[i] = (options_.flag_in_front ? in_front : within) ? 1 : 0;
+    }
+    return result;
+  }
+
+ private:
+  // Flags the matches that fit T (within the threshold, and in front of both cameras when `cheiral`); counts
+  // them.
+  int classify(const geo::Pose3d& T, bool cheiral, double scale = 1) {
     const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
     int count = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const bool in = fitsPose(T, E, K.normalised(px1[i]), K.normalised(px2[i]), scale * scale * thr2, cheiral);
-      inliers[i] = in ? 1 : 0;
+    for (std::size_t i = 0; i < rays_.size(); ++i) {
+      const bool in = fitsPose(T, E, rays_.first(i), rays_.second(i), scale * scale * thr2_, cheiral);
+      inliers_[i] = in ? 1 : 0;
       count += in ? 1 : 0;
     }
     return count;
-  };
+  }
+
   // Of E's four decompositions, the one with most inliers in front of both cameras.
-  auto cheiralPose = [&](const Eigen::Matrix3d& E) {
+  geo::Pose3d cheiralPose(const Eigen::Matrix3d& E) {
     geo::Pose3d T;
     int best_front = -1;
     for (const geo::Pose3d& candidate : decomposeEssential(E)) {
@@ -187,52 +253,67 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
       }
     }
     return T;
-  };
-  const auto best = msacSearch<5, Eigen::Matrix3d, 10>(
-      static_cast<std::uint32_t>(n), thr2, options.confidence, options.max_iterations, options.seed,
-      [&](const std::array<std::uint32_t, 5>& idx, std::array<Eigen::Matrix3d, 10>& models) {
-        FivePointSample s;
-        for (std::size_t k = 0; k < 5; ++k) {
-          s.x1[k] = K.normalised(px1[idx[k]]);
-          s.x2[k] = K.normalised(px2[idx[k]]);
-        }
-        return solveFivePoint(s, models);
-      },
-      [&](const Eigen::Matrix3d& E, std::uint32_t i) {
-        return sampsonSquared(E, K.normalised(px1[i]), K.normalised(px2[i]));
-      },
-      [&](const Eigen::Matrix3d& E, Eigen::Matrix3d& improved) {
-        // Local optimisation (LO+ of Lebeda, Matas and Chum 2012): the pose of E fitted to the matches within
-        // 3, 2, then 1 thresholds of it, so that a model from a sample near but off the truth gathers the inliers
-        // it missed; `inliers` is scratch until the end.
-        if (options.local_iterations <= 0) return false;
-        geo::Pose3d T = cheiralPose(E);
-        for (const double scale : {3.0, 2.0, 1.0}) {
-          classify(T, false, scale);
-          refineRelativePose(px1, px2, K, inliers, options.local_iterations, T);
-        }
-        improved = hat<double>(T.t) * T.R;
-        return true;
-      });
-  if (best.inliers < 5) return fail(Errc::kDegenerate, "no essential matrix found");
-  geo::Pose3d T = cheiralPose(best.model);
-  RelativePose result;
-  for (int round = 0; round < options.refine_rounds; ++round) {
-    classify(T, false);
-    refineRelativePose(px1, px2, K, inliers, 10, T);
   }
-  result.T_2_1 = T;
-  // Both counts in one pass (in front of both cameras is checked only within the threshold), the flags asked for.
-  const Eigen::Matrix3d E = hat<double>(T.t) * T.R;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d x1 = K.normalised(px1[i]), x2 = K.normalised(px2[i]);
-    const bool within = sampsonSquared(E, x1, x2) <= thr2;
-    const bool in_front = within && inFrontOfBoth(T, x1, x2);
-    result.essential_inliers += within ? 1 : 0;
-    result.pose_inliers += in_front ? 1 : 0;
-    inliers[i] = (options.flag_in_front ? in_front : within) ? 1 : 0;
-  }
-  return result;
+
+  Rays rays_;
+  double thr2_;
+  RelativePoseOptions options_;
+  std::span<std::uint8_t> inliers_;
+  MsacSearch<5, Eigen::Matrix3d, 10> search_;
+};
+
+}  // namespace relative_pose_detail
+
+/// Minimises the inliers' squared Sampson errors over (R, t), |t| = 1, from T_2_1: Levenberg-Marquardt on the
+/// five parameters (R <- Exp(w) R, t <- normalise(t + B d)), each Sampson denominator held for the step (the
+/// error is then linear in E). Fixed size, no allocation. Returns the final sum of squared Sampson errors.
+inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span<const Eigen::Vector2d> px2,
+                                 const Pinhole<double>& K, std::span<const std::uint8_t> use, int iterations,
+                                 geo::Pose3d& T_2_1) {
+  return relative_pose_detail::refineOnRays(relative_pose_detail::PixelRays{px1, px2, &K}, use, iterations, T_2_1);
 }
+
+/// The relative pose of matched undistorted pixels px1[i] <-> px2[i] (same intrinsics K), writing each match's
+/// final inlier flag (within threshold_px and, with flag_in_front, in front of both cameras) to `inliers`.
+/// Deterministic for a given seed. Errors: kInvalidArgument for mismatched lengths; kDegenerate for fewer than five
+/// matches or no model with five inliers.
+[[nodiscard]] inline Expected<RelativePose> estimateRelativePose(std::span<const Eigen::Vector2d> px1,
+                                                                 std::span<const Eigen::Vector2d> px2,
+                                                                 const Pinhole<double>& K,
+                                                                 const RelativePoseOptions& options,
+                                                                 std::span<std::uint8_t> inliers) {
+  using namespace relative_pose_detail;
+  if (px2.size() != px1.size() || inliers.size() != px1.size()) {
+    return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
+  }
+  RelativePoseSearch<PixelRays> search(PixelRays{px1, px2, &K}, sampsonThreshold2(K, options.threshold_px), options,
+                                       inliers);
+  return search.run(options.max_iterations);
+}
+
+/// estimateRelativePose as a search that can be continued, on rays the caller normalised (x = K.normalised(px)
+/// for each match: the same answer as from the pixels, faster). run(m) gives what estimateRelativePose with
+/// options.max_iterations = m would; a later run with a larger m continues the same search rather than
+/// starting again (a probe, then a full search, then a retry cost the retry alone). The spans must outlive it.
+class RelativePoseEstimator {
+ public:
+  /// Errors (from run): kInvalidArgument for spans of different lengths.
+  RelativePoseEstimator(std::span<const Eigen::Vector3d> x1, std::span<const Eigen::Vector3d> x2,
+                        const Pinhole<double>& K, const RelativePoseOptions& options, std::span<std::uint8_t> inliers)
+      : valid_(x1.size() == x2.size() && inliers.size() == x1.size()),
+        search_(relative_pose_detail::NormalisedRays{x1, x2},
+                relative_pose_detail::sampsonThreshold2(K, options.threshold_px), options, inliers) {}
+
+  [[nodiscard]] Expected<RelativePose> run(int max_iterations) {
+    if (!valid_) return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
+    return search_.run(max_iterations);
+  }
+
+  int drawn() const { return search_.drawn(); }  ///< five-point samples drawn so far
+
+ private:
+  bool valid_;
+  relative_pose_detail::RelativePoseSearch<relative_pose_detail::NormalisedRays> search_;
+};
 
 }  // namespace fovea::sfm
