@@ -173,36 +173,65 @@ inline void descriptorDotsVnni(const ShiftedRows& A, const DescriptorPanelsU8& B
   }
 }
 
-/// scanRowAvx2 in 16 lanes with mask registers, for the VNNI kernel's products (that CPU has AVX-512F): the
-/// same nearest, second nearest and column nearest as scanRowScalar, ties included (each lane keeps its own
-/// first best; lanes merge by value, then column). With the VNNI products the scan had become half of a pair's
-/// matching time.
+/// scanRowAvx2 in 2 x 16 lanes, for the VNNI kernel's products (that CPU has AVX-512F): the same nearest,
+/// second nearest and column nearest as scanRowScalar, ties included (each lane keeps its own first best; lanes
+/// merge by value, then column). With the VNNI products the scan had become half of a pair's matching time.
+/// Two sets of lanes, over alternate blocks of 16 columns, halve the chain a lane's best and second best form
+/// from one block to the next (a compare's latency each), which bound the loop at one set; best and second
+/// best are a min and a max of the same values the selects chose before, so the bits are the same.
+namespace detail {
+
+// One set of 16 lanes of scanRowAvx512: each lane's best, second best and the best's column.
+struct ScanLanes16 {
+  __m512 b1, b2;
+  __m512i a1;
+};
+
+// One block of 16 columns from c into a set of lanes: its best (strictly lower: the first column of a tie
+// stays), second best (min(second, max(best, d)): the old best where d beat it, else d where d beat the
+// second), and the columns' nearest rows.
+FOVEA_VNNI_TARGET __attribute__((always_inline)) inline void scanBlockAvx512(ScanLanes16& l, const float* dots,
+                                                                             const float* norms_b, __m512 na,
+                                                                             float* col_best, int* col_arg,
+                                                                             __m512i row_v, int c) {
+  const __m512 dist = _mm512_add_ps(_mm512_loadu_ps(dots + c), _mm512_add_ps(na, _mm512_loadu_ps(norms_b + c)));
+  const __mmask16 lt1 = _mm512_cmp_ps_mask(dist, l.b1, _CMP_LT_OQ);
+  // (the masked forms with every lane set: GCC 12's _mm512_min_ps passes an undefined vector through, which
+  // -Wuninitialized reports)
+  constexpr __mmask16 kAll = 0xFFFF;
+  l.b2 = _mm512_mask_min_ps(l.b2, kAll, l.b2, _mm512_mask_max_ps(dist, kAll, l.b1, dist));
+  l.b1 = _mm512_mask_min_ps(l.b1, kAll, l.b1, dist);
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  l.a1 = _mm512_mask_mov_epi32(l.a1, lt1, _mm512_add_epi32(lane, _mm512_set1_epi32(c)));
+  const __mmask16 ltc = _mm512_cmp_ps_mask(dist, _mm512_loadu_ps(col_best + c), _CMP_LT_OQ);
+  _mm512_mask_storeu_ps(col_best + c, ltc, dist);
+  _mm512_mask_storeu_epi32(col_arg + c, ltc, row_v);
+}
+
+}  // namespace detail
+
 FOVEA_VNNI_TARGET inline RowNearest scanRowAvx512(const float* dots, int cols, float norm_a, const float* norms_b,
                                                   float* col_best, int* col_arg, int row) {
   const float kMax = std::numeric_limits<float>::max();
-  __m512 b1 = _mm512_set1_ps(kMax), b2 = b1;
-  __m512i a1 = _mm512_set1_epi32(-1);
-  __m512i idx = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i sixteen = _mm512_set1_epi32(16), row_v = _mm512_set1_epi32(row);
+  detail::ScanLanes16 even{_mm512_set1_ps(kMax), _mm512_set1_ps(kMax), _mm512_set1_epi32(-1)}, odd = even;
+  const __m512i row_v = _mm512_set1_epi32(row);
   const __m512 na = _mm512_set1_ps(norm_a);
-  const int vec_cols = cols & ~15;
-  for (int c = 0; c < vec_cols; c += 16) {
-    const __m512 dist = _mm512_add_ps(_mm512_loadu_ps(dots + c), _mm512_add_ps(na, _mm512_loadu_ps(norms_b + c)));
-    const __mmask16 lt1 = _mm512_cmp_ps_mask(dist, b1, _CMP_LT_OQ), lt2 = _mm512_cmp_ps_mask(dist, b2, _CMP_LT_OQ);
-    b2 = _mm512_mask_mov_ps(_mm512_mask_mov_ps(b2, lt2, dist), lt1, b1);  // lt1 ? old best : lt2 ? dist : second
-    b1 = _mm512_mask_mov_ps(b1, lt1, dist);
-    a1 = _mm512_mask_mov_epi32(a1, lt1, idx);
-    const __mmask16 ltc = _mm512_cmp_ps_mask(dist, _mm512_loadu_ps(col_best + c), _CMP_LT_OQ);
-    _mm512_mask_storeu_ps(col_best + c, ltc, dist);
-    _mm512_mask_storeu_epi32(col_arg + c, ltc, row_v);
-    idx = _mm512_add_epi32(idx, sixteen);
+  const int pair_cols = cols & ~31, vec_cols = cols & ~15;
+  int c = 0;
+  for (; c < pair_cols; c += 32) {
+    detail::scanBlockAvx512(even, dots, norms_b, na, col_best, col_arg, row_v, c);
+    detail::scanBlockAvx512(odd, dots, norms_b, na, col_best, col_arg, row_v, c + 16);
   }
-  alignas(64) float lane_b1[16], lane_b2[16];
-  alignas(64) int lane_a1[16];
-  _mm512_store_ps(lane_b1, b1);
-  _mm512_store_ps(lane_b2, b2);
-  _mm512_store_si512(lane_a1, a1);
-  RowNearest out = mergeScanLanes(lane_b1, lane_b2, lane_a1, 16);
+  if (c < vec_cols) detail::scanBlockAvx512(even, dots, norms_b, na, col_best, col_arg, row_v, c);
+  alignas(64) float lane_b1[32], lane_b2[32];
+  alignas(64) int lane_a1[32];
+  _mm512_store_ps(lane_b1, even.b1);
+  _mm512_store_ps(lane_b1 + 16, odd.b1);
+  _mm512_store_ps(lane_b2, even.b2);
+  _mm512_store_ps(lane_b2 + 16, odd.b2);
+  _mm512_store_si512(lane_a1, even.a1);
+  _mm512_store_si512(lane_a1 + 16, odd.a1);
+  RowNearest out = mergeScanLanes(lane_b1, lane_b2, lane_a1, 32);
   scanRowScalar(dots, vec_cols, cols, norm_a, norms_b, col_best, col_arg, row, out);
   return out;
 }

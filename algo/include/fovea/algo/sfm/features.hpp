@@ -220,7 +220,7 @@ enum class DotsKernel : std::uint8_t {
 
 /// What matchFeatures works in (B's panels, a block of products, the per-row and per-column nearest): a caller
 /// matching many pairs keeps one per worker, so that only its first pair allocates (a 3000-feature pair's is
-/// ~1.6 MB by its sizes, most of it the 96-row block of products; freed and taken again per pair, it was
+/// ~1 MB by its sizes, most of it the 48-row block of products; freed and taken again per pair, it was
 /// page-faulted back each time once it sat at the heap's top).
 struct MatchScratch {
   std::vector<float> norms_a, norms_b, col_best, block;
@@ -255,7 +255,7 @@ struct MatchScratch {
   // per row and the nearest per column in one pass: both directions of the mutual test from one distance
   // computation (OpenCV's brute-force matcher run twice was several times slower).
   // Descriptors are held as uint8. A pair holds, per worker: B packed in panels (AVX2: float, 1.5 MB at 3000
-  // features; VNNI: uint8, 384 KB), one block of A's rows and the block's products (96 rows: 1.2 MB), so two
+  // features; VNNI: uint8, 384 KB), one block of A's rows and the block's products (48 rows: 0.6 MB), so two
   // workers add at most ~5 MB to the peak, not the ~20 MB of whole float copies and their squared temporaries.
   const int rows = a.descriptors.rows, cols = b.descriptors.rows;
   std::vector<float>& nav = scratch.norms_a;
@@ -271,8 +271,10 @@ struct MatchScratch {
   row_arg.assign(static_cast<std::size_t>(rows), -1);
   row_ok.assign(static_cast<std::size_t>(rows), 0);
   const double ratio2 = ratio * ratio;
-  // Blocks of rows bound the products held at once (a multiple of the kernels' six and eight rows).
-  constexpr int kBlockRows = 96;
+  // Blocks of rows bound the products held at once (a multiple of the kernels' six and eight rows). 48 rows'
+  // products (0.6 MB at 3000 features) and B's uint8 panels fit a 1 MB L2 together; 96 rows did not (orbit
+  // matching 0.27-0.28 -> 0.26 s, session 23).
+  constexpr int kBlockRows = 48;
   const DotsKernel used = resolveDotsKernel(kernel, a.descriptors, b.descriptors);
   DescriptorPanels& panels = scratch.panels;
   DescriptorPanelsU8& panels_u8 = scratch.panels_u8;
