@@ -139,6 +139,6 @@ TEST_CASE("the AVX-512 nearest-neighbour scan equals the scalar scan, ties inclu
     return;
   }
 #if FOVEA_DESCRIPTOR_DOTS_VNNI
-  checkScanAgainstScalar(fovea::sfm::scanRowAvx512, 7, {1, 15, 16, 17, 31, 300});
+  checkScanAgainstScalar(fovea::sfm::scanRowAvx512, 7, {1, 15, 16, 17, 31, 32, 33, 48, 63, 64, 300});
 #endif
 }
