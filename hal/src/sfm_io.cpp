@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -13,6 +14,19 @@
 
 namespace fovea::hal {
 namespace {
+
+// A double as a stream with precision(17) and the default format writes it ("%.17g", which std::to_chars with
+// chars_format::general and precision 17 is defined as), without num_put's locale machinery: the same text,
+// faster (a 20-image model holds ~110 000 numbers, written after the work is done).
+struct Exact {
+  double value;
+};
+
+std::ostream& operator<<(std::ostream& out, Exact x) {
+  char buf[40];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x.value, std::chars_format::general, 17);
+  return out.write(buf, r.ptr - buf);
+}
 
 std::unexpected<Error> ioError(const char* message, const std::filesystem::path& path) {
   return std::unexpected(makeError(Errc::kIo, message, "%s: %s", path.c_str(), std::strerror(errno)));
@@ -147,7 +161,7 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
     for (SfmCamera c : model.cameras) {
       shiftPrincipalPoint(c, *colmapModel(c.model), kColmapPixelOffset);  // checked above
       out << c.id << ' ' << c.model << ' ' << c.width_px << ' ' << c.height_px;
-      for (double p : c.params) out << ' ' << p;
+      for (double p : c.params) out << ' ' << Exact{p};
       out << '\n';
     }
     if (!out) return ioError("write failed", path);
@@ -169,13 +183,14 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
     for (const SfmImage& im : model.images) {
       const auto q = im.T_camera_world.quaternionWxyz();
       const Eigen::Vector3d& t = im.T_camera_world.t;
-      out << im.id << ' ' << q[0] << ' ' << q[1] << ' ' << q[2] << ' ' << q[3] << ' ' << t.x() << ' ' << t.y() << ' '
-          << t.z() << ' ' << im.camera_id << ' ' << im.name << '\n';
+      out << im.id << ' ' << Exact{q[0]} << ' ' << Exact{q[1]} << ' ' << Exact{q[2]} << ' ' << Exact{q[3]} << ' '
+          << Exact{t.x()} << ' ' << Exact{t.y()} << ' ' << Exact{t.z()} << ' ' << im.camera_id << ' ' << im.name
+          << '\n';
       for (std::size_t k = 0; k < im.points2d_px.size(); ++k) {
         if (k > 0) out << ' ';
         const std::int64_t id = k < im.point3d_ids.size() ? im.point3d_ids[k] : -1;
-        out << im.points2d_px[k].x() + kColmapPixelOffset << ' ' << im.points2d_px[k].y() + kColmapPixelOffset << ' '
-            << id;
+        out << Exact{im.points2d_px[k].x() + kColmapPixelOffset} << ' '
+            << Exact{im.points2d_px[k].y() + kColmapPixelOffset} << ' ' << id;
       }
       out << '\n';
     }
@@ -193,9 +208,9 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
         << "# Number of points: " << model.points.size() << ", mean track length: " << mean << "\n";
     out.precision(17);
     for (const SfmPoint& p : model.points) {
-      out << p.id << ' ' << p.p_world.x() << ' ' << p.p_world.y() << ' ' << p.p_world.z() << ' '
-          << static_cast<int>(p.rgb[0]) << ' ' << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2])
-          << ' ' << p.error_px;
+      out << p.id << ' ' << Exact{p.p_world.x()} << ' ' << Exact{p.p_world.y()} << ' ' << Exact{p.p_world.z()} << ' '
+          << static_cast<int>(p.rgb[0]) << ' ' << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2]) << ' '
+          << Exact{p.error_px};
       for (const SfmTrackElement& e : p.track) out << ' ' << e.image_id << ' ' << e.point2d_index;
       out << '\n';
     }
@@ -337,8 +352,8 @@ Status writeTum(const std::filesystem::path& path, const std::vector<TumPose>& p
   for (const TumPose& p : poses) {
     const auto q = p.T_world_camera.quaternionWxyz();
     const Eigen::Vector3d& t = p.T_world_camera.t;
-    out << p.timestamp_s << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q[1] << ' ' << q[2] << ' ' << q[3]
-        << ' ' << q[0] << '\n';
+    out << Exact{p.timestamp_s} << ' ' << Exact{t.x()} << ' ' << Exact{t.y()} << ' ' << Exact{t.z()} << ' '
+        << Exact{q[1]} << ' ' << Exact{q[2]} << ' ' << Exact{q[3]} << ' ' << Exact{q[0]} << '\n';
   }
   if (!out) return ioError("write failed", path);
   return {};
@@ -403,8 +418,8 @@ Status writePly(const std::filesystem::path& path, const SfmModel& model) {
       << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   out.precision(17);
   for (const SfmPoint& p : model.points) {
-    out << p.p_world.x() << ' ' << p.p_world.y() << ' ' << p.p_world.z() << ' ' << static_cast<int>(p.rgb[0]) << ' '
-        << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2]) << '\n';
+    out << Exact{p.p_world.x()} << ' ' << Exact{p.p_world.y()} << ' ' << Exact{p.p_world.z()} << ' '
+        << static_cast<int>(p.rgb[0]) << ' ' << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2]) << '\n';
   }
   if (!out) return ioError("write failed", path);
   return {};

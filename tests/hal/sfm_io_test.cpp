@@ -2,10 +2,12 @@
 // line, and the Middlebury and Strecha truth loaders on the real sets (consistency checks from their SOURCE.md).
 #include "fovea/hal/sfm_io.hpp"
 
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 #include "support/data.hpp"
 
@@ -57,8 +59,19 @@ void requireBadLine(const std::filesystem::path& dir, const char* file, const ch
 
 TEST_CASE("COLMAP text model round trip", "[hal][sfm]") {
   const auto dir = tempDir("colmap");
-  const SfmModel m = sampleModel();
+  SfmModel m = sampleModel();
+  // Numbers that need all 17 digits, a tiny one and a huge one: written as "%.17g" writes them, read back equal.
+  m.points[0].p_world = Eigen::Vector3d(1.0 / 3.0, -2.5e-17, 6.02214076e23);
   REQUIRE(fovea::hal::writeColmapText(m, dir).has_value());
+  {
+    std::ifstream in(dir / "points3D.txt");
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    char expected[96];
+    std::snprintf(expected, sizeof expected, " %.17g %.17g %.17g ", m.points[0].p_world.x(), m.points[0].p_world.y(),
+                  m.points[0].p_world.z());
+    INFO(text);
+    REQUIRE(text.find(expected) != std::string::npos);
+  }
   const auto back = fovea::hal::readColmapText(dir);
   REQUIRE(back.has_value());
   REQUIRE(back->cameras.size() == 1);
