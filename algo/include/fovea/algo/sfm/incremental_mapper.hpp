@@ -64,14 +64,16 @@ struct MapperOptions {
   /// found within these, or not at all (a handful of chance inliers); a pair whose first pass ends with at least
   /// verify_retry_min_inliers but under min_verified_matches is run again with verify_retry_iterations (1000:
   /// OpenCV's method overload, which ignores its bound, behaves like that). Measured in docs/SFM.md,
-  /// "Verification in two passes".
+  /// "Verification in two passes". With the five-point estimator "again" continues the first pass's search
+  /// (RelativePoseEstimator: the answer of a fresh 1000-sample search, for 700 more samples).
   int verify_iterations = 300;
   int verify_retry_iterations = 1000;
   int verify_retry_min_inliers = 15;
   /// A probe before the first pass, for pairs with fewer than verify_probe_max_matches matches (where the pairs
   /// that do not overlap are: 50-110 chance matches on the synthetic sets): verify_probe_iterations samples,
   /// and a pair whose best model has fewer than verify_probe_min_inliers inliers is dropped there. A pair the
-  /// probe keeps is verified from scratch as without it (the same generator seed), so the probe changes only
+  /// probe keeps is verified as without it (the five-point search goes on from the probe's samples to the answer
+  /// a fresh search gives; MAGSAC++ starts again from the same seed), so the probe changes only
   /// which pairs are dropped early, and the models not at all where it drops none of the pairs the first pass
   /// would have kept (docs/SFM.md, "Session 17"). 0 iterations: no probe.
   int verify_probe_iterations = 100;
