@@ -375,9 +375,10 @@ class IncrementalMapper {
         const int n = static_cast<int>(p1.size());
         flags.assign(p1.size(), 0);
         PairModel model;
-        RelativePoseEstimator estimator(x1, x2, in_.K, fivePointOptions(pair), flags);
+        std::optional<RelativePoseEstimator> estimator;
+        if (five_point) estimator.emplace(x1, x2, in_.K, fivePointOptions(pair), flags);
         auto estimate = [&](int iterations) {
-          return five_point ? fivePointPass(estimator, iterations, model)
+          return five_point ? fivePointPass(*estimator, iterations, model)
                             : magsacPass(p1, p2, iterations, flags, model);
         };
         if (opt_.verify_probe_iterations > 0 && n < opt_.verify_probe_max_matches) {

@@ -63,7 +63,7 @@ struct MsacBest {
   int inliers = 0;                                          ///< data with e^2 <= threshold^2
 };
 
-/// MSAC (Torr and Zisserman 2000): minimal samples of K of the n data (n >= K), each solved by
+/// MSAC (Torr and Zisserman 2000): minimal samples of K of the n data (fewer than K: no search), each solved by
 /// `solve(sample, models)` into up to MaxModels models (it returns how many); a model scores the sum of
 /// min(squared_error(model, i), thr2) over the data, a partial sum already above the best stopping early; the
 /// lowest score wins, and the iteration count adapts to its inlier fraction. With `improve(best, improved)`
@@ -82,6 +82,7 @@ class MsacSearch {
 
   template <class Solve, class SquaredError, class Improve>
   const MsacBest<Model>& run(int max_iterations, Solve&& solve, SquaredError&& squared_error, Improve&& improve) {
+    if (n_ < static_cast<std::uint32_t>(K)) return best_;  // no sample of K distinct data to draw
     const int cap = std::max(1, max_iterations);
     // Scores `model` into best_ if it beats it; true when it did.
     auto consider = [&](const Model& model) {
