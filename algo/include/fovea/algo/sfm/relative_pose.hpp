@@ -2,7 +2,8 @@
 // samples scored by LO-MSAC on the Sampson error (each new best model refitted to the matches near it), the best
 // essential matrix's cheiral decomposition, then a Levenberg-Marquardt refinement of (R, t) on the inliers'
 // Sampson errors with the inliers re-counted (on noisy matches the minimal sample's model is the weak link, and
-// the refined one is what USAC's LO and MAGSAC++'s weighting buy over plain RANSAC).
+// the refined one is what USAC's LO and MAGSAC++'s weighting buy over plain RANSAC). RelativePoseEstimator is
+// the same search continued pass by pass (the offline mapper's probe, first pass and retry draw each sample once).
 #pragma once
 
 #include <Eigen/Cholesky>
