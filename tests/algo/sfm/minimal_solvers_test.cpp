@@ -267,24 +267,34 @@ TEST_CASE("a continued relative-pose search ends where a fresh search of its len
   }
   RelativePoseOptions options;
   options.flag_in_front = false;
-  std::vector<std::uint8_t> continued(px1.size()), fresh(px1.size());
+  std::vector<std::uint8_t> continued(px1.size()), fresh(px1.size()), from_pixels(px1.size());
   RelativePoseEstimator estimator(x1, x2, kK, options, continued);
   int last_drawn = 0;
   for (const int iterations : {20, 60, 400}) {
     INFO(iterations << " iterations");
     const auto a = estimator.run(iterations);
+    RelativePoseEstimator once(x1, x2, kK, options, fresh);
+    const auto b = once.run(iterations);
     options.max_iterations = iterations;
-    const auto b = estimateRelativePose(px1, px2, kK, options, fresh);
+    const auto c = estimateRelativePose(px1, px2, kK, options, from_pixels);
     REQUIRE(a);
     REQUIRE(b);
-    // Bit for bit: the same samples, the same best, the same refinement (rays normalised as the pixels are).
+    REQUIRE(c);
+    // Against a fresh search of that length, bit for bit: the same samples, the same best, the same refinement.
     CHECK(a->T_2_1.R == b->T_2_1.R);
     CHECK(a->T_2_1.t == b->T_2_1.t);
     CHECK(a->essential_inliers == b->essential_inliers);
     CHECK(continued == fresh);
+    CHECK(estimator.drawn() == once.drawn());
     CHECK(estimator.drawn() > last_drawn);
     CHECK(estimator.drawn() <= iterations);
     last_drawn = estimator.drawn();
+    // From the pixels, normalised at each use: the same rays, so the same search; to the bit where the compiler
+    // fuses no multiply-adds (x86-64's baseline), within rounding where it does (aarch64, armhf).
+    CHECK(rotationErrorRad(a->T_2_1.R, c->T_2_1.R) < 1e-9);
+    CHECK((a->T_2_1.t - c->T_2_1.t).norm() < 1e-9);
+    CHECK(a->essential_inliers == c->essential_inliers);
+    CHECK(continued == from_pixels);
   }
   // The longest pass finds the pose (25 % inliers of 150 within 400 samples).
   const auto final_pose = estimator.run(400);

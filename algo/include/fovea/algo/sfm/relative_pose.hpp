@@ -88,8 +88,10 @@ inline Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& t) {
 }
 
 // The matches as rays K^-1 (u, v, 1): from the pixels, normalised at each use (no buffer), or read from
-// rays the caller normalised once (K.normalised, so the same values to the bit: the search is the same
-// either way, without four divisions per match and model).
+// rays the caller normalised once (K.normalised: the same rays, without four divisions per match and model).
+// The search is the same either way; its results are the same bits where the compiler fuses no multiply-adds
+// (x86-64's baseline build) and agree to rounding where it fuses them differently around the inlined
+// normalisation (aarch64, armhf: the test checks 1e-9).
 struct PixelRays {
   std::span<const Eigen::Vector2d> px1, px2;
   const Pinhole<double>* K;
@@ -293,7 +295,7 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
 }
 
 /// estimateRelativePose as a search that can be continued, on rays the caller normalised (x = K.normalised(px)
-/// for each match: the same answer as from the pixels, faster). run(m) gives what estimateRelativePose with
+/// for each match: the answer from the pixels, to rounding, faster). run(m) gives what estimateRelativePose with
 /// options.max_iterations = m would; a later run with a larger m continues the same search rather than
 /// starting again (a probe, then a full search, then a retry cost the retry alone). The spans must outlive it.
 class RelativePoseEstimator {
