@@ -15,9 +15,9 @@
 namespace fovea::hal {
 namespace {
 
-// A double as a stream with precision(17) and the default format writes it ("%.17g", which std::to_chars with
-// chars_format::general and precision 17 is defined as), without num_put's locale machinery: the same text,
-// faster (a 20-image model holds ~110 000 numbers, written after the work is done).
+// Every double in the model files: "%.17g" (enough digits to read back the same double), which std::to_chars
+// with chars_format::general and precision 17 is defined as, the text a stream with precision(17) wrote
+// before, without num_put's locale machinery (a 20-image model holds ~110 000 numbers, written after the work).
 struct Exact {
   double value;
 };
@@ -157,7 +157,6 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
     if (!out) return ioError("cannot write file", path);
     out << "# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
         << "# Number of cameras: " << model.cameras.size() << "\n";
-    out.precision(17);
     for (SfmCamera c : model.cameras) {
       shiftPrincipalPoint(c, *colmapModel(c.model), kColmapPixelOffset);  // checked above
       out << c.id << ' ' << c.model << ' ' << c.width_px << ' ' << c.height_px;
@@ -179,7 +178,6 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
         << "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n"
         << "#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
         << "# Number of images: " << model.images.size() << ", mean observations per image: " << mean << "\n";
-    out.precision(17);
     for (const SfmImage& im : model.images) {
       const auto q = im.T_camera_world.quaternionWxyz();
       const Eigen::Vector3d& t = im.T_camera_world.t;
@@ -206,7 +204,6 @@ Status writeColmapText(const SfmModel& model, const std::filesystem::path& dir) 
     out << "# 3D point list with one line of data per point:\n"
         << "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n"
         << "# Number of points: " << model.points.size() << ", mean track length: " << mean << "\n";
-    out.precision(17);
     for (const SfmPoint& p : model.points) {
       out << p.id << ' ' << Exact{p.p_world.x()} << ' ' << Exact{p.p_world.y()} << ' ' << Exact{p.p_world.z()} << ' '
           << static_cast<int>(p.rgb[0]) << ' ' << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2]) << ' '
@@ -348,7 +345,6 @@ Status writeTum(const std::filesystem::path& path, const std::vector<TumPose>& p
   std::ofstream out(path);
   if (!out) return ioError("cannot write file", path);
   out << "# timestamp tx ty tz qx qy qz qw (T_world_camera)\n";
-  out.precision(17);
   for (const TumPose& p : poses) {
     const auto q = p.T_world_camera.quaternionWxyz();
     const Eigen::Vector3d& t = p.T_world_camera.t;
@@ -416,7 +412,6 @@ Status writePly(const std::filesystem::path& path, const SfmModel& model) {
   out << "ply\nformat ascii 1.0\ncomment fovea sparse reconstruction\nelement vertex " << model.points.size()
       << "\nproperty double x\nproperty double y\nproperty double z\n"
       << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
-  out.precision(17);
   for (const SfmPoint& p : model.points) {
     out << Exact{p.p_world.x()} << ' ' << Exact{p.p_world.y()} << ' ' << Exact{p.p_world.z()} << ' '
         << static_cast<int>(p.rgb[0]) << ' ' << static_cast<int>(p.rgb[1]) << ' ' << static_cast<int>(p.rgb[2]) << '\n';

@@ -360,20 +360,22 @@ class IncrementalMapper {
         const ImagePair& pair = in_.pairs[static_cast<std::size_t>(k)];
         Outcome& out = outcomes[static_cast<std::size_t>(k)];
         if (static_cast<int>(pair.matches.size()) < opt_.min_verified_matches) continue;
+        // Each estimator's input: the five-point search's rays, or MAGSAC++'s pixels.
         p1.clear();
         p2.clear();
         x1.clear();
         x2.clear();
         for (const FeatureMatch& m : pair.matches) {
-          p1.push_back(kp(pair.i, m.a));
-          p2.push_back(kp(pair.j, m.b));
           if (five_point) {
-            x1.push_back(in_.K.normalised(p1.back()));
-            x2.push_back(in_.K.normalised(p2.back()));
+            x1.push_back(in_.K.normalised(kp(pair.i, m.a)));
+            x2.push_back(in_.K.normalised(kp(pair.j, m.b)));
+          } else {
+            p1.push_back(kp(pair.i, m.a));
+            p2.push_back(kp(pair.j, m.b));
           }
         }
-        const int n = static_cast<int>(p1.size());
-        flags.assign(p1.size(), 0);
+        const int n = static_cast<int>(pair.matches.size());
+        flags.assign(pair.matches.size(), 0);
         PairModel model;
         std::optional<RelativePoseEstimator> estimator;
         if (five_point) estimator.emplace(x1, x2, in_.K, fivePointOptions(pair), flags);
@@ -395,8 +397,8 @@ class IncrementalMapper {
           inliers = estimate(opt_.verify_retry_iterations);
         }
         if (inliers == 0) continue;
-        const bool posed = opt_.verify_method == EssentialMethod::kFivePoint;  // relativePose() has nothing to add
-        Verified v{pair.i, pair.j, {}, model.E, model.T_j_i.value_or(geo::Pose3d()), posed, model.T_j_i.has_value()};
+        // (posed: the five-point search gave the pair's pose, relativePose() has nothing to add)
+        Verified v{pair.i, pair.j, {}, model.E, model.T_j_i.value_or(geo::Pose3d()), five_point, model.T_j_i.has_value()};
         for (int q = 0; q < n; ++q) {
           if (flags[static_cast<std::size_t>(q)]) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
         }

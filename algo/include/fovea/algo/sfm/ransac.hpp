@@ -111,7 +111,6 @@ class MsacSearch {
     return best_;
   }
 
-  const MsacBest<Model>& best() const { return best_; }
   int drawn() const { return drawn_; }  ///< samples drawn so far
 
  private:

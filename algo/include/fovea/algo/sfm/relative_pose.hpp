@@ -95,6 +95,7 @@ inline Eigen::Matrix<double, 3, 2> tangentBasis(const Eigen::Vector3d& t) {
 struct PixelRays {
   std::span<const Eigen::Vector2d> px1, px2;
   const Pinhole<double>* K;
+  bool sameLength() const { return px1.size() == px2.size(); }
   std::size_t size() const { return px1.size(); }
   Eigen::Vector3d first(std::size_t i) const { return K->normalised(px1[i]); }
   Eigen::Vector3d second(std::size_t i) const { return K->normalised(px2[i]); }
@@ -102,6 +103,7 @@ struct PixelRays {
 
 struct NormalisedRays {
   std::span<const Eigen::Vector3d> x1, x2;
+  bool sameLength() const { return x1.size() == x2.size(); }
   std::size_t size() const { return x1.size(); }
   const Eigen::Vector3d& first(std::size_t i) const { return x1[i]; }
   const Eigen::Vector3d& second(std::size_t i) const { return x2[i]; }
@@ -181,6 +183,9 @@ class RelativePoseSearch {
 
   Expected<RelativePose> run(int max_iterations) {
     const std::size_t n = rays_.size();
+    if (!rays_.sameLength() || inliers_.size() != n) {
+      return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
+    }
     std::fill(inliers_.begin(), inliers_.end(), std::uint8_t{0});
     if (n < 5)
       return std::unexpected(makeError(Errc::kDegenerate, "too few matches for a relative pose", "%zu matches", n));
@@ -286,9 +291,6 @@ inline double refineRelativePose(std::span<const Eigen::Vector2d> px1, std::span
                                                                  const RelativePoseOptions& options,
                                                                  std::span<std::uint8_t> inliers) {
   using namespace relative_pose_detail;
-  if (px2.size() != px1.size() || inliers.size() != px1.size()) {
-    return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
-  }
   RelativePoseSearch<PixelRays> search(PixelRays{px1, px2, &K}, sampsonThreshold2(K, options.threshold_px), options,
                                        inliers);
   return search.run(options.max_iterations);
@@ -303,19 +305,14 @@ class RelativePoseEstimator {
   /// Errors (from run): kInvalidArgument for spans of different lengths.
   RelativePoseEstimator(std::span<const Eigen::Vector3d> x1, std::span<const Eigen::Vector3d> x2,
                         const Pinhole<double>& K, const RelativePoseOptions& options, std::span<std::uint8_t> inliers)
-      : valid_(x1.size() == x2.size() && inliers.size() == x1.size()),
-        search_(relative_pose_detail::NormalisedRays{x1, x2},
+      : search_(relative_pose_detail::NormalisedRays{x1, x2},
                 relative_pose_detail::sampsonThreshold2(K, options.threshold_px), options, inliers) {}
 
-  [[nodiscard]] Expected<RelativePose> run(int max_iterations) {
-    if (!valid_) return fail(Errc::kInvalidArgument, "relative-pose inputs differ in length");
-    return search_.run(max_iterations);
-  }
+  [[nodiscard]] Expected<RelativePose> run(int max_iterations) { return search_.run(max_iterations); }
 
   int drawn() const { return search_.drawn(); }  ///< five-point samples drawn so far
 
  private:
-  bool valid_;
   relative_pose_detail::RelativePoseSearch<relative_pose_detail::NormalisedRays> search_;
 };
 
