@@ -398,7 +398,8 @@ class IncrementalMapper {
         }
         if (inliers == 0) continue;
         // (posed: the five-point search gave the pair's pose, relativePose() has nothing to add)
-        Verified v{pair.i, pair.j, {}, model.E, model.T_j_i.value_or(geo::Pose3d()), five_point, model.T_j_i.has_value()};
+        Verified v{
+            pair.i, pair.j, {}, model.E, model.T_j_i.value_or(geo::Pose3d()), five_point, model.T_j_i.has_value()};
         for (int q = 0; q < n; ++q) {
           if (flags[static_cast<std::size_t>(q)]) v.inliers.push_back(pair.matches[static_cast<std::size_t>(q)]);
         }
