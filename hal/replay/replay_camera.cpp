@@ -277,6 +277,13 @@ std::string ReplayCamera::frameSource(const FrameInfo& info) const {
   return it != source_.frames.end() && it->index == info.source_index ? it->file : std::string();
 }
 
+std::optional<double> ReplayCamera::robotYawDeg(const FrameInfo& info) const {
+  if (source_.kind == ReplaySourceKind::kVideo) return std::nullopt;
+  const auto it = std::lower_bound(source_.frames.begin(), source_.frames.end(), info.source_index,
+                                   [](const RecordingFrame& f, std::int64_t v) { return f.index < v; });
+  return it != source_.frames.end() && it->index == info.source_index ? it->robot_yaw_deg : std::nullopt;
+}
+
 Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, std::string& reason) {
   cv::Mat& decoded = codec_->decoded;
   if (source_.kind == ReplaySourceKind::kVideo) {

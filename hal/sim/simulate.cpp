@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 namespace fovea::hal::sim {
 
@@ -149,7 +150,12 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
   summary.render_ms_per_frame = 1e3 * wall_s / frames;
   summary.duration_s = (frames - 1) * dt_s;
   for (const auto& f : truth.frames) {
-    writer.addFrame({f.frame, f.capture_us, f.file, f.exposure_us, f.gain});
+    RecordingFrame row{f.frame, f.capture_us, f.file, f.exposure_us, f.gain};
+    if (config.robot_yaw) {
+      const Eigen::Matrix3d& R = f.T_field_robot.R;
+      row.robot_yaw_deg = std::atan2(R(1, 0), R(0, 0)) * geo::kDegPerRad;
+    }
+    writer.addFrame(row);
     if (std::any_of(f.tags.begin(), f.tags.end(), [](const TruthTag& t) { return t.in_image && t.occluded_fraction == 0; })) {
       ++summary.frames_with_tags;
     }

@@ -65,6 +65,18 @@ Status parseFloat(std::string_view text, float& out, std::string_view origin, in
   return {};
 }
 
+// A signed, finite number (from_chars: no locale, no leading '+').
+Status parseSigned(std::string_view text, double& out, std::string_view origin, int line, const char* what) {
+  const char* end = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(text.data(), end, out);
+  if (ec != std::errc() || ptr != end || text.empty() || !std::isfinite(out)) {
+    return std::unexpected(makeError(Errc::kBadInput, "frames.csv: malformed field", "%.*s:%d: %s '%.*s'",
+                                     static_cast<int>(origin.size()), origin.data(), line, what,
+                                     static_cast<int>(text.size()), text.data()));
+  }
+  return {};
+}
+
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
@@ -241,7 +253,7 @@ Expected<std::vector<RecordingFrame>> parseFramesCsv(std::string_view text, std:
   std::vector<RecordingFrame> frames;
   int line_number = 0;
   bool header_seen = false;
-  bool with_exposure = false;
+  bool with_exposure = false, with_yaw = false;
   std::size_t pos = 0;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -251,22 +263,26 @@ Expected<std::vector<RecordingFrame>> parseFramesCsv(std::string_view text, std:
     ++line_number;
     if (line.empty() || line.front() == '#') continue;
     if (!header_seen) {
-      if (line == "index,capture_us,file") {
+      constexpr std::string_view kYaw = ",robot_yaw_deg";
+      std::string_view columns = line;
+      with_yaw = columns.ends_with(kYaw);
+      if (with_yaw) columns.remove_suffix(kYaw.size());
+      if (columns == "index,capture_us,file") {
         with_exposure = false;
-      } else if (line == "index,capture_us,file,exposure_us,gain") {
+      } else if (columns == "index,capture_us,file,exposure_us,gain") {
         with_exposure = true;
       } else {
-        return std::unexpected(makeError(Errc::kBadInput,
-                                         "frames.csv: the header must be index,capture_us,file[,exposure_us,gain]",
-                                         "%.*s:%d", static_cast<int>(origin.size()), origin.data(), line_number));
+        return std::unexpected(makeError(
+            Errc::kBadInput, "frames.csv: the header must be index,capture_us,file[,exposure_us,gain][,robot_yaw_deg]",
+            "%.*s:%d", static_cast<int>(origin.size()), origin.data(), line_number));
       }
       header_seen = true;
       continue;
     }
-    std::string_view fields[5];
+    std::string_view fields[6];
     int count = 0;
     std::size_t start = 0;
-    while (count < 5) {
+    while (count < 6) {
       const std::size_t comma = line.find(',', start);
       fields[count++] = trim(line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start));
       if (comma == std::string_view::npos) {
@@ -275,7 +291,7 @@ Expected<std::vector<RecordingFrame>> parseFramesCsv(std::string_view text, std:
       }
       start = comma + 1;
     }
-    const int expected = with_exposure ? 5 : 3;
+    const int expected = (with_exposure ? 5 : 3) + (with_yaw ? 1 : 0);
     if (count != expected || start != std::string_view::npos) {
       return std::unexpected(makeError(Errc::kBadInput, "frames.csv: wrong number of fields", "%.*s:%d: expected %d",
                                        static_cast<int>(origin.size()), origin.data(), line_number, expected));
@@ -295,6 +311,12 @@ Expected<std::vector<RecordingFrame>> parseFramesCsv(std::string_view text, std:
         return std::unexpected(makeError(Errc::kBadInput, "frames.csv: negative exposure", "%.*s:%d",
                                          static_cast<int>(origin.size()), origin.data(), line_number));
       }
+    }
+    // An empty yaw: the recorder had no gyro sample for this frame.
+    if (with_yaw && !fields[expected - 1].empty()) {
+      double yaw_deg = 0;
+      FOVEA_TRY(parseSigned(fields[expected - 1], yaw_deg, origin, line_number, "robot_yaw_deg"));
+      frame.robot_yaw_deg = yaw_deg;
     }
     if (frame.index < 0) {
       return std::unexpected(makeError(Errc::kBadInput, "frames.csv: negative index", "%.*s:%d",
@@ -377,13 +399,26 @@ void RecordingWriter::addFrame(const RecordingFrame& frame) { frames_.push_back(
 
 Status RecordingWriter::close() {
   std::sort(frames_.begin(), frames_.end(), [](const auto& a, const auto& b) { return a.index < b.index; });
-  std::string text = "index,capture_us,file,exposure_us,gain\n";
+  // The yaw column only when some frame has a gyro sample (a frame without one leaves its field empty).
+  const bool with_yaw =
+      std::any_of(frames_.begin(), frames_.end(), [](const auto& f) { return f.robot_yaw_deg.has_value(); });
+  std::string text =
+      with_yaw ? "index,capture_us,file,exposure_us,gain,robot_yaw_deg\n" : "index,capture_us,file,exposure_us,gain\n";
   char line[512];
   for (const auto& f : frames_) {
-    std::snprintf(line, sizeof(line), "%lld,%lld,%s,%d,%.4g\n", static_cast<long long>(f.index),
+    std::snprintf(line, sizeof(line), "%lld,%lld,%s,%d,%.4g", static_cast<long long>(f.index),
                   static_cast<long long>(f.capture_us), f.file.c_str(), static_cast<int>(f.exposure_us),
                   static_cast<double>(f.gain));
     text += line;
+    if (with_yaw) {
+      text += ',';
+      // The shortest text that reads back as the same double.
+      if (f.robot_yaw_deg) {
+        const auto r = std::to_chars(line, line + sizeof(line), *f.robot_yaw_deg);
+        text.append(line, r.ptr);
+      }
+    }
+    text += '\n';
   }
   return writeTextFile(dir_ + "/frames.csv", text);
 }

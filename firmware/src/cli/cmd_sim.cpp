@@ -37,6 +37,7 @@ struct Options {
   bool no_noise = false;
   bool no_blur = false;
   bool no_distractors = false;
+  bool robot_yaw = false;
   std::string format = "jpg";
   int jpeg_quality = 90;
   int threads = 0;
@@ -178,6 +179,7 @@ int run(const Options& options) {
   config.render.motion_blur = !options.no_blur;
   config.render.tag_supersample = options.tag_supersample;
   config.distractors = !options.no_distractors;
+  config.robot_yaw = options.robot_yaw;
   if (options.format == "jpg") {
     config.format = hal::RecordingWriter::ImageFormat::kJpeg;
   } else if (options.format == "png") {
@@ -230,6 +232,9 @@ Command addSimCommand(CLI::App& app) {
   sub->add_option("--gain", options->gain, "analogue gain (brightness and noise scale with it)")->capture_default_str();
   sub->add_flag("--no-noise", options->no_noise, "no sensor noise");
   sub->add_flag("--no-blur", options->no_blur, "no motion blur");
+  sub->add_flag("--robot-yaw", options->robot_yaw,
+                "write the robot's true heading to frames.csv (robot_yaw_deg), as a gyro would report it; fovea "
+                "replay hands it to the pipelines");
   sub->add_flag("--no-distractors", options->no_distractors, "no red bumpers, red tape or skin-coloured blobs");
   sub->add_option("--format", options->format, "frame files: jpg (like MJPG cameras) or png (lossless)")->capture_default_str();
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality 1..100")->capture_default_str();

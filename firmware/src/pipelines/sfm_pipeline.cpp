@@ -7,11 +7,12 @@
 #include <cstdio>
 #include <map>
 #include <new>
-#include <type_traits>
 #include <numbers>
+#include <type_traits>
 #include <vector>
 
 #include "fovea/algo/sfm/stream/field_fit.hpp"
+#include "fovea/algo/sfm/stream/gyro_prior.hpp"
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/sfm_io.hpp"
@@ -39,7 +40,7 @@ struct FramePose {
 /// One frame's result as a trivially copyable record (the daemon's snapshot), and its JSON (docs/RESULTS.md).
 struct SfmSnapshot {
   TrackingState state = TrackingState::kInitialising;
-  bool keyframe = false, pose_valid = false, fallback = false, relocalised = false;
+  bool keyframe = false, pose_valid = false, fallback = false, relocalised = false, gyro = false;
   double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
   double t[3] = {0, 0, 0};
   bool metric = false;                          // the map -> field fit in use holds (field_fit.hpp rules)
@@ -61,6 +62,7 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.pose_valid = r.pose_valid;
   s.fallback = r.used_fallback;
   s.relocalised = r.relocalised;
+  s.gyro = r.rotation_prior;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
     s.t[i] = r.T_world_camera.t(i);
@@ -127,6 +129,7 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["retired_keyframes"] = r.retired_keyframes;
   out["fallback"] = r.fallback;
   out["relocalised"] = r.relocalised;
+  out["gyro"] = r.gyro;
 }
 
 /// How the map is put into the field frame (docs/SFM.md "Scale and frame").
@@ -137,10 +140,17 @@ struct FieldSetup {
   std::int64_t pair_max_dt_us = 2000;  ///< a robot pose pairs with this camera's frame captured this close to it
 };
 
+/// The robot's gyro heading as the mapper's rotation prior (docs/SFM.md "Streaming: the gyro's rotation prior").
+struct GyroSetup {
+  bool enabled = true;
+  sfm::stream::GyroTurns turns;  ///< its max age: a heading sample further than this from the capture is not used
+};
+
 class SfmPipeline final : public FramePipeline {
  public:
-  SfmPipeline(StreamMapper mapper, geo::CameraIntrinsics intrinsics, int record_frames, FieldSetup field)
-      : mapper_(std::move(mapper)), intrinsics_(intrinsics), field_(std::move(field)) {
+  SfmPipeline(StreamMapper mapper, geo::CameraIntrinsics intrinsics, int record_frames, FieldSetup field,
+              GyroSetup gyro)
+      : mapper_(std::move(mapper)), intrinsics_(intrinsics), field_(std::move(field)), gyro_(gyro) {
     const auto& c = mapper_.capacity();
     gray_.assign(static_cast<std::size_t>(c.width_px) * static_cast<std::size_t>(c.height_px), 0);
     trajectory_.reserve(static_cast<std::size_t>(std::max(0, record_frames)));
@@ -187,7 +197,12 @@ class SfmPipeline final : public FramePipeline {
     // gives each frame's index in it; a live camera gives -1 on every frame, so there it is the count of frames
     // this pipeline has seen (not the driver's sequence, which restarts when a camera is reopened).
     const std::int64_t position = frame.info.source_index >= 0 ? frame.info.source_index : frames_;
-    FOVEA_TRY(mapper_.process(gray, position, result_));
+    // The gyro's turn since the previous frame, when both frames had a fresh heading.
+    Eigen::Matrix3d R_cur_prev;
+    const bool turn_known =
+        gyro_.enabled && gyro_.turns.next(field_.T_robot_camera.R, frame.info.capture_us, robot_.has_yaw,
+                                          robot_.yaw_rad, robot_.yaw_sample_us, R_cur_prev);
+    FOVEA_TRY(mapper_.process(gray, position, result_, turn_known ? &R_cur_prev : nullptr));
     updateField(frame.info.capture_us);
     ++frames_;
     if (in_use_.metric && result_.pose_valid) ++metric_frames_;
@@ -251,6 +266,8 @@ class SfmPipeline final : public FramePipeline {
     out["klt_min_eigen"] = o.klt.min_eigen;
     out["klt_fb_px"] = o.klt_fb_px;
     out["klt_skip_flat_coarse"] = o.klt.skip_flat_coarse_levels;
+    out["gyro"] = gyro_.enabled;
+    out["gyro_max_age_ms"] = static_cast<double>(gyro_.turns.maxAgeUs()) / 1e3;
     out["record_frames"] = trajectory_.capacity();
     out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
     out["ba_scalar"] = std::is_same_v<sfm::stream::StreamBaScalar, float> ? "float" : "double";
@@ -325,6 +342,7 @@ class SfmPipeline final : public FramePipeline {
   std::vector<FramePose> trajectory_;
   StreamFrameResult result_;
   FieldSetup field_;
+  GyroSetup gyro_;
   RobotInputs robot_;
   std::array<RecentPose, 16> recent_{};  // this camera's newest map poses by capture time (a shared pose lags a frame)
   std::size_t recent_next_ = 0;
@@ -349,6 +367,7 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
   std::int64_t pair_max_dt_us = 2000;
   double arena_budget_mb = 0;
   bool pools_given = false;
+  GyroSetup gyro;
   for (const auto& [raw_key, value] : setup.options) {
     const std::string key = raw_key.rfind("sfm.", 0) == 0 ? raw_key.substr(4) : raw_key;
     const std::map<std::string, int*> ints = {
@@ -397,6 +416,13 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
       if (!parseOptionBool(value, options.initialise_while_lost)) return badOptionValue("sfm", key, value, "true or false");
     } else if (key == "klt_skip_flat_coarse") {
       if (!parseOptionBool(value, options.klt.skip_flat_coarse_levels)) return badOptionValue("sfm", key, value, "true or false");
+    } else if (key == "gyro") {
+      if (!parseOptionBool(value, gyro.enabled)) return badOptionValue("sfm", key, value, "true or false");
+    } else if (key == "gyro_max_age_ms") {
+      double ms = 0;
+      if (!parseOptionNumber(value, ms) || ms < 0 || ms > 10'000)
+        return badOptionValue("sfm", key, value, "milliseconds in [0, 10000]");
+      gyro.turns = sfm::stream::GyroTurns(static_cast<std::int64_t>(std::llround(ms * 1e3)));
     } else if (key == "hfov_deg") {
       if (!parseOptionNumber(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badOptionValue("sfm", key, value, "degrees in (1, 179)");
     } else {
@@ -447,7 +473,7 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
                cap.max_keyframes * cap.max_features, cap.window_keyframes, cap.max_fixed_keyframes, cap.width_px,
                cap.height_px, cap.pyramid_levels);
   return std::unique_ptr<FramePipeline>(
-      std::make_unique<SfmPipeline>(std::move(*mapper), k, record_frames, std::move(field)));
+      std::make_unique<SfmPipeline>(std::move(*mapper), k, record_frames, std::move(field), gyro));
 }
 
 Status writeSfmOutputs(const FramePipeline& pipeline, const std::filesystem::path& dir,

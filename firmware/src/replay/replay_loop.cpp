@@ -9,9 +9,11 @@
 #include <map>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/algo/geometry/units.hpp"
 #include "fovea/fw/board.hpp"
 #include "fovea/fw/daemon/shared_pose.hpp"
 #include "fovea/fw/pipeline.hpp"
@@ -201,7 +203,6 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
   ReplaySummary summary;
   std::vector<std::unique_ptr<FramePipeline>> pipelines;
   Json pipeline_configs = Json::object();
-  Json failed = Json::object();
   for (const auto& name : requested) {
     setup.options = options.count(name) != 0 ? options[name] : std::vector<std::pair<std::string, std::string>>{};
     auto pipeline = makePipeline(name, setup);
@@ -210,12 +211,10 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
         summary.missing.push_back(name);
         if (log != nullptr) std::fprintf(log, "fovea replay: pipeline '%s' is not in this build; running without it\n", name.c_str());
       } else {
-        summary.failed.push_back(name + ": " + describeError(pipeline.error()));
-        failed[name] = describeError(pipeline.error());
-        if (log != nullptr) {
-          std::fprintf(log, "fovea replay: pipeline '%s' refused its setup: %s\n", name.c_str(),
-                       describeError(pipeline.error()).c_str());
-        }
+        // A pipeline asked for that refuses its options or calibration is a mistake to fix, not a run to make
+        // without it (a mistyped --set once replayed a whole recording with no pipeline and exit status 0).
+        return std::unexpected(makeError(pipeline.error().code, "a pipeline refused its setup", "%s: %s", name.c_str(),
+                                         describeError(pipeline.error()).c_str()));
       }
       continue;
     }
@@ -272,7 +271,6 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
                    {"set", set_list}}},
                  {"faults", fault_list},
                  {"realtime", request.realtime}};
-  if (!failed.empty()) header["pipelines_failed"] = failed;
   out.line(header);
 
   std::map<std::int64_t, std::string> frame_names;  // position -> name, for --sfm-out
@@ -328,6 +326,11 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
     // made before this frame (the tag pipeline's ROI search, the sfm pipeline's field fit).
     RobotInputs inputs;
     inputs.has_pose = shared_pose.latest(inputs.T_field_robot, inputs.pose_capture_us);
+    if (const std::optional<double> yaw_deg = request.robot_yaw ? cam.robotYawDeg(frame.info) : std::nullopt) {
+      inputs.has_yaw = true;  // recorded with the frame: age 0, measured at its capture
+      inputs.yaw_rad = *yaw_deg * geo::kRadPerDeg;
+      inputs.yaw_sample_us = frame.info.capture_us;
+    }
     for (const auto& p : pipelines) p->setRobotInputs(inputs);
     for (std::size_t i = 0; i < pipelines.size(); ++i) {
       const std::int64_t start = hal::monotonicUs();

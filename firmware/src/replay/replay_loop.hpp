@@ -34,6 +34,7 @@ struct ReplayRequest {
   std::int64_t max_frames = -1;         ///< stop after this many frames handed out (-1: all)
   std::string sfm_out;                  ///< --sfm-out DIR: the sfm pipeline's model, cloud and trajectory
   bool gray = false;                    ///< hand out gray frames instead of the camera.json format
+  bool robot_yaw = true;                ///< hand frames.csv's robot_yaw_deg to the pipelines (as NT4's gyro yaw)
 };
 
 /// What a replay did.
@@ -45,7 +46,6 @@ struct ReplaySummary {
   std::int64_t latency_median_us = 0, latency_p99_us = 0, latency_max_us = 0;
   std::vector<std::string> pipelines;        ///< built
   std::vector<std::string> missing;          ///< requested, not in this build
-  std::vector<std::string> failed;           ///< requested, refused by their factory ("name: message")
   std::vector<std::pair<std::string, std::int64_t>> pipeline_errors;  ///< frames a pipeline failed on
   std::uint64_t driver_drops = 0, corrupt_frames = 0, disconnects = 0, reconnects = 0, duplicate_timestamps = 0;
 };

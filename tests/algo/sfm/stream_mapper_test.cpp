@@ -523,4 +523,67 @@ TEMPLATE_TEST_CASE("streaming SfM knows its arena before taking it, and fits poo
   CHECK(tiny.error().code == Errc::kInvalidConfig);
 }
 
+// The synthetic camera turns 6 deg a frame for 10 frames, all at once (at 320 px and 70 deg, 27 px a frame
+// that the constant-velocity prediction does not expect at the turn's first frame), while it slides on. With
+// the rotation between frames given, as the robot's gyro gives it (gyro_prior.hpp), every frame keeps its pose
+// in the first map; without, the mapper loses it in the turn (which shows the turn is a hard one).
+TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rotation prior, allocating nothing",
+                   "[algo][sfm][stream][nomalloc]", float, double) {
+  test::StreamScene scene;
+  scene.turn_start = 24;
+  scene.turn_frames = 10;
+  scene.turn_deg_per_frame = 6;
+  const bool fast = GENERATE(false, true);
+  INFO((fast ? "fast-footage KLT options" : "default KLT options"));
+  constexpr int kFrames = 44;
+  struct Outcome {
+    int tracked_in_turn = 0, lost = 0, new_maps = 0;
+    std::uint64_t allocations = 0;
+    double worst_rotation_deg = 0;  // relative to the first tracked frame, as in the first test
+  };
+  auto run = [&](bool with_prior) {
+    auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor(fast));
+    REQUIRE(mapper);
+    std::vector<std::uint8_t> gray;
+    Outcome o;
+    geo::Pose3d first_est, first_truth;
+    bool have_first = false;
+    for (int i = 0; i < kFrames; ++i) {
+      scene.render(i, gray);
+      // A perfect gyro: the true rotation from the previous frame's camera to this one's.
+      const Eigen::Matrix3d R_cur_prev =
+          scene.T_world_camera(i).R.transpose() * scene.T_world_camera(std::max(0, i - 1)).R;
+      StreamFrameResult r;
+      {
+        test::AllocGuard guard;
+        REQUIRE(mapper->process(view(gray, scene), i, r, with_prior && i > 0 ? &R_cur_prev : nullptr));
+        o.allocations += guard.counts().allocations;
+      }
+      CHECK(r.rotation_prior == (with_prior && i > 0));
+      o.lost += r.state == TrackingState::kLost ? 1 : 0;
+      o.new_maps = std::max(o.new_maps, r.map_id);
+      if (!r.pose_valid || r.map_id != 0) continue;
+      if (!have_first) {
+        first_est = r.T_world_camera, first_truth = scene.T_world_camera(i);
+        have_first = true;
+      }
+      const Eigen::Matrix3d de = first_est.R.transpose() * r.T_world_camera.R;
+      const Eigen::Matrix3d dt = first_truth.R.transpose() * scene.T_world_camera(i).R;
+      o.worst_rotation_deg = std::max(o.worst_rotation_deg, Eigen::AngleAxisd(de * dt.transpose()).angle() / kDeg);
+      if (i >= scene.turn_start && i <= scene.turn_start + scene.turn_frames) ++o.tracked_in_turn;
+    }
+    return o;
+  };
+  const Outcome with = run(true), without = run(false);
+  INFO("with the prior: " << with.tracked_in_turn << " of 11 turn frames tracked in the first map, " << with.lost
+                          << " lost, worst rotation " << with.worst_rotation_deg
+                          << " deg; without: " << without.tracked_in_turn << ", " << without.lost << " lost");
+  CHECK(with.tracked_in_turn == scene.turn_frames + 1);
+  CHECK(with.lost == 0);
+  CHECK(with.new_maps == 0);
+  CHECK(with.worst_rotation_deg < 1.0);
+  CHECK(with.allocations == 0);
+  CHECK(without.lost > 0);
+}
+
 }  // namespace fovea::sfm::stream

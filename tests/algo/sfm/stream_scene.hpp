@@ -25,6 +25,11 @@ struct StreamScene {
   double wall_z_m = 6;        ///< back wall plane z = wall_z_m (world, OpenCV axes: x right, y down, z forward)
   double floor_y_m = 1.2;     ///< floor plane y = floor_y_m
   bool rotate_only = false;   ///< the camera stays at the origin and only yaws (no parallax: nothing to map)
+  // A whip turn on top of the sway: from frame turn_start, turn_deg_per_frame more yaw each frame for
+  // turn_frames frames, all of it at once (no ramp: the constant-velocity prediction is wrong at its first frame).
+  int turn_start = -1;
+  int turn_frames = 0;
+  double turn_deg_per_frame = 0;
 
   [[nodiscard]] geo::CameraIntrinsics intrinsics() const {
     return geo::intrinsicsFromHfov(width_px, height_px, hfov_deg * 3.14159265358979323846 / 180.0);
@@ -32,7 +37,10 @@ struct StreamScene {
 
   /// Camera -> world of frame i.
   [[nodiscard]] geo::Pose3d T_world_camera(int i) const {
-    const double yaw = sway_deg * 3.14159265358979323846 / 180.0 * std::sin(2 * 3.14159265358979323846 * i / sway_period);
+    const double turned = turn_start < 0 ? 0.0 : turn_deg_per_frame * std::clamp(i - turn_start, 0, turn_frames);
+    const double yaw =
+        sway_deg * 3.14159265358979323846 / 180.0 * std::sin(2 * 3.14159265358979323846 * i / sway_period) +
+        turned * 3.14159265358979323846 / 180.0;
     const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();
     const Eigen::Vector3d c = rotate_only ? Eigen::Vector3d::Zero()
                                           : Eigen::Vector3d(speed_m * i, 0.05 * std::sin(0.1 * i), 0.3 * std::sin(0.02 * i));

@@ -12,6 +12,7 @@
 
 #include "fovea/fw/pipeline.hpp"
 #include "fovea/hal/field_layout_io.hpp"
+#include "fovea/hal/recording.hpp"
 #include "fovea/hal/sim/simulate.hpp"
 // firmware/src is private to fovea_fw; the loop's header is reached by path.
 #include "../../../firmware/src/replay/replay_loop.hpp"
@@ -21,8 +22,9 @@ using Json = nlohmann::json;
 
 namespace {
 
-// A 4-frame 160x120 drive-by recording (PNG, no noise) in a fresh temporary directory.
-std::filesystem::path smallRecording(const char* name) {
+// A 4-frame 160x120 drive-by recording (PNG, no noise) in a fresh temporary directory; `robot_yaw`: with the
+// robot's heading in frames.csv.
+std::filesystem::path smallRecording(const char* name, bool robot_yaw = false) {
   const auto dir = std::filesystem::temp_directory_path() /
                    (std::string("fovea-fw-replay-") + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
@@ -36,6 +38,7 @@ std::filesystem::path smallRecording(const char* name) {
   config.render.tag_supersample = 2;
   config.format = hal::RecordingWriter::ImageFormat::kPng;
   config.threads = 1;
+  config.robot_yaw = robot_yaw;
   auto summary = hal::sim::simulateRecording(config, dir.string());
   REQUIRE(summary.has_value());
   CHECK(summary->frames == 4);
@@ -107,6 +110,44 @@ TEST_CASE("Replay runs every pipeline of this build and stores results under the
     CHECK(lines[1]["timing_us"].contains(fw::resultKey(name)));
   }
   CHECK(fw::resultKey("note") == "notes");
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Replay hands a recording's gyro heading to the pipelines unless told not to", "[fw][replay]") {
+  const auto dir = smallRecording("yaw", /*robot_yaw=*/true);
+  auto frames = hal::readFramesCsv((dir / "frames.csv").string());
+  REQUIRE(frames.has_value());
+  for (const auto& f : *frames) CHECK(f.robot_yaw_deg.has_value());
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  request.pipelines = {"sfm"};
+  for (const bool use : {true, false}) {
+    CAPTURE(use);
+    request.robot_yaw = use;
+    REQUIRE(fw::runReplay(request, nullptr).has_value());
+    const auto lines = readLines(dir / "results.jsonl");
+    REQUIRE(lines.size() == 6);
+    CHECK(lines[0]["pipelines"]["sfm"]["gyro"] == true);  // the pipeline's option: on unless sfm.gyro=false
+    // The first frame has no turn (nothing before it); every later one has the gyro's, when replay gives it.
+    CHECK(lines[1]["sfm"]["gyro"] == false);
+    for (int i = 2; i <= 4; ++i) CHECK(lines[static_cast<std::size_t>(i)]["sfm"]["gyro"] == use);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Replay stops before the first frame when a pipeline refuses its setup", "[fw][replay]") {
+  const auto dir = smallRecording("refused");
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  request.pipelines = {"tags", "sfm"};
+  request.sets = {"sfm.gyro_max_age_ms=-1"};
+  auto r = fw::runReplay(request, nullptr);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(r.error().code == Errc::kInvalidConfig);
+  CHECK(std::string(r.error().contextView()).find("sfm.gyro_max_age_ms=-1") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(dir / "results.jsonl"));
   std::filesystem::remove_all(dir);
 }
 

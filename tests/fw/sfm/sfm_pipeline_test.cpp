@@ -1,6 +1,7 @@
 // The "sfm" FramePipeline: results field, options, refusal without intrinsics, and the --sfm-out export.
-#include <catch2/catch.hpp>
+#include "pipelines/sfm_pipeline.hpp"
 
+#include <catch2/catch.hpp>
 #include <cstddef>
 #include <filesystem>
 #include <initializer_list>
@@ -11,9 +12,9 @@
 #include <vector>
 
 #include "algo/sfm/stream_scene.hpp"
+#include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/sfm_io.hpp"
-#include "pipelines/sfm_pipeline.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frames.hpp"
 
@@ -248,6 +249,77 @@ TEST_CASE("sfm pipeline without a map refuses to write one", "[fw][sfm]") {
   REQUIRE_FALSE(status);
   CHECK(status.error().code == Errc::kDegenerate);
   CHECK_FALSE(fs::exists(dir / "images.txt"));
+}
+
+}  // namespace fovea::fw
+
+namespace fovea::fw {
+
+// The robot's gyro through the pipeline: RobotInputs' heading, the mounting, GyroTurns, the mapper's prior. The
+// synthetic camera looks along the robot's x (the zero mounting), so its yaw about the image's down axis is
+// minus the robot's heading.
+TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation prior", "[fw][sfm][nomalloc]") {
+  test::StreamScene scene;
+  scene.turn_start = 24;
+  scene.turn_frames = 10;
+  scene.turn_deg_per_frame = 6;  // the whip turn of stream_mapper_test.cpp
+  PipelineSetup setup = setupFor(scene);
+  setup.T_robot_camera = geo::T_robot_cameraFromMount(0.0, 0.0, 0.5, 0.0, 0.0, 0.0);
+  const bool gyro_on = GENERATE(true, false);
+  if (!gyro_on) setup.options.emplace_back("sfm.gyro", "false");
+  auto pipeline = makePipeline("sfm", setup);
+  REQUIRE(pipeline);
+  FramePipeline& p = **pipeline;
+  std::vector<std::uint8_t> gray;
+  int lost = 0, with_prior = 0;
+  for (int i = 0; i < 44; ++i) {
+    scene.render(i, gray);
+    hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
+    frame.info.capture_us = 1'000'000 + i * 33'333;
+    const Eigen::Matrix3d R = scene.T_world_camera(i).R;
+    RobotInputs inputs;
+    inputs.has_yaw = true;
+    inputs.yaw_rad = -std::atan2(R(0, 2), R(2, 2));
+    inputs.yaw_sample_us = frame.info.capture_us - 5'000;  // 5 ms before the capture: carried at the rate
+    test::AllocCounts counts;
+    {
+      test::AllocGuard guard;
+      p.setRobotInputs(inputs);
+      REQUIRE(p.process(frame));
+      counts = guard.counts();
+    }
+    INFO("frame " << i);
+    CHECK(counts.allocations == 0);
+    nlohmann::json r;
+    p.resultJson(r);
+    CHECK(r["gyro"] == (gyro_on && i > 0));
+    with_prior += r["gyro"].get<bool>() ? 1 : 0;
+    lost += r["state"] == "lost" ? 1 : 0;
+  }
+  INFO((gyro_on ? "gyro on" : "sfm.gyro=false") << ": " << lost << " lost frames");
+  if (gyro_on) {
+    CHECK(with_prior == 43);
+    CHECK(lost == 0);
+  } else {
+    CHECK(lost > 0);
+  }
+  nlohmann::json config;
+  p.configJson(config);
+  CHECK(config["gyro"] == gyro_on);
+  CHECK(config["gyro_max_age_ms"] == 100.0);
+}
+
+TEST_CASE("sfm pipeline refuses bad gyro options", "[fw][sfm]") {
+  const test::StreamScene scene;
+  for (const auto& [key, value] : {std::pair{"sfm.gyro", "maybe"}, std::pair{"sfm.gyro_max_age_ms", "-5"},
+                                   std::pair{"sfm.gyro_max_age_ms", "1e9"}}) {
+    PipelineSetup setup = setupFor(scene);
+    setup.options.emplace_back(key, value);
+    auto pipeline = makePipeline("sfm", setup);
+    CAPTURE(key, value);
+    REQUIRE_FALSE(pipeline);
+    CHECK(std::string(pipeline.error().contextView()).find(key) != std::string::npos);
+  }
 }
 
 }  // namespace fovea::fw

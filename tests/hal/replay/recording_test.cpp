@@ -1,13 +1,16 @@
 // Tests of the recording format: camera.json, frames.csv and truth.json round trips, and their bad-input
 // messages (file, line, JSON path).
+#include "fovea/hal/recording.hpp"
+
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <filesystem>
-#include <unistd.h>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "fovea/algo/geometry/conventions.hpp"
-#include "fovea/hal/recording.hpp"
 #include "fovea/hal/recording_truth.hpp"
 
 using namespace fovea;
@@ -47,7 +50,9 @@ TEST_CASE("Recording round trip through RecordingWriter and the readers", "[hal]
   for (int i = 0; i < 3; ++i) {
     for (std::size_t p = 0; p < pixels.size(); ++p) pixels[p] = static_cast<std::uint8_t>(p * (i + 1));
     REQUIRE(writer.writeImage(i, GrayView(pixels.data(), 64, 48)).has_value());
-    writer.addFrame({i, 1000 + 16667 * i, writer.frameFile(i), 2000 + i, 1.5F});
+    // A gyro heading on frames 0 and 2, none on frame 1 (its field stays empty).
+    writer.addFrame({i, 1000 + 16667 * i, writer.frameFile(i), 2000 + i, 1.5F,
+                     i == 1 ? std::optional<double>() : std::optional<double>(-179.99999999 + 0.1 * i)});
   }
   REQUIRE(writer.close().has_value());
 
@@ -70,6 +75,11 @@ TEST_CASE("Recording round trip through RecordingWriter and the readers", "[hal]
   CHECK((*frames)[2].file == "frames/000002.png");
   CHECK((*frames)[2].exposure_us == 2002);
   CHECK((*frames)[2].gain == Approx(1.5));
+  REQUIRE((*frames)[0].robot_yaw_deg.has_value());
+  CHECK(*(*frames)[0].robot_yaw_deg == -179.99999999);  // the same double back
+  CHECK_FALSE((*frames)[1].robot_yaw_deg.has_value());
+  REQUIRE((*frames)[2].robot_yaw_deg.has_value());
+  CHECK(*(*frames)[2].robot_yaw_deg == -179.99999999 + 0.2);
   CHECK(std::filesystem::exists(dir / "frames/000002.png"));
   std::filesystem::remove_all(dir);
 }
@@ -198,19 +208,37 @@ TEST_CASE("frames.csv errors name the file and line", "[hal][replay]") {
   REQUIRE(ok.has_value());
   CHECK(ok->size() == 2);
   CHECK((*ok)[1].index == 2);
+  CHECK_FALSE((*ok)[0].robot_yaw_deg.has_value());
+
+  // The optional gyro heading column, after exposure_us,gain or alone; an empty field: no sample.
+  auto yaw = parseFramesCsv(
+      "index,capture_us,file,exposure_us,gain,robot_yaw_deg\n0,10,a.png,100,1,-45.5\n1,20,b.png,100,1,\n", "f.csv");
+  REQUIRE(yaw.has_value());
+  REQUIRE(yaw->size() == 2);
+  CHECK((*yaw)[0].exposure_us == 100);
+  CHECK((*yaw)[0].robot_yaw_deg == std::optional<double>(-45.5));
+  CHECK_FALSE((*yaw)[1].robot_yaw_deg.has_value());
+  auto yaw_only = parseFramesCsv("index,capture_us,file,robot_yaw_deg\n0,10,a.png,370\n", "f.csv");
+  REQUIRE(yaw_only.has_value());
+  CHECK((*yaw_only)[0].robot_yaw_deg == std::optional<double>(370.0));
+  CHECK((*yaw_only)[0].exposure_us == 0);
 
   struct Bad {
     const char* text;
     const char* expect;
   };
-  for (const Bad& bad : {Bad{"", "empty"}, Bad{"idx,time\n", "header"},
-                         Bad{"index,capture_us,file\n0,10,a.png\n1,x,b.png\n", "f.csv:3"},
-                         Bad{"index,capture_us,file\n0,10\n", "f.csv:2"},
-                         Bad{"index,capture_us,file\n0,10,a.png\n0,20,b.png\n", "index must increase"},
-                         Bad{"index,capture_us,file\n0,20,a.png\n1,10,b.png\n", "backwards"},
-                         Bad{"index,capture_us,file,exposure_us,gain\n0,20,a.png,100\n", "f.csv:2"},
-                         Bad{"index,capture_us,file,exposure_us,gain\n0,20,a.png,100,-1\n", "gain"},
-                         Bad{"index,capture_us,file\n0,20,\n", "empty file name"}}) {
+  for (const Bad& bad :
+       {Bad{"", "empty"}, Bad{"idx,time\n", "header"}, Bad{"index,capture_us,file\n0,10,a.png\n1,x,b.png\n", "f.csv:3"},
+        Bad{"index,capture_us,file\n0,10\n", "f.csv:2"},
+        Bad{"index,capture_us,file\n0,10,a.png\n0,20,b.png\n", "index must increase"},
+        Bad{"index,capture_us,file\n0,20,a.png\n1,10,b.png\n", "backwards"},
+        Bad{"index,capture_us,file,exposure_us,gain\n0,20,a.png,100\n", "f.csv:2"},
+        Bad{"index,capture_us,file,exposure_us,gain\n0,20,a.png,100,-1\n", "gain"},
+        Bad{"index,capture_us,file\n0,20,\n", "empty file name"},
+        Bad{"index,capture_us,file,robot_yaw_deg\n0,20,a.png,north\n", "robot_yaw_deg 'north'"},
+        Bad{"index,capture_us,file,robot_yaw_deg\n0,20,a.png,nan\n", "robot_yaw_deg"},
+        Bad{"index,capture_us,file,robot_yaw_deg\n0,20,a.png\n", "expected 4"},
+        Bad{"index,capture_us,file,robot_yaw_deg,exposure_us,gain\n", "header"}}) {
     CAPTURE(bad.text);
     auto r = parseFramesCsv(bad.text, "f.csv");
     REQUIRE_FALSE(r.has_value());

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -34,6 +35,9 @@ struct RecordingFrame {
   std::string file;             ///< relative to the recording directory
   std::int32_t exposure_us = 0; ///< 0 when unknown
   float gain = 0.0F;            ///< 0 when unknown
+  /// The robot's gyro heading at this frame (WPILib field frame, CCW positive, degrees), when the recorder had
+  /// one: what the robot publishes as robot_orientation_set's yaw; `fovea replay` hands it to the pipelines.
+  std::optional<double> robot_yaw_deg = std::nullopt;
 };
 
 /// A transform as JSON: {"t": [x, y, z], "q": [w, x, y, z]} with w >= 0.

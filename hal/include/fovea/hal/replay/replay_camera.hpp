@@ -102,6 +102,8 @@ class ReplayCamera final : public Camera {
   [[nodiscard]] const ReplaySkip& lastSkip() const { return last_skip_; }
   /// The source name of a frame handed out: the frames.csv file, the image's file name, or "video:<n>".
   [[nodiscard]] std::string frameSource(const FrameInfo& info) const;
+  /// The robot's gyro heading frames.csv recorded with a frame (robot_yaw_deg), if any.
+  [[nodiscard]] std::optional<double> robotYawDeg(const FrameInfo& info) const;
   /// Image size and pixel format of the frames handed out.
   [[nodiscard]] int width() const { return width_; }
   [[nodiscard]] int height() const { return height_; }

@@ -31,6 +31,7 @@ struct SimConfig {
   float gain = 1.0F;
   RenderOptions render;
   bool distractors = true;
+  bool robot_yaw = false;  ///< frames.csv gets robot_yaw_deg: the true heading, as a perfect gyro's
   RecordingWriter::ImageFormat format = RecordingWriter::ImageFormat::kJpeg;
   int jpeg_quality = 90;
   int threads = 0;                     ///< frames rendered at once; 0: one per hardware thread

@@ -123,6 +123,7 @@ struct StreamFrameResult {
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
   bool relocalised = false;    ///< lost before, this frame found its pose in the same map again (a keyframe)
+  bool rotation_prior = false;  ///< this frame had a rotation prior (the gyro's): process()'s R_cur_prev
 };
 
 /// A map keyframe as read out for export (COLMAP model, trajectory).
@@ -249,8 +250,28 @@ class BasicStreamMapper {
   [[nodiscard]] std::size_t arenaBytes() const { return arenaBytesFor(cap_, options_); }
 
   /// Processes one gray frame. Errors only for a frame of the wrong size; losing track is a result (kLost).
-  [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out) {
+  /// `R_cur_prev`, when given, is the camera's rotation from the previous frame to this one from another sensor
+  /// (the robot's gyro: gyro_prior.hpp), a vector in the previous camera frame to this one's. It predicts
+  /// where every track lands (the pure-rotation homography), replaces the constant-velocity rotation of the
+  /// pose prior, and, while lost, turns the relocalisation's prior with the camera.
+  [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out,
+                               const Eigen::Matrix3d* R_cur_prev = nullptr) {
     out = StreamFrameResult{};
+    has_rotation_prior_ = R_cur_prev != nullptr;
+    if (has_rotation_prior_) {
+      R_prior_ = *R_cur_prev;
+      R_since_pose_ = R_prior_ * R_since_pose_;
+    } else {
+      R_since_pose_.setIdentity();  // a frame without one: the last pose itself is the best guess, as without any
+    }
+    const Status status = processFrame(image, frame_index, out);
+    out.rotation_prior = has_rotation_prior_;
+    if (out.pose_valid) R_since_pose_.setIdentity();  // last_T_cw_ is this frame's pose
+    return status;
+  }
+
+ private:
+  Status processFrame(GrayView image, std::int64_t frame_index, StreamFrameResult& out) {
     Pyramid& cur = pyr_[cur_];
     FOVEA_TRY(cur.build(image));
     const Pyramid& prev = pyr_[1 - cur_];
@@ -294,6 +315,7 @@ class BasicStreamMapper {
     return {};
   }
 
+ public:
   /// The map's keyframes, oldest first (for export; call off the frame path).
   template <class F>
   void forEachKeyframe(F&& f) const {
@@ -459,33 +481,62 @@ class BasicStreamMapper {
     detectNew(cur, -1);
   }
 
-  // Moves every alive track by KLT; the prior of a track with a landmark is its projection under the
-  // constant-velocity prediction, else its last position. Dead tracks are compacted away.
+  // Moves every alive track by KLT; the prior of a track with a landmark is its projection under the predicted
+  // pose (predictedPose), else, with a rotation prior, where that rotation takes it, else its last position.
+  // Dead tracks are compacted away.
   void trackKlt(const Pyramid& prev, const Pyramid& cur) {
-    geo::Pose3d predicted = last_T_cw_;
-    if (have_velocity_) predicted = velocity_ * last_T_cw_;
+    const geo::Pose3d predicted = predictedPose();
     const bool predict = state_ == TrackingState::kTracking && intrinsics_.model == geo::DistortionModel::kNone;
+    // Tracks without a landmark (all of them before a map) by the pure rotation: right for distant points, and
+    // closer than the last position for near ones whenever the camera turns more than it moves.
+    const bool rotate = has_rotation_prior_ && intrinsics_.model == geo::DistortionModel::kNone;
     int kept = 0;
     for (int i = 0; i < track_count_; ++i) {
       Track t = tracks_[static_cast<std::size_t>(i)];
-      if (trackOne(prev, cur, predicted, predict, t)) tracks_[static_cast<std::size_t>(kept++)] = t;
+      if (trackOne(prev, cur, predicted, predict, rotate, t)) tracks_[static_cast<std::size_t>(kept++)] = t;
     }
     track_count_ = kept;
   }
 
-  // One track into `cur`, from the prediction and, failing that, from its last position (a bad prior must not
-  // kill a good track); then back into `prev`, which must land within klt_fb_px of where it started. Moves the
-  // track on success.
-  bool trackOne(const Pyramid& prev, const Pyramid& cur, const geo::Pose3d& predicted, bool predict, Track& t) const {
+  // This frame's pose before tracking: the last pose moved by the constant velocity, its rotation replaced by
+  // the rotation prior when there is one.
+  [[nodiscard]] geo::Pose3d predictedPose() const {
+    const geo::Pose3d moved = have_velocity_ ? velocity_ * last_T_cw_ : last_T_cw_;
+    if (!has_rotation_prior_) return moved;
+    // The camera centre where the constant velocity puts it, the rotation the prior's.
+    const Eigen::Vector3d centre = -(moved.R.transpose() * moved.t);
+    const Eigen::Matrix3d R = R_prior_ * last_T_cw_.R;
+    return geo::Pose3d(R, -(R * centre));
+  }
+
+  // Where the pure rotation R_prior_ takes pixel `raw` (undistorted = raw: no distortion), or false behind.
+  [[nodiscard]] bool rotateGuess(const Eigen::Vector2f& raw, Eigen::Vector2f& out) const {
+    const Eigen::Vector3d ray = K_.normalised(raw.cast<double>());
+    Eigen::Vector2d u;
+    if (!K_.project(R_prior_ * ray, u)) return false;
+    out = u.cast<float>();
+    return true;
+  }
+
+  // One track into `cur`, from the prediction (the landmark's projection or the rotation's) and, failing that,
+  // from its last position (a bad prior must not kill a good track); then back into `prev`, which must land within
+  // klt_fb_px of where it started. Moves the track on success.
+  bool trackOne(const Pyramid& prev, const Pyramid& cur, const geo::Pose3d& predicted, bool predict, bool rotate,
+                Track& t) const {
     const bool from_landmark = predict && t.landmark >= 0;
     Eigen::Vector2f guess = t.raw;
     Eigen::Vector2d u;
+    bool predicted_guess = false;
     if (from_landmark && K_.project(predicted * landmarks_[static_cast<std::size_t>(t.landmark)].p, u)) {
       guess = u.cast<float>();
+      predicted_guess = true;
+    } else if (rotate) {
+      predicted_guess = rotateGuess(t.raw, guess);
+      if (!predicted_guess) guess = t.raw;
     }
     if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
       guess = t.raw;
-      if (!from_landmark || !trackPoint(prev, cur, t.raw, guess, options_.klt)) return false;
+      if (!predicted_guess || !trackPoint(prev, cur, t.raw, guess, options_.klt)) return false;
     }
     const float fb = options_.klt_fb_px;
     if (fb > 0) {
@@ -599,7 +650,7 @@ class BasicStreamMapper {
     const std::span<const Eigen::Vector3d> pw(p_world_.data(), un);
     const std::span<const Eigen::Vector2d> px(px_.data(), un);
     const std::span<std::uint8_t> use(use_.data(), un);
-    geo::Pose3d T = have_velocity_ ? velocity_ * last_T_cw_ : last_T_cw_;
+    geo::Pose3d T = predictedPose();
     int inliers = 0;
     if (n >= options_.min_tracking_inliers) {
       inliers = robustPose(pw, px, use, options_.min_tracking_inliers, T);
@@ -778,7 +829,8 @@ class BasicStreamMapper {
   // relocalise_frames failures the map is dropped and a new one initialises from this frame. Bounded: 4 x
   // max_features corners against the window's landmarks, max_features KLT tracks.
   void relocalise(const Pyramid& cur, std::int64_t frame_index, StreamFrameResult& out) {
-    geo::Pose3d prior = last_T_cw_;
+    // The last pose, turned about its centre by the rotation prior's product since it.
+    geo::Pose3d prior = geo::Pose3d(R_since_pose_, Eigen::Vector3d::Zero()) * last_T_cw_;
     const int matches = matchDescriptors(cur, prior);
     if (matches >= kRoughMinInliers) {
       const auto un = static_cast<std::size_t>(matches);
@@ -1188,6 +1240,9 @@ class BasicStreamMapper {
   geo::Pose3d last_T_cw_;
   geo::Pose3d velocity_;
   bool have_velocity_ = false;
+  bool has_rotation_prior_ = false;  ///< this frame's: process() was given R_cur_prev
+  Eigen::Matrix3d R_prior_ = Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d R_since_pose_ = Eigen::Matrix3d::Identity();  ///< the priors' product since last_T_cw_'s frame
   int map_id_ = 0;
   bool relocalising_ = false;  ///< lost, the map kept: frames are matched against it
   int relocalise_attempts_ = 0;  ///< since the loss
