@@ -111,6 +111,7 @@ class Daemon::Sink final : public FrameSink {
       inputs.yaw_rad = sample.values[0] * geo::kRadPerDeg;
       const std::int64_t server_now = daemon_.publisher_->serverOffsetUs() + hal::monotonicUs();
       inputs.age_us = sample.server_time_us > 0 ? server_now - sample.server_time_us : 0;
+      inputs.yaw_time_known = sample.server_time_us > 0;
       inputs.yaw_sample_us = hal::monotonicUs() - inputs.age_us;  // the server's time of it, in the local clock
     }
     for (const auto& p : pipelines) p->setRobotInputs(inputs);

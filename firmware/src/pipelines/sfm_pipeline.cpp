@@ -197,11 +197,12 @@ class SfmPipeline final : public FramePipeline {
     // gives each frame's index in it; a live camera gives -1 on every frame, so there it is the count of frames
     // this pipeline has seen (not the driver's sequence, which restarts when a camera is reopened).
     const std::int64_t position = frame.info.source_index >= 0 ? frame.info.source_index : frames_;
-    // The gyro's turn since the previous frame, when both frames had a fresh heading.
+    // The gyro's turn since the previous frame, when both frames had a fresh heading (a sample without a time
+    // cannot say how fresh it is: a stale value would read as "not turning").
     Eigen::Matrix3d R_cur_prev;
-    const bool turn_known =
-        gyro_.enabled && gyro_.turns.next(field_.T_robot_camera.R, frame.info.capture_us, robot_.has_yaw,
-                                          robot_.yaw_rad, robot_.yaw_sample_us, R_cur_prev);
+    const bool turn_known = gyro_.enabled && gyro_.turns.next(field_.T_robot_camera.R, frame.info.capture_us,
+                                                              robot_.has_yaw && robot_.yaw_time_known, robot_.yaw_rad,
+                                                              robot_.yaw_sample_us, R_cur_prev);
     FOVEA_TRY(mapper_.process(gray, position, result_, turn_known ? &R_cur_prev : nullptr));
     updateField(frame.info.capture_us);
     ++frames_;

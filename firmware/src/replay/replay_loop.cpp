@@ -330,6 +330,7 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
       inputs.has_yaw = true;  // recorded with the frame: age 0, measured at its capture
       inputs.yaw_rad = *yaw_deg * geo::kRadPerDeg;
       inputs.yaw_sample_us = frame.info.capture_us;
+      inputs.yaw_time_known = true;
     }
     for (const auto& p : pipelines) p->setRobotInputs(inputs);
     for (std::size_t i = 0; i < pipelines.size(); ++i) {

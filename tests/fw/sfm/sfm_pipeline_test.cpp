@@ -281,6 +281,7 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
     inputs.has_yaw = true;
     inputs.yaw_rad = -std::atan2(R(0, 2), R(2, 2));
     inputs.yaw_sample_us = frame.info.capture_us - 5'000;  // 5 ms before the capture: carried at the rate
+    inputs.yaw_time_known = true;
     test::AllocCounts counts;
     {
       test::AllocGuard guard;
@@ -307,6 +308,30 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
   p.configJson(config);
   CHECK(config["gyro"] == gyro_on);
   CHECK(config["gyro_max_age_ms"] == 100.0);
+}
+
+TEST_CASE("sfm pipeline takes no gyro turn from headings without a time or too old", "[fw][sfm]") {
+  const test::StreamScene scene;
+  auto pipeline = makePipeline("sfm", setupFor(scene));
+  REQUIRE(pipeline);
+  std::vector<std::uint8_t> gray;
+  for (int i = 0; i < 6; ++i) {
+    scene.render(i, gray);
+    hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
+    frame.info.capture_us = 1'000'000 + i * 33'333;
+    RobotInputs inputs;
+    inputs.has_yaw = true;
+    inputs.yaw_rad = 0.1 * i;
+    // Frames 0-2: no server time on the sample (NT4 value stamped 0); 3-5: a sample 150 ms old (limit 100).
+    inputs.yaw_time_known = i >= 3;
+    inputs.yaw_sample_us = frame.info.capture_us - 150'000;
+    (*pipeline)->setRobotInputs(inputs);
+    REQUIRE((*pipeline)->process(frame));
+    nlohmann::json r;
+    (*pipeline)->resultJson(r);
+    INFO("frame " << i);
+    CHECK(r["gyro"] == false);
+  }
 }
 
 TEST_CASE("sfm pipeline refuses bad gyro options", "[fw][sfm]") {

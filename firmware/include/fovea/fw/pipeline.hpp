@@ -40,7 +40,10 @@ struct RobotInputs {
   bool has_yaw = false;
   double yaw_rad = 0;          ///< robot heading in the WPILib field frame (CCW positive), from the gyro
   std::int64_t age_us = 0;     ///< how old the sample is (server clock), for the pipeline to judge
-  std::int64_t yaw_sample_us = 0;  ///< when it was measured, in the cameras' clock (a frame's capture_us)
+  /// When it was measured, in the cameras' clock (a frame's capture_us); `yaw_time_known` false when the sample
+  /// carried no server time (then only its value is known, not how old it is).
+  std::int64_t yaw_sample_us = 0;
+  bool yaw_time_known = false;
   /// The newest robot pose on the field from any camera's tags (or their fusion), shared by the daemon: a
   /// camera that sees no tag itself learns from it where tags should appear (the tag pipeline's ROI search)
   /// and which flip of a lone tag is right.
