@@ -17,6 +17,7 @@ struct Options {
   ReplayRequest request;
   std::string pipelines;
   std::string mount;
+  bool no_robot_yaw = false;
 };
 
 std::vector<std::string> splitComma(const std::string& text) {
@@ -32,6 +33,7 @@ std::vector<std::string> splitComma(const std::string& text) {
 int run(Options& options) {
   ReplayRequest& request = options.request;
   request.pipelines = splitComma(options.pipelines);
+  request.robot_yaw = !options.no_robot_yaw;
   if (!options.mount.empty()) {
     const auto parts = splitComma(options.mount);
     std::array<double, 6> m{};
@@ -108,9 +110,9 @@ Command addReplayCommand(CLI::App& app) {
   sub->add_option("--stop", r.stop_index, "one past the last frame position (-1: the end)")->capture_default_str();
   sub->add_option("--max-frames", r.max_frames, "stop after this many frames (-1: all)")->capture_default_str();
   sub->add_flag("--gray", r.gray, "hand out gray frames instead of colour");
-  sub->add_flag("!--no-robot-yaw", r.robot_yaw,
+  sub->add_flag("--no-robot-yaw", options->no_robot_yaw,
                 "ignore the gyro heading a recording's frames.csv holds (robot_yaw_deg; by default the pipelines get "
-                "it as the daemon's come from NT4)");
+                "it, as the daemon's get NT4's)");
   sub->add_option("--sfm-out", r.sfm_out,
                   "with --pipelines sfm: write DIR/cameras.txt, images.txt, points3D.txt (COLMAP text), points.ply "
                   "and trajectory.tum of the streaming map (docs/SFM.md)");
