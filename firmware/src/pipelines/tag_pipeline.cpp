@@ -7,11 +7,12 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+#include <string>
 #include <type_traits>
 #include <utility>
 #include <vector>
-#include <opencv2/imgproc.hpp>
-#include <string>
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/geometry/units.hpp"
@@ -111,6 +112,7 @@ struct SnapHeader {
   bool field_valid;
   bool field_has_alternative;
   tags::PoseChoice field_choice;
+  bool field_gyro_rejected;
   std::int32_t field_tags_used;
   std::int32_t field_tags_dropped;
   SnapPose T_field_camera;
@@ -266,6 +268,7 @@ class TagPipeline final : public FramePipeline {
     if (field_.valid) {
       h.field_has_alternative = field_.has_alternative;
       h.field_choice = field_.choice;
+      h.field_gyro_rejected = field_.gyro_rejected;
       h.field_tags_used = field_.tags_used;
       h.field_tags_dropped = field_.tags_dropped;
       h.T_field_camera = snapPose(field_.T_field_camera);
@@ -354,6 +357,7 @@ class TagPipeline final : public FramePipeline {
       f["std_devs"] = {{"x_m", h.std_devs[0]},        {"y_m", h.std_devs[1]},         {"z_m", h.std_devs[2]},
                        {"roll_rad", h.std_devs[3]}, {"pitch_rad", h.std_devs[4]}, {"yaw_rad", h.std_devs[5]}};
       f["choice"] = tags::poseChoiceName(h.field_choice);
+      f["gyro_rejected"] = h.field_gyro_rejected;
       if (h.field_has_alternative) {
         f["ambiguity"] = h.field_ambiguity;
         f["T_field_robot_alt"] = poseJson(h.T_field_robot_alt);
@@ -467,7 +471,8 @@ class TagPipeline final : public FramePipeline {
     const auto& e = config_.estimator;
     out = {{"family", tags::familyName(d.family)},
            {"bits_corrected", d.bits_corrected},
-           {"decode_table_mib", static_cast<double>(tags::quickDecodeTableBytes(d.family, d.bits_corrected)) / (1024.0 * 1024.0)},
+           {"decode_table_mib",
+            static_cast<double>(tags::quickDecodeTableBytes(d.family, d.bits_corrected)) / (1024.0 * 1024.0)},
            {"threads", d.threads},
            {"decimate", d.decimate},
            {"sigma", d.sigma},
@@ -479,6 +484,7 @@ class TagPipeline final : public FramePipeline {
            {"capacity", d.capacity},
            {"tag_size_m", e.tag_size_m},
            {"ambiguity_threshold", e.ambiguity_threshold},
+           {"gyro_max_disagreement_deg", e.gyro_max_disagreement_rad * 180.0 / std::numbers::pi},
            {"huber_px", e.solver.huber_px},
            {"corner_sigma_px", e.solver.corner_sigma_px},
            {"outlier_tag_px", e.solver.outlier_tag_px},
@@ -724,6 +730,10 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     } else if (key == "ambiguity_threshold") {
       if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number in (0, 1]");
       est.ambiguity_threshold = d;
+    } else if (key == "gyro_max_disagreement_deg") {
+      if (!parseOptionNumber(value, d) || !(d > 0 && d <= 180))
+        return badOptionValue("tags", key, value, "degrees in (0, 180]");
+      est.gyro_max_disagreement_rad = d * std::numbers::pi / 180.0;
     } else if (key == "huber_px") {
       if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.huber_px = d;

@@ -113,7 +113,7 @@ TEST_CASE("A single tag gives both solutions and a prior picks one", "[algo][tag
   std::mt19937 rng(5);
   Solve s;
   std::vector<double> rel_err;
-  int ambiguous = 0, floor_right = 0, gyro_right = 0, best_error_right = 0;
+  int ambiguous = 0, floor_right = 0, gyro_right = 0, best_error_right = 0, wrong_gyros = 0, wrong_rejected = 0;
   geo::FieldLayout lone = layout;
   lone.tags = {layout.tags[2]};  // tag 3 at (0, 4.2, 0.6)
   for (int trial = 0; trial < 150; ++trial) {
@@ -143,12 +143,31 @@ TEST_CASE("A single tag gives both solutions and a prior picks one", "[algo][tag
       gyro.gyro_yaw_rad = geo::toPose2(T_field_robot).theta_rad;
       const auto with_gyro = solveOne(s, k, dets, lone, gyro);
       CHECK(with_gyro.choice == tags::PoseChoice::kGyroYaw);
+      CHECK_FALSE(with_gyro.gyro_rejected);
       gyro_right += right(with_gyro.T_field_robot, with_gyro.T_field_robot_alt) ? 1 : 0;
+      // A gyro not aligned to the field (zeroed facing the other way, or a quarter turn off) agrees with
+      // neither flip, as a rule: it is left out, and the floor prior decides as without it. (A flip can itself
+      // be a quarter turn off the truth: then the wrong gyro matches it, and is used.)
+      for (const double off_deg : {90.0, 180.0, -135.0}) {
+        CAPTURE(off_deg);
+        tags::PosePrior wrong = gyro;
+        wrong.gyro_yaw_rad += off_deg * kDeg;
+        const auto with_wrong = solveOne(s, k, dets, lone, wrong);
+        ++wrong_gyros;
+        if (!with_wrong.gyro_rejected) {
+          CHECK(with_wrong.choice == tags::PoseChoice::kGyroYaw);
+          continue;
+        }
+        ++wrong_rejected;
+        CHECK(with_wrong.choice == tags::PoseChoice::kFloor);
+        CHECK(geo::rotationDistanceRad(with_wrong.T_field_robot, pose.T_field_robot) < 1e-6);  // the same flip
+      }
     }
   }
   INFO("single tag: " << rel_err.size() << " solves, median translation error " << median(rel_err) * 100
                       << " % of distance; ambiguous " << ambiguous << ", right flip: floor prior " << floor_right
-                      << ", gyro prior " << gyro_right << ", best error alone " << best_error_right);
+                      << ", gyro prior " << gyro_right << ", best error alone " << best_error_right
+                      << "; gyros 90, 180, 135 deg off: " << wrong_rejected << " of " << wrong_gyros << " rejected");
   CHECK(rel_err.size() > 50);
   CHECK(median(rel_err) <= 0.02);
   CHECK(ambiguous > 5);  // frontal single tags are flagged
@@ -156,6 +175,7 @@ TEST_CASE("A single tag gives both solutions and a prior picks one", "[algo][tag
   CHECK(floor_right > best_error_right);
   CHECK(gyro_right >= floor_right);
   CHECK(gyro_right >= ambiguous * 9 / 10);
+  CHECK(wrong_rejected >= wrong_gyros * 9 / 10);
 }
 
 TEST_CASE("An outlier tag is dropped and the solve repeated", "[algo][tags]") {

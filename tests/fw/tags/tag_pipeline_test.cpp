@@ -40,6 +40,10 @@ TEST_CASE("The tags pipeline refuses bad options with the key named", "[fw][tags
   CHECK(errorOf(setup).find("bits_corrected") != std::string::npos);
   setup.options = {{"decimate", "fast"}};
   CHECK(errorOf(setup).find("tags.decimate=fast") != std::string::npos);
+  setup.options = {{"gyro_max_disagreement_deg", "0"}};
+  CHECK(errorOf(setup).find("tags.gyro_max_disagreement_deg=0") != std::string::npos);
+  setup.options = {{"gyro_max_disagreement_deg", "181"}};
+  CHECK(errorOf(setup).find("tags.gyro_max_disagreement_deg=181") != std::string::npos);
   setup.options = {{"no_such_key", "1"}};
   CHECK(errorOf(setup).find("unknown tags option") != std::string::npos);
   geo::FieldLayout odd;

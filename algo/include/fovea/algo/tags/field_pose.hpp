@@ -80,12 +80,17 @@ struct FieldPose {
   bool has_alternative = false;     ///< a lone tag: the other solution is reported too
   geo::Pose3d T_field_robot_alt;
   double ambiguity = 0;             ///< of the lone tag (0 for multi-tag)
+  /// A lone ambiguous tag's flips both turned the robot further than gyro_max_disagreement_rad from the gyro's
+  /// heading: the gyro was not used (it is not aligned to the field, e.g. zeroed facing the other alliance).
+  bool gyro_rejected = false;
 };
 
 /// Estimator settings.
 struct EstimatorConfig {
   double tag_size_m = 0.1651;        ///< outer black-border edge (2024: 6.5 in)
   double ambiguity_threshold = 0.2;  ///< above: a lone tag's flip is ambiguous (PhotonVision, WPILib)
+  /// A gyro heading further than this from both of a lone tag's flips is not used to choose between them.
+  double gyro_max_disagreement_rad = 20.0 * 3.14159265358979323846 / 180.0;
   SolverConfig solver{};
 
   friend bool operator==(const EstimatorConfig&, const EstimatorConfig&) = default;
@@ -98,6 +103,10 @@ struct EstimatorConfig {
   if (!(c.ambiguity_threshold > 0 && c.ambiguity_threshold <= 1)) {
     return std::unexpected(
         makeError(Errc::kInvalidConfig, "ambiguity threshold must be in (0, 1]", "%g", c.ambiguity_threshold));
+  }
+  if (!(c.gyro_max_disagreement_rad > 0 && c.gyro_max_disagreement_rad <= 3.14159265358979323846)) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "gyro disagreement limit must be in (0, 180] deg", "%g rad",
+                                     c.gyro_max_disagreement_rad));
   }
   if (!(c.solver.huber_px > 0) || !(c.solver.corner_sigma_px > 0) || !(c.solver.outlier_tag_px > 0) ||
       c.solver.max_iterations < 1) {
@@ -207,16 +216,24 @@ class FieldSolver {
         // axis moves the camera up or down and tilts the robot (the floor sees it), a flip about a vertical
         // axis swings the robot's heading (the gyro sees it). So the priors add up: floor always, then the
         // gyro's yaw and the last pose where known. Units: metres + radians (0.5 m per radian for tilts).
+        // A gyro that agrees with neither flip is not aligned to the field (zeroed facing the other alliance,
+        // or drifted): it would pick a flip by its error, so it is left out and the result says so.
+        auto gyro_off = [&](const Pose3d& T) {
+          return std::abs(geo::wrapAngleRad(geo::rpyFromRotation<double>(T.R).z() - prior.gyro_yaw_rad));
+        };
+        const bool use_gyro =
+            prior.has_gyro_yaw && std::min(gyro_off(best), gyro_off(alt)) <= config.gyro_max_disagreement_rad;
+        out.gyro_rejected = prior.has_gyro_yaw && !use_gyro;
         auto score = [&](const Pose3d& T) {
           const Vec3<double> rpy = geo::rpyFromRotation<double>(T.R);
           double cost = std::abs(T.t.z()) + 0.5 * (std::abs(rpy.x()) + std::abs(rpy.y()));
-          if (prior.has_gyro_yaw) cost += std::abs(geo::wrapAngleRad(rpy.z() - prior.gyro_yaw_rad));
+          if (use_gyro) cost += gyro_off(T);
           if (prior.has_last) {
             cost += (T.t - prior.last_T_field_robot.t).norm() + 0.5 * geo::rotationDistanceRad(T, prior.last_T_field_robot);
           }
           return cost;
         };
-        out.choice = prior.has_gyro_yaw ? PoseChoice::kGyroYaw : prior.has_last ? PoseChoice::kLastPose : PoseChoice::kFloor;
+        out.choice = use_gyro ? PoseChoice::kGyroYaw : prior.has_last ? PoseChoice::kLastPose : PoseChoice::kFloor;
         take_alt = score(alt) < score(best);
       }
       seed = take_alt ? alt : best;
