@@ -269,19 +269,23 @@ void ReplayCamera::releaseSlot(int slot) {
   if (slot >= 0 && slot < static_cast<int>(slots_.size())) slots_[static_cast<std::size_t>(slot)].leased = false;
 }
 
-std::string ReplayCamera::frameSource(const FrameInfo& info) const {
-  if (source_.kind == ReplaySourceKind::kVideo) return "video:" + std::to_string(info.source_index);
-  // Recordings: source_index is the frames.csv index; find its line (frames are sorted by index).
+const RecordingFrame* ReplayCamera::frameRow(const FrameInfo& info) const {
+  if (source_.kind == ReplaySourceKind::kVideo) return nullptr;
+  // Recordings and image folders: source_index is the frames.csv index (frames are sorted by index).
   const auto it = std::lower_bound(source_.frames.begin(), source_.frames.end(), info.source_index,
                                    [](const RecordingFrame& f, std::int64_t v) { return f.index < v; });
-  return it != source_.frames.end() && it->index == info.source_index ? it->file : std::string();
+  return it != source_.frames.end() && it->index == info.source_index ? &*it : nullptr;
+}
+
+std::string ReplayCamera::frameSource(const FrameInfo& info) const {
+  if (source_.kind == ReplaySourceKind::kVideo) return "video:" + std::to_string(info.source_index);
+  const RecordingFrame* row = frameRow(info);
+  return row != nullptr ? row->file : std::string();
 }
 
 std::optional<double> ReplayCamera::robotYawDeg(const FrameInfo& info) const {
-  if (source_.kind == ReplaySourceKind::kVideo) return std::nullopt;
-  const auto it = std::lower_bound(source_.frames.begin(), source_.frames.end(), info.source_index,
-                                   [](const RecordingFrame& f, std::int64_t v) { return f.index < v; });
-  return it != source_.frames.end() && it->index == info.source_index ? it->robot_yaw_deg : std::nullopt;
+  const RecordingFrame* row = frameRow(info);
+  return row != nullptr ? row->robot_yaw_deg : std::nullopt;
 }
 
 Status ReplayCamera::decodeInto(int position, Slot& slot, std::string& source, std::string& reason) {

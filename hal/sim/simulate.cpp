@@ -151,10 +151,7 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
   summary.duration_s = (frames - 1) * dt_s;
   for (const auto& f : truth.frames) {
     RecordingFrame row{f.frame, f.capture_us, f.file, f.exposure_us, f.gain};
-    if (config.robot_yaw) {
-      const Eigen::Matrix3d& R = f.T_field_robot.R;
-      row.robot_yaw_deg = std::atan2(R(1, 0), R(0, 0)) * geo::kDegPerRad;
-    }
+    if (config.robot_yaw) row.robot_yaw_deg = geo::toPose2(f.T_field_robot).theta_rad * geo::kDegPerRad;
     writer.addFrame(row);
     if (std::any_of(f.tags.begin(), f.tags.end(), [](const TruthTag& t) { return t.in_image && t.occluded_fraction == 0; })) {
       ++summary.frames_with_tags;

@@ -12,10 +12,11 @@
 #include <numbers>
 #include <opencv2/core.hpp>
 #include <sstream>
+#include <type_traits>
 
 #include "fovea/algo/geometry/conventions.hpp"
-#include "fovea/hal/image_file.hpp"
 #include "fovea/algo/geometry/units.hpp"
+#include "fovea/hal/image_file.hpp"
 
 namespace fovea::hal {
 namespace {
@@ -38,13 +39,16 @@ Status readNumbers(const json::Where& where, std::string_view key, double* out, 
   return {};
 }
 
-// Parses one integer field of a CSV line; `what` names the column for the message.
+// Parses one numeric field of a CSV line (an integer, or a finite floating-point number: from_chars, no locale,
+// no leading '+'); `what` names the column for the message.
 template <class T>
 Status parseField(std::string_view text, T& out, std::string_view origin, int line, const char* what) {
   const char* begin = text.data();
   const char* end = text.data() + text.size();
   auto [ptr, ec] = std::from_chars(begin, end, out);
-  if (ec != std::errc() || ptr != end || text.empty()) {
+  bool finite = true;
+  if constexpr (std::is_floating_point_v<T>) finite = std::isfinite(out);
+  if (ec != std::errc() || ptr != end || text.empty() || !finite) {
     return std::unexpected(makeError(Errc::kBadInput, "frames.csv: malformed field", "%.*s:%d: %s '%.*s'",
                                      static_cast<int>(origin.size()), origin.data(), line, what,
                                      static_cast<int>(text.size()), text.data()));
@@ -62,18 +66,6 @@ Status parseFloat(std::string_view text, float& out, std::string_view origin, in
                                      static_cast<int>(origin.size()), origin.data(), line, what, copy.c_str()));
   }
   out = v;
-  return {};
-}
-
-// A signed, finite number (from_chars: no locale, no leading '+').
-Status parseSigned(std::string_view text, double& out, std::string_view origin, int line, const char* what) {
-  const char* end = text.data() + text.size();
-  auto [ptr, ec] = std::from_chars(text.data(), end, out);
-  if (ec != std::errc() || ptr != end || text.empty() || !std::isfinite(out)) {
-    return std::unexpected(makeError(Errc::kBadInput, "frames.csv: malformed field", "%.*s:%d: %s '%.*s'",
-                                     static_cast<int>(origin.size()), origin.data(), line, what,
-                                     static_cast<int>(text.size()), text.data()));
-  }
   return {};
 }
 
@@ -315,7 +307,7 @@ Expected<std::vector<RecordingFrame>> parseFramesCsv(std::string_view text, std:
     // An empty yaw: the recorder had no gyro sample for this frame.
     if (with_yaw && !fields[expected - 1].empty()) {
       double yaw_deg = 0;
-      FOVEA_TRY(parseSigned(fields[expected - 1], yaw_deg, origin, line_number, "robot_yaw_deg"));
+      FOVEA_TRY(parseField(fields[expected - 1], yaw_deg, origin, line_number, "robot_yaw_deg"));
       frame.robot_yaw_deg = yaw_deg;
     }
     if (frame.index < 0) {

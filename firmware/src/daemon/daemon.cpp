@@ -109,10 +109,10 @@ class Daemon::Sink final : public FrameSink {
     if (sample.valid && sample.count >= 1) {
       inputs.has_yaw = true;
       inputs.yaw_rad = sample.values[0] * geo::kRadPerDeg;
-      const std::int64_t server_now = daemon_.publisher_->serverOffsetUs() + hal::monotonicUs();
-      inputs.age_us = sample.server_time_us > 0 ? server_now - sample.server_time_us : 0;
+      const std::int64_t offset_us = daemon_.publisher_->serverOffsetUs();  // server - local
       inputs.yaw_time_known = sample.server_time_us > 0;
-      inputs.yaw_sample_us = hal::monotonicUs() - inputs.age_us;  // the server's time of it, in the local clock
+      inputs.age_us = inputs.yaw_time_known ? offset_us + hal::monotonicUs() - sample.server_time_us : 0;
+      inputs.yaw_sample_us = sample.server_time_us - offset_us;  // in the local clock (the cameras')
     }
     for (const auto& p : pipelines) p->setRobotInputs(inputs);
   }

@@ -7,7 +7,6 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
-#include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <string>
 #include <type_traits>
@@ -484,7 +483,7 @@ class TagPipeline final : public FramePipeline {
            {"capacity", d.capacity},
            {"tag_size_m", e.tag_size_m},
            {"ambiguity_threshold", e.ambiguity_threshold},
-           {"gyro_max_disagreement_deg", e.gyro_max_disagreement_rad * 180.0 / std::numbers::pi},
+           {"gyro_max_disagreement_deg", e.gyro_max_disagreement_rad * geo::kDegPerRad},
            {"huber_px", e.solver.huber_px},
            {"corner_sigma_px", e.solver.corner_sigma_px},
            {"outlier_tag_px", e.solver.outlier_tag_px},
@@ -733,7 +732,7 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
     } else if (key == "gyro_max_disagreement_deg") {
       if (!parseOptionNumber(value, d) || !(d > 0 && d <= 180))
         return badOptionValue("tags", key, value, "degrees in (0, 180]");
-      est.gyro_max_disagreement_rad = d * std::numbers::pi / 180.0;
+      est.gyro_max_disagreement_rad = d * geo::kRadPerDeg;
     } else if (key == "huber_px") {
       if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.huber_px = d;

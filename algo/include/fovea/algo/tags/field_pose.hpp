@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <span>
 
 #include "fovea/algo/core/error.hpp"
@@ -12,6 +13,7 @@
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/geometry/field_layout.hpp"
+#include "fovea/algo/geometry/units.hpp"
 #include "fovea/algo/tags/ippe_square.hpp"
 #include "fovea/algo/tags/pose_solver.hpp"
 #include "fovea/algo/tags/tag_detection.hpp"
@@ -90,7 +92,7 @@ struct EstimatorConfig {
   double tag_size_m = 0.1651;        ///< outer black-border edge (2024: 6.5 in)
   double ambiguity_threshold = 0.2;  ///< above: a lone tag's flip is ambiguous (PhotonVision, WPILib)
   /// A gyro heading further than this from both of a lone tag's flips is not used to choose between them.
-  double gyro_max_disagreement_rad = 20.0 * 3.14159265358979323846 / 180.0;
+  double gyro_max_disagreement_rad = 20.0 * geo::kRadPerDeg;
   SolverConfig solver{};
 
   friend bool operator==(const EstimatorConfig&, const EstimatorConfig&) = default;
@@ -104,7 +106,7 @@ struct EstimatorConfig {
     return std::unexpected(
         makeError(Errc::kInvalidConfig, "ambiguity threshold must be in (0, 1]", "%g", c.ambiguity_threshold));
   }
-  if (!(c.gyro_max_disagreement_rad > 0 && c.gyro_max_disagreement_rad <= 3.14159265358979323846)) {
+  if (!(c.gyro_max_disagreement_rad > 0 && c.gyro_max_disagreement_rad <= std::numbers::pi)) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "gyro disagreement limit must be in (0, 180] deg", "%g rad",
                                      c.gyro_max_disagreement_rad));
   }
@@ -218,16 +220,15 @@ class FieldSolver {
         // gyro's yaw and the last pose where known. Units: metres + radians (0.5 m per radian for tilts).
         // A gyro that agrees with neither flip is not aligned to the field (zeroed facing the other alliance,
         // or drifted): it would pick a flip by its error, so it is left out and the result says so.
-        auto gyro_off = [&](const Pose3d& T) {
-          return std::abs(geo::wrapAngleRad(geo::rpyFromRotation<double>(T.R).z() - prior.gyro_yaw_rad));
-        };
+        auto gyro_off = [&](double yaw_rad) { return std::abs(geo::wrapAngleRad(yaw_rad - prior.gyro_yaw_rad)); };
+        auto yaw = [](const Pose3d& T) { return geo::rpyFromRotation<double>(T.R).z(); };
         const bool use_gyro =
-            prior.has_gyro_yaw && std::min(gyro_off(best), gyro_off(alt)) <= config.gyro_max_disagreement_rad;
+            prior.has_gyro_yaw && std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad;
         out.gyro_rejected = prior.has_gyro_yaw && !use_gyro;
         auto score = [&](const Pose3d& T) {
           const Vec3<double> rpy = geo::rpyFromRotation<double>(T.R);
           double cost = std::abs(T.t.z()) + 0.5 * (std::abs(rpy.x()) + std::abs(rpy.y()));
-          if (use_gyro) cost += gyro_off(T);
+          if (use_gyro) cost += gyro_off(rpy.z());
           if (prior.has_last) {
             cost += (T.t - prior.last_T_field_robot.t).norm() + 0.5 * geo::rotationDistanceRad(T, prior.last_T_field_robot);
           }

@@ -121,6 +121,8 @@ class ReplayCamera final : public Camera {
   struct Codec;  // OpenCV state (decoder output, video capture), kept out of this header
 
   [[nodiscard]] Status decodeInto(int position, Slot& slot, std::string& source, std::string& reason);
+  /// The frames.csv row of a frame handed out (null for a video, or an index not in the recording).
+  [[nodiscard]] const RecordingFrame* frameRow(const FrameInfo& info) const;
 
   ReplaySource source_;
   ReplayOptions options_;

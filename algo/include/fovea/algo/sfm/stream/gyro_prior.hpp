@@ -6,9 +6,9 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <cmath>
 #include <cstdint>
-#include <numbers>
+
+#include "fovea/algo/geometry/conventions.hpp"
 
 namespace fovea::sfm::stream {
 
@@ -40,7 +40,8 @@ class GyroTurns {
     if (has_sample && (!have_last_ || sample_us != last_us_)) {
       // A new sample: the rate from the one before, when that is recent enough to say anything about now.
       have_rate_ = have_last_ && sample_us > last_us_ && sample_us - last_us_ <= max_age_us_;
-      if (have_rate_) rate_rad_per_us_ = wrapPi(yaw_rad - last_yaw_rad_) / static_cast<double>(sample_us - last_us_);
+      if (have_rate_)
+        rate_rad_per_us_ = geo::wrapAngleRad(yaw_rad - last_yaw_rad_) / static_cast<double>(sample_us - last_us_);
       last_yaw_rad_ = yaw_rad;
       last_us_ = sample_us;
       have_last_ = true;
@@ -58,8 +59,6 @@ class GyroTurns {
   [[nodiscard]] std::int64_t maxAgeUs() const { return max_age_us_; }
 
  private:
-  static double wrapPi(double a) { return std::remainder(a, 2 * std::numbers::pi); }
-
   std::int64_t max_age_us_;
   bool have_last_ = false, have_rate_ = false, have_prev_ = false;
   double last_yaw_rad_ = 0, rate_rad_per_us_ = 0, prev_yaw_rad_ = 0;

@@ -509,7 +509,8 @@ class BasicStreamMapper {
     return geo::Pose3d(R, -(R * centre));
   }
 
-  // Where the pure rotation R_prior_ takes pixel `raw` (undistorted = raw: no distortion), or false behind.
+  // Where the pure rotation R_prior_ takes pixel `raw` (undistorted = raw: no distortion); false, `out`
+  // untouched, when it goes behind the camera.
   [[nodiscard]] bool rotateGuess(const Eigen::Vector2f& raw, Eigen::Vector2f& out) const {
     const Eigen::Vector3d ray = K_.normalised(raw.cast<double>());
     Eigen::Vector2d u;
@@ -531,8 +532,7 @@ class BasicStreamMapper {
       guess = u.cast<float>();
       predicted_guess = true;
     } else if (rotate) {
-      predicted_guess = rotateGuess(t.raw, guess);
-      if (!predicted_guess) guess = t.raw;
+      predicted_guess = rotateGuess(t.raw, guess);  // untouched (the last position) when it fails
     }
     if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
       guess = t.raw;
