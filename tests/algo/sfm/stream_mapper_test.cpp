@@ -523,7 +523,7 @@ TEMPLATE_TEST_CASE("streaming SfM knows its arena before taking it, and fits poo
   CHECK(tiny.error().code == Errc::kInvalidConfig);
 }
 
-// The synthetic camera turns 6 deg a frame for 10 frames, all at once (at 320 px and 70 deg, 27 px a frame
+// The synthetic camera turns 6 deg a frame for 10 frames, all at once (at 320 px and 70 deg, 24 px a frame
 // that the constant-velocity prediction does not expect at the turn's first frame), while it slides on. With
 // the rotation between frames given, as the robot's gyro gives it (gyro_prior.hpp), every frame keeps its pose
 // in the first map; without, the mapper loses it in the turn (which shows the turn is a hard one).

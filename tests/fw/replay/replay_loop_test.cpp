@@ -45,6 +45,14 @@ std::filesystem::path smallRecording(const char* name, bool robot_yaw = false) {
   return dir;
 }
 
+// A replay of the recording in `dir` into dir/results.jsonl.
+fw::ReplayRequest requestFor(const std::filesystem::path& dir) {
+  fw::ReplayRequest request;
+  request.source = dir.string();
+  request.out = (dir / "results.jsonl").string();
+  return request;
+}
+
 std::vector<Json> readLines(const std::filesystem::path& path) {
   std::ifstream in(path);
   std::vector<Json> lines;
@@ -56,9 +64,7 @@ std::vector<Json> readLines(const std::filesystem::path& path) {
 
 TEST_CASE("Replay writes a header with the overrides, one line per frame and a summary", "[fw][replay]") {
   const auto dir = smallRecording("basic");
-  fw::ReplayRequest request;
-  request.source = dir.string();
-  request.out = (dir / "results.jsonl").string();
+  fw::ReplayRequest request = requestFor(dir);
   request.pipelines = {"sfm-not-a-pipeline"};
   request.mount = std::array<double, 6>{0.3, 0.0, 0.45, 0.0, 5.0, 0.0};
   request.tag_size_m = 0.1651;
@@ -96,9 +102,7 @@ TEST_CASE("Replay writes a header with the overrides, one line per frame and a s
 
 TEST_CASE("Replay runs every pipeline of this build and stores results under their keys", "[fw][replay]") {
   const auto dir = smallRecording("pipelines");
-  fw::ReplayRequest request;
-  request.source = dir.string();
-  request.out = (dir / "results.jsonl").string();
+  fw::ReplayRequest request = requestFor(dir);
   for (auto name : fw::pipelineNames()) request.pipelines.emplace_back(name);
   auto summary = fw::runReplay(request, nullptr);
   REQUIRE(summary.has_value());
@@ -118,9 +122,7 @@ TEST_CASE("Replay hands a recording's gyro heading to the pipelines unless told 
   auto frames = hal::readFramesCsv((dir / "frames.csv").string());
   REQUIRE(frames.has_value());
   for (const auto& f : *frames) CHECK(f.robot_yaw_deg.has_value());
-  fw::ReplayRequest request;
-  request.source = dir.string();
-  request.out = (dir / "results.jsonl").string();
+  fw::ReplayRequest request = requestFor(dir);
   request.pipelines = {"sfm"};
   for (const bool use : {true, false}) {
     CAPTURE(use);
@@ -138,9 +140,7 @@ TEST_CASE("Replay hands a recording's gyro heading to the pipelines unless told 
 
 TEST_CASE("Replay stops before the first frame when a pipeline refuses its setup", "[fw][replay]") {
   const auto dir = smallRecording("refused");
-  fw::ReplayRequest request;
-  request.source = dir.string();
-  request.out = (dir / "results.jsonl").string();
+  fw::ReplayRequest request = requestFor(dir);
   request.pipelines = {"tags", "sfm"};
   request.sets = {"sfm.gyro_max_age_ms=-1"};
   auto r = fw::runReplay(request, nullptr);
@@ -153,9 +153,7 @@ TEST_CASE("Replay stops before the first frame when a pipeline refuses its setup
 
 TEST_CASE("Replay with faults writes skip lines and counts them", "[fw][replay]") {
   const auto dir = smallRecording("faults");
-  fw::ReplayRequest request;
-  request.source = dir.string();
-  request.out = (dir / "results.jsonl").string();
+  fw::ReplayRequest request = requestFor(dir);
   request.pipelines = {"none-here"};
   request.faults = {"corrupt:2", "disconnect:1:20"};
   auto summary = fw::runReplay(request, nullptr);

@@ -2,19 +2,18 @@
 // robot pose (here: the truth of the previous frame, as the tag pipeline would have made it, with noise and a
 // wrong lone-tag flip now and then) through setRobotInputs, paired by capture time with the map pose of that
 // frame. The map must turn metric and its field poses land on the truth in metres, without any alignment.
-#include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <fstream>
-#include <nlohmann/json.hpp>
-#include <unistd.h>
 
 #include "algo/sfm/stream_scene.hpp"
 #include "fovea/algo/geometry/conventions.hpp"
@@ -23,6 +22,7 @@
 #include "fovea/hal/sim/simulate.hpp"
 #include "pipelines/sfm_pipeline.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/pipeline_frames.hpp"
 // firmware/src is private to fovea_fw; the loop's header is reached by path.
 #include "../../../firmware/src/replay/replay_loop.hpp"
 
@@ -34,15 +34,7 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 constexpr std::int64_t kFrameUs = 33'333;
 
 hal::Frame grayFrame(const std::vector<std::uint8_t>& gray, int w, int h, std::int64_t index) {
-  hal::Frame f;
-  f.planes.format = PixelFormat::kGray8;
-  f.planes.width_px = w;
-  f.planes.height_px = h;
-  f.planes.plane_count = 1;
-  f.planes.planes[0] = GrayView(gray.data(), w, h);
-  f.info.source_index = index;
-  f.info.capture_us = 1'000'000 + index * kFrameUs;
-  return f;
+  return test::grayFrame(gray, w, h, index, 1'000'000 + index * kFrameUs);
 }
 
 // The scene's world (OpenCV axes: x right, y down, z forward) placed on a field (x forward, y left, z up),
@@ -112,13 +104,7 @@ TEST_CASE("sfm pipeline turns metric in the field frame from shared tag poses", 
   for (int i = 0; i < kFrames; ++i) {
     rig.scene.render(i, gray);
     const hal::Frame frame = grayFrame(gray, rig.scene.width_px, rig.scene.height_px, i);
-    test::AllocCounts counts;
-    {
-      test::AllocGuard guard;
-      p.setRobotInputs(inputs);
-      REQUIRE(p.process(frame));
-      counts = guard.counts();
-    }
+    const test::AllocCounts counts = test::processCounted(p, inputs, frame);
     INFO("frame " << i);
     CHECK(counts.allocations == 0);  // any frame, the initialisation's and the field fit's included
     // The daemon's order: this frame's tag pose is shared before the next frame.

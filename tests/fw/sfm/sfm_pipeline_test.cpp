@@ -16,23 +16,15 @@
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
 #include "fovea/hal/sfm_io.hpp"
 #include "support/alloc_counter.hpp"
-#include "support/frames.hpp"
+#include "support/pipeline_frames.hpp"
 
 namespace fovea::fw {
 namespace {
 
 namespace fs = std::filesystem;
 
-hal::Frame grayFrame(const std::vector<std::uint8_t>& gray, int w, int h, std::int64_t index) {
-  hal::Frame f;
-  f.planes.format = PixelFormat::kGray8;
-  f.planes.width_px = w;
-  f.planes.height_px = h;
-  f.planes.plane_count = 1;
-  f.planes.planes[0] = GrayView(gray.data(), w, h);
-  f.info.source_index = index;
-  return f;
-}
+using test::grayFrame;
+using test::processCounted;
 
 PipelineSetup setupFor(const test::StreamScene& scene) {
   PipelineSetup setup;
@@ -58,13 +50,7 @@ TEST_CASE("sfm pipeline reports state, pose and scale and writes its model", "[f
   bool saw_initialising = false, saw_tracking = false, saw_keyframe = false;
   for (int i = 0; i < 24; ++i) {
     scene.render(i, gray);
-    const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
-    test::AllocCounts counts;
-    {
-      test::AllocGuard guard;
-      REQUIRE(p.process(frame));
-      counts = guard.counts();
-    }
+    const test::AllocCounts counts = processCounted(p, {}, grayFrame(gray, scene.width_px, scene.height_px, i));
     // process() allocates nothing on any frame, initialisation included (the trajectory buffer was reserved
     // at start-up; the relative pose is fovea's fixed-size five-point).
     INFO("frame " << i);
@@ -274,21 +260,14 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
   int lost = 0, with_prior = 0;
   for (int i = 0; i < 44; ++i) {
     scene.render(i, gray);
-    hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
-    frame.info.capture_us = 1'000'000 + i * 33'333;
+    const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
     const Eigen::Matrix3d R = scene.T_world_camera(i).R;
     RobotInputs inputs;
     inputs.has_yaw = true;
     inputs.yaw_rad = -std::atan2(R(0, 2), R(2, 2));
     inputs.yaw_sample_us = frame.info.capture_us - 5'000;  // 5 ms before the capture: carried at the rate
     inputs.yaw_time_known = true;
-    test::AllocCounts counts;
-    {
-      test::AllocGuard guard;
-      p.setRobotInputs(inputs);
-      REQUIRE(p.process(frame));
-      counts = guard.counts();
-    }
+    const test::AllocCounts counts = processCounted(p, inputs, frame);
     INFO("frame " << i);
     CHECK(counts.allocations == 0);
     nlohmann::json r;
@@ -317,14 +296,14 @@ TEST_CASE("sfm pipeline takes no gyro turn from headings without a time or too o
   std::vector<std::uint8_t> gray;
   for (int i = 0; i < 6; ++i) {
     scene.render(i, gray);
-    hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i);
-    frame.info.capture_us = 1'000'000 + i * 33'333;
+    const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
     RobotInputs inputs;
     inputs.has_yaw = true;
     inputs.yaw_rad = 0.1 * i;
-    // Frames 0-2: no server time on the sample (NT4 value stamped 0); 3-5: a sample 150 ms old (limit 100).
+    // Frames 0-2: stamped at the capture but without a server time (an NT4 value stamped 0), so only that rule
+    // keeps them out; 3-5: with a time, 150 ms old (limit 100).
     inputs.yaw_time_known = i >= 3;
-    inputs.yaw_sample_us = frame.info.capture_us - 150'000;
+    inputs.yaw_sample_us = frame.info.capture_us - (i >= 3 ? 150'000 : 0);
     (*pipeline)->setRobotInputs(inputs);
     REQUIRE((*pipeline)->process(frame));
     nlohmann::json r;
