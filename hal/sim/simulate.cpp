@@ -10,6 +10,7 @@
 #include <numbers>
 #include <optional>
 #include <thread>
+#include <vector>
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/geometry/units.hpp"
@@ -35,8 +36,68 @@ RecordingCamera defaultSimCamera() {
   return camera;
 }
 
+namespace {
+
+// A standard normal number from (seed, frame) alone: the same bytes on every platform (std::normal_distribution's
+// are not), whatever order the frames are rendered in.
+double hashedGaussian(std::uint64_t seed, int frame) {
+  auto mix = [](std::uint64_t z) {  // splitmix64's finaliser
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  };
+  const std::uint64_t a = mix(seed * 0x9E3779B97F4A7C15ULL + 2 * static_cast<std::uint64_t>(frame) + 1);
+  const std::uint64_t b = mix(a + 0x9E3779B97F4A7C15ULL);
+  const double u1 = (static_cast<double>(a >> 11) + 0.5) / 9007199254740992.0;  // (0, 1)
+  const double u2 = static_cast<double>(b >> 11) / 9007199254740992.0;
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+}
+
+// The headings frames.csv gets, by SimGyro's formula: the path's heading unwrapped along the frames (and at each
+// frame's lagged time, unwrapped against the frame's own).
+std::vector<double> reportedHeadingsDeg(const SimConfig& config, const RobotPath& path, int frames, double dt_s) {
+  const SimGyro& g = config.gyro;
+  const auto heading = [&](double t_s) { return geo::toPose2(path.sample(t_s)).theta_rad; };
+  std::vector<double> out(static_cast<std::size_t>(frames));
+  const int jump_frame = g.jump_frame >= 0 ? g.jump_frame : frames / 2;
+  double unwrapped = 0, first = 0;
+  for (int i = 0; i < frames; ++i) {
+    const double t_s = path.startS() + i * dt_s;
+    const double h = heading(t_s);
+    unwrapped = i == 0 ? h : unwrapped + geo::wrapAngleRad(h - geo::wrapAngleRad(unwrapped));
+    if (i == 0) first = unwrapped;
+    const double lagged = unwrapped + (g.lag_s > 0 ? geo::wrapAngleRad(heading(t_s - g.lag_s) - h) : 0.0);
+    // first + scale (lagged - first), written as the true heading (in (-180, 180], as before the faults) plus
+    // what the faults change: a perfect gyro's column keeps its bytes.
+    const double fault_rad = (lagged - unwrapped) + (g.scale - 1) * (lagged - first);
+    double deg = h * geo::kDegPerRad + fault_rad * geo::kDegPerRad + g.drift_deg_per_s * i * dt_s;
+    if (g.noise_deg > 0) deg += g.noise_deg * hashedGaussian(config.seed, i);
+    if (g.jump_deg != 0 && i >= jump_frame) deg += g.jump_deg;
+    out[static_cast<std::size_t>(i)] = deg;
+  }
+  return out;
+}
+
+}  // namespace
+
+Status validateSimGyro(const SimGyro& gyro, int frames) {
+  if (!std::isfinite(gyro.scale)) return fail(Errc::kInvalidConfig, "gyro scale must be finite");
+  if (!(gyro.lag_s >= 0 && gyro.lag_s <= 1)) return fail(Errc::kInvalidConfig, "gyro lag must be 0..1 s");
+  if (!(gyro.noise_deg >= 0 && gyro.noise_deg <= 90)) return fail(Errc::kInvalidConfig, "gyro noise must be 0..90 deg");
+  if (!(std::abs(gyro.drift_deg_per_s) <= 1000)) {
+    return fail(Errc::kInvalidConfig, "gyro drift must be within +-1000 deg/s");
+  }
+  if (!std::isfinite(gyro.jump_deg)) return fail(Errc::kInvalidConfig, "gyro jump must be finite");
+  if (gyro.jump_frame < -1 || gyro.jump_frame >= frames) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "gyro jump frame must be -1 (the middle) or a frame",
+                                     "%d of %d frames", gyro.jump_frame, frames));
+  }
+  return {};
+}
+
 Expected<SimSummary> simulateRecording(const SimConfig& config, const std::string& out_dir) {
   if (config.frames <= 0) return fail(Errc::kInvalidConfig, "frames must be positive");
+  if (config.robot_yaw) FOVEA_TRY(validateSimGyro(config.gyro, config.frames));
   if (!(config.camera.fps > 0)) return fail(Errc::kInvalidConfig, "fps must be positive");
   if (config.exposure_us < 0 || config.exposure_us > 1000000) {
     return fail(Errc::kInvalidConfig, "exposure must be 0..1000000 us");
@@ -149,9 +210,11 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
   summary.wall_s = wall_s;
   summary.render_ms_per_frame = 1e3 * wall_s / frames;
   summary.duration_s = (frames - 1) * dt_s;
+  const std::vector<double> yaw_deg =
+      config.robot_yaw ? reportedHeadingsDeg(config, path, frames, dt_s) : std::vector<double>{};
   for (const auto& f : truth.frames) {
     RecordingFrame row{f.frame, f.capture_us, f.file, f.exposure_us, f.gain};
-    if (config.robot_yaw) row.robot_yaw_deg = geo::toPose2(f.T_field_robot).theta_rad * geo::kDegPerRad;
+    if (config.robot_yaw) row.robot_yaw_deg = yaw_deg[static_cast<std::size_t>(f.frame)];
     writer.addFrame(row);
     if (std::any_of(f.tags.begin(), f.tags.end(), [](const TruthTag& t) { return t.in_image && t.occluded_fraction == 0; })) {
       ++summary.frames_with_tags;

@@ -38,6 +38,8 @@ struct Options {
   bool no_blur = false;
   bool no_distractors = false;
   bool robot_yaw = false;
+  hal::sim::SimGyro gyro;
+  double gyro_lag_ms = 0;
   std::string format = "jpg";
   int jpeg_quality = 90;
   int threads = 0;
@@ -180,6 +182,14 @@ int run(const Options& options) {
   config.render.tag_supersample = options.tag_supersample;
   config.distractors = !options.no_distractors;
   config.robot_yaw = options.robot_yaw;
+  config.gyro = options.gyro;
+  config.gyro.lag_s = options.gyro_lag_ms * 1e-3;
+  if (options.robot_yaw) {
+    if (Status g = hal::sim::validateSimGyro(config.gyro, options.frames); !g) {
+      printError("sim", g.error());
+      return 2;
+    }
+  }
   if (options.format == "jpg") {
     config.format = hal::RecordingWriter::ImageFormat::kJpeg;
   } else if (options.format == "png") {
@@ -232,9 +242,30 @@ Command addSimCommand(CLI::App& app) {
   sub->add_option("--gain", options->gain, "analogue gain (brightness and noise scale with it)")->capture_default_str();
   sub->add_flag("--no-noise", options->no_noise, "no sensor noise");
   sub->add_flag("--no-blur", options->no_blur, "no motion blur");
-  sub->add_flag("--robot-yaw", options->robot_yaw,
-                "write the robot's true heading to frames.csv (robot_yaw_deg), as a gyro would report it; fovea "
-                "replay hands it to the pipelines");
+  CLI::Option* yaw = sub->add_flag("--robot-yaw", options->robot_yaw,
+                                   "write the robot's true heading to frames.csv (robot_yaw_deg), as a gyro would "
+                                   "report it; fovea replay hands it to the pipelines");
+  // A wrong gyro, as robot code and sensors get it wrong (SimGyro; docs/RECORDING.md).
+  sub->add_option("--robot-yaw-scale", options->gyro.scale, "the gyro's turn times this (-1: the sign flipped)")
+      ->needs(yaw)
+      ->capture_default_str();
+  sub->add_option("--robot-yaw-lag-ms", options->gyro_lag_ms, "the gyro reports the heading this long before the frame")
+      ->needs(yaw)
+      ->capture_default_str();
+  sub->add_option("--robot-yaw-noise-deg", options->gyro.noise_deg,
+                  "white noise on each frame's heading (deg, 1 sigma)")
+      ->needs(yaw)
+      ->capture_default_str();
+  sub->add_option("--robot-yaw-drift-deg-s", options->gyro.drift_deg_per_s, "a heading bias growing this fast")
+      ->needs(yaw)
+      ->capture_default_str();
+  sub->add_option("--robot-yaw-jump-deg", options->gyro.jump_deg,
+                  "the heading jumps by this from --robot-yaw-jump-frame on (a gyro re-zeroed mid-run)")
+      ->needs(yaw)
+      ->capture_default_str();
+  sub->add_option("--robot-yaw-jump-frame", options->gyro.jump_frame, "where the jump is (-1: the middle frame)")
+      ->needs(yaw)
+      ->capture_default_str();
   sub->add_flag("--no-distractors", options->no_distractors, "no red bumpers, red tape or skin-coloured blobs");
   sub->add_option("--format", options->format, "frame files: jpg (like MJPG cameras) or png (lossless)")->capture_default_str();
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality 1..100")->capture_default_str();

@@ -41,6 +41,8 @@ struct FramePose {
 struct SfmSnapshot {
   TrackingState state = TrackingState::kInitialising;
   bool keyframe = false, pose_valid = false, fallback = false, relocalised = false, gyro = false;
+  bool gyro_distrusted = false, gyro_checked = false;
+  double gyro_error_deg = 0;
   double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
   double t[3] = {0, 0, 0};
   bool metric = false;                          // the map -> field fit in use holds (field_fit.hpp rules)
@@ -63,6 +65,9 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.fallback = r.used_fallback;
   s.relocalised = r.relocalised;
   s.gyro = r.rotation_prior;
+  s.gyro_distrusted = r.rotation_prior_distrusted;
+  s.gyro_checked = r.rotation_prior_checked;
+  s.gyro_error_deg = r.rotation_prior_error_rad * 180.0 / std::numbers::pi;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
     s.t[i] = r.T_world_camera.t(i);
@@ -130,6 +135,12 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["fallback"] = r.fallback;
   out["relocalised"] = r.relocalised;
   out["gyro"] = r.gyro;
+  out["gyro_distrusted"] = r.gyro_distrusted;
+  if (r.gyro_checked) {
+    out["gyro_error_deg"] = r.gyro_error_deg;
+  } else {
+    out["gyro_error_deg"] = nullptr;
+  }
 }
 
 /// How the map is put into the field frame (docs/SFM.md "Scale and frame").
@@ -209,6 +220,8 @@ class SfmPipeline final : public FramePipeline {
     if (in_use_.metric && result_.pose_valid) ++metric_frames_;
     if (result_.state == TrackingState::kLost) ++lost_frames_;
     if (result_.relocalised) ++relocalisations_;
+    if (result_.rotation_prior) ++gyro_frames_;
+    if (result_.rotation_prior_distrusted) ++gyro_distrusted_frames_;
     if (result_.pose_valid) {
       ++tracked_frames_;
       if (trajectory_.size() < trajectory_.capacity()) {
@@ -269,6 +282,11 @@ class SfmPipeline final : public FramePipeline {
     out["klt_skip_flat_coarse"] = o.klt.skip_flat_coarse_levels;
     out["gyro"] = gyro_.enabled;
     out["gyro_max_age_ms"] = static_cast<double>(gyro_.turns.maxAgeUs()) / 1e3;
+    out["gyro_max_rate_deg_s"] = gyro_.turns.maxRateRadPerS() * 180.0 / std::numbers::pi;
+    out["gyro_check_deg"] = o.prior_check_deg;
+    out["gyro_check_fraction"] = o.prior_check_fraction;
+    out["gyro_retrust_checks"] = o.prior_retrust_checks;
+    out["gyro_retrust_min_turn_deg"] = o.prior_retrust_min_turn_deg;
     out["record_frames"] = trajectory_.capacity();
     out["arena_bytes"] = mapper_.arenaBytes() + field_.fitter.arenaBytes();
     out["ba_scalar"] = std::is_same_v<sfm::stream::StreamBaScalar, float> ? "float" : "double";
@@ -295,6 +313,7 @@ class SfmPipeline final : public FramePipeline {
   /// The map -> field fit in use (metric), or the newest attempt.
   [[nodiscard]] const FieldFit& reported() const { return in_use_.metric ? in_use_ : attempt_; }
   std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0, relocalisations_ = 0, metric_frames_ = 0;
+  std::int64_t gyro_frames_ = 0, gyro_distrusted_frames_ = 0;
 
  private:
   struct RecentPose {
@@ -369,20 +388,31 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
   double arena_budget_mb = 0;
   bool pools_given = false;
   GyroSetup gyro;
+  double gyro_max_age_ms = 100, gyro_max_rate_deg_s = 1000;
   for (const auto& [raw_key, value] : setup.options) {
     const std::string key = raw_key.rfind("sfm.", 0) == 0 ? raw_key.substr(4) : raw_key;
-    const std::map<std::string, int*> ints = {
-        {"max_keyframes", &cap.max_keyframes},       {"max_landmarks", &cap.max_landmarks},
-        {"max_features", &cap.max_features},         {"window_keyframes", &cap.window_keyframes},
-        {"max_fixed_keyframes", &cap.max_fixed_keyframes}, {"pyramid_levels", &cap.pyramid_levels},
-        {"grid_cols", &options.corners.grid_cols},   {"grid_rows", &options.corners.grid_rows},
-        {"max_keyframe_interval", &options.max_keyframe_interval}, {"record_frames", &record_frames},
-        {"relocalise_frames", &options.relocalise_frames}};
-    const std::map<std::string, double*> doubles = {
-        {"field_min_inlier_fraction", &fit_options.min_inlier_fraction}, {"field_inlier_m", &fit_options.inlier_m},
-        {"field_inlier_deg", &fit_options.inlier_deg},           {"field_max_residual_m", &fit_options.max_residual_m},
-        {"field_max_residual_deg", &fit_options.max_residual_deg}, {"field_min_spread_m", &fit_options.min_spread_m},
-        {"field_max_scale_error", &fit_options.max_scale_error}};
+    const std::map<std::string, int*> ints = {{"max_keyframes", &cap.max_keyframes},
+                                              {"max_landmarks", &cap.max_landmarks},
+                                              {"max_features", &cap.max_features},
+                                              {"window_keyframes", &cap.window_keyframes},
+                                              {"max_fixed_keyframes", &cap.max_fixed_keyframes},
+                                              {"pyramid_levels", &cap.pyramid_levels},
+                                              {"grid_cols", &options.corners.grid_cols},
+                                              {"grid_rows", &options.corners.grid_rows},
+                                              {"max_keyframe_interval", &options.max_keyframe_interval},
+                                              {"record_frames", &record_frames},
+                                              {"relocalise_frames", &options.relocalise_frames},
+                                              {"gyro_retrust_checks", &options.prior_retrust_checks}};
+    const std::map<std::string, double*> doubles = {{"field_min_inlier_fraction", &fit_options.min_inlier_fraction},
+                                                    {"field_inlier_m", &fit_options.inlier_m},
+                                                    {"field_inlier_deg", &fit_options.inlier_deg},
+                                                    {"field_max_residual_m", &fit_options.max_residual_m},
+                                                    {"field_max_residual_deg", &fit_options.max_residual_deg},
+                                                    {"field_min_spread_m", &fit_options.min_spread_m},
+                                                    {"field_max_scale_error", &fit_options.max_scale_error},
+                                                    {"gyro_check_deg", &options.prior_check_deg},
+                                                    {"gyro_check_fraction", &options.prior_check_fraction},
+                                                    {"gyro_retrust_min_turn_deg", &options.prior_retrust_min_turn_deg}};
     if (auto it = ints.find(key); it != ints.end()) {
       if (!parseOptionNumber(value, *it->second)) return badOptionValue("sfm", key, value, "an integer");
       pools_given = pools_given || key == "max_keyframes" || key == "max_landmarks";
@@ -420,10 +450,11 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
     } else if (key == "gyro") {
       if (!parseOptionBool(value, gyro.enabled)) return badOptionValue("sfm", key, value, "true or false");
     } else if (key == "gyro_max_age_ms") {
-      double ms = 0;
-      if (!parseOptionNumber(value, ms) || ms < 0 || ms > 10'000)
+      if (!parseOptionNumber(value, gyro_max_age_ms) || gyro_max_age_ms < 0 || gyro_max_age_ms > 10'000)
         return badOptionValue("sfm", key, value, "milliseconds in [0, 10000]");
-      gyro.turns = sfm::stream::GyroTurns(static_cast<std::int64_t>(std::llround(ms * 1e3)));
+    } else if (key == "gyro_max_rate_deg_s") {
+      if (!parseOptionNumber(value, gyro_max_rate_deg_s) || !(gyro_max_rate_deg_s > 0) || gyro_max_rate_deg_s > 1e5)
+        return badOptionValue("sfm", key, value, "degrees per second in (0, 100000]");
     } else if (key == "hfov_deg") {
       if (!parseOptionNumber(value, hfov_deg) || hfov_deg <= 1 || hfov_deg >= 179) return badOptionValue("sfm", key, value, "degrees in (1, 179)");
     } else {
@@ -440,6 +471,12 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
     return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.relocalise_frames out of range (0: no relocalisation)",
                                      "%d", options.relocalise_frames));
   }
+  if (options.prior_retrust_checks < 0 || options.prior_retrust_checks > 100'000) {
+    return std::unexpected(makeError(Errc::kInvalidConfig, "sfm gyro option out of range (0-100000)",
+                                     "sfm.gyro_retrust_checks=%d", options.prior_retrust_checks));
+  }
+  gyro.turns = sfm::stream::GyroTurns(static_cast<std::int64_t>(std::llround(gyro_max_age_ms * 1e3)),
+                                      gyro_max_rate_deg_s * std::numbers::pi / 180.0);
   if (record_frames < 0 || record_frames > 10'000'000) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.record_frames out of range", "%d", record_frames));
   }
@@ -560,10 +597,11 @@ std::string sfmSummary(const FramePipeline& pipeline) {
   std::array<char, 512> text{};
   const int n = std::snprintf(
       text.data(), text.size(),
-      "%lld frames, %lld with a pose, %lld lost, %lld relocalised, %d map reset(s); final map: %d keyframes, %d "
-      "landmarks ",
+      "%lld frames, %lld with a pose, %lld lost, %lld relocalised, %d map reset(s), gyro prior on %lld frames "
+      "(%lld more distrusted); final map: %d keyframes, %d landmarks ",
       static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
       static_cast<long long>(sfm->lost_frames_), static_cast<long long>(sfm->relocalisations_), sfm->last().map_id,
+      static_cast<long long>(sfm->gyro_frames_), static_cast<long long>(sfm->gyro_distrusted_frames_),
       sfm->mapper().keyframeCount(), sfm->mapper().landmarkCount());
   const FieldFit& f = sfm->reported();
   const auto rest = static_cast<std::size_t>(std::max(0, n));

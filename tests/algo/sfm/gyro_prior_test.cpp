@@ -93,6 +93,33 @@ TEST_CASE("gyro turns carry each heading sample to the frame's capture time", "[
     CHECK(turns.next(R_robot_camera, 1'266'666, true, yawAt(1'266'666), 1'266'666, R));
     CHECK_FALSE(turns.next(R_robot_camera, 1'300'000, true, yawAt(1'400'000), 1'400'000, R));
   }
+
+  SECTION("a heading that jumps faster than a robot turns (a gyro re-zeroed) gives no turn, and no rate from it") {
+    GyroTurns turns(100'000, 720 * kDeg);  // 24 deg between frames 33 ms apart
+    Eigen::Matrix3d R;
+    double offset = 0;
+    auto feed = [&](int f) {
+      const std::int64_t t_us = 1'000'000 + f * 33'333;
+      return turns.next(R_robot_camera, t_us, true, yawAt(t_us) + offset, t_us, R);
+    };
+    CHECK_FALSE(feed(0));
+    REQUIRE(feed(1));
+    offset = -90 * kDeg;  // the robot code zeroes its gyro mid-turn
+    CHECK_FALSE(feed(2));
+    // The next frames turn again at the true rate, not carried on at the jump's.
+    for (int f = 3; f < 6; ++f) {
+      REQUIRE(feed(f));
+      const std::int64_t t_us = 1'000'000 + f * 33'333;
+      CHECK(angleBetween(R, cameraRotationFromYaw(R_robot_camera, yawAt(t_us - 33'333), yawAt(t_us))) < 1e-9);
+    }
+    // A fast turn within the limit is a turn: 600 deg/s.
+    GyroTurns fast(100'000, 720 * kDeg);
+    CHECK_FALSE(fast.next(R_robot_camera, 0, true, 0, 0, R));
+    REQUIRE(fast.next(R_robot_camera, 33'333, true, 20 * kDeg, 33'333, R));
+    CHECK(Eigen::AngleAxisd(R).angle() == Approx(20 * kDeg));
+    // Two frames with the same capture time cannot say how fast it turned.
+    CHECK_FALSE(fast.next(R_robot_camera, 33'333, true, 21 * kDeg, 33'333, R));
+  }
 }
 
 }  // namespace fovea::sfm::stream

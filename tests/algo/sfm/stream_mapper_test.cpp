@@ -526,7 +526,9 @@ TEMPLATE_TEST_CASE("streaming SfM knows its arena before taking it, and fits poo
 // The synthetic camera turns 6 deg a frame for 10 frames, all at once (at 320 px and 70 deg, 24 px a frame
 // that the constant-velocity prediction does not expect at the turn's first frame), while it slides on. With
 // the rotation between frames given, as the robot's gyro gives it (gyro_prior.hpp), every frame keeps its pose
-// in the first map; without, the mapper loses it in the turn (which shows the turn is a hard one).
+// in the first map; without, the mapper loses it in the turn (which shows the turn is a hard one). A gyro with
+// the wrong sign (its rotation reversed) is caught by the check against the tracked poses at the turn's start,
+// left out from there on, and costs no more frames than no gyro at all.
 TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rotation prior, allocating nothing",
                    "[algo][sfm][stream][nomalloc]", float, double) {
   test::StreamScene scene;
@@ -536,12 +538,14 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
   const bool fast = GENERATE(false, true);
   INFO((fast ? "fast-footage KLT options" : "default KLT options"));
   constexpr int kFrames = 44;
+  enum class Gyro { kNone, kTrue, kReversed };
   struct Outcome {
-    int tracked_in_turn = 0, lost = 0, new_maps = 0;
+    int tracked_in_turn = 0, lost = 0, new_maps = 0, used = 0, distrusted = 0, first_distrusted = -1;
     std::uint64_t allocations = 0;
     double worst_rotation_deg = 0;  // relative to the first tracked frame, as in the first test
+    double worst_check_deg = 0;     // the largest difference the prior's check saw
   };
-  auto run = [&](bool with_prior) {
+  auto run = [&](Gyro gyro) {
     auto mapper = BasicStreamMapper<TestType>::create(capacityFor(scene), scene.intrinsics(), optionsFor(fast));
     REQUIRE(mapper);
     std::vector<std::uint8_t> gray;
@@ -550,16 +554,21 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
     bool have_first = false;
     for (int i = 0; i < kFrames; ++i) {
       scene.render(i, gray);
-      // A perfect gyro: the true rotation from the previous frame's camera to this one's.
-      const Eigen::Matrix3d R_cur_prev =
-          scene.T_world_camera(i).R.transpose() * scene.T_world_camera(std::max(0, i - 1)).R;
+      // A perfect gyro: the true rotation from the previous frame's camera to this one's; or its inverse.
+      Eigen::Matrix3d R_cur_prev = scene.T_world_camera(i).R.transpose() * scene.T_world_camera(std::max(0, i - 1)).R;
+      if (gyro == Gyro::kReversed) R_cur_prev.transposeInPlace();
+      const bool given = gyro != Gyro::kNone && i > 0;
       StreamFrameResult r;
       {
         test::AllocGuard guard;
-        REQUIRE(mapper->process(view(gray, scene), i, r, with_prior && i > 0 ? &R_cur_prev : nullptr));
+        REQUIRE(mapper->process(view(gray, scene), i, r, given ? &R_cur_prev : nullptr));
         o.allocations += guard.counts().allocations;
       }
-      CHECK(r.rotation_prior == (with_prior && i > 0));
+      CHECK(r.rotation_prior + r.rotation_prior_distrusted == given);
+      o.used += r.rotation_prior ? 1 : 0;
+      o.distrusted += r.rotation_prior_distrusted ? 1 : 0;
+      if (r.rotation_prior_distrusted && o.first_distrusted < 0) o.first_distrusted = i;
+      if (r.rotation_prior_checked) o.worst_check_deg = std::max(o.worst_check_deg, r.rotation_prior_error_rad / kDeg);
       o.lost += r.state == TrackingState::kLost ? 1 : 0;
       o.new_maps = std::max(o.new_maps, r.map_id);
       if (!r.pose_valid || r.map_id != 0) continue;
@@ -574,16 +583,28 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
     }
     return o;
   };
-  const Outcome with = run(true), without = run(false);
+  const Outcome with = run(Gyro::kTrue), without = run(Gyro::kNone), reversed = run(Gyro::kReversed);
   INFO("with the prior: " << with.tracked_in_turn << " of 11 turn frames tracked in the first map, " << with.lost
-                          << " lost, worst rotation " << with.worst_rotation_deg
-                          << " deg; without: " << without.tracked_in_turn << ", " << without.lost << " lost");
+                          << " lost, worst rotation " << with.worst_rotation_deg << " deg, worst check "
+                          << with.worst_check_deg << " deg; without: " << without.tracked_in_turn << ", "
+                          << without.lost << " lost; reversed: " << reversed.tracked_in_turn << ", " << reversed.lost
+                          << " lost, distrusted from frame " << reversed.first_distrusted << " on "
+                          << reversed.distrusted << " frames");
   CHECK(with.tracked_in_turn == scene.turn_frames + 1);
   CHECK(with.lost == 0);
   CHECK(with.new_maps == 0);
   CHECK(with.worst_rotation_deg < 1.0);
   CHECK(with.allocations == 0);
+  CHECK(with.distrusted == 0);  // the right gyro is never left out
+  CHECK(with.worst_check_deg < 0.5);
   CHECK(without.lost > 0);
+  // The reversed gyro: used on frames 1-25, until the turn's first 6 deg (frame 25) show it wrong (before, the
+  // sway turns under 0.45 deg a frame, which the check's 1 deg band cannot tell from the mirror image), then left
+  // out for good (it never agrees while turning), and no worse than none.
+  CHECK(reversed.first_distrusted == scene.turn_start + 2);
+  CHECK(reversed.used == scene.turn_start + 1);
+  CHECK(reversed.lost <= without.lost);
+  CHECK(reversed.allocations == 0);
 }
 
 }  // namespace fovea::sfm::stream

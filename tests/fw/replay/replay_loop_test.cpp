@@ -23,7 +23,8 @@ using Json = nlohmann::json;
 namespace {
 
 // A 4-frame 160x120 drive-by recording (PNG, no noise) in a fresh temporary directory; `robot_yaw`: with the
-// robot's heading in frames.csv.
+// robot's heading in frames.csv, at 2 fps (at 30 the preset's whole drive-by is 0.1 s, a turn far faster than a
+// robot's, which the sfm pipeline takes for a gyro jump: sfm.gyro_max_rate_deg_s).
 std::filesystem::path smallRecording(const char* name, bool robot_yaw = false) {
   const auto dir = std::filesystem::temp_directory_path() /
                    (std::string("fovea-fw-replay-") + name + "-" + std::to_string(::getpid()));
@@ -39,6 +40,7 @@ std::filesystem::path smallRecording(const char* name, bool robot_yaw = false) {
   config.format = hal::RecordingWriter::ImageFormat::kPng;
   config.threads = 1;
   config.robot_yaw = robot_yaw;
+  if (robot_yaw) config.camera.fps = 2;
   auto summary = hal::sim::simulateRecording(config, dir.string());
   REQUIRE(summary.has_value());
   CHECK(summary->frames == 4);

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <initializer_list>
+#include <numbers>
 #include <random>
 #include <string>
 #include <type_traits>
@@ -287,6 +288,64 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
   p.configJson(config);
   CHECK(config["gyro"] == gyro_on);
   CHECK(config["gyro_max_age_ms"] == 100.0);
+  CHECK(config["gyro_max_rate_deg_s"] == Approx(1000.0));
+  CHECK(config["gyro_check_deg"] == 1.0);
+  CHECK(config["gyro_check_fraction"] == 0.1);
+  CHECK(config["gyro_retrust_checks"] == 5);
+  CHECK(config["gyro_retrust_min_turn_deg"] == 1.0);
+}
+
+// A gyro that is wrong as robot code gets it wrong: the heading's sign flipped (clockwise positive, as some
+// gyros report it), and, separately, re-zeroed mid-run (the heading jumps 90 deg). The flipped one is used until
+// the turn's first frame shows it wrong and left out after, each frame saying so; the jump is no turn at all (a
+// robot does not turn 2700 deg/s) and the heading after it is used again.
+TEST_CASE("sfm pipeline leaves out a gyro heading that the tracking shows wrong, or that jumps", "[fw][sfm]") {
+  test::StreamScene scene;
+  scene.turn_start = 24;
+  scene.turn_frames = 10;
+  scene.turn_deg_per_frame = 6;
+  PipelineSetup setup = setupFor(scene);
+  setup.T_robot_camera = geo::T_robot_cameraFromMount(0.0, 0.0, 0.5, 0.0, 0.0, 0.0);
+  const bool flipped = GENERATE(true, false);
+  INFO((flipped ? "heading with the wrong sign" : "heading re-zeroed at frame 12"));
+  auto pipeline = makePipeline("sfm", setup);
+  REQUIRE(pipeline);
+  FramePipeline& p = **pipeline;
+  std::vector<std::uint8_t> gray;
+  int distrusted = 0, first_distrusted = -1, checked = 0;
+  for (int i = 0; i < 44; ++i) {
+    scene.render(i, gray);
+    const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
+    const Eigen::Matrix3d R = scene.T_world_camera(i).R;
+    const double yaw_rad = -std::atan2(R(0, 2), R(2, 2));
+    RobotInputs inputs;
+    inputs.has_yaw = true;
+    inputs.yaw_rad = flipped ? -yaw_rad : yaw_rad + (i >= 12 ? std::numbers::pi / 2 : 0.0);
+    inputs.yaw_sample_us = frame.info.capture_us;
+    inputs.yaw_time_known = true;
+    p.setRobotInputs(inputs);
+    REQUIRE(p.process(frame));
+    nlohmann::json r;
+    p.resultJson(r);
+    INFO("frame " << i << ": " << r.dump());
+    const bool used = r["gyro"].get<bool>(), left_out = r["gyro_distrusted"].get<bool>();
+    CHECK_FALSE((used && left_out));
+    if (left_out && first_distrusted < 0) first_distrusted = i;
+    distrusted += left_out ? 1 : 0;
+    if (!r["gyro_error_deg"].is_null()) {
+      ++checked;
+      CHECK(r["gyro_error_deg"].get<double>() >= 0);
+    }
+    if (!flipped) CHECK(used == (i > 0 && i != 12));
+  }
+  CHECK(checked > 20);
+  if (flipped) {
+    CHECK(first_distrusted == scene.turn_start + 2);
+    CHECK(distrusted == 44 - first_distrusted);
+    CHECK(sfmSummary(p).find("(" + std::to_string(distrusted) + " more distrusted)") != std::string::npos);
+  } else {
+    CHECK(distrusted == 0);
+  }
 }
 
 TEST_CASE("sfm pipeline takes no gyro turn from headings without a time or too old", "[fw][sfm]") {
@@ -315,8 +374,11 @@ TEST_CASE("sfm pipeline takes no gyro turn from headings without a time or too o
 
 TEST_CASE("sfm pipeline refuses bad gyro options", "[fw][sfm]") {
   const test::StreamScene scene;
-  for (const auto& [key, value] : {std::pair{"sfm.gyro", "maybe"}, std::pair{"sfm.gyro_max_age_ms", "-5"},
-                                   std::pair{"sfm.gyro_max_age_ms", "1e9"}}) {
+  for (const auto& [key, value] :
+       {std::pair{"sfm.gyro", "maybe"}, std::pair{"sfm.gyro_max_age_ms", "-5"}, std::pair{"sfm.gyro_max_age_ms", "1e9"},
+        std::pair{"sfm.gyro_max_rate_deg_s", "0"}, std::pair{"sfm.gyro_check_deg", "-1"},
+        std::pair{"sfm.gyro_check_fraction", "x"}, std::pair{"sfm.gyro_retrust_checks", "-1"},
+        std::pair{"sfm.gyro_retrust_min_turn_deg", "-0.5"}}) {
     PipelineSetup setup = setupFor(scene);
     setup.options.emplace_back(key, value);
     auto pipeline = makePipeline("sfm", setup);

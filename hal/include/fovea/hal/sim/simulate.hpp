@@ -17,6 +17,25 @@ namespace fovea::hal::sim {
 /// (radtan5 k1 = -0.08, k2 = 0.02), 0.30 m ahead of the robot's centre, 0.45 m up, pitched 5 degrees down.
 [[nodiscard]] RecordingCamera defaultSimCamera();
 
+/// How the simulated gyro reports the robot's heading (frames.csv's robot_yaw_deg, with SimConfig::robot_yaw):
+/// perfect by default, or with the faults robot code and sensors have, to measure what a wrong gyro costs
+/// (docs/SFM.md, "the gyro's check"). The reported heading of frame i, at time t:
+///   h(t0) + scale * (h(t - lag_s) - h(t0)) + drift_deg_per_s * (t - t0) + noise + (jump_deg from jump_frame on)
+/// with h the path's heading unwrapped over the frames and t0 the first frame's time, written as the true heading
+/// in (-180, 180] plus those terms' change (so a perfect gyro's column is the true heading, to the bit).
+struct SimGyro {
+  double scale = 1.0;          ///< the turn times this: -1 is the sign flipped (a clockwise-positive gyro)
+  double lag_s = 0;            ///< the heading this long before the frame (an age the sample's time hides)
+  double noise_deg = 0;        ///< white noise per frame (standard deviation), from the sim's seed
+  double drift_deg_per_s = 0;  ///< a bias that grows with time
+  double jump_deg = 0;         ///< added from jump_frame on: robot code re-zeroing its gyro mid-run
+  int jump_frame = -1;         ///< -1: the middle frame
+};
+
+/// Checks a gyro model's numbers (finite, lag 0-1 s, noise 0-90 deg, drift within 1000 deg/s, jump frame -1 or
+/// a frame); the error names the field.
+[[nodiscard]] Status validateSimGyro(const SimGyro& gyro, int frames);
+
 struct SimConfig {
   std::string generator = "fovea sim";  ///< written to truth.json
   std::string scene = "crescendo";
@@ -31,7 +50,8 @@ struct SimConfig {
   float gain = 1.0F;
   RenderOptions render;
   bool distractors = true;
-  bool robot_yaw = false;  ///< frames.csv gets robot_yaw_deg: the true heading, as a perfect gyro's
+  bool robot_yaw = false;  ///< frames.csv gets robot_yaw_deg: the heading as `gyro` reports it
+  SimGyro gyro;
   RecordingWriter::ImageFormat format = RecordingWriter::ImageFormat::kJpeg;
   int jpeg_quality = 90;
   int threads = 0;                     ///< frames rendered at once; 0: one per hardware thread

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 #include <cstdint>
 
 #include "fovea/algo/geometry/conventions.hpp"
@@ -28,10 +29,15 @@ namespace fovea::sfm::stream {
 /// sample's heading is carried to the capture time at the rate of the last two distinct samples (the feed's
 /// own yaw-rate field is often left 0 by robot code, so it is not trusted); a frame whose newest sample is older
 /// than max_age_us (or newer: the clocks disagree) has no heading, and a turn needs a heading at both frames.
-/// Plain data: no allocation.
+/// A turn faster than max_rate_rad_per_s is no turn: no robot turns like that, a gyro re-zeroed by the robot code
+/// (or a heading that wrapped in a unit the robot did not say) does, and as a prior it would throw every track
+/// off; a sample pair that fast gives no rate either. Plain data: no allocation.
 class GyroTurns {
  public:
-  explicit GyroTurns(std::int64_t max_age_us = 100'000) : max_age_us_(max_age_us) {}
+  static constexpr double kDefaultMaxRateRadPerS = 1000.0 * 3.14159265358979323846 / 180.0;
+
+  explicit GyroTurns(std::int64_t max_age_us = 100'000, double max_rate_rad_per_s = kDefaultMaxRateRadPerS)
+      : max_age_us_(max_age_us), max_rate_rad_per_us_(max_rate_rad_per_s * 1e-6) {}
 
   /// Feeds frame `capture_us` (the cameras' clock) with the newest sample (`has_sample`, its heading and the
   /// time it was measured, same clock). True with R_cur_prev set when the turn since the previous frame is known.
@@ -40,8 +46,10 @@ class GyroTurns {
     if (has_sample && (!have_last_ || sample_us != last_us_)) {
       // A new sample: the rate from the one before, when that is recent enough to say anything about now.
       have_rate_ = have_last_ && sample_us > last_us_ && sample_us - last_us_ <= max_age_us_;
-      if (have_rate_)
+      if (have_rate_) {
         rate_rad_per_us_ = geo::wrapAngleRad(yaw_rad - last_yaw_rad_) / static_cast<double>(sample_us - last_us_);
+        have_rate_ = std::abs(rate_rad_per_us_) <= max_rate_rad_per_us_;
+      }
       last_yaw_rad_ = yaw_rad;
       last_us_ = sample_us;
       have_last_ = true;
@@ -49,20 +57,27 @@ class GyroTurns {
     const std::int64_t age_us = capture_us - last_us_;
     const bool fresh = has_sample && have_last_ && age_us <= max_age_us_ && age_us >= -max_age_us_;
     const double yaw_now = last_yaw_rad_ + (have_rate_ ? rate_rad_per_us_ * static_cast<double>(age_us) : 0.0);
-    const bool turn = fresh && have_prev_;
+    // Frames captured at the same time (or out of order) cannot be told apart from a jump: no turn.
+    const std::int64_t dt_us = capture_us - prev_capture_us_;
+    const bool turn =
+        fresh && have_prev_ && dt_us > 0 &&
+        std::abs(geo::wrapAngleRad(yaw_now - prev_yaw_rad_)) <= max_rate_rad_per_us_ * static_cast<double>(dt_us);
     if (turn) R_cur_prev = cameraRotationFromYaw(R_robot_camera, prev_yaw_rad_, yaw_now);
     have_prev_ = fresh;
     prev_yaw_rad_ = yaw_now;
+    prev_capture_us_ = capture_us;
     return turn;
   }
 
   [[nodiscard]] std::int64_t maxAgeUs() const { return max_age_us_; }
+  [[nodiscard]] double maxRateRadPerS() const { return max_rate_rad_per_us_ * 1e6; }
 
  private:
   std::int64_t max_age_us_;
+  double max_rate_rad_per_us_;
   bool have_last_ = false, have_rate_ = false, have_prev_ = false;
   double last_yaw_rad_ = 0, rate_rad_per_us_ = 0, prev_yaw_rad_ = 0;
-  std::int64_t last_us_ = 0;
+  std::int64_t last_us_ = 0, prev_capture_us_ = 0;
 };
 
 }  // namespace fovea::sfm::stream

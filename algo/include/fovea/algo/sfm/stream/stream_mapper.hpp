@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -81,6 +82,18 @@ struct StreamOptions {
   /// saw (a robot's whip turn) gets a pose again within frames; one that comes back to its map relocalises first,
   /// since an initialisation needs several frames of parallax.
   bool initialise_while_lost = true;
+  /// The rotation prior (process()'s R_cur_prev: the robot's gyro) is checked against the tracked poses. A frame
+  /// posed in the same map as the last pose, with a prior on every frame since, compares the rotation tracked
+  /// since that pose with the priors' product. When they differ by more than prior_check_deg +
+  /// prior_check_fraction x the tracked turn (a gyro with the wrong sign, unit or axis, one re-zeroed mid-run) the
+  /// mapper stops using the prior. It uses it again after prior_retrust_checks checks in a row that agree within
+  /// half that band while the camera turns at least prior_retrust_min_turn_deg (a still camera agrees with any
+  /// gyro; the narrower band keeps a gyro that is wrong by a little from flapping in and out). A right gyro
+  /// differs by 0.01-0.3 deg, at most 0.8, on the simulator's recordings (docs/SFM.md, "the gyro's check").
+  double prior_check_deg = 1.0;
+  double prior_check_fraction = 0.1;
+  int prior_retrust_checks = 5;
+  double prior_retrust_min_turn_deg = 1.0;
 };
 
 /// `o` with the KLT set for fast, blurred footage: flat coarse levels passed down, a 10x lower flatness floor,
@@ -123,7 +136,12 @@ struct StreamFrameResult {
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
   bool relocalised = false;    ///< lost before, this frame found its pose in the same map again (a keyframe)
-  bool rotation_prior = false;  ///< this frame had a rotation prior (the gyro's): process()'s R_cur_prev
+  bool rotation_prior = false;  ///< this frame used a rotation prior (the gyro's): process()'s R_cur_prev
+  /// One was given but not used: it disagreed with the tracked poses and has not agreed again since
+  /// (StreamOptions::prior_check_deg).
+  bool rotation_prior_distrusted = false;
+  bool rotation_prior_checked = false;  ///< this frame's pose checked the priors since the last pose ...
+  double rotation_prior_error_rad = 0;  ///< ... and differs from their rotation by this angle
 };
 
 /// A map keyframe as read out for export (COLMAP model, trajectory).
@@ -257,16 +275,34 @@ class BasicStreamMapper {
   [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out,
                                const Eigen::Matrix3d* R_cur_prev = nullptr) {
     out = StreamFrameResult{};
-    has_rotation_prior_ = R_cur_prev != nullptr;
+    const bool given = R_cur_prev != nullptr;
+    if (given) {
+      prior_since_pose_ = *R_cur_prev * prior_since_pose_;
+    } else {
+      prior_chain_ = false;
+    }
+    has_rotation_prior_ = given && prior_trusted_;
     if (has_rotation_prior_) {
       R_prior_ = *R_cur_prev;
       R_since_pose_ = R_prior_ * R_since_pose_;
     } else {
       R_since_pose_.setIdentity();  // a frame without one: the last pose itself is the best guess, as without any
     }
+    const geo::Pose3d T_last_cw = last_T_cw_;
+    const bool comparable = given && prior_chain_ && have_pose_;
+    const int last_map = pose_map_id_;
     const Status status = processFrame(image, frame_index, out);
     out.rotation_prior = has_rotation_prior_;
-    if (out.pose_valid) R_since_pose_.setIdentity();  // last_T_cw_ is this frame's pose
+    out.rotation_prior_distrusted = given && !has_rotation_prior_;
+    if (out.pose_valid) {
+      if (comparable && out.map_id == last_map) checkPrior(T_last_cw, out);
+      // last_T_cw_ is this frame's pose: both products start again from it.
+      R_since_pose_.setIdentity();
+      prior_since_pose_.setIdentity();
+      prior_chain_ = true;
+      have_pose_ = true;
+      pose_map_id_ = out.map_id;
+    }
     return status;
   }
 
@@ -509,6 +545,25 @@ class BasicStreamMapper {
     return geo::Pose3d(R, -(R * centre));
   }
 
+  // The tracked rotation since the last pose against the priors' product over the same frames: a disagreement
+  // stops the prior's use (prior_trusted_), agreements while turning bring it back (StreamOptions::prior_check_deg).
+  void checkPrior(const geo::Pose3d& T_last_cw, StreamFrameResult& out) {
+    const Eigen::Matrix3d R_cur_last = out.T_world_camera.R.transpose() * T_last_cw.R.transpose();
+    const double turn_rad = Eigen::AngleAxisd(R_cur_last).angle();
+    const double error_rad = Eigen::AngleAxisd(prior_since_pose_.transpose() * R_cur_last).angle();
+    constexpr double kRad = 3.14159265358979323846 / 180.0;
+    out.rotation_prior_checked = true;
+    out.rotation_prior_error_rad = error_rad;
+    const double band_rad = options_.prior_check_deg * kRad + options_.prior_check_fraction * turn_rad;
+    if (error_rad > band_rad) {
+      prior_trusted_ = false;
+      prior_agreements_ = 0;
+    } else if (!prior_trusted_ && turn_rad >= options_.prior_retrust_min_turn_deg * kRad) {
+      prior_agreements_ = error_rad <= 0.5 * band_rad ? prior_agreements_ + 1 : 0;
+      prior_trusted_ = prior_agreements_ >= options_.prior_retrust_checks;
+    }
+  }
+
   // Where the pure rotation R_prior_ takes pixel `raw` (undistorted = raw: no distortion); false, `out`
   // untouched, when it goes behind the camera.
   [[nodiscard]] bool rotateGuess(const Eigen::Vector2f& raw, Eigen::Vector2f& out) const {
@@ -520,8 +575,9 @@ class BasicStreamMapper {
   }
 
   // One track into `cur`, from the prediction (the landmark's projection or the rotation's) and, failing that,
-  // from its last position (a bad prior must not kill a good track); then back into `prev`, which must land within
-  // klt_fb_px of where it started. Moves the track on success.
+  // from its last position (a bad prior must not kill a good track); each attempt must also come back into
+  // `prev` within klt_fb_px of where it started (a wrong prior's guess can end on a look-alike that fails only
+  // this). Moves the track on success.
   bool trackOne(const Pyramid& prev, const Pyramid& cur, const geo::Pose3d& predicted, bool predict, bool rotate,
                 Track& t) const {
     const bool from_landmark = predict && t.landmark >= 0;
@@ -534,14 +590,16 @@ class BasicStreamMapper {
     } else if (rotate) {
       predicted_guess = rotateGuess(t.raw, guess);  // untouched (the last position) when it fails
     }
-    if (!trackPoint(prev, cur, t.raw, guess, options_.klt)) {
-      guess = t.raw;
-      if (!predicted_guess || !trackPoint(prev, cur, t.raw, guess, options_.klt)) return false;
-    }
     const float fb = options_.klt_fb_px;
-    if (fb > 0) {
+    auto attempt = [&](Eigen::Vector2f& at) {
+      if (!trackPoint(prev, cur, t.raw, at, options_.klt)) return false;
+      if (fb <= 0) return true;
       Eigen::Vector2f back = t.raw;
-      if (!trackPoint(cur, prev, guess, back, options_.klt) || (back - t.raw).squaredNorm() > fb * fb) return false;
+      return trackPoint(cur, prev, at, back, options_.klt) && (back - t.raw).squaredNorm() <= fb * fb;
+    };
+    if (!attempt(guess)) {
+      guess = t.raw;
+      if (!predicted_guess || !attempt(guess)) return false;
     }
     t.raw = guess;
     t.px = undistort(guess);
@@ -1242,7 +1300,15 @@ class BasicStreamMapper {
   bool have_velocity_ = false;
   bool has_rotation_prior_ = false;  ///< this frame's: process() was given R_cur_prev
   Eigen::Matrix3d R_prior_ = Eigen::Matrix3d::Identity();
-  Eigen::Matrix3d R_since_pose_ = Eigen::Matrix3d::Identity();  ///< the priors' product since last_T_cw_'s frame
+  Eigen::Matrix3d R_since_pose_ = Eigen::Matrix3d::Identity();  ///< the used priors' product since last_T_cw_'s frame
+  // The prior's check (checkPrior): the given priors' product since the last pose, whether every frame since had
+  // one, whether there was a pose and in which map; whether the prior is used, and the agreements towards that.
+  Eigen::Matrix3d prior_since_pose_ = Eigen::Matrix3d::Identity();
+  bool prior_chain_ = false;
+  bool have_pose_ = false;
+  int pose_map_id_ = 0;
+  bool prior_trusted_ = true;
+  int prior_agreements_ = 0;
   int map_id_ = 0;
   bool relocalising_ = false;  ///< lost, the map kept: frames are matched against it
   int relocalise_attempts_ = 0;  ///< since the loss
