@@ -41,7 +41,8 @@ struct FramePose {
 struct SfmSnapshot {
   TrackingState state = TrackingState::kInitialising;
   bool keyframe = false, pose_valid = false, fallback = false, relocalised = false, gyro = false;
-  bool gyro_distrusted = false, gyro_checked = false;
+  sfm::stream::PriorUse gyro_use = sfm::stream::PriorUse::kNone;
+  bool gyro_checked = false;
   double gyro_error_deg = 0;
   double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // T_map_camera, row-major rotation
   double t[3] = {0, 0, 0};
@@ -65,7 +66,7 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.fallback = r.used_fallback;
   s.relocalised = r.relocalised;
   s.gyro = r.rotation_prior;
-  s.gyro_distrusted = r.rotation_prior_distrusted;
+  s.gyro_use = r.rotation_prior_use;
   s.gyro_checked = r.rotation_prior_checked;
   s.gyro_error_deg = r.rotation_prior_error_rad * 180.0 / std::numbers::pi;
   for (int i = 0; i < 3; ++i) {
@@ -135,7 +136,7 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["fallback"] = r.fallback;
   out["relocalised"] = r.relocalised;
   out["gyro"] = r.gyro;
-  out["gyro_distrusted"] = r.gyro_distrusted;
+  out["gyro_state"] = sfm::stream::priorUseName(r.gyro_use);
   if (r.gyro_checked) {
     out["gyro_error_deg"] = r.gyro_error_deg;
   } else {
@@ -221,7 +222,8 @@ class SfmPipeline final : public FramePipeline {
     if (result_.state == TrackingState::kLost) ++lost_frames_;
     if (result_.relocalised) ++relocalisations_;
     if (result_.rotation_prior) ++gyro_frames_;
-    if (result_.rotation_prior_distrusted) ++gyro_distrusted_frames_;
+    if (result_.rotation_prior_use == sfm::stream::PriorUse::kDistrusted) ++gyro_distrusted_frames_;
+    if (result_.rotation_prior_use == sfm::stream::PriorUse::kUnchecked) ++gyro_unchecked_frames_;
     if (result_.pose_valid) {
       ++tracked_frames_;
       if (trajectory_.size() < trajectory_.capacity()) {
@@ -313,7 +315,7 @@ class SfmPipeline final : public FramePipeline {
   /// The map -> field fit in use (metric), or the newest attempt.
   [[nodiscard]] const FieldFit& reported() const { return in_use_.metric ? in_use_ : attempt_; }
   std::int64_t frames_ = 0, tracked_frames_ = 0, lost_frames_ = 0, relocalisations_ = 0, metric_frames_ = 0;
-  std::int64_t gyro_frames_ = 0, gyro_distrusted_frames_ = 0;
+  std::int64_t gyro_frames_ = 0, gyro_distrusted_frames_ = 0, gyro_unchecked_frames_ = 0;
 
  private:
   struct RecentPose {
@@ -598,11 +600,12 @@ std::string sfmSummary(const FramePipeline& pipeline) {
   const int n = std::snprintf(
       text.data(), text.size(),
       "%lld frames, %lld with a pose, %lld lost, %lld relocalised, %d map reset(s), gyro prior on %lld frames "
-      "(%lld more distrusted); final map: %d keyframes, %d landmarks ",
+      "(not on %lld distrusted, %lld unchecked); final map: %d keyframes, %d landmarks ",
       static_cast<long long>(sfm->frames_), static_cast<long long>(sfm->tracked_frames_),
       static_cast<long long>(sfm->lost_frames_), static_cast<long long>(sfm->relocalisations_), sfm->last().map_id,
       static_cast<long long>(sfm->gyro_frames_), static_cast<long long>(sfm->gyro_distrusted_frames_),
-      sfm->mapper().keyframeCount(), sfm->mapper().landmarkCount());
+      static_cast<long long>(sfm->gyro_unchecked_frames_), sfm->mapper().keyframeCount(),
+      sfm->mapper().landmarkCount());
   const FieldFit& f = sfm->reported();
   const auto rest = static_cast<std::size_t>(std::max(0, n));
   if (f.metric) {

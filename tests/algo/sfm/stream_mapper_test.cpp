@@ -540,7 +540,7 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
   constexpr int kFrames = 44;
   enum class Gyro { kNone, kTrue, kReversed };
   struct Outcome {
-    int tracked_in_turn = 0, lost = 0, new_maps = 0, used = 0, distrusted = 0, first_distrusted = -1;
+    int tracked_in_turn = 0, lost = 0, new_maps = 0, used = 0, unchecked = 0, distrusted = 0, first_distrusted = -1;
     std::uint64_t allocations = 0;
     double worst_rotation_deg = 0;  // relative to the first tracked frame, as in the first test
     double worst_check_deg = 0;     // the largest difference the prior's check saw
@@ -564,10 +564,13 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
         REQUIRE(mapper->process(view(gray, scene), i, r, given ? &R_cur_prev : nullptr));
         o.allocations += guard.counts().allocations;
       }
-      CHECK(r.rotation_prior + r.rotation_prior_distrusted == given);
+      CHECK((r.rotation_prior_use != PriorUse::kNone) == given);
+      CHECK(r.rotation_prior == (r.rotation_prior_use == PriorUse::kUsed));
       o.used += r.rotation_prior ? 1 : 0;
-      o.distrusted += r.rotation_prior_distrusted ? 1 : 0;
-      if (r.rotation_prior_distrusted && o.first_distrusted < 0) o.first_distrusted = i;
+      o.unchecked += r.rotation_prior_use == PriorUse::kUnchecked ? 1 : 0;
+      const bool distrusted = r.rotation_prior_use == PriorUse::kDistrusted;
+      o.distrusted += distrusted ? 1 : 0;
+      if (distrusted && o.first_distrusted < 0) o.first_distrusted = i;
       if (r.rotation_prior_checked) o.worst_check_deg = std::max(o.worst_check_deg, r.rotation_prior_error_rad / kDeg);
       o.lost += r.state == TrackingState::kLost ? 1 : 0;
       o.new_maps = std::max(o.new_maps, r.map_id);
@@ -589,20 +592,25 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
                           << with.worst_check_deg << " deg; without: " << without.tracked_in_turn << ", "
                           << without.lost << " lost; reversed: " << reversed.tracked_in_turn << ", " << reversed.lost
                           << " lost, distrusted from frame " << reversed.first_distrusted << " on "
-                          << reversed.distrusted << " frames");
+                          << reversed.distrusted << " frames; used / unchecked: with " << with.used << " / "
+                          << with.unchecked << ", reversed " << reversed.used << " / " << reversed.unchecked);
   CHECK(with.tracked_in_turn == scene.turn_frames + 1);
   CHECK(with.lost == 0);
   CHECK(with.new_maps == 0);
   CHECK(with.worst_rotation_deg < 1.0);
   CHECK(with.allocations == 0);
-  CHECK(with.distrusted == 0);  // the right gyro is never left out
+  CHECK(with.distrusted == 0);  // the right gyro is never left out ...
   CHECK(with.worst_check_deg < 0.5);
+  // ... but no initialisation uses it: no pose has checked it yet (frames 1-4 here).
+  CHECK(with.unchecked > 0);
+  CHECK(with.used + with.unchecked == kFrames - 1);
   CHECK(without.lost > 0);
-  // The reversed gyro: used on frames 1-25, until the turn's first 6 deg (frame 25) show it wrong (before, the
-  // sway turns under 0.45 deg a frame, which the check's 1 deg band cannot tell from the mirror image), then left
-  // out for good (it never agrees while turning), and no worse than none.
+  // The reversed gyro: unchecked while initialising, then used while tracking until the turn's first 6 deg
+  // (frame 25) show it wrong (before, the sway turns under 0.45 deg a frame, which the check's 1 deg band cannot
+  // tell from the mirror image), then left out for good (it never agrees while turning), and no worse than none.
+  CHECK(reversed.unchecked == with.unchecked);
   CHECK(reversed.first_distrusted == scene.turn_start + 2);
-  CHECK(reversed.used == scene.turn_start + 1);
+  CHECK(reversed.unchecked + reversed.used == scene.turn_start + 1);
   CHECK(reversed.lost <= without.lost);
   CHECK(reversed.allocations == 0);
 }

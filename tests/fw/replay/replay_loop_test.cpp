@@ -133,9 +133,11 @@ TEST_CASE("Replay hands a recording's gyro heading to the pipelines unless told 
     const auto lines = readLines(dir / "results.jsonl");
     REQUIRE(lines.size() == 6);
     CHECK(lines[0]["pipelines"]["sfm"]["gyro"] == true);  // the pipeline's option: on unless sfm.gyro=false
-    // The first frame has no turn (nothing before it); every later one has the gyro's, when replay gives it.
-    CHECK(lines[1]["sfm"]["gyro"] == false);
-    for (int i = 2; i <= 4; ++i) CHECK(lines[static_cast<std::size_t>(i)]["sfm"]["gyro"] == use);
+    // The first frame has no turn (nothing before it); every later one has the gyro's, when replay gives it
+    // (unchecked: four frames make no map, and only a map's poses can check it).
+    CHECK(lines[1]["sfm"]["gyro_state"] == "none");
+    for (int i = 2; i <= 4; ++i)
+      CHECK(lines[static_cast<std::size_t>(i)]["sfm"]["gyro_state"] == (use ? "unchecked" : "none"));
   }
   std::filesystem::remove_all(dir);
 }

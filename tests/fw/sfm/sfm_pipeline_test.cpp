@@ -258,7 +258,7 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
   REQUIRE(pipeline);
   FramePipeline& p = **pipeline;
   std::vector<std::uint8_t> gray;
-  int lost = 0, with_prior = 0;
+  int lost = 0, with_prior = 0, unchecked = 0;
   for (int i = 0; i < 44; ++i) {
     scene.render(i, gray);
     const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
@@ -273,13 +273,24 @@ TEST_CASE("sfm pipeline takes the robot's gyro heading as the mapper's rotation 
     CHECK(counts.allocations == 0);
     nlohmann::json r;
     p.resultJson(r);
-    CHECK(r["gyro"] == (gyro_on && i > 0));
+    // Every frame after the first has the gyro's turn; the initialisation's leave it unchecked (nothing there
+    // could check it), every later one uses it.
+    const std::string state = r["gyro_state"];
+    if (!gyro_on || i == 0) {
+      CHECK(state == "none");
+    } else {
+      CHECK((state == "used" || state == "unchecked"));
+    }
+    CHECK(r["gyro"] == (state == "used"));
     with_prior += r["gyro"].get<bool>() ? 1 : 0;
+    unchecked += state == "unchecked" ? 1 : 0;
+    if (state == "used") CHECK(unchecked > 0);
     lost += r["state"] == "lost" ? 1 : 0;
   }
   INFO((gyro_on ? "gyro on" : "sfm.gyro=false") << ": " << lost << " lost frames");
   if (gyro_on) {
-    CHECK(with_prior == 43);
+    CHECK(unchecked > 0);
+    CHECK(with_prior + unchecked == 43);
     CHECK(lost == 0);
   } else {
     CHECK(lost > 0);
@@ -313,6 +324,7 @@ TEST_CASE("sfm pipeline leaves out a gyro heading that the tracking shows wrong,
   FramePipeline& p = **pipeline;
   std::vector<std::uint8_t> gray;
   int distrusted = 0, first_distrusted = -1, checked = 0;
+  bool was_tracking = false;
   for (int i = 0; i < 44; ++i) {
     scene.render(i, gray);
     const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
@@ -328,21 +340,23 @@ TEST_CASE("sfm pipeline leaves out a gyro heading that the tracking shows wrong,
     nlohmann::json r;
     p.resultJson(r);
     INFO("frame " << i << ": " << r.dump());
-    const bool used = r["gyro"].get<bool>(), left_out = r["gyro_distrusted"].get<bool>();
-    CHECK_FALSE((used && left_out));
+    const bool used = r["gyro"].get<bool>(), left_out = r["gyro_state"] == "distrusted";
+    CHECK(used == (r["gyro_state"] == "used"));
     if (left_out && first_distrusted < 0) first_distrusted = i;
     distrusted += left_out ? 1 : 0;
     if (!r["gyro_error_deg"].is_null()) {
       ++checked;
       CHECK(r["gyro_error_deg"].get<double>() >= 0);
     }
-    if (!flipped) CHECK(used == (i > 0 && i != 12));
+    // Used on every frame after one that tracked (the initialisation's have it unchecked), except at the jump.
+    if (!flipped && i > 0) CHECK(used == (was_tracking && i != 12));
+    was_tracking = r["state"] == "tracking";
   }
   CHECK(checked > 20);
   if (flipped) {
     CHECK(first_distrusted == scene.turn_start + 2);
     CHECK(distrusted == 44 - first_distrusted);
-    CHECK(sfmSummary(p).find("(" + std::to_string(distrusted) + " more distrusted)") != std::string::npos);
+    CHECK(sfmSummary(p).find("(not on " + std::to_string(distrusted) + " distrusted, ") != std::string::npos);
   } else {
     CHECK(distrusted == 0);
   }

@@ -84,12 +84,15 @@ struct StreamOptions {
   bool initialise_while_lost = true;
   /// The rotation prior (process()'s R_cur_prev: the robot's gyro) is checked against the tracked poses. A frame
   /// posed in the same map as the last pose, with a prior on every frame since, compares the rotation tracked
-  /// since that pose with the priors' product. When they differ by more than prior_check_deg +
-  /// prior_check_fraction x the tracked turn (a gyro with the wrong sign, unit or axis, one re-zeroed mid-run) the
-  /// mapper stops using the prior. It uses it again after prior_retrust_checks checks in a row that agree within
-  /// half that band while the camera turns at least prior_retrust_min_turn_deg (a still camera agrees with any
-  /// gyro; the narrower band keeps a gyro that is wrong by a little from flapping in and out). A right gyro
-  /// differs by 0.01-0.3 deg, at most 0.8, on the simulator's recordings (docs/SFM.md, "the gyro's check").
+  /// since that pose with the priors' product:
+  /// - more than prior_check_deg + prior_check_fraction x the tracked turn apart (a gyro with the wrong sign, unit
+  ///   or axis, one re-zeroed mid-run), the prior is distrusted: not used until prior_retrust_checks checks in a
+  ///   row agree within half that band while the camera turns at least prior_retrust_min_turn_deg (a still camera
+  ///   agrees with any gyro; the narrower band keeps a gyro that is wrong by a little from flapping in and out);
+  /// - a prior is confirmed by one such close check while turning; until then it is used only while tracking, where
+  ///   the checks are, and not by an initialisation or relocalisation, which nothing could check.
+  /// A right gyro differs by 0.01-0.3 deg, at most 0.8, on the simulator's recordings (docs/SFM.md, "the gyro's
+  /// check").
   double prior_check_deg = 1.0;
   double prior_check_fraction = 0.1;
   int prior_retrust_checks = 5;
@@ -117,6 +120,28 @@ constexpr const char* trackingStateName(TrackingState s) {
   return "unknown";
 }
 
+/// What became of a frame's rotation prior (process()'s R_cur_prev).
+enum class PriorUse : std::uint8_t {
+  kNone,        ///< none was given
+  kUsed,        ///< it predicted the tracks and the pose
+  kUnchecked,   ///< not used: no check has confirmed the prior yet, and without a map none can (initialising, lost)
+  kDistrusted,  ///< not used: it disagreed with the tracked poses and has not agreed again since
+};
+
+constexpr const char* priorUseName(PriorUse u) {
+  switch (u) {
+    case PriorUse::kNone:
+      return "none";
+    case PriorUse::kUsed:
+      return "used";
+    case PriorUse::kUnchecked:
+      return "unchecked";
+    case PriorUse::kDistrusted:
+      return "distrusted";
+  }
+  return "unknown";
+}
+
 /// One frame's outcome. The pose is valid only in kTracking (a lost frame has no pose, never the last one).
 struct StreamFrameResult {
   TrackingState state = TrackingState::kInitialising;
@@ -137,9 +162,7 @@ struct StreamFrameResult {
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
   bool relocalised = false;    ///< lost before, this frame found its pose in the same map again (a keyframe)
   bool rotation_prior = false;  ///< this frame used a rotation prior (the gyro's): process()'s R_cur_prev
-  /// One was given but not used: it disagreed with the tracked poses and has not agreed again since
-  /// (StreamOptions::prior_check_deg).
-  bool rotation_prior_distrusted = false;
+  PriorUse rotation_prior_use = PriorUse::kNone;  ///< ... and what became of it (StreamOptions::prior_check_deg)
   bool rotation_prior_checked = false;  ///< this frame's pose checked the priors since the last pose ...
   double rotation_prior_error_rad = 0;  ///< ... and differs from their rotation by this angle
 };
@@ -281,7 +304,10 @@ class BasicStreamMapper {
     } else {
       prior_chain_ = false;
     }
-    has_rotation_prior_ = given && prior_trusted_;
+    // An unconfirmed prior is not let near an initialisation or a relocalisation: without poses nothing there can
+    // check it, and a wrong one (a flipped sign) delays the map it would start (docs/SFM.md "the gyro's check").
+    const bool checkable = prior_confirmed_ || state_ == TrackingState::kTracking;
+    has_rotation_prior_ = given && prior_trusted_ && checkable;
     if (has_rotation_prior_) {
       R_prior_ = *R_cur_prev;
       R_since_pose_ = R_prior_ * R_since_pose_;
@@ -293,7 +319,10 @@ class BasicStreamMapper {
     const int last_map = pose_map_id_;
     const Status status = processFrame(image, frame_index, out);
     out.rotation_prior = has_rotation_prior_;
-    out.rotation_prior_distrusted = given && !has_rotation_prior_;
+    out.rotation_prior_use = !given                ? PriorUse::kNone
+                             : has_rotation_prior_ ? PriorUse::kUsed
+                             : !prior_trusted_     ? PriorUse::kDistrusted
+                                                   : PriorUse::kUnchecked;
     if (out.pose_valid) {
       if (comparable && out.map_id == last_map) checkPrior(T_last_cw, out);
       // last_T_cw_ is this frame's pose: both products start again from it.
@@ -546,7 +575,8 @@ class BasicStreamMapper {
   }
 
   // The tracked rotation since the last pose against the priors' product over the same frames: a disagreement
-  // stops the prior's use (prior_trusted_), agreements while turning bring it back (StreamOptions::prior_check_deg).
+  // stops the prior's use (prior_trusted_), close agreements while turning confirm it (prior_confirmed_) or bring
+  // it back (StreamOptions::prior_check_deg).
   void checkPrior(const geo::Pose3d& T_last_cw, StreamFrameResult& out) {
     const Eigen::Matrix3d R_cur_last = out.T_world_camera.R.transpose() * T_last_cw.R.transpose();
     const double turn_rad = Eigen::AngleAxisd(R_cur_last).angle();
@@ -556,12 +586,14 @@ class BasicStreamMapper {
     out.rotation_prior_error_rad = error_rad;
     const double band_rad = options_.prior_check_deg * kRad + options_.prior_check_fraction * turn_rad;
     if (error_rad > band_rad) {
-      prior_trusted_ = false;
+      prior_trusted_ = prior_confirmed_ = false;
       prior_agreements_ = 0;
-    } else if (!prior_trusted_ && turn_rad >= options_.prior_retrust_min_turn_deg * kRad) {
-      prior_agreements_ = error_rad <= 0.5 * band_rad ? prior_agreements_ + 1 : 0;
-      prior_trusted_ = prior_agreements_ >= options_.prior_retrust_checks;
+      return;
     }
+    if (turn_rad < options_.prior_retrust_min_turn_deg * kRad) return;
+    prior_agreements_ = error_rad <= 0.5 * band_rad ? prior_agreements_ + 1 : 0;
+    if (!prior_trusted_) prior_trusted_ = prior_agreements_ >= options_.prior_retrust_checks;
+    if (prior_trusted_ && prior_agreements_ > 0) prior_confirmed_ = true;
   }
 
   // Where the pure rotation R_prior_ takes pixel `raw` (undistorted = raw: no distortion); false, `out`
@@ -1302,12 +1334,14 @@ class BasicStreamMapper {
   Eigen::Matrix3d R_prior_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix3d R_since_pose_ = Eigen::Matrix3d::Identity();  ///< the used priors' product since last_T_cw_'s frame
   // The prior's check (checkPrior): the given priors' product since the last pose, whether every frame since had
-  // one, whether there was a pose and in which map; whether the prior is used, and the agreements towards that.
+  // one, whether there was a pose and in which map; whether the prior is trusted and confirmed, and the close
+  // agreements in a row.
   Eigen::Matrix3d prior_since_pose_ = Eigen::Matrix3d::Identity();
   bool prior_chain_ = false;
   bool have_pose_ = false;
   int pose_map_id_ = 0;
   bool prior_trusted_ = true;
+  bool prior_confirmed_ = false;
   int prior_agreements_ = 0;
   int map_id_ = 0;
   bool relocalising_ = false;  ///< lost, the map kept: frames are matched against it
