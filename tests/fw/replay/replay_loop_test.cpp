@@ -2,6 +2,7 @@
 // overrides, the contract fields, missing pipelines, faults as skip lines, and bad input.
 #include <unistd.h>
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
@@ -140,6 +141,74 @@ TEST_CASE("Replay hands a recording's gyro heading to the pipelines unless told 
       CHECK(lines[static_cast<std::size_t>(i)]["sfm"]["gyro_state"] == (use ? "unchecked" : "none"));
   }
   std::filesystem::remove_all(dir);
+}
+
+// The tag pipeline's lone-tag prior end to end: a recording's robot_yaw_deg picks the flip of a lone tag
+// (choice "gyro_yaw"); the same drive-by with the gyro off by 90 deg from the first frame (fovea sim's
+// --robot-yaw-jump-deg 90 --robot-yaw-jump-frame 0: robot code that zeroed its gyro facing the wrong way) has
+// the heading rejected on those frames, never used; without the column neither happens. 16 frames of the
+// simulator's default 1280x720 camera at 5 fps: the drive-by's first frames see one tag.
+TEST_CASE("Replay's gyro heading picks a lone tag's flip, and a heading off by 90 deg is rejected",
+          "[fw][replay][tags]") {
+  const auto names = fw::pipelineNames();
+  if (std::find(names.begin(), names.end(), "tags") == names.end()) {
+    WARN("SKIPPED: this build has no tags pipeline");
+    return;
+  }
+  auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
+  REQUIRE(layout.has_value());
+  struct Run {
+    int lone = 0, by_gyro = 0, rejected = 0;
+  };
+  auto render = [&](double gyro_off_deg) {
+    const auto dir =
+        std::filesystem::temp_directory_path() /
+        ("fovea-fw-replay-lone-" + std::to_string(static_cast<int>(gyro_off_deg)) + "-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir);
+    hal::sim::SimConfig config;
+    config.layout = *layout;
+    config.frames = 16;
+    config.camera.fps = 5;
+    config.seed = 1;
+    config.robot_yaw = true;
+    config.gyro.jump_deg = gyro_off_deg;
+    config.gyro.jump_frame = 0;
+    REQUIRE(hal::sim::simulateRecording(config, dir.string()).has_value());
+    return dir;
+  };
+  auto run = [&](const std::filesystem::path& dir, bool use_yaw) {
+    fw::ReplayRequest request = requestFor(dir);
+    request.pipelines = {"tags"};
+    request.robot_yaw = use_yaw;
+    REQUIRE(fw::runReplay(request, nullptr).has_value());
+    Run r;
+    for (const auto& line : readLines(dir / "results.jsonl")) {
+      if (line["type"] != "frame" || line["tags"]["field_pose"].is_null()) continue;
+      const auto& pose = line["tags"]["field_pose"];
+      if (pose["choice"] == "multi_tag") continue;
+      ++r.lone;
+      r.by_gyro += pose["choice"] == "gyro_yaw" ? 1 : 0;
+      r.rejected += pose["gyro_rejected"].get<bool>() ? 1 : 0;
+    }
+    return r;
+  };
+  const auto right_dir = render(0), off_dir = render(90);
+  const Run right = run(right_dir, true), off = run(off_dir, true), none = run(right_dir, false);
+  std::filesystem::remove_all(right_dir);
+  std::filesystem::remove_all(off_dir);
+  INFO("lone-tag frames / chosen by the gyro / gyro rejected: right "
+       << right.lone << " / " << right.by_gyro << " / " << right.rejected << ", 90 deg off " << off.lone << " / "
+       << off.by_gyro << " / " << off.rejected << ", no heading " << none.lone << " / " << none.by_gyro << " / "
+       << none.rejected);
+  REQUIRE(right.lone >= 3);
+  CHECK(right.by_gyro == right.lone);
+  CHECK(right.rejected == 0);
+  CHECK(off.lone == right.lone);  // the same frames still get a pose, from the other priors
+  CHECK(off.by_gyro == 0);
+  CHECK(off.rejected == off.lone);
+  CHECK(none.lone == right.lone);
+  CHECK(none.by_gyro == 0);
+  CHECK(none.rejected == 0);
 }
 
 TEST_CASE("Replay stops before the first frame when a pipeline refuses its setup", "[fw][replay]") {
