@@ -294,7 +294,9 @@ class BasicStreamMapper {
   /// `R_cur_prev`, when given, is the camera's rotation from the previous frame to this one from another sensor
   /// (the robot's gyro: gyro_prior.hpp), a vector in the previous camera frame to this one's. It predicts
   /// where every track lands (the pure-rotation homography), replaces the constant-velocity rotation of the
-  /// pose prior, and, while lost, turns the relocalisation's prior with the camera.
+  /// pose prior, and, while lost, turns the relocalisation's prior with the camera; unless the tracked poses have
+  /// shown it wrong, or it is not yet confirmed and there is no map to check it (StreamOptions::prior_check_deg;
+  /// out.rotation_prior_use says which).
   [[nodiscard]] Status process(GrayView image, std::int64_t frame_index, StreamFrameResult& out,
                                const Eigen::Matrix3d* R_cur_prev = nullptr) {
     out = StreamFrameResult{};
