@@ -484,6 +484,8 @@ class TagPipeline final : public FramePipeline {
            {"tag_size_m", e.tag_size_m},
            {"ambiguity_threshold", e.ambiguity_threshold},
            {"gyro_max_disagreement_deg", e.gyro_max_disagreement_rad * geo::kDegPerRad},
+           {"gyro_constrained", e.gyro_constrained},
+           {"gyro_constrained_max_rms_px", e.gyro_constrained_max_rms_px},
            {"huber_px", e.solver.huber_px},
            {"corner_sigma_px", e.solver.corner_sigma_px},
            {"outlier_tag_px", e.solver.outlier_tag_px},
@@ -733,6 +735,12 @@ Expected<TagPipelineConfig> parseTagPipelineConfig(const PipelineSetup& setup) {
       if (!parseOptionNumber(value, d) || !(d > 0 && d <= 180))
         return badOptionValue("tags", key, value, "degrees in (0, 180]");
       est.gyro_max_disagreement_rad = d * geo::kRadPerDeg;
+    } else if (key == "gyro_constrained") {
+      if (!parseOptionBool(value, est.gyro_constrained)) return badOptionValue("tags", key, value, "true or false");
+    } else if (key == "gyro_constrained_max_rms_px") {
+      if (!parseOptionNumber(value, d) || !(d > 0 && d <= 100))
+        return badOptionValue("tags", key, value, "pixels in (0, 100]");
+      est.gyro_constrained_max_rms_px = d;
     } else if (key == "huber_px") {
       if (!parseOptionNumber(value, d)) return badOptionValue("tags", key, value, "a number > 0 (pixels)");
       est.solver.huber_px = d;

@@ -178,6 +178,79 @@ TEST_CASE("A single tag gives both solutions and a prior picks one", "[algo][tag
   CHECK(wrong_rejected >= wrong_gyros * 9 / 10);
 }
 
+// MegaTag2's solve (EstimatorConfig::gyro_constrained): a lone tag 7-9 m away, where its rotation is poorly seen,
+// with the robot's true heading: the pose is level at that heading, on the floor, and its x, y much closer to
+// the truth than the free 6-DOF solve's. A heading 40 deg off is rejected as a rule (it agrees with no flip, or
+// the corners do not fit it), but not always: at this range one tag cannot always tell, which is why the option
+// is for a gyro aligned to the field, and off by default.
+TEST_CASE("A lone far tag with the gyro's heading solves x and y only, and far more precisely", "[algo][tags]") {
+  const auto layout = testLayout();
+  const auto k = camera720();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Solve s;
+  geo::FieldLayout lone = layout;
+  lone.tags = {layout.tags[2]};  // tag 3 at (0, 4.2, 0.6)
+  tags::EstimatorConfig constrained;
+  constrained.gyro_constrained = true;
+  auto solveWith = [&](const std::vector<tags::TagDetection>& dets, const tags::EstimatorConfig& config,
+                       const tags::PosePrior& prior) {
+    tags::solveTagPoses(k, dets, &lone, kSize, s.obs);
+    const tags::CameraTags view{&k, kRobotCamera, 0, s.obs.span()};
+    return s.solver.solve(std::span<const tags::CameraTags>(&view, 1), config, prior);
+  };
+  std::vector<double> free_err, constrained_err;
+  int rejected = 0, off_trials = 0, used = 0;
+  for (int trial = 0; trial < 80; ++trial) {
+    const Pose3d T_field_robot(geo::rotationFromRpy(0.0, 0.0, M_PI + 0.2 * u(rng)),
+                               Vec3<double>(8.0 + u(rng), 4.2 + 0.8 * u(rng), 0.0));
+    const auto dets = observe(k, T_field_robot * kRobotCamera, lone, 0.5, rng);
+    if (dets.size() != 1) continue;
+    tags::PosePrior gyro;
+    gyro.has_gyro_yaw = true;
+    gyro.gyro_yaw_rad = geo::toPose2(T_field_robot).theta_rad;
+    const auto free = solveWith(dets, tags::EstimatorConfig{}, gyro);
+    const auto pose = solveWith(dets, constrained, gyro);
+    REQUIRE(free.valid);
+    REQUIRE(pose.valid);
+    auto xy_err = [&](const tags::FieldPose& p) { return (p.T_field_robot.t - T_field_robot.t).head<2>().norm(); };
+    free_err.push_back(xy_err(free));
+    constrained_err.push_back(xy_err(pose));
+    CHECK(pose.gyro_rejected == (pose.choice != tags::PoseChoice::kGyroConstrained));
+    if (pose.gyro_rejected) continue;  // (both flips more than 20 deg off the truth: the free solve, as before)
+    ++used;
+    // Level, on the floor, at the gyro's heading exactly; only x and y have an uncertainty.
+    const Vec3<double> rpy = geo::rpyFromRotation<double>(pose.T_field_robot.R);
+    CHECK(std::abs(rpy.x()) < 1e-9);
+    CHECK(std::abs(rpy.y()) < 1e-9);
+    CHECK(std::abs(geo::wrapAngleRad(rpy.z() - gyro.gyro_yaw_rad)) < 1e-9);
+    CHECK(std::abs(pose.T_field_robot.t.z()) < 1e-9);
+    CHECK(pose.std_devs.x_m > 0);
+    CHECK(pose.std_devs.y_m > 0);
+    CHECK(pose.std_devs.z_m == 0);
+    CHECK(pose.std_devs.yaw_rad == 0);
+    // A heading 40 deg off (a gyro not aligned to the field) agrees with no flip: not used.
+    tags::PosePrior off = gyro;
+    off.gyro_yaw_rad += 40 * kDeg;
+    const auto with_off = solveWith(dets, constrained, off);
+    ++off_trials;
+    if (with_off.gyro_rejected) {
+      ++rejected;
+      CHECK(with_off.choice != tags::PoseChoice::kGyroConstrained);
+    }
+  }
+  INFO("lone tag 7-9 m away: " << free_err.size() << " solves, the true heading used on " << used
+                               << ", median xy error free " << median(free_err) << " m, with the option "
+                               << median(constrained_err) << " m; a 40 deg off gyro rejected " << rejected << " of "
+                               << off_trials);
+  REQUIRE(free_err.size() > 40);
+  CHECK(used >= static_cast<int>(free_err.size()) * 9 / 10);
+  CHECK(median(constrained_err) < 0.25 * median(free_err));
+  CHECK(rejected >= off_trials * 8 / 10);
+  // Without the option the gyro only picks a flip, as before.
+  CHECK(tags::EstimatorConfig{}.gyro_constrained == false);
+}
+
 TEST_CASE("An outlier tag is dropped and the solve repeated", "[algo][tags]") {
   const auto layout = testLayout();
   const auto k = camera720();

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 #include "fovea/fw/pipeline.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/recording.hpp"
+#include "fovea/hal/recording_truth.hpp"
 #include "fovea/hal/sim/simulate.hpp"
 // firmware/src is private to fovea_fw; the loop's header is reached by path.
 #include "../../../firmware/src/replay/replay_loop.hpp"
@@ -158,7 +160,8 @@ TEST_CASE("Replay's gyro heading picks a lone tag's flip, and a heading off by 9
   auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
   REQUIRE(layout.has_value());
   struct Run {
-    int lone = 0, by_gyro = 0, rejected = 0;
+    int lone = 0, by_gyro = 0, rejected = 0, constrained = 0;
+    std::vector<double> xy_err_m;  // the lone-tag robot poses against the truth
   };
   auto render = [&](double gyro_off_deg) {
     const auto dir =
@@ -176,11 +179,14 @@ TEST_CASE("Replay's gyro heading picks a lone tag's flip, and a heading off by 9
     REQUIRE(hal::sim::simulateRecording(config, dir.string()).has_value());
     return dir;
   };
-  auto run = [&](const std::filesystem::path& dir, bool use_yaw) {
+  auto run = [&](const std::filesystem::path& dir, bool use_yaw, bool constrained = false) {
     fw::ReplayRequest request = requestFor(dir);
     request.pipelines = {"tags"};
     request.robot_yaw = use_yaw;
+    if (constrained) request.sets = {"tags.gyro_constrained=true"};
     REQUIRE(fw::runReplay(request, nullptr).has_value());
+    auto truth = hal::readTruth((dir / "truth.json").string());
+    REQUIRE(truth.has_value());
     Run r;
     for (const auto& line : readLines(dir / "results.jsonl")) {
       if (line["type"] != "frame" || line["tags"]["field_pose"].is_null()) continue;
@@ -188,12 +194,23 @@ TEST_CASE("Replay's gyro heading picks a lone tag's flip, and a heading off by 9
       if (pose["choice"] == "multi_tag") continue;
       ++r.lone;
       r.by_gyro += pose["choice"] == "gyro_yaw" ? 1 : 0;
+      r.constrained += pose["choice"] == "gyro_constrained" ? 1 : 0;
       r.rejected += pose["gyro_rejected"].get<bool>() ? 1 : 0;
+      const auto& t = pose["T_field_robot"]["t"];
+      const auto& truth_t = truth->frames[line["frame"].get<std::size_t>()].T_field_robot.t;
+      r.xy_err_m.push_back(std::hypot(t[0].get<double>() - truth_t.x(), t[1].get<double>() - truth_t.y()));
     }
     return r;
   };
   const auto right_dir = render(0), off_dir = render(90);
   const Run right = run(right_dir, true), off = run(off_dir, true), none = run(right_dir, false);
+  // tags.gyro_constrained (MegaTag2's solve): the right heading fixes the rotation on every lone-tag frame, and
+  // the robot's x, y come out closer to the truth; the heading 90 deg off is rejected on all of them still.
+  const Run constrained = run(right_dir, true, true), constrained_off = run(off_dir, true, true);
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
   std::filesystem::remove_all(right_dir);
   std::filesystem::remove_all(off_dir);
   INFO("lone-tag frames / chosen by the gyro / gyro rejected: right "
@@ -209,6 +226,13 @@ TEST_CASE("Replay's gyro heading picks a lone tag's flip, and a heading off by 9
   CHECK(none.lone == right.lone);
   CHECK(none.by_gyro == 0);
   CHECK(none.rejected == 0);
+  INFO("median xy error of the lone-tag poses: gyro picks the flip "
+       << median(right.xy_err_m) << " m, gyro-constrained " << median(constrained.xy_err_m) << " m");
+  CHECK(constrained.lone == right.lone);
+  CHECK(constrained.constrained == constrained.lone);
+  CHECK(median(constrained.xy_err_m) < 0.5 * median(right.xy_err_m));
+  CHECK(constrained_off.constrained == 0);
+  CHECK(constrained_off.rejected == constrained_off.lone);
 }
 
 TEST_CASE("Replay stops before the first frame when a pipeline refuses its setup", "[fw][replay]") {

@@ -44,6 +44,12 @@ TEST_CASE("The tags pipeline refuses bad options with the key named", "[fw][tags
   CHECK(errorOf(setup).find("tags.gyro_max_disagreement_deg=0") != std::string::npos);
   setup.options = {{"gyro_max_disagreement_deg", "181"}};
   CHECK(errorOf(setup).find("tags.gyro_max_disagreement_deg=181") != std::string::npos);
+  setup.options = {{"gyro_constrained", "maybe"}};
+  CHECK(errorOf(setup).find("tags.gyro_constrained=maybe") != std::string::npos);
+  setup.options = {{"gyro_constrained_max_rms_px", "0"}};
+  CHECK(errorOf(setup).find("tags.gyro_constrained_max_rms_px=0") != std::string::npos);
+  setup.options = {{"gyro_constrained", "true"}, {"gyro_constrained_max_rms_px", "1.5"}};
+  CHECK(errorOf(setup) == "ok");
   setup.options = {{"no_such_key", "1"}};
   CHECK(errorOf(setup).find("unknown tags option") != std::string::npos);
   geo::FieldLayout odd;

@@ -43,11 +43,14 @@ struct PosePrior {
 
 /// How a lone tag's pose was chosen.
 enum class PoseChoice : std::uint8_t {
-  kMultiTag,    ///< two or more tags: no choice needed
-  kBestError,   ///< one tag, not ambiguous: the lower reprojection error
-  kGyroYaw,     ///< one ambiguous tag: floor prior plus the gyro's yaw (and the last pose when known)
-  kLastPose,    ///< one ambiguous tag: floor prior plus the last pose
-  kFloor,       ///< one ambiguous tag: the solution that puts the robot level on the floor
+  kMultiTag,   ///< two or more tags: no choice needed
+  kBestError,  ///< one tag, not ambiguous: the lower reprojection error
+  kGyroYaw,    ///< one ambiguous tag: floor prior plus the gyro's yaw (and the last pose when known)
+  kLastPose,   ///< one ambiguous tag: floor prior plus the last pose
+  kFloor,      ///< one ambiguous tag: the solution that puts the robot level on the floor
+  /// one tag and EstimatorConfig::gyro_constrained: the robot level on the floor at the gyro's heading, only its
+  /// x and y solved from the corners (Limelight's MegaTag2); the flip chosen as above only seeds it
+  kGyroConstrained,
 };
 
 [[nodiscard]] constexpr const char* poseChoiceName(PoseChoice c) {
@@ -57,6 +60,8 @@ enum class PoseChoice : std::uint8_t {
     case PoseChoice::kGyroYaw: return "gyro_yaw";
     case PoseChoice::kLastPose: return "last_pose";
     case PoseChoice::kFloor: return "floor";
+    case PoseChoice::kGyroConstrained:
+      return "gyro_constrained";
   }
   return "unknown";
 }
@@ -83,7 +88,8 @@ struct FieldPose {
   geo::Pose3d T_field_robot_alt;
   double ambiguity = 0;             ///< of the lone tag (0 for multi-tag)
   /// A lone ambiguous tag's flips both turned the robot further than gyro_max_disagreement_rad from the gyro's
-  /// heading: the gyro was not used (it is not aligned to the field, e.g. zeroed facing the other alliance).
+  /// heading (with gyro_constrained, the chosen flip of any lone tag): the gyro was not used (it is not aligned
+  /// to the field, e.g. zeroed facing the other alliance).
   bool gyro_rejected = false;
 };
 
@@ -93,6 +99,12 @@ struct EstimatorConfig {
   double ambiguity_threshold = 0.2;  ///< above: a lone tag's flip is ambiguous (PhotonVision, WPILib)
   /// A gyro heading further than this from both of a lone tag's flips is not used to choose between them.
   double gyro_max_disagreement_rad = 20.0 * geo::kRadPerDeg;
+  /// A lone tag with a gyro heading (within gyro_max_disagreement_rad of the chosen flip's): the robot's rotation
+  /// is the heading's (level on the floor, z = 0) and only x, y are solved. Far more precise at range, where a
+  /// lone tag's rotation is poorly seen, but the heading's error goes straight into the position (1 deg at 9 m
+  /// is 16 cm sideways): for a gyro that is aligned to the field. Off by default.
+  bool gyro_constrained = false;
+  double gyro_constrained_max_rms_px = 2.0;  ///< ... kept only when the corners fit it this well (RMS)
   SolverConfig solver{};
 
   friend bool operator==(const EstimatorConfig&, const EstimatorConfig&) = default;
@@ -205,7 +217,8 @@ class FieldSolver {
       return ref.obs->field_tag->T_field_tag * T_camera_tag.inverse() * cameras_[ref.camera].T_camera_robot;
     };
 
-    Pose3d seed;
+    Pose3d seed, constrained_seed;
+    bool try_constrained = false;
     if (group_obs_.size() == 1) {
       const TagObservation& o = *group_obs_[0].obs;
       const Pose3d best = candidate(0, 0), alt = candidate(0, 1);
@@ -213,6 +226,8 @@ class FieldSolver {
       out.ambiguity = o.ambiguity;
       out.choice = PoseChoice::kBestError;
       bool take_alt = false;
+      auto gyro_off = [&](double yaw_rad) { return std::abs(geo::wrapAngleRad(yaw_rad - prior.gyro_yaw_rad)); };
+      auto yaw = [](const Pose3d& T) { return geo::rpyFromRotation<double>(T.R).z(); };
       if (o.ambiguity > config.ambiguity_threshold) {
         // The two IPPE flips mirror the tag about an axis across the line of sight: a flip about a horizontal
         // axis moves the camera up or down and tilts the robot (the floor sees it), a flip about a vertical
@@ -220,8 +235,6 @@ class FieldSolver {
         // gyro's yaw and the last pose where known. Units: metres + radians (0.5 m per radian for tilts).
         // A gyro that agrees with neither flip is not aligned to the field (zeroed facing the other alliance,
         // or drifted): it would pick a flip by its error, so it is left out and the result says so.
-        auto gyro_off = [&](double yaw_rad) { return std::abs(geo::wrapAngleRad(yaw_rad - prior.gyro_yaw_rad)); };
-        auto yaw = [](const Pose3d& T) { return geo::rpyFromRotation<double>(T.R).z(); };
         const bool use_gyro =
             prior.has_gyro_yaw && std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad;
         out.gyro_rejected = prior.has_gyro_yaw && !use_gyro;
@@ -239,13 +252,37 @@ class FieldSolver {
       }
       seed = take_alt ? alt : best;
       out.T_field_robot_alt = take_alt ? best : alt;
+      // MegaTag2: the heading fixes the rotation when it agrees with a flip (at range the flips' own headings
+      // are poor, so either will do); the corners then decide whether it fits them.
+      if (config.gyro_constrained && prior.has_gyro_yaw && !out.gyro_rejected) {
+        if (std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad) {
+          constrained_seed = Pose3d(Eigen::AngleAxisd(prior.gyro_yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+                                    geo::Vec3<double>(seed.t.x(), seed.t.y(), 0.0));
+          try_constrained = true;
+        } else {
+          out.gyro_rejected = true;
+        }
+      }
     } else {
       out.choice = PoseChoice::kMultiTag;
     }
 
     for (;;) {
       if (group_obs_.size() > 1) seed = bestSeed(cams, pts, config, candidate);
-      auto refined = refinePose(cams, pts, active_.span(), seed, config.solver);
+      Expected<SolverResult> refined = std::unexpected(Error{});
+      if (try_constrained) {
+        // Kept when the corners fit it (a heading the image contradicts leaves a residual far above the noise);
+        // else the free solve, and the gyro counts as rejected.
+        refined = refinePose(cams, pts, active_.span(), constrained_seed, config.solver, kPlanarTranslation);
+        if (refined && refined->rms_px <= config.gyro_constrained_max_rms_px) {
+          out.choice = PoseChoice::kGyroConstrained;
+        } else {
+          out.gyro_rejected = true;
+          refined = refinePose(cams, pts, active_.span(), seed, config.solver);
+        }
+      } else {
+        refined = refinePose(cams, pts, active_.span(), seed, config.solver);
+      }
       if (!refined) return out;
       // Outlier tags: the worst tag's RMS residual above the absolute limit and 3x the median of the others.
       int n_active = 0;

@@ -127,11 +127,29 @@ inline double robustCost(std::span<const SolverCamera> cameras, std::span<const 
 /// Levenberg-Marquardt on T_field_robot from `seed`, minimising the Huber-robust reprojection error of every
 /// point whose group is active (Triggs et al., "Bundle Adjustment: A Modern Synthesis", IRLS form of the
 /// robust loss; Marquardt's diagonal damping). A single camera with T_camera_robot = identity solves for
-/// T_field_camera, i.e. ordinary PnP; several cameras make it a generalised PnP on the robot pose. Errors:
-/// kDegenerate when fewer than 4 points are usable. Allocation-free.
+/// T_field_camera, i.e. ordinary PnP; several cameras make it a generalised PnP on the robot pose. `free_dofs`
+/// masks the unknowns of the right perturbation (bits 0-5: v_x, v_y, v_z, w_x, w_y, w_z in the robot frame): a
+/// cleared bit holds that one at the seed's value, with zero covariance (kPlanarTranslation: a robot level on
+/// the floor with a known heading, only its x and y solved). Errors: kDegenerate when fewer than 4 points are
+/// usable. Allocation-free.
+inline constexpr std::uint8_t kAllDofs = 0x3F;
+/// v_x and v_y only: with the seed level (roll = pitch = 0) and z = 0, the robot slides on the floor at its heading.
+inline constexpr std::uint8_t kPlanarTranslation = 0x03;
+
 inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
                                          std::span<const std::uint8_t> group_active, const geo::Pose3d& seed,
-                                         const SolverConfig& config) {
+                                         const SolverConfig& config, std::uint8_t free_dofs = kAllDofs) {
+  auto held = [free_dofs](int i) { return (free_dofs & (1u << i)) == 0; };
+  // A held unknown's row and column of the normal equations become the identity's (its step is then 0).
+  auto hold = [&](Mat6& H, Vec6* g) {
+    for (int i = 0; i < 6; ++i) {
+      if (!held(i)) continue;
+      H.row(i).setZero();
+      H.col(i).setZero();
+      H(i, i) = 1.0;
+      if (g != nullptr) (*g)(i) = 0.0;
+    }
+  };
   SolverResult result;
   result.T_field_robot = seed;
   double cost = robustCost(cameras, points, group_active, seed, config.huber_px);
@@ -196,6 +214,7 @@ inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, 
   for (int it = 0; it < config.max_iterations; ++it) {
     accumulate(result.T_field_robot, H, g, Hu, sq, used);
     if (used < 4) return fail(Errc::kDegenerate, "fewer than 4 tag corners in front of the cameras");
+    hold(H, &g);
     result.iterations = it + 1;
     bool improved = false;
     bool converged = false;
@@ -229,12 +248,20 @@ inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, 
   result.points_used = used;
   result.rms_px = std::sqrt(sq / used);
   // Covariance: sigma^2 (J^T J)^-1 with sigma the larger of the configured corner noise and the fit's own
-  // residual estimate (2N residuals, 6 unknowns).
-  const int dof = 2 * used - 6;
+  // residual estimate (2N residuals, as many unknowns as are free); a held unknown's rows and columns are 0.
+  int unknowns = 0;
+  for (int i = 0; i < 6; ++i) unknowns += held(i) ? 0 : 1;
+  const int dof = 2 * used - unknowns;
   const double sigma_fit = dof > 0 ? std::sqrt(sq / dof) : config.corner_sigma_px;
   const double sigma = std::max(config.corner_sigma_px, sigma_fit);
+  hold(H_last, nullptr);
   const Eigen::LDLT<Mat6> ldlt(H_last);
   result.covariance = sigma * sigma * ldlt.solve(Mat6::Identity());
+  for (int i = 0; i < 6; ++i) {
+    if (!held(i)) continue;
+    result.covariance.row(i).setZero();
+    result.covariance.col(i).setZero();
+  }
   return result;
 }
 
