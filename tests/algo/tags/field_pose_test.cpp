@@ -227,8 +227,10 @@ TEST_CASE("A lone far tag with the gyro's heading solves x and y only, and far m
     CHECK(std::abs(pose.T_field_robot.t.z()) < 1e-9);
     CHECK(pose.std_devs.x_m > 0);
     CHECK(pose.std_devs.y_m > 0);
-    CHECK(pose.std_devs.z_m == 0);
-    CHECK(pose.std_devs.yaw_rad == 0);
+    CHECK(pose.std_devs.x_m < 1);
+    CHECK(pose.std_devs.z_m == tags::kHeldStdDev);  // held, not measured
+    CHECK(pose.std_devs.roll_rad == tags::kHeldStdDev);
+    CHECK(pose.std_devs.yaw_rad == tags::kHeldStdDev);
     // A heading 40 deg off (a gyro not aligned to the field) agrees with no flip: not used.
     tags::PosePrior off = gyro;
     off.gyro_yaw_rad += 40 * kDeg;

@@ -66,6 +66,11 @@ enum class PoseChoice : std::uint8_t {
   return "unknown";
 }
 
+/// The std-dev of what a solve held rather than measured (a lone tag with gyro_constrained: z, roll, pitch and
+/// the gyro's own heading): "no information", as a pose estimator such as WPILib's takes it (Limelight's advice
+/// for MegaTag2 is the same, 9999999 for the heading). Not 0: that would claim the heading exact.
+inline constexpr double kHeldStdDev = 1e6;
+
 /// One-sigma uncertainties of T_field_robot: translation in the field frame (metres), rotation about the
 /// field's axes (radians, small-angle).
 struct PoseStdDevs {
@@ -310,6 +315,10 @@ class FieldSolver {
         }
       }
       fill(out, *refined);
+      if (out.choice == PoseChoice::kGyroConstrained) {
+        // Held, not measured: the heading is the robot's own, z and the tilts the floor's.
+        out.std_devs.z_m = out.std_devs.roll_rad = out.std_devs.pitch_rad = out.std_devs.yaw_rad = kHeldStdDev;
+      }
       break;
     }
     for (std::size_t g = 0; g < group_obs_.size(); ++g) {
