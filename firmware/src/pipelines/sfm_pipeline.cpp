@@ -11,6 +11,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "fovea/algo/geometry/units.hpp"
 #include "fovea/algo/sfm/stream/field_fit.hpp"
 #include "fovea/algo/sfm/stream/gyro_prior.hpp"
 #include "fovea/algo/sfm/stream/stream_mapper.hpp"
@@ -40,7 +41,7 @@ struct FramePose {
 /// One frame's result as a trivially copyable record (the daemon's snapshot), and its JSON (docs/RESULTS.md).
 struct SfmSnapshot {
   TrackingState state = TrackingState::kInitialising;
-  bool keyframe = false, pose_valid = false, fallback = false, relocalised = false, gyro = false;
+  bool keyframe = false, pose_valid = false, fallback = false, relocalised = false;
   sfm::stream::PriorUse gyro_use = sfm::stream::PriorUse::kNone;
   bool gyro_checked = false;
   double gyro_error_deg = 0;
@@ -65,10 +66,9 @@ SfmSnapshot toSnapshot(const StreamFrameResult& r, const FieldFit& fit) {
   s.pose_valid = r.pose_valid;
   s.fallback = r.used_fallback;
   s.relocalised = r.relocalised;
-  s.gyro = r.rotation_prior;
   s.gyro_use = r.rotation_prior_use;
   s.gyro_checked = r.rotation_prior_checked;
-  s.gyro_error_deg = r.rotation_prior_error_rad * 180.0 / std::numbers::pi;
+  s.gyro_error_deg = r.rotation_prior_error_rad * geo::kDegPerRad;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) s.R[3 * i + j] = r.T_world_camera.R(i, j);
     s.t[i] = r.T_world_camera.t(i);
@@ -135,7 +135,7 @@ void snapshotToJson(const SfmSnapshot& r, nlohmann::json& out) {
   out["retired_keyframes"] = r.retired_keyframes;
   out["fallback"] = r.fallback;
   out["relocalised"] = r.relocalised;
-  out["gyro"] = r.gyro;
+  out["gyro"] = r.gyro_use == sfm::stream::PriorUse::kUsed;
   out["gyro_state"] = sfm::stream::priorUseName(r.gyro_use);
   if (r.gyro_checked) {
     out["gyro_error_deg"] = r.gyro_error_deg;
@@ -221,7 +221,7 @@ class SfmPipeline final : public FramePipeline {
     if (in_use_.metric && result_.pose_valid) ++metric_frames_;
     if (result_.state == TrackingState::kLost) ++lost_frames_;
     if (result_.relocalised) ++relocalisations_;
-    if (result_.rotation_prior) ++gyro_frames_;
+    if (result_.rotation_prior_use == sfm::stream::PriorUse::kUsed) ++gyro_frames_;
     if (result_.rotation_prior_use == sfm::stream::PriorUse::kDistrusted) ++gyro_distrusted_frames_;
     if (result_.rotation_prior_use == sfm::stream::PriorUse::kUnchecked) ++gyro_unchecked_frames_;
     if (result_.pose_valid) {
@@ -284,7 +284,7 @@ class SfmPipeline final : public FramePipeline {
     out["klt_skip_flat_coarse"] = o.klt.skip_flat_coarse_levels;
     out["gyro"] = gyro_.enabled;
     out["gyro_max_age_ms"] = static_cast<double>(gyro_.turns.maxAgeUs()) / 1e3;
-    out["gyro_max_rate_deg_s"] = gyro_.turns.maxRateRadPerS() * 180.0 / std::numbers::pi;
+    out["gyro_max_rate_deg_s"] = gyro_.turns.maxRateRadPerS() * geo::kDegPerRad;
     out["gyro_check_deg"] = o.prior_check_deg;
     out["gyro_check_fraction"] = o.prior_check_fraction;
     out["gyro_retrust_checks"] = o.prior_retrust_checks;
@@ -478,7 +478,7 @@ Expected<std::unique_ptr<FramePipeline>> makeSfmPipeline(const PipelineSetup& se
                                      "sfm.gyro_retrust_checks=%d", options.prior_retrust_checks));
   }
   gyro.turns = sfm::stream::GyroTurns(static_cast<std::int64_t>(std::llround(gyro_max_age_ms * 1e3)),
-                                      gyro_max_rate_deg_s * std::numbers::pi / 180.0);
+                                      gyro_max_rate_deg_s * geo::kRadPerDeg);
   if (record_frames < 0 || record_frames > 10'000'000) {
     return std::unexpected(makeError(Errc::kInvalidConfig, "sfm.record_frames out of range", "%d", record_frames));
   }

@@ -565,8 +565,7 @@ TEMPLATE_TEST_CASE("streaming SfM tracks through a whip turn with the gyro's rot
         o.allocations += guard.counts().allocations;
       }
       CHECK((r.rotation_prior_use != PriorUse::kNone) == given);
-      CHECK(r.rotation_prior == (r.rotation_prior_use == PriorUse::kUsed));
-      o.used += r.rotation_prior ? 1 : 0;
+      o.used += r.rotation_prior_use == PriorUse::kUsed ? 1 : 0;
       o.unchecked += r.rotation_prior_use == PriorUse::kUnchecked ? 1 : 0;
       const bool distrusted = r.rotation_prior_use == PriorUse::kDistrusted;
       o.distrusted += distrusted ? 1 : 0;

@@ -1,6 +1,7 @@
 // The "sfm" FramePipeline: results field, options, refusal without intrinsics, and the --sfm-out export.
 #include "pipelines/sfm_pipeline.hpp"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cstddef>
 #include <filesystem>
@@ -325,6 +326,7 @@ TEST_CASE("sfm pipeline leaves out a gyro heading that the tracking shows wrong,
   std::vector<std::uint8_t> gray;
   int distrusted = 0, first_distrusted = -1, checked = 0;
   bool was_tracking = false;
+  double worst_check_deg = 0;
   for (int i = 0; i < 44; ++i) {
     scene.render(i, gray);
     const hal::Frame frame = grayFrame(gray, scene.width_px, scene.height_px, i, 1'000'000 + i * 33'333);
@@ -346,19 +348,22 @@ TEST_CASE("sfm pipeline leaves out a gyro heading that the tracking shows wrong,
     distrusted += left_out ? 1 : 0;
     if (!r["gyro_error_deg"].is_null()) {
       ++checked;
-      CHECK(r["gyro_error_deg"].get<double>() >= 0);
+      worst_check_deg = std::max(worst_check_deg, r["gyro_error_deg"].get<double>());
     }
     // Used on every frame after one that tracked (the initialisation's have it unchecked), except at the jump.
     if (!flipped && i > 0) CHECK(used == (was_tracking && i != 12));
     was_tracking = r["state"] == "tracking";
   }
   CHECK(checked > 20);
+  INFO("the largest difference a check saw: " << worst_check_deg << " deg");
   if (flipped) {
+    CHECK(worst_check_deg > 1.0);  // the turn's first 6 deg, seen as a 12 deg difference
     CHECK(first_distrusted == scene.turn_start + 2);
     CHECK(distrusted == 44 - first_distrusted);
     CHECK(sfmSummary(p).find("(not on " + std::to_string(distrusted) + " distrusted, ") != std::string::npos);
   } else {
     CHECK(distrusted == 0);
+    CHECK(worst_check_deg < 0.5);  // every check saw the right heading (the jump frame's turn is none)
   }
 }
 

@@ -10,6 +10,7 @@
 #include <cstdint>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/algo/geometry/units.hpp"
 
 namespace fovea::sfm::stream {
 
@@ -34,7 +35,7 @@ namespace fovea::sfm::stream {
 /// off; a sample pair that fast gives no rate either. Plain data: no allocation.
 class GyroTurns {
  public:
-  static constexpr double kDefaultMaxRateRadPerS = 1000.0 * 3.14159265358979323846 / 180.0;
+  static constexpr double kDefaultMaxRateRadPerS = 1000.0 * geo::kRadPerDeg;
 
   explicit GyroTurns(std::int64_t max_age_us = 100'000, double max_rate_rad_per_s = kDefaultMaxRateRadPerS)
       : max_age_us_(max_age_us), max_rate_rad_per_us_(max_rate_rad_per_s * 1e-6) {}

@@ -22,6 +22,7 @@
 #include "fovea/algo/core/image_view.hpp"
 #include "fovea/algo/geometry/camera_model.hpp"
 #include "fovea/algo/geometry/pose3.hpp"
+#include "fovea/algo/geometry/units.hpp"
 #include "fovea/algo/sfm/bundle_adjuster.hpp"
 #include "fovea/algo/sfm/pnp.hpp"
 #include "fovea/algo/sfm/stream/klt.hpp"
@@ -161,8 +162,8 @@ struct StreamFrameResult {
   int ba_observations = 0;     ///< in this keyframe's local bundle adjustment
   bool used_fallback = false;  ///< the pose came from the PnP RANSAC fallback (the motion prior failed)
   bool relocalised = false;    ///< lost before, this frame found its pose in the same map again (a keyframe)
-  bool rotation_prior = false;  ///< this frame used a rotation prior (the gyro's): process()'s R_cur_prev
-  PriorUse rotation_prior_use = PriorUse::kNone;  ///< ... and what became of it (StreamOptions::prior_check_deg)
+  /// What became of this frame's rotation prior (the gyro's: process()'s R_cur_prev; StreamOptions::prior_check_deg).
+  PriorUse rotation_prior_use = PriorUse::kNone;
   bool rotation_prior_checked = false;  ///< this frame's pose checked the priors since the last pose ...
   double rotation_prior_error_rad = 0;  ///< ... and differs from their rotation by this angle
 };
@@ -317,10 +318,9 @@ class BasicStreamMapper {
       R_since_pose_.setIdentity();  // a frame without one: the last pose itself is the best guess, as without any
     }
     const geo::Pose3d T_last_cw = last_T_cw_;
-    const bool comparable = given && prior_chain_ && have_pose_;
+    const bool comparable = given && prior_chain_;  // (a chain starts only at a pose)
     const int last_map = pose_map_id_;
     const Status status = processFrame(image, frame_index, out);
-    out.rotation_prior = has_rotation_prior_;
     out.rotation_prior_use = !given                ? PriorUse::kNone
                              : has_rotation_prior_ ? PriorUse::kUsed
                              : !prior_trusted_     ? PriorUse::kDistrusted
@@ -331,7 +331,6 @@ class BasicStreamMapper {
       R_since_pose_.setIdentity();
       prior_since_pose_.setIdentity();
       prior_chain_ = true;
-      have_pose_ = true;
       pose_map_id_ = out.map_id;
     }
     return status;
@@ -583,16 +582,15 @@ class BasicStreamMapper {
     const Eigen::Matrix3d R_cur_last = out.T_world_camera.R.transpose() * T_last_cw.R.transpose();
     const double turn_rad = Eigen::AngleAxisd(R_cur_last).angle();
     const double error_rad = Eigen::AngleAxisd(prior_since_pose_.transpose() * R_cur_last).angle();
-    constexpr double kRad = 3.14159265358979323846 / 180.0;
     out.rotation_prior_checked = true;
     out.rotation_prior_error_rad = error_rad;
-    const double band_rad = options_.prior_check_deg * kRad + options_.prior_check_fraction * turn_rad;
+    const double band_rad = options_.prior_check_deg * geo::kRadPerDeg + options_.prior_check_fraction * turn_rad;
     if (error_rad > band_rad) {
       prior_trusted_ = prior_confirmed_ = false;
       prior_agreements_ = 0;
       return;
     }
-    if (turn_rad < options_.prior_retrust_min_turn_deg * kRad) return;
+    if (turn_rad < options_.prior_retrust_min_turn_deg * geo::kRadPerDeg) return;
     prior_agreements_ = error_rad <= 0.5 * band_rad ? prior_agreements_ + 1 : 0;
     if (!prior_trusted_) prior_trusted_ = prior_agreements_ >= options_.prior_retrust_checks;
     if (prior_trusted_ && prior_agreements_ > 0) prior_confirmed_ = true;
@@ -1332,15 +1330,14 @@ class BasicStreamMapper {
   geo::Pose3d last_T_cw_;
   geo::Pose3d velocity_;
   bool have_velocity_ = false;
-  bool has_rotation_prior_ = false;  ///< this frame's: process() was given R_cur_prev
+  bool has_rotation_prior_ = false;  ///< this frame uses process()'s R_cur_prev (given, trusted, checkable)
   Eigen::Matrix3d R_prior_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix3d R_since_pose_ = Eigen::Matrix3d::Identity();  ///< the used priors' product since last_T_cw_'s frame
-  // The prior's check (checkPrior): the given priors' product since the last pose, whether every frame since had
-  // one, whether there was a pose and in which map; whether the prior is trusted and confirmed, and the close
+  // The prior's check (checkPrior): the given priors' product since the last pose, whether there was one and every
+  // frame since had a prior, the last pose's map; whether the prior is trusted and confirmed, and the close
   // agreements in a row.
   Eigen::Matrix3d prior_since_pose_ = Eigen::Matrix3d::Identity();
   bool prior_chain_ = false;
-  bool have_pose_ = false;
   int pose_map_id_ = 0;
   bool prior_trusted_ = true;
   bool prior_confirmed_ = false;
