@@ -67,8 +67,8 @@ enum class PoseChoice : std::uint8_t {
 }
 
 /// The std-dev of what a solve held rather than measured (a lone tag with gyro_constrained: z, roll, pitch and
-/// the gyro's own heading): "no information", as a pose estimator such as WPILib's takes it (Limelight's advice
-/// for MegaTag2 is the same, 9999999 for the heading). Not 0: that would claim the heading exact.
+/// the gyro's own heading): "no information", as a pose estimator such as WPILib's takes it (robot code using
+/// Limelight's MegaTag2 sets the heading's to 9999999 itself). Not 0: that would claim the heading exact.
 inline constexpr double kHeldStdDev = 1e6;
 
 /// One-sigma uncertainties of T_field_robot: translation in the field frame (metres), rotation about the
@@ -92,9 +92,9 @@ struct FieldPose {
   bool has_alternative = false;     ///< a lone tag: the other solution is reported too
   geo::Pose3d T_field_robot_alt;
   double ambiguity = 0;             ///< of the lone tag (0 for multi-tag)
-  /// A lone ambiguous tag's flips both turned the robot further than gyro_max_disagreement_rad from the gyro's
-  /// heading (with gyro_constrained, the chosen flip of any lone tag): the gyro was not used (it is not aligned
-  /// to the field, e.g. zeroed facing the other alliance).
+  /// A lone tag's flips both turned the robot further than gyro_max_disagreement_rad from the gyro's heading (for
+  /// an ambiguous tag; with gyro_constrained for any lone tag, or its corners did not fit the heading): the gyro
+  /// was not used (it is not aligned to the field, e.g. zeroed facing the other alliance).
   bool gyro_rejected = false;
 };
 
@@ -104,8 +104,8 @@ struct EstimatorConfig {
   double ambiguity_threshold = 0.2;  ///< above: a lone tag's flip is ambiguous (PhotonVision, WPILib)
   /// A gyro heading further than this from both of a lone tag's flips is not used to choose between them.
   double gyro_max_disagreement_rad = 20.0 * geo::kRadPerDeg;
-  /// A lone tag with a gyro heading (within gyro_max_disagreement_rad of the chosen flip's): the robot's rotation
-  /// is the heading's (level on the floor, z = 0) and only x, y are solved. Far more precise at range, where a
+  /// A lone tag with a gyro heading (within gyro_max_disagreement_rad of either flip's): the robot's rotation is
+  /// the heading's (level on the floor, z = 0) and only x, y are solved. Far more precise at range, where a
   /// lone tag's rotation is poorly seen, but the heading's error goes straight into the position (1 deg at 9 m
   /// is 16 cm sideways): for a gyro that is aligned to the field. Off by default.
   bool gyro_constrained = false;
@@ -233,15 +233,17 @@ class FieldSolver {
       bool take_alt = false;
       auto gyro_off = [&](double yaw_rad) { return std::abs(geo::wrapAngleRad(yaw_rad - prior.gyro_yaw_rad)); };
       auto yaw = [](const Pose3d& T) { return geo::rpyFromRotation<double>(T.R).z(); };
+      // A gyro that agrees with neither flip is not aligned to the field (zeroed facing the other alliance, or
+      // drifted): it is left out, and the result says so.
+      const bool gyro_agrees =
+          prior.has_gyro_yaw && std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad;
       if (o.ambiguity > config.ambiguity_threshold) {
         // The two IPPE flips mirror the tag about an axis across the line of sight: a flip about a horizontal
         // axis moves the camera up or down and tilts the robot (the floor sees it), a flip about a vertical
         // axis swings the robot's heading (the gyro sees it). So the priors add up: floor always, then the
-        // gyro's yaw and the last pose where known. Units: metres + radians (0.5 m per radian for tilts).
-        // A gyro that agrees with neither flip is not aligned to the field (zeroed facing the other alliance,
-        // or drifted): it would pick a flip by its error, so it is left out and the result says so.
-        const bool use_gyro =
-            prior.has_gyro_yaw && std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad;
+        // gyro's yaw (when it agrees with a flip: else it would pick one by its error) and the last pose where
+        // known. Units: metres + radians (0.5 m per radian for tilts).
+        const bool use_gyro = gyro_agrees;
         out.gyro_rejected = prior.has_gyro_yaw && !use_gyro;
         auto score = [&](const Pose3d& T) {
           const Vec3<double> rpy = geo::rpyFromRotation<double>(T.R);
@@ -259,14 +261,11 @@ class FieldSolver {
       out.T_field_robot_alt = take_alt ? best : alt;
       // MegaTag2: the heading fixes the rotation when it agrees with a flip (at range the flips' own headings
       // are poor, so either will do); the corners then decide whether it fits them.
-      if (config.gyro_constrained && prior.has_gyro_yaw && !out.gyro_rejected) {
-        if (std::min(gyro_off(yaw(best)), gyro_off(yaw(alt))) <= config.gyro_max_disagreement_rad) {
-          constrained_seed = Pose3d(Eigen::AngleAxisd(prior.gyro_yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
-                                    geo::Vec3<double>(seed.t.x(), seed.t.y(), 0.0));
-          try_constrained = true;
-        } else {
-          out.gyro_rejected = true;
-        }
+      if (config.gyro_constrained && prior.has_gyro_yaw) {
+        try_constrained = gyro_agrees;
+        out.gyro_rejected = !gyro_agrees;
+        constrained_seed = Pose3d(Eigen::AngleAxisd(prior.gyro_yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+                                  geo::Vec3<double>(seed.t.x(), seed.t.y(), 0.0));
       }
     } else {
       out.choice = PoseChoice::kMultiTag;
@@ -274,19 +273,18 @@ class FieldSolver {
 
     for (;;) {
       if (group_obs_.size() > 1) seed = bestSeed(cams, pts, config, candidate);
-      Expected<SolverResult> refined = std::unexpected(Error{});
+      // The constrained solve is kept when the corners fit it (a heading the image contradicts leaves a residual
+      // far above the noise); else the free solve, and the gyro counts as rejected.
+      auto refined = try_constrained
+                         ? refinePose(cams, pts, active_.span(), constrained_seed, config.solver, kPlanarTranslation)
+                         : refinePose(cams, pts, active_.span(), seed, config.solver);
       if (try_constrained) {
-        // Kept when the corners fit it (a heading the image contradicts leaves a residual far above the noise);
-        // else the free solve, and the gyro counts as rejected.
-        refined = refinePose(cams, pts, active_.span(), constrained_seed, config.solver, kPlanarTranslation);
         if (refined && refined->rms_px <= config.gyro_constrained_max_rms_px) {
           out.choice = PoseChoice::kGyroConstrained;
         } else {
           out.gyro_rejected = true;
           refined = refinePose(cams, pts, active_.span(), seed, config.solver);
         }
-      } else {
-        refined = refinePose(cams, pts, active_.span(), seed, config.solver);
       }
       if (!refined) return out;
       // Outlier tags: the worst tag's RMS residual above the absolute limit and 3x the median of the others.

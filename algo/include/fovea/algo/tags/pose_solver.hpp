@@ -3,6 +3,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <span>
@@ -124,18 +125,18 @@ inline double robustCost(std::span<const SolverCamera> cameras, std::span<const 
   return cost;
 }
 
-/// Levenberg-Marquardt on T_field_robot from `seed`, minimising the Huber-robust reprojection error of every
-/// point whose group is active (Triggs et al., "Bundle Adjustment: A Modern Synthesis", IRLS form of the
-/// robust loss; Marquardt's diagonal damping). A single camera with T_camera_robot = identity solves for
-/// T_field_camera, i.e. ordinary PnP; several cameras make it a generalised PnP on the robot pose. `free_dofs`
-/// masks the unknowns of the right perturbation (bits 0-5: v_x, v_y, v_z, w_x, w_y, w_z in the robot frame): a
-/// cleared bit holds that one at the seed's value, with zero covariance (kPlanarTranslation: a robot level on
-/// the floor with a known heading, only its x and y solved). Errors: kDegenerate when fewer than 4 points are
-/// usable. Allocation-free.
+/// refinePose's unknowns (bits 0-5: the right perturbation's v_x, v_y, v_z, w_x, w_y, w_z, in the robot frame).
 inline constexpr std::uint8_t kAllDofs = 0x3F;
 /// v_x and v_y only: with the seed level (roll = pitch = 0) and z = 0, the robot slides on the floor at its heading.
 inline constexpr std::uint8_t kPlanarTranslation = 0x03;
 
+/// Levenberg-Marquardt on T_field_robot from `seed`, minimising the Huber-robust reprojection error of every
+/// point whose group is active (Triggs et al., "Bundle Adjustment: A Modern Synthesis", IRLS form of the
+/// robust loss; Marquardt's diagonal damping). A single camera with T_camera_robot = identity solves for
+/// T_field_camera, i.e. ordinary PnP; several cameras make it a generalised PnP on the robot pose. `free_dofs`
+/// masks the unknowns (kAllDofs' bits): a cleared bit holds that one at the seed's value, with zero covariance
+/// (kPlanarTranslation: a robot level on the floor with a known heading, only its x and y solved). Errors:
+/// kDegenerate when fewer than 4 points are usable. Allocation-free.
 inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, std::span<const CornerPoint> points,
                                          std::span<const std::uint8_t> group_active, const geo::Pose3d& seed,
                                          const SolverConfig& config, std::uint8_t free_dofs = kAllDofs) {
@@ -249,9 +250,7 @@ inline Expected<SolverResult> refinePose(std::span<const SolverCamera> cameras, 
   result.rms_px = std::sqrt(sq / used);
   // Covariance: sigma^2 (J^T J)^-1 with sigma the larger of the configured corner noise and the fit's own
   // residual estimate (2N residuals, as many unknowns as are free); a held unknown's rows and columns are 0.
-  int unknowns = 0;
-  for (int i = 0; i < 6; ++i) unknowns += held(i) ? 0 : 1;
-  const int dof = 2 * used - unknowns;
+  const int dof = 2 * used - std::popcount(static_cast<unsigned>(free_dofs & kAllDofs));
   const double sigma_fit = dof > 0 ? std::sqrt(sq / dof) : config.corner_sigma_px;
   const double sigma = std::max(config.corner_sigma_px, sigma_fit);
   hold(H_last, nullptr);
