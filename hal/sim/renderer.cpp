@@ -12,6 +12,8 @@
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
+#include "mix64.hpp"
+
 namespace fovea::hal::sim {
 namespace {
 
@@ -62,14 +64,6 @@ struct StripeItem {
   float minx, maxx, miny, maxy;
   Albedo albedo;
 };
-
-// splitmix64 (Steele, Lea, Flood 2014): a fast, well-mixed hash of 64-bit values.
-inline std::uint64_t mix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
-  return x ^ (x >> 31);
-}
 
 inline std::uint32_t hash2(int x, int y, std::uint64_t seed) {
   const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) << 32) ^

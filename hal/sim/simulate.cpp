@@ -14,6 +14,7 @@
 
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/algo/geometry/units.hpp"
+#include "mix64.hpp"
 
 namespace fovea::hal::sim {
 
@@ -41,13 +42,8 @@ namespace {
 // A standard normal number from (seed, frame) alone: the same bytes on every platform (std::normal_distribution's
 // are not), whatever order the frames are rendered in.
 double hashedGaussian(std::uint64_t seed, int frame) {
-  auto mix = [](std::uint64_t z) {  // splitmix64's finaliser
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  };
-  const std::uint64_t a = mix(seed * 0x9E3779B97F4A7C15ULL + 2 * static_cast<std::uint64_t>(frame) + 1);
-  const std::uint64_t b = mix(a + 0x9E3779B97F4A7C15ULL);
+  const std::uint64_t a = mix64((seed - 1) * 0x9E3779B97F4A7C15ULL + 2 * static_cast<std::uint64_t>(frame) + 1);
+  const std::uint64_t b = mix64(a);
   const double u1 = (static_cast<double>(a >> 11) + 0.5) / 9007199254740992.0;  // (0, 1)
   const double u2 = static_cast<double>(b >> 11) / 9007199254740992.0;
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);

@@ -183,13 +183,7 @@ int run(const Options& options) {
   config.distractors = !options.no_distractors;
   config.robot_yaw = options.robot_yaw;
   config.gyro = options.gyro;
-  config.gyro.lag_s = options.gyro_lag_ms * 1e-3;
-  if (options.robot_yaw) {
-    if (Status g = hal::sim::validateSimGyro(config.gyro, options.frames); !g) {
-      printError("sim", g.error());
-      return 2;
-    }
-  }
+  config.gyro.lag_s = options.gyro_lag_ms * 1e-3;  // (checked with the rest by simulateRecording)
   if (options.format == "jpg") {
     config.format = hal::RecordingWriter::ImageFormat::kJpeg;
   } else if (options.format == "png") {
@@ -204,7 +198,7 @@ int run(const Options& options) {
   auto summary = hal::sim::simulateRecording(config, options.out);
   if (!summary) {
     printError("sim", summary.error());
-    return 1;
+    return summary.error().code == Errc::kInvalidConfig ? 2 : 1;  // 2: the settings, as for bad flags
   }
   std::printf("fovea sim: %d frames (%.1f s of %s, camera %s %dx%d) in %.1f s on %d threads: %.1f ms per frame\n",
               summary->frames, summary->duration_s, config.path_name.c_str(), config.camera.name.c_str(),
@@ -245,27 +239,17 @@ Command addSimCommand(CLI::App& app) {
   CLI::Option* yaw = sub->add_flag("--robot-yaw", options->robot_yaw,
                                    "write the robot's true heading to frames.csv (robot_yaw_deg), as a gyro would "
                                    "report it; fovea replay hands it to the pipelines");
-  // A wrong gyro, as robot code and sensors get it wrong (SimGyro; docs/RECORDING.md).
-  sub->add_option("--robot-yaw-scale", options->gyro.scale, "the gyro's turn times this (-1: the sign flipped)")
-      ->needs(yaw)
-      ->capture_default_str();
-  sub->add_option("--robot-yaw-lag-ms", options->gyro_lag_ms, "the gyro reports the heading this long before the frame")
-      ->needs(yaw)
-      ->capture_default_str();
-  sub->add_option("--robot-yaw-noise-deg", options->gyro.noise_deg,
-                  "white noise on each frame's heading (deg, 1 sigma)")
-      ->needs(yaw)
-      ->capture_default_str();
-  sub->add_option("--robot-yaw-drift-deg-s", options->gyro.drift_deg_per_s, "a heading bias growing this fast")
-      ->needs(yaw)
-      ->capture_default_str();
-  sub->add_option("--robot-yaw-jump-deg", options->gyro.jump_deg,
-                  "the heading jumps by this from --robot-yaw-jump-frame on (a gyro re-zeroed mid-run)")
-      ->needs(yaw)
-      ->capture_default_str();
-  sub->add_option("--robot-yaw-jump-frame", options->gyro.jump_frame, "where the jump is (-1: the middle frame)")
-      ->needs(yaw)
-      ->capture_default_str();
+  // A wrong gyro, as robot code and sensors get it wrong (SimGyro; docs/RECORDING.md); each needs --robot-yaw.
+  auto fault = [&](const char* name, auto& value, const char* help) {
+    sub->add_option(name, value, help)->needs(yaw)->capture_default_str();
+  };
+  fault("--robot-yaw-scale", options->gyro.scale, "the gyro's turn times this (-1: the sign flipped)");
+  fault("--robot-yaw-lag-ms", options->gyro_lag_ms, "the gyro reports the heading this long before the frame");
+  fault("--robot-yaw-noise-deg", options->gyro.noise_deg, "white noise on each frame's heading (deg, 1 sigma)");
+  fault("--robot-yaw-drift-deg-s", options->gyro.drift_deg_per_s, "a heading bias growing this fast");
+  fault("--robot-yaw-jump-deg", options->gyro.jump_deg,
+        "the heading jumps by this from --robot-yaw-jump-frame on (a gyro re-zeroed mid-run)");
+  fault("--robot-yaw-jump-frame", options->gyro.jump_frame, "where the jump is (-1: the middle frame)");
   sub->add_flag("--no-distractors", options->no_distractors, "no red bumpers, red tape or skin-coloured blobs");
   sub->add_option("--format", options->format, "frame files: jpg (like MJPG cameras) or png (lossless)")->capture_default_str();
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality 1..100")->capture_default_str();

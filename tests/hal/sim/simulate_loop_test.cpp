@@ -17,13 +17,12 @@
 
 using namespace fovea;
 
-TEST_CASE("fovea sim spreads an orbit's frames over the loop without repeating the first", "[hal][sim]") {
-  const auto dir = std::filesystem::temp_directory_path() / ("fovea-hal-sim-loop-" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
+namespace {
+
+// An 8-frame orbit at 2 fps on a 32x24 camera, no noise, PNG, one thread: quick, and a loop that crosses +-180 deg.
+hal::sim::SimConfig tinyOrbit(const geo::FieldLayout& layout) {
   hal::sim::SimConfig config;
-  auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
-  REQUIRE(layout.has_value());
-  config.layout = *layout;
+  config.layout = layout;
   config.path_name = "orbit";
   config.frames = 8;
   config.camera.fps = 2;
@@ -31,6 +30,17 @@ TEST_CASE("fovea sim spreads an orbit's frames over the loop without repeating t
   config.render.noise = false;
   config.format = hal::RecordingWriter::ImageFormat::kPng;
   config.threads = 1;
+  return config;
+}
+
+}  // namespace
+
+TEST_CASE("fovea sim spreads an orbit's frames over the loop without repeating the first", "[hal][sim]") {
+  const auto dir = std::filesystem::temp_directory_path() / ("fovea-hal-sim-loop-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  auto layout = hal::loadFieldLayout("builtin:2024-crescendo");
+  REQUIRE(layout.has_value());
+  const hal::sim::SimConfig config = tinyOrbit(*layout);
   auto summary = hal::sim::simulateRecording(config, dir.string());
   REQUIRE(summary.has_value());
   REQUIRE(summary->frames == 8);
@@ -65,15 +75,7 @@ TEST_CASE("fovea sim's gyro reports the true heading, or the heading with the fa
   REQUIRE(layout.has_value());
   auto render = [&](const hal::sim::SimGyro& gyro) {
     std::filesystem::remove_all(dir);
-    hal::sim::SimConfig config;
-    config.layout = *layout;
-    config.path_name = "orbit";
-    config.frames = 8;
-    config.camera.fps = 2;
-    config.camera.intrinsics = geo::intrinsicsFromHfov(32, 24, 70 * std::numbers::pi / 180);
-    config.render.noise = false;
-    config.format = hal::RecordingWriter::ImageFormat::kPng;
-    config.threads = 1;
+    hal::sim::SimConfig config = tinyOrbit(*layout);
     config.robot_yaw = true;
     config.gyro = gyro;
     REQUIRE(hal::sim::simulateRecording(config, dir.string()).has_value());
@@ -86,7 +88,7 @@ TEST_CASE("fovea sim's gyro reports the true heading, or the heading with the fa
     }
     return yaw_deg;
   };
-  // The true headings, unwrapped: the orbit turns one way by 45 deg a frame.
+  // The true headings, and the turn since frame 0 unwrapped from them: the orbit turns one way, 45 deg a frame.
   const std::vector<double> truth = render({});
   REQUIRE(truth.size() == 8);
   std::vector<double> turn(8, 0.0);
