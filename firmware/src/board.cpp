@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 
@@ -304,6 +305,40 @@ std::vector<std::string_view> builtinBoardNames() {
   std::vector<std::string_view> names;
   for (const auto& embedded : embeddedBoards()) names.push_back(embedded.name);
   return names;
+}
+
+Expected<Board> loadBoardOrBuiltin(const std::string& spec) {
+  const bool is_file = spec.find('/') != std::string::npos || spec.ends_with(".json");
+  return is_file ? loadBoard(spec) : builtinBoard(spec);
+}
+
+Status applyNt4Override(Board& board, const std::string& spec) {
+  if (spec.empty()) return {};
+  if (spec == "off") {
+    board.nt4.enabled = false;
+    return {};
+  }
+  std::string host = spec;
+  int port = board.nt4.port;
+  if (const auto colon = spec.rfind(':'); colon != std::string::npos) {
+    host = spec.substr(0, colon);
+    const std::string digits = spec.substr(colon + 1);
+    char* end = nullptr;
+    const long value = std::strtol(digits.c_str(), &end, 10);
+    if (digits.empty() || *end != '\0' || value <= 0 || value > 65535) {
+      return std::unexpected(
+          makeError(Errc::kBadInput, "--nt4: bad port (expected HOST[:PORT], PORT 1..65535)", "'%s'", spec.c_str()));
+    }
+    port = static_cast<int>(value);
+  }
+  if (host.empty()) {
+    return std::unexpected(
+        makeError(Errc::kBadInput, "--nt4: empty host (expected HOST[:PORT] or off)", "'%s'", spec.c_str()));
+  }
+  board.nt4.enabled = true;
+  board.nt4.server = host;
+  board.nt4.port = port;
+  return {};
 }
 
 }  // namespace fovea::fw

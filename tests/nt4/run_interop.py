@@ -17,12 +17,15 @@
    topic set, tags, notes and sfm) publishes to a fresh server while ntcore-ts-client subscribes; checks that every
    topic arrives with its type, that robot poses and tag counts flow, and that the pose each NT4 frame carries
    is the pose the daemon logged for the same capture time in results.jsonl, and so are its sfm state and map size.
+   Then `fovea record` of the same camera while ntcore-ts-client publishes a robot turning at 45 deg/s as
+   robot_orientation_set: frames.csv must hold each frame's heading at its capture time.
 Prints one line per check and "N passed, M failed".
 """
 import argparse
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -210,6 +213,55 @@ def daemon_phase(args, w):
           "%d values, %d with a pose" % (len(robot), sum(1 for v in robot if len(v) == 7)))
 
 
+def record_phase(args, w):
+    """fovea record writes the robot's heading from NT4 into frames.csv (after daemon_phase: the frames are cached)."""
+    port = free_port()
+    server, _ = start_server(port, 777_000_000, w("s4.json"), 20)
+    ts_env = dict(os.environ, NODE_PATH=args.node_modules)
+    rate = 45.0
+    ts_client = subprocess.Popen(["node", os.path.join(HERE, "ts_client.js"), "--port", str(port), "--seconds", "9",
+                                  "--out", w("ts4.json"), "--yaw-rate", str(rate)], env=ts_env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)
+    out = w("record")
+    if os.path.isdir(out):
+        shutil.rmtree(out)
+    rec = subprocess.run([args.fovea, "record", "--board", w("daemon-board.json"), "--camera", CAM, "--nt4",
+                          "127.0.0.1:%d" % port, "--frames", "60", "--out", out], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, timeout=120)
+    ts_client.wait(timeout=60)
+    server.send_signal(signal.SIGTERM)
+    server.wait(timeout=10)
+    heading_line = [l for l in rec.stdout.splitlines() if l.startswith("robot heading on")]
+    check("fovea record of the sim camera with NT4 exited 0 and counted its headings",
+          rec.returncode == 0 and bool(heading_line), heading_line[0] if heading_line else rec.stdout.strip()[-300:])
+    ts4 = load(w("ts4.json"))
+    t0 = ts4.get("yaw_start_local_us")
+    rows = []
+    try:
+        with open(os.path.join(out, "frames.csv")) as f:
+            header = f.readline().strip().split(",")
+            for line in f:
+                cells = dict(zip(header, line.strip().split(",")))
+                rows.append((int(cells["capture_us"]), float(cells["robot_yaw_deg"]) if cells.get("robot_yaw_deg") else None))
+    except (OSError, ValueError, KeyError) as e:
+        rows = []
+        header = [str(e)]
+    with_yaw = [(c, y) for c, y in rows if y is not None]
+    # (ntcore-ts-client stamps its first values before its own time sync, ~1 s into its clock: fovea cannot place
+    # them and writes no heading for the first frames)
+    check("fovea record: robot_yaw_deg on at least 80 % of the frames", len(rows) == 60 and len(with_yaw) >= 48,
+          "%d of %d frames, header %s" % (len(with_yaw), len(rows), ",".join(header)))
+    # The robot's heading at each capture (same CLOCK_MONOTONIC): the sample's yaw carried by its rate. Without
+    # the rate, a frame would be up to one 20 ms loop behind (0.9 deg) plus the network's delay.
+    errors = [abs(y - (90 + rate * (c - t0) / 1e6)) for c, y in with_yaw] if t0 is not None else []
+    errors.sort()
+    check("fovea record: each heading is the robot's at the frame's capture within 0.3 deg (45 deg/s)",
+          bool(errors) and errors[-1] <= 0.3,
+          "median %.3f deg, max %.3f deg over %d frames" % (errors[len(errors) // 2], errors[-1], len(errors))
+          if errors else "no headings (ts client start %s)" % t0)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--tests", required=True, help="the fovea_fw_tests binary")
@@ -355,6 +407,7 @@ def main():
               pub.get("connections"), pub.get("values_sent"), pub.get("frames_sent"), pub.get("latency_p99_us")))
     if args.fovea:
         daemon_phase(args, w)
+        record_phase(args, w)
     passed = sum(results)
     print("%d passed, %d failed" % (passed, len(results) - passed))
     return 0 if passed == len(results) else 1

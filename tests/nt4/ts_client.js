@@ -1,8 +1,10 @@
 // The third-party side of fovea's NT4 interop test: ntcore-ts-client@3.1.3 (npm) subscribes through the test
 // server to fovea's topics and records names, types, values and timestamps for tests/nt4/run_interop.py.
-//   node ts_client.js --port P --seconds S --out results.json
+//   node ts_client.js --port P --seconds S --out results.json [--yaw-rate DEG_PER_S]
 // It also publishes /limelight-front/robot_orientation_set (before subscribing: a quirk of this client), which
-// fovea reads as a robot input.
+// fovea reads as a robot input: [90, 0, ...] every 100 ms, or with --yaw-rate a robot turning at that rate, every
+// 20 ms as a robot loop would: yaw 90 + rate * (t - t0) deg at CLOCK_MONOTONIC time t, rate deg/s (t0 is written
+// to results.json as yaw_start_local_us, so the driver can tell the heading at any time).
 'use strict';
 const fs = require('fs');
 const { NetworkTables, NetworkTablesTypeInfos } = require('ntcore-ts-client');
@@ -14,6 +16,7 @@ function arg(name, fallback) {
 const port = Number(arg('port', '5810'));
 const seconds = Number(arg('seconds', '10'));
 const outPath = arg('out', 'ts_results.json');
+const yawRate = Number(arg('yaw-rate', '0'));
 
 // CLOCK_MONOTONIC in microseconds (process.hrtime on Linux), so the driver can compare with the server's clock.
 const monotonicUs = () => Number(process.hrtime.bigint() / 1000n);
@@ -42,9 +45,16 @@ async function main() {
   } catch (e) {
     results.errors.push('publish: ' + e);
   }
+  results.yaw_start_local_us = monotonicUs();
+  results.yaw_rate_deg_s = yawRate;
+  const yawNow = () => 90 + yawRate * (monotonicUs() - results.yaw_start_local_us) / 1e6;
   const timer = setInterval(() => {
-    try { orientation.setValue([90, 0, 0, 0, 0, 0]); } catch (e) { results.errors.push('set: ' + e); }
-  }, 100);
+    try {
+      orientation.setValue([yawNow(), yawRate, 0, 0, 0, 0]);
+    } catch (e) {
+      results.errors.push('set: ' + e);
+    }
+  }, yawRate !== 0 ? 20 : 100);
 
   // Prefix subscriptions to the sets whose types this client understands; its schema rejects struct type
   // strings ("photonstruct:...", "structschema"), so PhotonVision's scalars are subscribed one by one.

@@ -19,8 +19,7 @@ int run(const Options& options) {
     for (auto name : builtinBoardNames()) std::printf("%.*s\n", static_cast<int>(name.size()), name.data());
     return 0;
   }
-  const bool is_file = options.board.find('/') != std::string::npos || options.board.ends_with(".json");
-  auto board = is_file ? loadBoard(options.board) : builtinBoard(options.board);
+  auto board = loadBoardOrBuiltin(options.board);
   if (!board) {
     printError("board", board.error());
     return 2;

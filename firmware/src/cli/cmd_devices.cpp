@@ -72,8 +72,7 @@ int run(const Options& options) {
   }
   Board board;
   if (!options.board.empty()) {
-    const bool is_file = options.board.find('/') != std::string::npos || options.board.ends_with(".json");
-    auto loaded = is_file ? loadBoard(options.board) : builtinBoard(options.board);
+    auto loaded = loadBoardOrBuiltin(options.board);
     if (!loaded) {
       printError("devices", loaded.error());
       return 2;

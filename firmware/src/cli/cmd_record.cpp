@@ -1,11 +1,15 @@
-// `fovea record`: captures N frames from a board's live camera (V4L2 or libcamera) into a recording directory
+// `fovea record`: captures N frames from a board's camera (V4L2, libcamera, or the daemon's simulated and replay
+// cameras) into a recording directory, with the robot's gyro heading from NT4 when the board has a server
 // (docs/RECORDING.md).
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "cli/commands.hpp"
@@ -13,7 +17,9 @@
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/board.hpp"
 #include "fovea/fw/daemon/camera_factory.hpp"
+#include "fovea/fw/nt4/robot_heading.hpp"
 #include "fovea/hal/calibration_io.hpp"
+#include "fovea/hal/clock.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/v4l2/v4l2_camera.hpp"
 
@@ -32,7 +38,37 @@ struct Options {
   std::vector<std::string> controls;
   std::string image_format = "jpg";
   int jpeg_quality = 95;
+  std::string nt4;                    // HOST[:PORT] or "off" (empty: the board's "nt4" server)
+  double robot_yaw_max_gap_ms = 100;  // a heading sample further than this from a frame's capture is not written
+  double nt4_wait_s = 2;              // how long to wait for the NT4 clock sync before the first frame
 };
+
+// The robot's heading over NT4, when the board has a server (or --nt4 names one): Limelight's
+// robot_orientation_set of the camera's Limelight name, which is what the daemon reads for its pipelines.
+// Waits up to --nt4-wait-s for the clock sync and the first sample, so that the first frames get a heading too;
+// a robot that never answers costs the headings, not the recording.
+Expected<std::unique_ptr<fw::nt4::RobotHeadingFeed>> startHeadingFeed(const Board& board, const BoardCamera& cam,
+                                                                      const Options& options) {
+  if (!board.nt4.enabled) return std::unique_ptr<fw::nt4::RobotHeadingFeed>{};
+  nt4::ClientOptions client;
+  client.host = board.nt4.server;
+  client.port = static_cast<std::uint16_t>(board.nt4.port);
+  client.client_name = board.nt4.client_name + "-record";  // a second client beside a running daemon's
+  client.offer_v41 = board.nt4.offer_v41;
+  const std::string name = cam.nt4.limelight_name.empty() ? cam.name : cam.nt4.limelight_name;
+  auto feed = nt4::RobotHeadingFeed::start(client, "/limelight-" + name + "/robot_orientation_set");
+  if (!feed) return feed;
+  const std::int64_t deadline_us = hal::monotonicUs() + static_cast<std::int64_t>(options.nt4_wait_s * 1e6);
+  while (!(*feed)->ready() && hal::monotonicUs() < deadline_us) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::fprintf(stderr, "fovea record: robot heading from %s on %s:%d (%s)\n", (*feed)->topic().c_str(),
+               board.nt4.server.c_str(), board.nt4.port,
+               (*feed)->ready()              ? "receiving"
+               : (*feed)->status().connected ? "connected, no heading yet: frames get one once it comes"
+                                             : "not connected yet: frames get a heading once it is");
+  return feed;
+}
 
 Expected<hal::v4l2::ControlSetting> parseControl(const std::string& text) {
   const auto eq = text.find('=');
@@ -46,8 +82,11 @@ Expected<hal::v4l2::ControlSetting> parseControl(const std::string& text) {
 }
 
 int run(const Options& options) {
-  const bool is_file = options.board.find('/') != std::string::npos || options.board.ends_with(".json");
-  auto board = is_file ? loadBoard(options.board) : builtinBoard(options.board);
+  auto board = loadBoardOrBuiltin(options.board);
+  if (board) {
+    if (auto overridden = applyNt4Override(*board, options.nt4); !overridden)
+      board = std::unexpected(overridden.error());
+  }
   if (!board) {
     printError("record", board.error());
     return 2;
@@ -61,16 +100,16 @@ int run(const Options& options) {
                                    options.camera.c_str(), board->name.c_str()));
     return 2;
   }
-  const bool libcamera = cam->backend == "libcamera";
-  if (cam->backend != "v4l2" && !libcamera) {
-    printError("record", makeError(Errc::kUnsupported, "fovea record reads v4l2 and libcamera cameras (use `fovea "
-                                   "sim` for simulated ones)", "camera '%s' has backend %s", cam->name.c_str(),
-                                   cam->backend.c_str()));
-    return 2;
-  }
-  if (libcamera && !options.pixel_format.empty()) {
-    printError("record", makeError(Errc::kInvalidConfig, "--format is for V4L2 cameras: a libcamera camera gives "
-                                   "BGR, or with --gray its Y plane", "camera '%s'", cam->name.c_str()));
+  // V4L2 directly (its formats and log); any other backend through the daemon's camera factory: libcamera, and
+  // the simulated and replay cameras, which play in real time as live ones do (no truth is written: `fovea sim`
+  // writes that).
+  const bool v4l2_camera = cam->backend == "v4l2";
+  const bool live_clock = v4l2_camera || cam->backend == "libcamera";
+  if (!v4l2_camera && !options.pixel_format.empty()) {
+    printError("record", makeError(Errc::kInvalidConfig,
+                                   "--format is for V4L2 cameras: the others give BGR, or "
+                                   "with --gray luma",
+                                   "camera '%s' has backend %s", cam->name.c_str(), cam->backend.c_str()));
     return 2;
   }
 
@@ -118,11 +157,13 @@ int run(const Options& options) {
   std::copy(std::begin(mount), std::end(mount), meta.mount);
 
   std::unique_ptr<hal::Camera> camera;
-  if (libcamera) {
-    // Through the daemon's factory (the fovea_libcamera module): RGB888 (B, G, R bytes) or YUV420 for its Y plane.
+  if (!v4l2_camera) {
+    // Through the daemon's factory (libcamera: RGB888, B, G, R bytes, or YUV420 for its Y plane; sim and replay:
+    // BGR or luma as the pipelines ask, so a note pipeline is named for colour).
     BoardCamera asked = *cam;
     asked.pipelines.clear();
-    asked.pixel_format = options.gray ? "YU12" : "BGR3";
+    if (!options.gray) asked.pipelines.push_back("note");
+    if (cam->backend == "libcamera") asked.pixel_format = options.gray ? "YU12" : "BGR3";
     if (options.buffers > 0) asked.buffers = options.buffers;
     asked.controls.clear();  // the board's and --control's, in order; the factory refuses non-libcamera names
     for (const auto& c : config.controls) asked.controls.emplace_back(c.name, c.value);
@@ -150,6 +191,14 @@ int run(const Options& options) {
     }
     camera = std::move(v4l2);
   }
+  auto heading = startHeadingFeed(*board, *cam, options);
+  if (!heading) {
+    printError("record", heading.error());
+    return 1;
+  }
+  const auto max_gap_us = static_cast<std::int64_t>(std::llround(options.robot_yaw_max_gap_ms * 1e3));
+  int with_heading = 0;
+
   hal::RecordingWriter writer;
   const auto format =
       options.image_format == "png" ? hal::RecordingWriter::ImageFormat::kPng : hal::RecordingWriter::ImageFormat::kJpeg;
@@ -188,8 +237,18 @@ int run(const Options& options) {
       printError("record", saved.error());
       break;
     }
-    writer.addFrame({.index = index, .capture_us = frame.info.capture_us, .file = writer.frameFile(index),
-                     .exposure_us = frame.info.exposure_us, .gain = frame.info.gain});
+    // A device stamps its frames in CLOCK_MONOTONIC (the format's clock, and the robot heading's); a sim or
+    // replay camera with its source's times, so its frames are stamped when they are delivered (it plays them
+    // in real time).
+    const std::int64_t capture_us = live_clock ? frame.info.capture_us : hal::monotonicUs();
+    const std::optional<double> yaw_deg = *heading ? (*heading)->atCaptureDeg(capture_us, max_gap_us) : std::nullopt;
+    with_heading += yaw_deg ? 1 : 0;
+    writer.addFrame({.index = index,
+                     .capture_us = capture_us,
+                     .file = writer.frameFile(index),
+                     .exposure_us = frame.info.exposure_us,
+                     .gain = frame.info.gain,
+                     .robot_yaw_deg = yaw_deg});
     ++written;
   }
   camera->stop();
@@ -201,12 +260,23 @@ int run(const Options& options) {
   std::printf("recorded %d frames of '%s' into %s (driver drops %llu, corrupt %llu, timeouts %llu)\n", written,
               cam->name.c_str(), options.out.c_str(), static_cast<unsigned long long>(stats.driver_drops),
               static_cast<unsigned long long>(stats.corrupt_frames), static_cast<unsigned long long>(stats.timeouts));
+  if (*heading) {
+    std::printf("robot heading on %d of %d frames (from %s)\n", with_heading, written, (*heading)->topic().c_str());
+    if (with_heading == 0 && written > 0) {
+      std::fprintf(stderr,
+                   "fovea record: no frame got a robot heading: is the robot publishing %s, and within "
+                   "%.0f ms of the frames? (frames.csv has no robot_yaw_deg column)\n",
+                   (*heading)->topic().c_str(), options.robot_yaw_max_gap_ms);
+    }
+  }
   return written == options.frames ? 0 : 1;
 }
 
 Command addRecordCommand(CLI::App& app) {
   auto options = std::make_shared<Options>();
-  CLI::App* sub = app.add_subcommand("record", "Record frames from a board's V4L2 or libcamera camera into a recording directory");
+  CLI::App* sub = app.add_subcommand("record",
+                                     "Record frames from a board's camera (V4L2, libcamera, sim, replay) into a "
+                                     "recording directory, with the robot's gyro heading over NT4");
   sub->add_option("--board", options->board, "board file (board.json) or built-in board name")->capture_default_str();
   sub->add_option("--camera", options->camera, "the board's name for the camera")->required();
   sub->add_option("--frames", options->frames, "frames to record")->capture_default_str()->check(CLI::Range(1, 1000000));
@@ -225,6 +295,17 @@ Command addRecordCommand(CLI::App& app) {
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality of the written frames")
       ->capture_default_str()
       ->check(CLI::Range(1, 100));
+  sub->add_option("--nt4", options->nt4,
+                  "record the robot's heading (robot_orientation_set of the camera's Limelight name) from HOST[:PORT] "
+                  "instead of the board's \"nt4\" server, or 'off' (docs/RECORDING.md)");
+  sub->add_option("--robot-yaw-max-gap-ms", options->robot_yaw_max_gap_ms,
+                  "a heading sample further than this from a frame's capture is not written (the frame's cell stays "
+                  "empty)")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 10'000.0));
+  sub->add_option("--nt4-wait-s", options->nt4_wait_s, "wait this long for the NT4 connection before the first frame")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 60.0));
   return {sub, [options] { return run(*options); }};
 }
 

@@ -1,7 +1,6 @@
 // `fovea run`: the daemon. Runs a board's cameras and pipelines until stopped (or for N frames / S seconds).
 #include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -19,41 +18,9 @@ struct Options {
   RunOptions run;
 };
 
-// `--nt4 HOST[:PORT]` points the board's publisher elsewhere (a laptop's simulator, the test server); `off`
-// disables it. Applied to every board read, so a SIGHUP reload keeps it.
-Status applyNt4Override(Board& board, const std::string& spec) {
-  if (spec.empty()) return {};
-  if (spec == "off") {
-    board.nt4.enabled = false;
-    return {};
-  }
-  std::string host = spec;
-  int port = board.nt4.port;
-  if (const auto colon = spec.rfind(':'); colon != std::string::npos) {
-    host = spec.substr(0, colon);
-    const std::string digits = spec.substr(colon + 1);
-    char* end = nullptr;
-    const long value = std::strtol(digits.c_str(), &end, 10);
-    if (digits.empty() || *end != '\0' || value <= 0 || value > 65535) {
-      return std::unexpected(makeError(Errc::kBadInput, "--nt4: bad port (expected HOST[:PORT], PORT 1..65535)",
-                                       "'%s'", spec.c_str()));
-    }
-    port = static_cast<int>(value);
-  }
-  if (host.empty()) {
-    return std::unexpected(makeError(Errc::kBadInput, "--nt4: empty host (expected HOST[:PORT] or off)", "'%s'",
-                                     spec.c_str()));
-  }
-  board.nt4.enabled = true;
-  board.nt4.server = host;
-  board.nt4.port = port;
-  return {};
-}
-
 Expected<Board> loadAnyBoard(const Options& options) {
-  const std::string& spec = options.board;
-  const bool is_file = spec.find('/') != std::string::npos || spec.ends_with(".json");
-  auto board = is_file ? loadBoard(spec) : builtinBoard(spec);
+  // (applied to every board read, so a SIGHUP reload keeps the override)
+  auto board = loadBoardOrBuiltin(options.board);
   if (!board) return board;
   FOVEA_TRY(applyNt4Override(*board, options.nt4));
   return board;

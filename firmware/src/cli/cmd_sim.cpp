@@ -72,8 +72,7 @@ Status parseMount(const std::string& text, hal::RecordingCamera& camera) {
 }
 
 Expected<hal::RecordingCamera> cameraFromBoard(const Options& options) {
-  const bool is_file = options.board.find('/') != std::string::npos || options.board.ends_with(".json");
-  auto board = is_file ? loadBoard(options.board) : builtinBoard(options.board);
+  auto board = loadBoardOrBuiltin(options.board);
   if (!board) return std::unexpected(board.error());
   const BoardCamera* chosen = nullptr;
   for (const auto& cam : board->cameras) {

@@ -121,8 +121,8 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
   const std::filesystem::path dir = cache / "sim" / std::to_string(std::hash<std::string>{}(key));
   std::error_code ec;
   if (!std::filesystem::exists(dir / "frames.csv", ec)) {
-    std::printf("fovea run: camera %s: rendering %d simulated frames once into %s\n", camera.name.c_str(),
-                config.frames, dir.c_str());
+    std::printf("fovea: camera %s: rendering %d simulated frames once into %s\n", camera.name.c_str(), config.frames,
+                dir.c_str());
     std::fflush(stdout);
     const std::filesystem::path partial = dir.string() + ".partial";
     std::filesystem::remove_all(partial, ec);

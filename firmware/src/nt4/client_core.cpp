@@ -150,8 +150,12 @@ void ClientCore::queueControlMessages() {
     batch.push_back(std::move(m));
   };
   for (const Topic& t : topics_) add(publishMessage(t.spec.name, t.pubuid, t.spec.type_string, t.spec.properties));
+  // A robot input is sent every 10 ms, not at the spec's default sweep of 100 ms: robot code sets the heading
+  // every 20 ms loop, and a heading 100 ms late is older than the pipelines take (sfm.gyro_max_age_ms, 100) and
+  // than a recording writes (docs/NT4.md, "Robot inputs").
   for (const Input& in : inputs_) {
-    add(subscribeMessage({in.topic}, next_uid_++, SubscribeOptions{}));
+    add(subscribeMessage({in.topic}, next_uid_++,
+                         SubscribeOptions{.periodic_s = kInputPeriodS, .all = {}, .topics_only = {}, .prefix = {}}));
   }
   for (const Subscription& s : subscriptions_) add(subscribeMessage(s.topics, next_uid_++, s.options));
   if (!batch.empty()) pending_text_.push_back(batch.dump());

@@ -140,6 +140,8 @@ TEST_CASE("Control messages publish every topic and subscribe every input", "[fw
   CHECK(messages[1]["params"]["properties"]["message_uuid"] == "4b2ff16a964b5e2bf04be0c1454d91c4");
   CHECK(messages[2]["method"] == "subscribe");
   CHECK(messages[2]["params"]["topics"][0] == "/limelight-front/robot_orientation_set");
+  // (every 10 ms, not the spec's default 100 ms: a robot's heading must reach the pipelines within a loop)
+  CHECK(messages[2]["params"]["options"]["periodic"] == ClientCore::kInputPeriodS);
   CHECK(messages[3]["params"]["topics"][0] == "$sub$/fovea/front/fps");
 }
 

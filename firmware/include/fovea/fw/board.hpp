@@ -92,4 +92,12 @@ struct Board {
 /// Names of the boards compiled into the binary.
 [[nodiscard]] std::vector<std::string_view> builtinBoardNames();
 
+/// A board named as the commands take it: a path (one with a '/' or ending in .json) is read, any other name is
+/// a built-in board.
+[[nodiscard]] Expected<Board> loadBoardOrBuiltin(const std::string& spec);
+
+/// The commands' `--nt4 HOST[:PORT]|off`: points the board's NT4 client at HOST (PORT, else the board's port) or
+/// switches it off; an empty spec keeps the board's. kBadInput names a bad port or an empty host.
+[[nodiscard]] Status applyNt4Override(Board& board, const std::string& spec);
+
 }  // namespace fovea::fw

@@ -114,6 +114,8 @@ class ClientCore {
   // --- Start-up (may allocate) ---
   /// Registers a topic to publish; returns its handle.
   int addTopic(TopicSpec spec);
+  /// The sweep period a robot input is subscribed with (the spec's `periodic`, seconds).
+  static constexpr double kInputPeriodS = 0.01;
   /// Registers a robot input: a topic subscribed to whose newest numeric value is kept in an InputSlot.
   int addInput(std::string topic);
   /// Adds a subscription whose values are not kept (e.g. `$sub$` meta-topics, for the server's bookkeeping).
