@@ -18,6 +18,8 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "fovea/algo/core/cpu_features.hpp"
+
 #if defined(__x86_64__)
 #include <immintrin.h>
 #define FOVEA_DESCRIPTOR_DOTS_AVX2 1
@@ -116,7 +118,7 @@ inline RowNearest mergeScanLanes(const float* best, const float* second, const i
 #if FOVEA_DESCRIPTOR_DOTS_AVX2
 /// True when this CPU runs the AVX2 + FMA kernel.
 inline bool descriptorDotsAvx2Available() {
-  static const bool available = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  static const bool available = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && !cpuBaselineForced();
   return available;
 }
 

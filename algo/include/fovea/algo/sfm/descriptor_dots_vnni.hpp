@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "fovea/algo/core/assert.hpp"
+#include "fovea/algo/core/cpu_features.hpp"
 #include "fovea/algo/sfm/descriptor_dots.hpp"
 
 #if defined(__x86_64__)
@@ -88,7 +89,7 @@ inline void shiftDescriptorRows(const cv::Mat& A, int r0, int r1, int groups, Sh
 /// True when this CPU runs the AVX-512 VNNI kernel.
 inline bool descriptorDotsVnniAvailable() {
   static const bool available = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                                __builtin_cpu_supports("avx512vnni");
+                                __builtin_cpu_supports("avx512vnni") && !cpuBaselineForced();
   return available;
 }
 
