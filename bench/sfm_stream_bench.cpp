@@ -16,6 +16,8 @@
 //                          lost frames' relocalisation attempts and the relocalised frames get a row of their own)
 //                          [--klt-fast]  (the KLT options for fast, blurred footage: the sfm pipeline's
 //                          klt_min_eigen=1e-5, klt_skip_flat_coarse=true, klt_fb_px=0.5)
+//                          [--gyro]  (a perfect gyro: each frame's rotation from the previous one, from the truth,
+//                          as the rotation prior; its use and checks are counted, and the timings show their cost)
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -56,6 +58,7 @@ struct RunConfig {
   int blackout_start = -1, blackout_frames = 0;  ///< frames [start, start + frames) blank
   sfm::EssentialMethod init = sfm::stream::StreamOptions{}.two_view.method;
   bool klt_fast = false;
+  bool gyro = false;  ///< the truth's frame-to-frame rotation as process()'s rotation prior
 };
 
 struct Timed {
@@ -65,6 +68,8 @@ struct Timed {
   std::vector<geo::Pose3d> est, truth;
   int lost = 0, resets = 0, fallbacks = 0, retired = 0, frames = 0, new_landmarks = 0, multiview_landmarks = 0,
       retriangulated_landmarks = 0, relocalisations = 0;
+  int prior_used = 0, prior_distrusted = 0, prior_unchecked = 0, prior_checks = 0;
+  double prior_check_max_deg = 0;
   std::size_t arena = 0;
 };
 
@@ -87,15 +92,20 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
   t.bucket_landmarks.assign(static_cast<std::size_t>(buckets), 0);
   t.bucket_keyframes.assign(static_cast<std::size_t>(buckets), 0);
   std::vector<int> map_of;
+  geo::Pose3d truth_prev;
   for (int i = 0; i < frames; ++i) {
     geo::Pose3d truth;
     if (!frame(i, gray, truth)) break;
+    // The camera's rotation since the previous frame, previous camera frame to this one's (T_world_camera truth).
+    const Eigen::Matrix3d R_cur_prev = truth.R.transpose() * truth_prev.R;
+    const Eigen::Matrix3d* prior = config.gyro && i > 0 ? &R_cur_prev : nullptr;
+    truth_prev = truth;
     if (i >= config.blackout_start && i < config.blackout_start + config.blackout_frames) {
       std::fill(gray.begin(), gray.end(), std::uint8_t{128});
     }
     StreamFrameResult r;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto status = mapper->process(GrayView(gray.data(), cap.width_px, cap.height_px), i, r);
+    const auto status = mapper->process(GrayView(gray.data(), cap.width_px, cap.height_px), i, r, prior);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (!status) {
       std::fprintf(stderr, "sfm_stream_bench: frame %d: %s\n", i, status.error().message);
@@ -108,6 +118,13 @@ int runSequenceWith(const sfm::stream::StreamCapacity& cap, const geo::CameraInt
     if (r.state == TrackingState::kLost) ++t.lost;
     if (r.used_fallback) ++t.fallbacks;
     if (r.relocalised) ++t.relocalisations;
+    t.prior_used += r.rotation_prior_use == sfm::stream::PriorUse::kUsed ? 1 : 0;
+    t.prior_distrusted += r.rotation_prior_use == sfm::stream::PriorUse::kDistrusted ? 1 : 0;
+    t.prior_unchecked += r.rotation_prior_use == sfm::stream::PriorUse::kUnchecked ? 1 : 0;
+    if (r.rotation_prior_checked) {
+      ++t.prior_checks;
+      t.prior_check_max_deg = std::max(t.prior_check_max_deg, r.rotation_prior_error_rad * 180 / 3.14159265358979323846);
+    }
     t.retired += r.retired_keyframes;
     t.new_landmarks += r.new_landmarks;
     t.multiview_landmarks += r.multiview_landmarks;
@@ -211,6 +228,12 @@ nlohmann::json rowsFor(const std::string& prefix, const std::string& inputs, con
                            {"ba_scalar", config.ba_float ? "float" : "double"},
                            {"init", config.init == sfm::EssentialMethod::kFivePoint ? "five-point" : "magsac"},
                            {"klt", config.klt_fast ? "fast" : "default"},
+                           {"gyro", config.gyro ? nlohmann::json{{"frames_used", t.prior_used},
+                                                                 {"distrusted", t.prior_distrusted},
+                                                                 {"unchecked", t.prior_unchecked},
+                                                                 {"checks", t.prior_checks},
+                                                                 {"check_error_max_deg", t.prior_check_max_deg}}
+                                                : nlohmann::json(nullptr)},
                            {"init_frames_timed", t.init_ms.size()},
                            {"init_median_ms", t.init_ms.empty() ? 0 : bench::median(t.init_ms)},
                            {"init_max_ms", t.init_ms.empty() ? 0 : *std::max_element(t.init_ms.begin(), t.init_ms.end())},
@@ -292,6 +315,8 @@ int main(int argc, char** argv) {
         return 2;
       }
       config.init = v == "magsac" ? sfm::EssentialMethod::kMagsac : sfm::EssentialMethod::kFivePoint;
+    } else if (a == "--gyro") {
+      config.gyro = true;
     } else if (a == "--klt-fast") {
       config.klt_fast = true;
     } else if (a == "--blackout") {
@@ -305,7 +330,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr, "usage: fovea_sfm_stream_bench [--quick] [--frames N] [--width W --height H] "
                            "[--sim RECORDING] [--sim-hfov-deg D] [--curve FILE.csv] [--ba-scalar float|double] "
-                           "[--init five-point|magsac] [--blackout FRAME:COUNT] [--klt-fast]\n");
+                           "[--init five-point|magsac] [--blackout FRAME:COUNT] [--klt-fast] [--gyro]\n");
       return 2;
     }
   }
