@@ -248,12 +248,13 @@ def record_phase(args, w):
         rows = []
         header = [str(e)]
     with_yaw = [(c, y) for c, y in rows if y is not None]
-    # (ntcore-ts-client stamps its first values before its own time sync, ~1 s into its clock: fovea cannot place
-    # them and writes no heading for the first frames)
-    check("fovea record: robot_yaw_deg on at least 80 % of the frames", len(rows) == 60 and len(with_yaw) >= 48,
+    # (ntcore-ts-client stamps its first values before its own time sync, ~1 s into its clock: fovea waits for two
+    # samples near its own clock before the first frame)
+    check("fovea record: robot_yaw_deg on at least 90 % of the frames", len(rows) == 60 and len(with_yaw) >= 54,
           "%d of %d frames, header %s" % (len(with_yaw), len(rows), ",".join(header)))
-    # The robot's heading at each capture (same CLOCK_MONOTONIC): the sample's yaw carried by its rate. Without
-    # the rate, a frame would be up to one 20 ms loop behind (0.9 deg) plus the network's delay.
+    # The robot's heading at each capture (same CLOCK_MONOTONIC): the newest sample's yaw carried at the rate of
+    # the last two (fovea does not use the rate field). Without that a frame would be up to one 20 ms loop behind
+    # (0.9 deg) plus the network's delay.
     errors = [abs(y - (90 + rate * (c - t0) / 1e6)) for c, y in with_yaw] if t0 is not None else []
     errors.sort()
     check("fovea record: each heading is the robot's at the frame's capture within 0.3 deg (45 deg/s)",

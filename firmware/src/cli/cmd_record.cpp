@@ -45,8 +45,8 @@ struct Options {
 
 // The robot's heading over NT4, when the board has a server (or --nt4 names one): Limelight's
 // robot_orientation_set of the camera's Limelight name, which is what the daemon reads for its pipelines.
-// Waits up to --nt4-wait-s for the clock sync and the first sample, so that the first frames get a heading too;
-// a robot that never answers costs the headings, not the recording.
+// Waits up to --nt4-wait-s for the clock sync and two recent samples (a rate to carry them by), so that the first
+// frames get a heading too; a robot that never answers costs the headings, not the recording.
 Expected<std::unique_ptr<fw::nt4::RobotHeadingFeed>> startHeadingFeed(const Board& board, const BoardCamera& cam,
                                                                       const Options& options) {
   if (!board.nt4.enabled) return std::unique_ptr<fw::nt4::RobotHeadingFeed>{};
@@ -56,16 +56,18 @@ Expected<std::unique_ptr<fw::nt4::RobotHeadingFeed>> startHeadingFeed(const Boar
   client.client_name = board.nt4.client_name + "-record";  // a second client beside a running daemon's
   client.offer_v41 = board.nt4.offer_v41;
   const std::string name = cam.nt4.limelight_name.empty() ? cam.name : cam.nt4.limelight_name;
-  auto feed = nt4::RobotHeadingFeed::start(client, "/limelight-" + name + "/robot_orientation_set");
+  const auto max_gap_us = static_cast<std::int64_t>(std::llround(options.robot_yaw_max_gap_ms * 1e3));
+  auto feed = nt4::RobotHeadingFeed::start(client, "/limelight-" + name + "/robot_orientation_set", max_gap_us);
   if (!feed) return feed;
   const std::int64_t deadline_us = hal::monotonicUs() + static_cast<std::int64_t>(options.nt4_wait_s * 1e6);
   while (!(*feed)->ready() && hal::monotonicUs() < deadline_us) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    (*feed)->poll();  // faster than a robot loop: every sample
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   std::fprintf(stderr, "fovea record: robot heading from %s on %s:%d (%s)\n", (*feed)->topic().c_str(),
                board.nt4.server.c_str(), board.nt4.port,
                (*feed)->ready()              ? "receiving"
-               : (*feed)->status().connected ? "connected, no heading yet: frames get one once it comes"
+               : (*feed)->status().connected ? "connected, not two recent headings yet: frames get one once they come"
                                              : "not connected yet: frames get a heading once it is");
   return feed;
 }
@@ -196,7 +198,6 @@ int run(const Options& options) {
     printError("record", heading.error());
     return 1;
   }
-  const auto max_gap_us = static_cast<std::int64_t>(std::llround(options.robot_yaw_max_gap_ms * 1e3));
   int with_heading = 0;
 
   hal::RecordingWriter writer;
@@ -241,7 +242,7 @@ int run(const Options& options) {
     // replay camera with its source's times, so its frames are stamped when they are delivered (it plays them
     // in real time).
     const std::int64_t capture_us = live_clock ? frame.info.capture_us : hal::monotonicUs();
-    const std::optional<double> yaw_deg = *heading ? (*heading)->atCaptureDeg(capture_us, max_gap_us) : std::nullopt;
+    const std::optional<double> yaw_deg = *heading ? (*heading)->atCaptureDeg(capture_us) : std::nullopt;
     with_heading += yaw_deg ? 1 : 0;
     writer.addFrame({.index = index,
                      .capture_us = capture_us,

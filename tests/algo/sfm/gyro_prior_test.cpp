@@ -123,3 +123,46 @@ TEST_CASE("gyro turns carry each heading sample to the frame's capture time", "[
 }
 
 }  // namespace fovea::sfm::stream
+
+namespace fovea::sfm::stream {
+
+TEST_CASE("a heading track carries the newest sample at the rate of the last two, within its age",
+          "[algo][sfm][stream]") {
+  HeadingTrack track(100'000, 720 * kDeg);
+  double yaw = 0;
+  CHECK_FALSE(track.at(0, yaw));  // no sample yet
+  track.offer(10 * kDeg, 1'000'000);
+  REQUIRE(track.at(1'050'000, yaw));
+  CHECK(yaw == Approx(10 * kDeg));    // one sample: no rate, held
+  track.offer(12 * kDeg, 1'020'000);  // 100 deg/s
+  REQUIRE(track.at(1'050'000, yaw));
+  CHECK(yaw == Approx(15 * kDeg).margin(1e-12));
+  REQUIRE(track.at(1'010'000, yaw));  // before the newest sample: carried back
+  CHECK(yaw == Approx(11 * kDeg).margin(1e-12));
+  track.offer(12 * kDeg, 1'020'000);  // the same sample again changes nothing
+  REQUIRE(track.at(1'050'000, yaw));
+  CHECK(yaw == Approx(15 * kDeg).margin(1e-12));
+  // Within 100 ms of the newest sample either way, not beyond.
+  CHECK(track.at(1'120'000, yaw));
+  CHECK(track.at(920'000, yaw));
+  CHECK_FALSE(track.at(1'120'001, yaw));
+  CHECK_FALSE(track.at(919'999, yaw));
+  // Unwrapped headings stay unwrapped; the rate wraps: 359 -> 361 deg reads as 2 deg in 20 ms.
+  HeadingTrack unwrapped(100'000);
+  unwrapped.offer(359 * kDeg, 0);
+  unwrapped.offer(361 * kDeg, 20'000);
+  REQUIRE(unwrapped.at(30'000, yaw));
+  CHECK(yaw == Approx(362 * kDeg).margin(1e-12));
+  // A jump faster than 720 deg/s (a re-zeroed gyro) gives no rate: the newest heading is held.
+  track.offer(-80 * kDeg, 1'040'000);
+  REQUIRE(track.at(1'060'000, yaw));
+  CHECK(yaw == Approx(-80 * kDeg).margin(1e-12));
+  // A sample pair further apart than the age says nothing about the rate now.
+  HeadingTrack sparse(50'000);
+  sparse.offer(0, 0);
+  sparse.offer(10 * kDeg, 60'000);
+  REQUIRE(sparse.at(70'000, yaw));
+  CHECK(yaw == Approx(10 * kDeg).margin(1e-12));
+}
+
+}  // namespace fovea::sfm::stream
