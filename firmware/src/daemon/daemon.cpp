@@ -262,7 +262,7 @@ Status Daemon::buildPublisher() {
   options.client.offer_v41 = board_.nt4.offer_v41;
   options.version = std::string("fovea ") + FOVEA_VERSION;
   for (const auto& cam : cameras_) options.cameras.push_back({cam->config.name, cam->config.nt4});
-  if (fusion_) options.cameras.push_back({"fused", nt4::TopicSets{}});  // fovea's own set: /fovea/fused/...
+  if (fusion_) options.cameras.push_back({"fused", nt4::TopicSets{}, false});  // fovea's own set: /fovea/fused/...
   auto publisher = nt4::Publisher::create(std::move(options));
   if (!publisher) return std::unexpected(publisher.error());
   publisher_ = std::move(*publisher);

@@ -122,9 +122,10 @@ void Publisher::registerTopics() {
       c.s_ntags = add(f + "ntags", "int", 16);
       c.s_time = add(f + "time", "double", 16);
     }
+    const std::string l =
+        "/limelight-" + (config.sets.limelight_name.empty() ? config.name : config.sets.limelight_name) + "/";
+    if (config.robot_inputs) c.input_orientation = core.addInput(l + "robot_orientation_set");
     if (config.sets.limelight) {
-      const std::string l =
-          "/limelight-" + (config.sets.limelight_name.empty() ? config.name : config.sets.limelight_name) + "/";
       c.l_tv = add(l + "tv", "double", 16);
       c.l_tx = add(l + "tx", "double", 16);
       c.l_ty = add(l + "ty", "double", 16);
@@ -141,7 +142,6 @@ void Publisher::registerTopics() {
       c.l_target_cam = add(l + "targetpose_cameraspace", "double[]", doublesBytes(6));
       c.l_cam_target = add(l + "camerapose_targetspace", "double[]", doublesBytes(6));
       c.l_raw = add(l + "rawfiducials", "double[]", doublesBytes(7 * CameraSnapshot::kMaxTags));
-      c.input_orientation = core.addInput(l + "robot_orientation_set");
     }
     if (config.sets.photonvision) {
       any_photon = true;

@@ -2,6 +2,7 @@
 // the topics each set produces, driven through a hand-synced ClientCore without sockets.
 #include "fovea/fw/nt4/publisher.hpp"
 
+#include <array>
 #include <catch2/catch.hpp>
 #include <cstring>
 #include <map>
@@ -140,6 +141,46 @@ TEST_CASE("Publisher configuration errors are reported", "[fw][nt4]") {
   auto r = Publisher::create(twice);
   REQUIRE_FALSE(r.has_value());
   CHECK(std::string(r.error().contextView()).find("'a'") != std::string::npos);
+}
+
+TEST_CASE("Every camera reads the robot's orientation, whichever sets it publishes; the fused pose none", "[fw][nt4]") {
+  PublisherOptions options;
+  options.cameras.push_back({"front", TopicSets{}});  // fovea's set only
+  options.cameras.push_back({"back", TopicSets{.fovea = true,
+                                               .seed = false,
+                                               .limelight = true,
+                                               .photonvision = false,
+                                               .limelight_name = "rear",
+                                               .photon_name = ""}});
+  options.cameras.push_back({"fused", TopicSets{}, false});
+  auto created = Publisher::create(options);
+  REQUIRE(created.has_value());
+  Publisher& p = **created;
+  ClientCore& core = p.client().core();
+  syncCore(core);
+  // The server announces both cameras' topics (by their Limelight names) and sends a value on each.
+  core.onText(R"([{"method":"announce","params":{"name":"/limelight-front/robot_orientation_set","id":40,
+                  "type":"double[]","properties":{}}},
+                 {"method":"announce","params":{"name":"/limelight-rear/robot_orientation_set","id":41,
+                  "type":"double[]","properties":{}}},
+                 {"method":"announce","params":{"name":"/limelight-fused/robot_orientation_set","id":42,
+                  "type":"double[]","properties":{}}}])");
+  std::vector<std::uint8_t> frame(512);
+  MessageWriter w(frame);
+  const std::array<double, 6> front = {90, 0, 0, 0, 0, 0}, rear = {-45, 10, 0, 0, 0, 0};
+  w.append(40, 1'000'500'000, ValueRef::ofDoubles(front));
+  w.append(41, 1'000'600'000, ValueRef::ofDoubles(rear));
+  w.append(42, 1'000'700'000, ValueRef::ofDoubles(front));
+  frame.resize(w.size());
+  core.onBinary(frame, 200);
+  const InputSlot::Sample f = p.robotOrientation(0), b = p.robotOrientation(1), fused = p.robotOrientation(2);
+  REQUIRE(f.valid);
+  CHECK(f.values[0] == 90.0);
+  CHECK(f.server_time_us == 1'000'500'000);
+  REQUIRE(b.valid);
+  CHECK(b.values[0] == -45.0);
+  CHECK(b.values[1] == 10.0);
+  CHECK_FALSE(fused.valid);
 }
 
 TEST_CASE("Every topic set produces its topics with capture-time stamps", "[fw][nt4]") {

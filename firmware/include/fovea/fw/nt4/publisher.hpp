@@ -41,6 +41,9 @@ class SnapshotSlot {
 struct PublisherCamera {
   std::string name;  ///< the board's camera name: /fovea/<name>/
   TopicSets sets;
+  /// Subscribe to the robot's robot_orientation_set of this camera's Limelight name, whichever sets it publishes
+  /// (robot code sets it through LimelightHelpers whatever it reads back); off for the daemon's fused pose.
+  bool robot_inputs = true;
 };
 
 struct PublisherOptions {
@@ -71,7 +74,8 @@ class Publisher {
   void publish(std::size_t camera, const CameraSnapshot& snapshot);
 
   /// Limelight `robot_orientation_set` of camera `camera` as the robot wrote it ([yaw, yaw rate, pitch, pitch
-  /// rate, roll, roll rate], degrees), for the yaw-constrained solve. Lock-free; invalid until received.
+  /// rate, roll, roll rate], degrees), for the pipelines' gyro priors. Lock-free; invalid until received, and for
+  /// a camera without robot inputs.
   [[nodiscard]] InputSlot::Sample robotOrientation(std::size_t camera) const;
   /// Results of camera `camera` replaced before the network thread took them.
   [[nodiscard]] std::uint64_t replaced(std::size_t camera) const;
