@@ -40,16 +40,16 @@ struct Options {
   int jpeg_quality = 95;
   std::string nt4;                    // HOST[:PORT] or "off" (empty: the board's "nt4" server)
   double robot_yaw_max_gap_ms = 100;  // a heading sample further than this from a frame's capture is not written
-  double nt4_wait_s = 2;              // how long to wait for the NT4 clock sync before the first frame
+  double nt4_wait_s = 2;              // how long to wait for the clock sync and two headings before the first frame
 };
 
 // The robot's heading over NT4, when the board has a server (or --nt4 names one): Limelight's
 // robot_orientation_set of the camera's Limelight name, which is what the daemon reads for its pipelines.
 // Waits up to --nt4-wait-s for the clock sync and two recent samples (a rate to carry them by), so that the first
 // frames get a heading too; a robot that never answers costs the headings, not the recording.
-Expected<std::unique_ptr<fw::nt4::RobotHeadingFeed>> startHeadingFeed(const Board& board, const BoardCamera& cam,
-                                                                      const Options& options) {
-  if (!board.nt4.enabled) return std::unique_ptr<fw::nt4::RobotHeadingFeed>{};
+Expected<std::unique_ptr<nt4::RobotHeadingFeed>> startHeadingFeed(const Board& board, const BoardCamera& cam,
+                                                                  const Options& options) {
+  if (!board.nt4.enabled) return std::unique_ptr<nt4::RobotHeadingFeed>{};
   nt4::ClientOptions client;
   client.host = board.nt4.server;
   client.port = static_cast<std::uint16_t>(board.nt4.port);
@@ -298,13 +298,14 @@ Command addRecordCommand(CLI::App& app) {
       ->check(CLI::Range(1, 100));
   sub->add_option("--nt4", options->nt4,
                   "record the robot's heading (robot_orientation_set of the camera's Limelight name) from HOST[:PORT] "
-                  "instead of the board's \"nt4\" server, or 'off' (docs/RECORDING.md)");
+                  "instead of the board's \"nt4\" server, or 'off' (docs/CAMERAS.md)");
   sub->add_option("--robot-yaw-max-gap-ms", options->robot_yaw_max_gap_ms,
                   "a heading sample further than this from a frame's capture is not written (the frame's cell stays "
                   "empty)")
       ->capture_default_str()
       ->check(CLI::Range(1.0, 10'000.0));
-  sub->add_option("--nt4-wait-s", options->nt4_wait_s, "wait this long for the NT4 connection before the first frame")
+  sub->add_option("--nt4-wait-s", options->nt4_wait_s,
+                  "wait this long for the NT4 connection and two headings before the first frame")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 60.0));
   return {sub, [options] { return run(*options); }};
