@@ -11,20 +11,24 @@ constexpr std::size_t kMaxCameras = 32;  // camera_mask is 32 bits
 }
 
 TagFusion::TagFusion(std::size_t cameras, int max_tags, std::int64_t window_us, const tags::EstimatorConfig& config)
-    : slots_(std::min(cameras, kMaxCameras)),
-      solver_(max_tags * static_cast<int>(std::min(cameras, kMaxCameras)), static_cast<int>(std::min(cameras, kMaxCameras))),
+    : cameras_(std::min(cameras, kMaxCameras)),
+      slots_(cameras_ * kHistory),
+      next_slot_(cameras_, 0),
+      solver_(max_tags * static_cast<int>(std::min(cameras, kMaxCameras)),
+              static_cast<int>(std::min(cameras, kMaxCameras))),
       config_(config),
       window_us_(window_us) {
   for (Slot& slot : slots_) slot.observations = FixedVector<tags::TagObservation>(static_cast<std::size_t>(max_tags));
-  views_.reserve(slots_.size());
-  view_camera_.reserve(slots_.size());
+  views_.reserve(cameras_);
+  view_camera_.reserve(cameras_);
 }
 
 std::optional<FusedPose> TagFusion::offer(std::size_t camera, const tags::CameraTags& view) {
-  if (camera >= slots_.size() || view.intrinsics == nullptr) return std::nullopt;
+  if (camera >= cameras_ || view.intrinsics == nullptr) return std::nullopt;
   const std::lock_guard lock(mutex_);
   ++stats_.offers;
-  Slot& mine = slots_[camera];
+  Slot& mine = slots_[camera * kHistory + next_slot_[camera]];
+  next_slot_[camera] = static_cast<std::uint8_t>((next_slot_[camera] + 1) % kHistory);
   mine.observations.clear();
   for (const tags::TagObservation& o : view.observations) {
     if (!mine.observations.push_back(o)) break;
@@ -34,23 +38,34 @@ std::optional<FusedPose> TagFusion::offer(std::size_t camera, const tags::Camera
   mine.capture_us = view.capture_us;
   mine.has = true;
 
-  // The set: every camera whose latest frame lies within the window of this one and saw a layout tag.
+  // The set: this frame, and of every other camera the frame nearest to it within the window that saw a layout
+  // tag. Either side of this frame: a slower camera offers its frame of an instant after a faster one's newer
+  // frames.
   auto seesLayoutTag = [](const Slot& s) {
     return std::any_of(s.observations.begin(), s.observations.end(),
                        [](const tags::TagObservation& o) { return o.field_tag != nullptr && o.pose_valid; });
   };
+  auto gap = [&](const Slot& s) {
+    return s.capture_us > view.capture_us ? s.capture_us - view.capture_us : view.capture_us - s.capture_us;
+  };
   views_.clear();
   view_camera_.clear();
-  // Either side of this frame: a slower camera may offer an older frame after a faster one's newer frame.
   std::int64_t oldest_us = view.capture_us, newest_us = view.capture_us;
-  for (std::size_t i = 0; i < slots_.size(); ++i) {
-    Slot& s = slots_[i];
-    const std::int64_t delta_us = s.capture_us - view.capture_us;
-    if (!s.has || delta_us > window_us_ || -delta_us > window_us_ || !seesLayoutTag(s)) continue;
-    views_.push_back({s.intrinsics, s.T_robot_camera, s.capture_us, s.observations.span()});
+  for (std::size_t i = 0; i < cameras_; ++i) {
+    Slot* best = nullptr;
+    if (i == camera) {
+      best = &mine;
+    } else {
+      for (std::size_t h = 0; h < kHistory; ++h) {
+        Slot& s = slots_[i * kHistory + h];
+        if (s.has && gap(s) <= window_us_ && (best == nullptr || gap(s) < gap(*best))) best = &s;
+      }
+    }
+    if (best == nullptr || !seesLayoutTag(*best)) continue;
+    views_.push_back({best->intrinsics, best->T_robot_camera, best->capture_us, best->observations.span()});
     view_camera_.push_back(static_cast<std::uint8_t>(i));
-    oldest_us = std::min(oldest_us, s.capture_us);
-    newest_us = std::max(newest_us, s.capture_us);
+    oldest_us = std::min(oldest_us, best->capture_us);
+    newest_us = std::max(newest_us, best->capture_us);
   }
   // Only a set this frame completes: it must take part, and one camera alone is that camera's own pose.
   if (views_.size() < 2 || std::find(view_camera_.begin(), view_camera_.end(), camera) == view_camera_.end()) {

@@ -77,6 +77,30 @@ TEST_CASE("Tag fusion solves the cameras within the window together into the tru
   CHECK(stats.dropped == 0);
 }
 
+TEST_CASE("Tag fusion pairs a camera that lags by frames with the others' frames of the same instant", "[fw][daemon]") {
+  Rig rig;
+  std::mt19937 rng(5);
+  TagFusion fusion(2, 32, 10000, config());
+  // Camera 1 keeps up; camera 0 (more pipelines) offers each frame two frames late, so when it offers the frame
+  // of t, camera 1's newest is t + 66 ms: only camera 1's earlier frames hold its partner.
+  constexpr std::int64_t kPeriod = 33'333;
+  int fused = 0;
+  for (int k = 0; k < 10; ++k) {
+    CHECK(!fusion.offer(1, rig.view(1, 1'000'000 + k * kPeriod + 1'000, 0.0, rng)).has_value());
+    if (k < 2) continue;
+    const auto f = fusion.offer(0, rig.view(0, 1'000'000 + (k - 2) * kPeriod, 0.0, rng));
+    REQUIRE(f.has_value());
+    CHECK(f->cameras == 2);
+    CHECK(f->spread_us == 1'000);  // camera 1's frame of that instant, not its newest
+    CHECK(f->capture_us == 1'000'000 + (k - 2) * kPeriod + 1'000);
+    CHECK((f->T_field_robot.t - rig.robot.t).norm() < 1e-6);
+    ++fused;
+  }
+  CHECK(fused == 8);
+  // Further behind than the history: nothing within the window is left to pair with.
+  CHECK(!fusion.offer(0, rig.view(0, 1'000'000 + 2 * kPeriod, 0.0, rng)).has_value());
+}
+
 TEST_CASE("Tag fusion with noisy corners is at least as good as either camera, and allocates nothing", "[fw][daemon]") {
   Rig rig;
   std::mt19937 rng(11);

@@ -37,13 +37,19 @@ struct FusionStats {
 
 class TagFusion {
  public:
-  /// Preallocates every buffer: `max_tags` observations per camera, at most 32 cameras.
+  /// Frames kept per camera: a camera whose pipelines take longer than the others' (the one that also runs notes
+  /// and SfM) offers its frame of an instant after the others have offered newer ones; its partners are found
+  /// among their last frames, not only their newest.
+  static constexpr std::size_t kHistory = 4;
+
+  /// Preallocates every buffer: `max_tags` observations for each of a camera's last kHistory frames, at most 32
+  /// cameras.
   TagFusion(std::size_t cameras, int max_tags, std::int64_t window_us, const tags::EstimatorConfig& config);
 
-  /// Camera thread, allocation-free: stores camera `camera`'s latest observations and, when the latest tags of
-  /// two or more cameras (this one among them) lie within the window either side of this capture time, solves
-  /// them together. The fused pose is returned
-  /// (for the robot) and kept for the logger.
+  /// Camera thread, allocation-free: keeps camera `camera`'s observations of this frame and, when two or more
+  /// cameras (this one among them) have a frame with tags within the window either side of this capture time,
+  /// solves this frame with each other camera's nearest such frame. The fused pose is returned (for the robot)
+  /// and kept for the logger.
   std::optional<FusedPose> offer(std::size_t camera, const tags::CameraTags& view);
 
   /// Logger thread: moves the fused poses not yet taken into `out` (appended, oldest first).
@@ -63,7 +69,9 @@ class TagFusion {
   static constexpr std::size_t kRing = 64;
 
   mutable std::mutex mutex_;
-  std::vector<Slot> slots_;
+  std::size_t cameras_;
+  std::vector<Slot> slots_;              // camera c's last frames: slots_[c * kHistory + h]
+  std::vector<std::uint8_t> next_slot_;  // per camera: the history slot its next frame overwrites
   std::vector<tags::CameraTags> views_;
   std::vector<std::uint8_t> view_camera_;
   tags::FieldSolver solver_;
