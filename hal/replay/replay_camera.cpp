@@ -13,6 +13,7 @@
 #include <span>
 #include <thread>
 
+#include "fovea/hal/clock.hpp"
 #include "fovea/hal/decode/mjpeg_decoder.hpp"
 #include "fovea/hal/image_file.hpp"
 #include "fovea/hal/replay/video_reader.hpp"
@@ -429,6 +430,7 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
       if (!pace_started_) {
         pace_started_ = true;
         pace_start_ = now;
+        pace_start_local_us_ = monotonicUs();
         pace_first_us_ = capture_us;
       }
       const auto due = pace_start_ + std::chrono::microseconds(capture_us - pace_first_us_);
@@ -453,6 +455,7 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
         }
         std::this_thread::sleep_until(due);
       }
+      if (options_.live_clock) capture_us = pace_start_local_us_ + (capture_us - pace_first_us_);
     }
     ++replay_stats_.positions_read;
     const int position = position_;

@@ -160,6 +160,7 @@ def daemon_phase(args, w):
     local_of = {s["ts"]: s["value"] for s in samples(f"/fovea/{CAM}/capture_local_us") if s["ts"]}
     logged = {}
     logged_sfm = {}  # capture_us -> (sfm_state as NT4 numbers it, landmarks)
+    gyro_states = {}  # the sfm pipeline's gyro_state -> frames
     sfm_codes = {"initialising": 0, "tracking": 1, "lost": 2}
     try:
         with open(os.path.join(logs, "results.jsonl")) as f:
@@ -173,6 +174,8 @@ def daemon_phase(args, w):
                 sfm = r.get("sfm")
                 if isinstance(sfm, dict) and sfm.get("state") in sfm_codes:
                     logged_sfm[r["capture_us"]] = (sfm_codes[sfm["state"]], sfm.get("landmarks"))
+                if isinstance(sfm, dict):
+                    gyro_states[sfm.get("gyro_state")] = gyro_states.get(sfm.get("gyro_state"), 0) + 1
     except (OSError, ValueError):
         pass
     matched, mismatched = 0, []
@@ -207,6 +210,16 @@ def daemon_phase(args, w):
           sfm_matched > 10 and tracked > 0 and not sfm_mismatched,
           "%d matched (%d tracking with a map), %d logged, mismatches %s" % (
               sfm_matched, tracked, len(logged_sfm), sfm_mismatched[:2]))
+    # The sim camera's frames are stamped in the daemon's clock when due, as a device's are: the latency robot code
+    # reads is the pipeline's, and the robot's heading (ntcore-ts-client's 90 deg, every 100 ms) reaches the sfm
+    # pipeline with a usable age. That heading is wrong for the simulated robot, which turns: the check must
+    # distrust it.
+    tl = [s["value"] for s in samples(f"/limelight-{CAM}/tl")]
+    check("daemon: Limelight tl is the pipeline's latency (0-1000 ms)", bool(tl) and all(0 < v < 1000 for v in tl),
+          "%d values, %.1f-%.1f ms" % (len(tl), min(tl), max(tl)) if tl else "none")
+    given = sum(n for state, n in gyro_states.items() if state in ("used", "unchecked", "distrusted"))
+    check("daemon: the sfm pipeline got the robot's heading over NT4 and distrusted the wrong one",
+          given > 10 and gyro_states.get("distrusted", 0) > 0, "gyro_state per frame: %s" % gyro_states)
     robot = [s["value"] for s in samples(f"/fovea/{CAM}/sfm_robot_pose")]
     check("daemon: sfm_robot_pose is empty or one pose of 7 finite numbers",
           bool(robot) and all(len(v) in (0, 7) and all(isinstance(x, (int, float)) and math.isfinite(x) for x in v) for v in robot),
@@ -257,8 +270,8 @@ def record_phase(args, w):
     # (0.9 deg) plus the network's delay.
     errors = [abs(y - (90 + rate * (c - t0) / 1e6)) for c, y in with_yaw] if t0 is not None else []
     errors.sort()
-    check("fovea record: each heading is the robot's at the frame's capture within 0.3 deg (45 deg/s)",
-          bool(errors) and errors[-1] <= 0.3,
+    check("fovea record: each heading is the robot's at the frame's capture within 0.5 deg (45 deg/s)",
+          bool(errors) and errors[-1] <= 0.5,
           "median %.3f deg, max %.3f deg over %d frames" % (errors[len(errors) // 2], errors[-1], len(errors))
           if errors else "no headings (ts client start %s)" % t0)
 

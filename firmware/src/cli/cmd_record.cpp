@@ -106,7 +106,6 @@ int run(const Options& options) {
   // the simulated and replay cameras, which play in real time as live ones do (no truth is written: `fovea sim`
   // writes that).
   const bool v4l2_camera = cam->backend == "v4l2";
-  const bool live_clock = v4l2_camera || cam->backend == "libcamera";
   if (!v4l2_camera && !options.pixel_format.empty()) {
     printError("record", makeError(Errc::kInvalidConfig,
                                    "--format is for V4L2 cameras: the others give BGR, or "
@@ -238,10 +237,9 @@ int run(const Options& options) {
       printError("record", saved.error());
       break;
     }
-    // A device stamps its frames in CLOCK_MONOTONIC (the format's clock, and the robot heading's); a sim or
-    // replay camera with its source's times, so its frames are stamped when they are delivered (it plays them
-    // in real time).
-    const std::int64_t capture_us = live_clock ? frame.info.capture_us : hal::monotonicUs();
+    // CLOCK_MONOTONIC, the format's clock and the robot heading's (the factory's sim and replay cameras stamp
+    // their frames so too, when each is due).
+    const std::int64_t capture_us = frame.info.capture_us;
     const std::optional<double> yaw_deg = *heading ? (*heading)->atCaptureDeg(capture_us) : std::nullopt;
     with_heading += yaw_deg ? 1 : 0;
     writer.addFrame({.index = index,

@@ -64,13 +64,16 @@ Expected<std::unique_ptr<hal::Camera>> makeLibcamera(const BoardCamera& camera) 
   return hal::libcam::makeCamera(config);
 }
 
-// A replay camera plays like a device: paced by its capture times, looping, so the daemon runs until stopped,
-// and dropping (counted as driver drops) what a device's `buffers` queue could not have held for a slow reader.
+// A replay camera plays like a device: paced by its capture times, stamped in CLOCK_MONOTONIC when each is due
+// (what NT4's timestamps and latencies and the robot heading's age are measured against), looping, so the
+// daemon runs until stopped, and dropping (counted as driver drops) what a device's `buffers` queue could not
+// have held for a slow reader.
 Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera) {
   auto source = hal::openReplaySource(path);
   if (!source) return std::unexpected(source.error());
   hal::ReplayOptions options;
   options.realtime = true;
+  options.live_clock = true;
   options.loop = true;
   options.drop_late_after_us = static_cast<std::int64_t>(std::max(1, camera.buffers) * 1e6 / std::max(1.0, camera.fps));
   options.pixel_format = needsColour(camera) ? PixelFormat::kBgr8 : PixelFormat::kGray8;

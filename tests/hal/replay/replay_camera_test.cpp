@@ -1,5 +1,7 @@
 // Tests of the replay camera: frames and timestamps from frames.csv, leases, range and loop, pacing, image
 // folders, every fault-injection mode, and unusable frames counted and skipped.
+#include "fovea/hal/replay/replay_camera.hpp"
+
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -10,8 +12,8 @@
 #include <thread>
 #include <vector>
 
+#include "fovea/hal/clock.hpp"
 #include "fovea/hal/recording.hpp"
-#include "fovea/hal/replay/replay_camera.hpp"
 
 using namespace fovea;
 using namespace fovea::hal;
@@ -174,6 +176,27 @@ TEST_CASE("Replay realtime pacing follows capture_us", "[hal][replay]") {
   CHECK(playAll(*camera).size() == 4);
   const double elapsed_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   CHECK(elapsed_ms >= 59.0);  // three gaps of 20 ms
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("A live-clock replay stamps its frames in CLOCK_MONOTONIC when due, spaced as recorded", "[hal][replay]") {
+  // 5 frames 20 ms apart, looped once (the recording's stamps start at 1 s, far from this machine's clock).
+  const auto dir = makeRecording("live", 5);
+  ReplayOptions options;
+  options.realtime = true;
+  options.live_clock = true;
+  options.loop = true;
+  auto camera = openCamera(dir, options);
+  const std::int64_t before_us = monotonicUs();
+  std::vector<std::int64_t> stamps;
+  for (int i = 0; i < 8; ++i) {
+    const Got g = next(*camera, 500);
+    REQUIRE(g.ok);
+    CHECK(g.capture_us <= monotonicUs());  // never from the future ...
+    CHECK(g.capture_us >= before_us);      // ... nor from the recording's clock
+    stamps.push_back(g.capture_us);
+  }
+  for (std::size_t i = 1; i < stamps.size(); ++i) CHECK(stamps[i] - stamps[i - 1] == 20000);
   std::filesystem::remove_all(dir);
 }
 

@@ -36,6 +36,11 @@ struct ReplayOptions {
   /// Realtime only: a frame whose due time passed more than this long ago is skipped and counted in
   /// `driver_drops`, as a device drops what its full buffer queue cannot hold (0: never skip, play every frame).
   std::int64_t drop_late_after_us = 0;
+  /// Realtime only: stamp each frame with the CLOCK_MONOTONIC time it became due, as a device stamps its frames,
+  /// instead of the recording's capture time (the daemon's sim and replay cameras: NT4's timestamps and
+  /// latencies, and the robot heading's age, are against the local clock). The frame is still the recording's
+  /// (FrameInfo::source_index).
+  bool live_clock = false;
   bool loop = false;       ///< start again after the last frame, capture times continuing
   int start_index = 0;     ///< first position of the frame list to play
   int stop_index = -1;     ///< one past the last position (-1: the end)
@@ -142,6 +147,7 @@ class ReplayCamera final : public Camera {
   std::uint64_t sequence_ = 0;
   std::int64_t pace_first_us_ = 0;
   std::chrono::steady_clock::time_point pace_start_{};
+  std::int64_t pace_start_local_us_ = 0;  // CLOCK_MONOTONIC at pace_start_ (live_clock's stamps)
   bool pace_started_ = false;
   CameraStats stats_{};
   ReplayStats replay_stats_{};
