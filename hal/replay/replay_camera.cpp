@@ -12,6 +12,7 @@
 #include <optional>
 #include <span>
 #include <thread>
+#include <tuple>
 
 #include "fovea/hal/clock.hpp"
 #include "fovea/hal/decode/mjpeg_decoder.hpp"
@@ -429,9 +430,14 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
       const auto now = std::chrono::steady_clock::now();
       if (!pace_started_) {
         pace_started_ = true;
-        pace_start_ = now;
-        pace_start_local_us_ = monotonicUs();
-        pace_first_us_ = capture_us;
+        const std::int64_t now_local_us = monotonicUs();
+        std::int64_t recorded_us = capture_us, local_us = now_local_us;
+        if (options_.live_clock && options_.clock_origin) {
+          std::tie(recorded_us, local_us) = options_.clock_origin->claim(capture_us, now_local_us);
+        }
+        pace_first_us_ = recorded_us;
+        pace_start_local_us_ = local_us;
+        pace_start_ = now + std::chrono::microseconds(local_us - now_local_us);  // the origin on the steady clock
       }
       const auto due = pace_start_ + std::chrono::microseconds(capture_us - pace_first_us_);
       if (options_.drop_late_after_us > 0 && now - due > std::chrono::microseconds(options_.drop_late_after_us)) {
@@ -511,6 +517,17 @@ Expected<FrameLease> ReplayCamera::acquire(int timeout_ms) {
     ++stats_.frames;
     return FrameLease(this, slot_index, frame);
   }
+}
+
+std::pair<std::int64_t, std::int64_t> ReplayClockOrigin::claim(std::int64_t recorded_us, std::int64_t local_us) {
+  const std::lock_guard lock(mutex_);
+  if (!set_) {
+    set_ = true;
+    recorded_us_ = recorded_us;
+    local_us_ = local_us;
+  }
+  if (local_us - local_us_ > join_window_us_) return {recorded_us, local_us};
+  return {recorded_us_, local_us_};
 }
 
 }  // namespace fovea::hal

@@ -74,6 +74,10 @@ Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const
   hal::ReplayOptions options;
   options.realtime = true;
   options.live_clock = true;
+  // One origin for the process: the board's simulated cameras render the same instants, and started together
+  // they play them together (the tag fusion pairs their frames by capture time).
+  static const auto origin = std::make_shared<hal::ReplayClockOrigin>();
+  options.clock_origin = origin;
   options.loop = true;
   options.drop_late_after_us = static_cast<std::int64_t>(std::max(1, camera.buffers) * 1e6 / std::max(1.0, camera.fps));
   options.pixel_format = needsColour(camera) ? PixelFormat::kBgr8 : PixelFormat::kGray8;

@@ -200,6 +200,36 @@ TEST_CASE("A live-clock replay stamps its frames in CLOCK_MONOTONIC when due, sp
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("Live-clock replays sharing an origin stamp the same recorded instant alike; a late one its own",
+          "[hal][replay]") {
+  const auto dir = makeRecording("origin", 4);
+  ReplayOptions options;
+  options.realtime = true;
+  options.live_clock = true;
+  options.clock_origin = std::make_shared<ReplayClockOrigin>(200'000);
+  auto a = openCamera(dir, options);
+  auto b = openCamera(dir, options);
+  const Got a0 = next(*a, 500);
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));  // b starts a little after a, as cameras do
+  const Got b0 = next(*b, 500);
+  REQUIRE(a0.ok);
+  REQUIRE(b0.ok);
+  CHECK(b0.capture_us == a0.capture_us);
+  const Got a1 = next(*a, 500), b1 = next(*b, 500);
+  REQUIRE(a1.ok);
+  REQUIRE(b1.ok);
+  CHECK(b1.capture_us == a1.capture_us);
+  CHECK(a1.capture_us - a0.capture_us == 20000);
+  // A camera starting after the join window has its own origin: its first frame is stamped now, not 300 ms ago.
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  auto late = openCamera(dir, options);
+  const std::int64_t before_us = monotonicUs();
+  const Got l0 = next(*late, 500);
+  REQUIRE(l0.ok);
+  CHECK(l0.capture_us >= before_us);
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("A slow reader of a realtime replay loses the frames a device would drop, counted", "[hal][replay]") {
   // 10 frames 60 ms apart; frames due more than 70 ms ago are dropped. The reader takes frame 0, then stalls
   // 200 ms: frames 1 and 2 (due at 60 and 120 ms) are too late by then (140 and 80 ms), frame 3 (180 ms) is

@@ -5,9 +5,11 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "fovea/algo/core/error.hpp"
@@ -31,6 +33,25 @@ struct FaultPlan {
 /// naming the spec otherwise).
 [[nodiscard]] Status addFault(FaultPlan& plan, std::string_view spec);
 
+/// Where replayed time meets the local clock for cameras played together: the first to play claims it (its first
+/// frame's recorded time is now), and any other that starts playing within `join_window_us` of that moment plays
+/// its frames of the same recorded time at the same local time, as cameras triggered together would. The
+/// daemon's simulated cameras share one: their frames are renders of the same instants, and the multi-camera tag
+/// fusion pairs frames by capture time. A camera starting later (a reload, a reconnect) takes its own origin
+/// rather than a timeline it has fallen behind.
+class ReplayClockOrigin {
+ public:
+  explicit ReplayClockOrigin(std::int64_t join_window_us = 1'000'000) : join_window_us_(join_window_us) {}
+  /// (recorded_us, local_us) of the shared origin, or the caller's own when it comes too late (or first).
+  std::pair<std::int64_t, std::int64_t> claim(std::int64_t recorded_us, std::int64_t local_us);
+
+ private:
+  std::mutex mutex_;
+  std::int64_t join_window_us_;
+  bool set_ = false;
+  std::int64_t recorded_us_ = 0, local_us_ = 0;
+};
+
 struct ReplayOptions {
   bool realtime = false;   ///< pace by capture_us differences; else as fast as possible
   /// Realtime only: a frame whose due time passed more than this long ago is skipped and counted in
@@ -41,6 +62,8 @@ struct ReplayOptions {
   /// latencies, and the robot heading's age, are against the local clock). The frame is still the recording's
   /// (FrameInfo::source_index).
   bool live_clock = false;
+  /// live_clock: an origin shared with the cameras played beside this one (null: this camera's first frame).
+  std::shared_ptr<ReplayClockOrigin> clock_origin;
   bool loop = false;       ///< start again after the last frame, capture times continuing
   int start_index = 0;     ///< first position of the frame list to play
   int stop_index = -1;     ///< one past the last position (-1: the end)
