@@ -22,6 +22,14 @@ endif()
 # fovea_add_test_binary(NAME DIR LIBS...): every *_test.cpp under DIR becomes part of the binary NAME.
 function(fovea_add_test_binary name dir)
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp)
+  # ctest splits test names on ";": such a name would run as two tests that match nothing and fail in CI only.
+  # Said at configure time instead, with the file.
+  foreach(source ${sources})
+    file(STRINGS ${source} split_names REGEX "TEST_CASE\\(\"[^\"]*;")
+    if(split_names)
+      message(FATAL_ERROR "${source}: a TEST_CASE name with ';' (ctest splits names there): ${split_names}")
+    endif()
+  endforeach()
   add_executable(${name} ${sources})
   # imgcodecs (and videoio, to write a video for the replay test): fixtures and oracles only, never in fovea.
   target_link_libraries(${name} PRIVATE fovea_test_main ${ARGN} opencv_imgcodecs opencv_videoio)

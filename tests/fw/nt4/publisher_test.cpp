@@ -143,7 +143,7 @@ TEST_CASE("Publisher configuration errors are reported", "[fw][nt4]") {
   CHECK(std::string(r.error().contextView()).find("'a'") != std::string::npos);
 }
 
-TEST_CASE("Every camera reads the robot's orientation, whichever sets it publishes; the fused pose none", "[fw][nt4]") {
+TEST_CASE("Every camera reads the robot's orientation, whichever sets it publishes, the fused pose none", "[fw][nt4]") {
   PublisherOptions options;
   options.cameras.push_back({"front", TopicSets{}});  // fovea's set only
   options.cameras.push_back({"back", TopicSets{.fovea = true,

@@ -200,7 +200,7 @@ TEST_CASE("A live-clock replay stamps its frames in CLOCK_MONOTONIC when due, sp
   std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("Live-clock replays sharing an origin stamp the same recorded instant alike; a late one its own",
+TEST_CASE("Live-clock replays sharing an origin stamp the same recorded instant alike, a late one its own",
           "[hal][replay]") {
   const auto dir = makeRecording("origin", 4);
   ReplayOptions options;
