@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <opencv2/core.hpp>
@@ -526,7 +527,12 @@ std::pair<std::int64_t, std::int64_t> ReplayClockOrigin::claim(std::int64_t reco
     recorded_us_ = recorded_us;
     local_us_ = local_us;
   }
-  if (local_us - local_us_ > join_window_us_) return {recorded_us, local_us};
+  // Joined only by a camera on the same timeline, near the origin in both clocks: a recording of another time
+  // (a replay camera beside the simulated ones) would otherwise wait for its first frame as long as the two
+  // recordings' times are apart.
+  const bool late = local_us - local_us_ > join_window_us_;
+  const bool other_timeline = std::abs(recorded_us - recorded_us_) > join_window_us_;
+  if (late || other_timeline) return {recorded_us, local_us};
   return {recorded_us_, local_us_};
 }
 

@@ -3,6 +3,7 @@
 #include "fovea/fw/daemon/tag_fusion.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 
 namespace fovea::fw {
 
@@ -45,9 +46,7 @@ std::optional<FusedPose> TagFusion::offer(std::size_t camera, const tags::Camera
     return std::any_of(s.observations.begin(), s.observations.end(),
                        [](const tags::TagObservation& o) { return o.field_tag != nullptr && o.pose_valid; });
   };
-  auto gap = [&](const Slot& s) {
-    return s.capture_us > view.capture_us ? s.capture_us - view.capture_us : view.capture_us - s.capture_us;
-  };
+  auto gap = [&](const Slot& s) { return std::abs(s.capture_us - view.capture_us); };
   views_.clear();
   view_camera_.clear();
   std::int64_t oldest_us = view.capture_us, newest_us = view.capture_us;

@@ -230,6 +230,16 @@ TEST_CASE("Live-clock replays sharing an origin stamp the same recorded instant 
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("A replay clock origin is shared only near it in both clocks", "[hal][replay]") {
+  ReplayClockOrigin origin(100'000);
+  using Pair = std::pair<std::int64_t, std::int64_t>;
+  CHECK(origin.claim(1'000'000, 50'000'000) == Pair{1'000'000, 50'000'000});  // the first sets it
+  CHECK(origin.claim(1'033'000, 50'020'000) == Pair{1'000'000, 50'000'000});  // same timeline, soon: joins
+  CHECK(origin.claim(1'000'000, 50'200'000) == Pair{1'000'000, 50'200'000});  // too late: its own
+  // Another recording's timeline (a real recording beside the renders): its own, not hours of waiting.
+  CHECK(origin.claim(40'000'000'000, 50'030'000) == Pair{40'000'000'000, 50'030'000});
+}
+
 TEST_CASE("A slow reader of a realtime replay loses the frames a device would drop, counted", "[hal][replay]") {
   // 10 frames 60 ms apart; frames due more than 70 ms ago are dropped. The reader takes frame 0, then stalls
   // 200 ms: frames 1 and 2 (due at 60 and 120 ms) are too late by then (140 and 80 ms), frame 3 (180 ms) is

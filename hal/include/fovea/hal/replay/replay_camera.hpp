@@ -38,7 +38,8 @@ struct FaultPlan {
 /// its frames of the same recorded time at the same local time, as cameras triggered together would. The
 /// daemon's simulated cameras share one: their frames are renders of the same instants, and the multi-camera tag
 /// fusion pairs frames by capture time. A camera starting later (a reload, a reconnect) takes its own origin
-/// rather than a timeline it has fallen behind.
+/// rather than a timeline it has fallen behind, and so does one whose first recorded time is more than the
+/// window from the origin's (another recording's timeline).
 class ReplayClockOrigin {
  public:
   explicit ReplayClockOrigin(std::int64_t join_window_us = 1'000'000) : join_window_us_(join_window_us) {}
