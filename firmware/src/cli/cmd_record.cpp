@@ -159,16 +159,15 @@ int run(const Options& options) {
 
   std::unique_ptr<hal::Camera> camera;
   if (!v4l2_camera) {
-    // Through the daemon's factory (libcamera: RGB888, B, G, R bytes, or YUV420 for its Y plane; sim and replay:
-    // BGR or luma as the pipelines ask, so a note pipeline is named for colour).
+    // Through the daemon's factory, in colour unless --gray (libcamera: RGB888 as B, G, R bytes, or YUV420 for
+    // its Y plane).
     BoardCamera asked = *cam;
-    asked.pipelines.clear();
-    if (!options.gray) asked.pipelines.push_back("note");
     if (cam->backend == "libcamera") asked.pixel_format = options.gray ? "YU12" : "BGR3";
     if (options.buffers > 0) asked.buffers = options.buffers;
     asked.controls.clear();  // the board's and --control's, in order; the factory refuses non-libcamera names
     for (const auto& c : config.controls) asked.controls.emplace_back(c.name, c.value);
-    auto made = makeBoardCamera(*board, asked, meta.intrinsics);
+    auto made =
+        makeBoardCamera(*board, asked, meta.intrinsics, options.gray ? FrameColour::kGray : FrameColour::kColour);
     if (!made) {
       printError("record", made.error());
       return 1;

@@ -19,11 +19,14 @@
 namespace fovea::fw {
 namespace {
 
-bool needsColour(const BoardCamera& camera) {
+// BGR when asked, or (kFromPipelines) when a pipeline reads colour: the note pipeline's HSV threshold; tags and
+// sfm read luma only.
+bool wantsColour(const BoardCamera& camera, FrameColour colour) {
+  if (colour != FrameColour::kFromPipelines) return colour == FrameColour::kColour;
   return std::find(camera.pipelines.begin(), camera.pipelines.end(), "note") != camera.pipelines.end();
 }
 
-Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
+Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera, bool colour) {
   hal::v4l2::V4l2Config config;
   config.name = camera.name;
   config.identity = camera.identity;
@@ -32,7 +35,7 @@ Expected<std::unique_ptr<hal::Camera>> makeV4l2(const BoardCamera& camera) {
   config.height_px = camera.height_px;
   config.fps = camera.fps;
   config.buffer_count = camera.buffers;
-  config.output = needsColour(camera) ? hal::v4l2::FrameOutput::kBgr : hal::v4l2::FrameOutput::kGray;
+  config.output = colour ? hal::v4l2::FrameOutput::kBgr : hal::v4l2::FrameOutput::kGray;
   for (const auto& [name, value] : camera.controls) config.controls.push_back({name, value});
   return std::make_unique<hal::v4l2::V4l2Camera>(std::move(config));
 }
@@ -68,7 +71,7 @@ Expected<std::unique_ptr<hal::Camera>> makeLibcamera(const BoardCamera& camera) 
 // (what NT4's timestamps and latencies and the robot heading's age are measured against), looping, so the
 // daemon runs until stopped, and dropping (counted as driver drops) what a device's `buffers` queue could not
 // have held for a slow reader.
-Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera) {
+Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const BoardCamera& camera, bool colour) {
   auto source = hal::openReplaySource(path);
   if (!source) return std::unexpected(source.error());
   hal::ReplayOptions options;
@@ -80,7 +83,7 @@ Expected<std::unique_ptr<hal::Camera>> makeReplay(const std::string& path, const
   options.clock_origin = origin;
   options.loop = true;
   options.drop_late_after_us = static_cast<std::int64_t>(std::max(1, camera.buffers) * 1e6 / std::max(1.0, camera.fps));
-  options.pixel_format = needsColour(camera) ? PixelFormat::kBgr8 : PixelFormat::kGray8;
+  options.pixel_format = colour ? PixelFormat::kBgr8 : PixelFormat::kGray8;
   auto replay = hal::ReplayCamera::create(std::move(*source), options);
   if (!replay) return std::unexpected(replay.error());
   return std::unique_ptr<hal::Camera>(std::move(*replay));
@@ -92,7 +95,7 @@ constexpr double kSimSeconds = 3.0;
 
 // A sim camera: the drive-by rendered once per camera configuration into the cache, then replayed.
 Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCamera& camera,
-                                               const geo::CameraIntrinsics& intrinsics) {
+                                               const geo::CameraIntrinsics& intrinsics, bool colour) {
   constexpr double kDeg = std::numbers::pi / 180.0;
   hal::sim::SimConfig config;
   config.frames = std::max(1, static_cast<int>(camera.fps * kSimSeconds));
@@ -145,16 +148,17 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
                                        ec.message().c_str()));
     }
   }
-  return makeReplay(dir.string(), camera);
+  return makeReplay(dir.string(), camera, colour);
 }
 
 }  // namespace
 
 Expected<std::unique_ptr<hal::Camera>> makeBoardCamera(const Board& board, const BoardCamera& camera,
-                                                       const geo::CameraIntrinsics& intrinsics) {
-  if (camera.backend == "v4l2") return makeV4l2(camera);
-  if (camera.backend == "replay") return makeReplay(resolveBoardPath(board, camera.source), camera);
-  if (camera.backend == "sim") return makeSim(board, camera, intrinsics);
+                                                       const geo::CameraIntrinsics& intrinsics, FrameColour colour) {
+  const bool bgr = wantsColour(camera, colour);
+  if (camera.backend == "v4l2") return makeV4l2(camera, bgr);
+  if (camera.backend == "replay") return makeReplay(resolveBoardPath(board, camera.source), camera, bgr);
+  if (camera.backend == "sim") return makeSim(board, camera, intrinsics, bgr);
   if (camera.backend == "libcamera") return makeLibcamera(camera);
   return std::unexpected(makeError(Errc::kUnsupported, "camera backend not available in this build",
                                    "camera %s: backend %s", camera.name.c_str(), camera.backend.c_str()));
