@@ -6,9 +6,11 @@
 #include <cstdio>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
 
 #include "cli/commands.hpp"
+#include "fovea/fw/progress.hpp"
 #include "fovea/hal/json.hpp"
 #include "fovea/hal/recording.hpp"
 #include "sfm/offline_sfm.hpp"
@@ -20,6 +22,7 @@ struct SfmCliOptions {
   sfm::OfflineSfmOptions run;
   std::string images, out, features = "sift", pairs = "auto", verify_estimator = "five-point";
   double focal_px = 0;
+  bool no_progress = false;
 };
 
 int runSfm(SfmCliOptions& o) {
@@ -72,7 +75,16 @@ int runSfm(SfmCliOptions& o) {
   // take 2.07 -> 2.16 s and its mapping 1.41 -> 1.47-1.52 s (session 19). 32 MB kept 5 MB more resident in the
   // drive-by's mapping (peak 46.6 -> 51.6 MB); 4 and 8 MB measure alike.
   mallopt(M_TRIM_THRESHOLD, 8 << 20);
+  // The progress line (stderr); --verbose's lines say more and would break a terminal's line in place.
+  std::optional<ProgressLine> progress;
+  if (!o.no_progress && !o.run.verbose) {
+    progress.emplace("fovea sfm");
+    o.run.progress = [&progress](const char* stage, std::int64_t done, std::int64_t total) {
+      progress->update(stage, done, total);
+    };
+  }
   auto result = sfm::runOfflineSfm(o.run);
+  if (progress) progress->finish();
   if (!result) {
     printError("sfm", result.error());
     return 1;
@@ -130,6 +142,8 @@ Command addSfmCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--threads", o->run.threads, "workers for features and matching (0: one per core)")->capture_default_str();
   sub->add_flag("--verbose", o->run.verbose, "per-image feature counts, pair inliers, registrations, bundle adjustments");
+  sub->add_flag("--no-progress", o->no_progress,
+                "no progress line on stderr (on a terminal one line in place; in a log a line per stage and quarter)");
   return {sub, [o] { return runSfm(*o); }};
 }
 

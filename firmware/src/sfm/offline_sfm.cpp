@@ -4,6 +4,7 @@
 #include <malloc.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <chrono>
 #include <cmath>
@@ -285,6 +286,12 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
     im.features.descriptors.release();
   };
   const cv::Range all_images(0, static_cast<int>(files->size()));
+  const auto n_files = static_cast<std::int64_t>(files->size());
+  // The progress line's stages (OfflineSfmOptions::progress: any thread calls it).
+  const auto progress = [&o](const char* stage, std::int64_t done, std::int64_t total) {
+    if (o.progress) o.progress(stage, done, total);
+  };
+  progress("features", 0, n_files);
   if (o.features.kind == ::fovea::sfm::FeatureKind::kSift) {
     sift.emplace();
     std::future<Decoded> next = std::async(std::launch::async, decode, std::size_t{0});
@@ -292,11 +299,16 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
       Decoded decoded = next.get();
       if (i + 1 < files->size()) next = std::async(std::launch::async, decode, i + 1);
       detectOne(i, std::move(decoded));
+      progress("features", static_cast<std::int64_t>(i + 1), n_files);
     }
     sift.reset();  // its scale space goes before matching
   } else {
+    std::atomic<std::int64_t> detected{0};
     cv::parallel_for_(all_images, [&](const cv::Range& range) {
-      for (int i = range.start; i < range.end; ++i) detectOne(static_cast<std::size_t>(i), decode(static_cast<std::size_t>(i)));
+      for (int i = range.start; i < range.end; ++i) {
+        detectOne(static_cast<std::size_t>(i), decode(static_cast<std::size_t>(i)));
+        progress("features", ++detected, n_files);
+      }
     });
   }
   for (std::size_t i = 0; i < files->size(); ++i) {
@@ -325,7 +337,10 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::vector<std::uint8_t> full(candidates.size(), shortlist ? 0 : 1);
   std::vector<int> quick_count(candidates.size(), 0);
   MatchScratchPool pool;
+  const auto n_candidates = static_cast<std::int64_t>(candidates.size());
   if (shortlist) {
+    progress("shortlist", 0, n_candidates);
+    std::atomic<std::int64_t> listed{0};
     cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
       auto scratch = pool.take();
       for (int k = range.start; k < range.end; ++k) {
@@ -335,6 +350,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
                                                          heads[static_cast<std::size_t>(pair.j)], o.ratio,
                                                          ::fovea::sfm::DotsKernel::kAuto, *scratch)
                                  .size());
+        progress("shortlist", ++listed, n_candidates);
       }
       pool.give(std::move(scratch));
     });
@@ -362,6 +378,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   std::mutex read_error_mutex;
   std::optional<Error> read_error;
   const bool binary = o.features.kind == ::fovea::sfm::FeatureKind::kOrb;
+  const auto n_full = static_cast<std::int64_t>(std::count(full.begin(), full.end(), std::uint8_t{1}));
+  std::atomic<std::int64_t> matched{0};
+  progress("matching", 0, n_full);
   cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
     ::fovea::sfm::ImageFeatures fa, fb;
     auto scratch = pool.take();
@@ -382,6 +401,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
         continue;
       }
       pair.matches = ::fovea::sfm::matchFeatures(fa, fb, o.ratio, ::fovea::sfm::DotsKernel::kAuto, *scratch);
+      progress("matching", ++matched, n_full);
     }
     pool.give(std::move(scratch));
   });
@@ -398,6 +418,9 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   const auto t_map = Clock::now();
   ::fovea::sfm::MapperOptions mapper_options = o.mapper;
   if (o.verbose) mapper_options.log = [](const char* line) { std::fprintf(stderr, "fovea sfm: %s\n", line); };
+  if (o.progress) {
+    mapper_options.progress = [&o](const char* stage, int done, int total) { o.progress(stage, done, total); };
+  }
   // The mapper (and its bundle adjuster's storage) is gone before the model is written.
   auto rec = ::fovea::sfm::IncrementalMapper(input, mapper_options).reconstruct();
   if (!rec) return std::unexpected(rec.error());

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,6 +50,10 @@ struct OfflineSfmOptions {
   ::fovea::sfm::MapperOptions mapper{};
   int threads = 0;               ///< workers for features and matching (0: OpenCV's default, one per core)
   bool verbose = false;
+  /// How far the run is (`fovea sfm`'s progress line): ("features", images done, images), ("shortlist" and
+  /// "matching", pairs done, pairs), then the mapper's stages (MapperOptions::progress). Called from the
+  /// matching's workers too; empty: nothing.
+  std::function<void(const char* stage, std::int64_t done, std::int64_t total)> progress;
 };
 
 /// The shortlist a run of `images` images uses: the option when set (>= 0), else (auto) the 500-feature one from

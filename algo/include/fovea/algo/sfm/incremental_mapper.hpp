@@ -106,6 +106,10 @@ struct MapperOptions {
   int ba_jobs = 2;
   /// Progress messages (registration attempts, bundle adjustments) for --verbose; empty: silent.
   std::function<void(const char*)> log;
+  /// How far the reconstruction is, for a progress line: ("verifying pairs", done, pairs) before and after the
+  /// verification, ("registering", registered, images) after the initial pair and each registration, ("final
+  /// adjustments", k, 2) as the last two start. On the calling thread; empty: nothing.
+  std::function<void(const char* stage, int done, int total)> progress;
 };
 
 /// One element of a track: feature `feature` of image `image`, and whether it currently supports the track's
@@ -226,7 +230,10 @@ class IncrementalMapper {
     r_.registered.assign(static_cast<std::size_t>(n_images), 0);
     r_.T_camera_world.assign(static_cast<std::size_t>(n_images), geo::Pose3d());
     attempts_.assign(static_cast<std::size_t>(n_images), 0);
+    const int n_pairs = static_cast<int>(in_.pairs.size());
+    report("verifying pairs", 0, n_pairs);
     if (auto v = verifyPairs(); !v) return std::unexpected(v.error());
+    report("verifying pairs", n_pairs, n_pairs);
     if (verified_.empty()) {
       return fail(Errc::kDegenerate,
                   "no image pair survives geometric verification (no overlap between the images, or too little "
@@ -235,6 +242,7 @@ class IncrementalMapper {
     buildTracks();
     if (auto init = initialize(); !init) return std::unexpected(init.error());
     globalBundleAdjust(opt_.interim_function_tolerance);
+    report("registering", r_.registeredCount(), n_images);
     int last_global = 2;
     // Next-best-view: register the image that sees the most (and best spread) triangulated points; retry
     // images that failed once the map has grown.
@@ -250,6 +258,7 @@ class IncrementalMapper {
       }
       triangulateImage(next);
       const int reg = r_.registeredCount();
+      report("registering", reg, n_images);
       if (reg >= static_cast<int>(opt_.global_growth * last_global)) {
         globalBundleAdjust(opt_.interim_function_tolerance);
         retriangulateAll();
@@ -259,13 +268,20 @@ class IncrementalMapper {
       }
     }
     // The model's last two adjustments run to the solver's own tolerance.
+    report("final adjustments", 0, 2);
     globalBundleAdjust(BaOptions<double>{}.function_tolerance);
     retriangulateAll();
+    report("final adjustments", 1, 2);
     globalBundleAdjust(BaOptions<double>{}.function_tolerance);
+    report("final adjustments", 2, 2);
     return std::move(r_);
   }
 
  private:
+  void report(const char* stage, int done, int total) const {
+    if (opt_.progress) opt_.progress(stage, done, total);
+  }
+
   struct Verified {
     int i, j;
     std::vector<FeatureMatch> inliers;
