@@ -144,7 +144,7 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
 
   const int hw = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   const int threads = std::clamp(config.threads > 0 ? config.threads : hw, 1, std::max(1, frames));
-  std::atomic<int> next{0};
+  std::atomic<int> next{0}, written{0};
   std::mutex error_mutex;
   std::optional<Error> first_error;
   const auto started = std::chrono::steady_clock::now();
@@ -191,6 +191,7 @@ Expected<SimSummary> simulateRecording(const SimConfig& config, const std::strin
       ft.exposure_us = config.exposure_us;
       ft.gain = config.gain;
       truth.frames[static_cast<std::size_t>(i)] = std::move(ft);
+      if (config.progress) config.progress(++written, frames);
     }
   };
   std::vector<std::thread> pool;

@@ -3,11 +3,13 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "cli/commands.hpp"
+#include "fovea/fw/progress.hpp"
 #include "replay/replay_loop.hpp"
 
 namespace fovea::fw::cli {
@@ -18,6 +20,7 @@ struct Options {
   std::string pipelines;
   std::string mount;
   bool no_robot_yaw = false;
+  bool no_progress = false;
 };
 
 std::vector<std::string> splitComma(const std::string& text) {
@@ -50,7 +53,13 @@ int run(Options& options) {
     }
     request.mount = m;
   }
+  std::optional<ProgressLine> progress;
+  if (!options.no_progress) {
+    progress.emplace("fovea replay");
+    request.progress = [&progress](std::int64_t done, std::int64_t total) { progress->update("frames", done, total); };
+  }
   auto summary = runReplay(request, stderr);
+  if (progress) progress->finish();
   if (!summary) {
     printError("replay", summary.error());
     return 2;
@@ -110,6 +119,9 @@ Command addReplayCommand(CLI::App& app) {
   sub->add_option("--stop", r.stop_index, "one past the last frame position (-1: the end)")->capture_default_str();
   sub->add_option("--max-frames", r.max_frames, "stop after this many frames (-1: all)")->capture_default_str();
   sub->add_flag("--gray", r.gray, "hand out gray frames instead of colour");
+  sub->add_flag("--no-progress", options->no_progress,
+                "no progress line on stderr (on a terminal one line in place; in a log a line at the start and at most "
+                "one per 10 s)");
   sub->add_flag("--no-robot-yaw", options->no_robot_yaw,
                 "ignore the gyro heading a recording's frames.csv holds (robot_yaw_deg; by default the pipelines get "
                 "it, as the daemon's get NT4's)");

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "cli/commands.hpp"
 #include "fovea/algo/geometry/conventions.hpp"
 #include "fovea/fw/board.hpp"
+#include "fovea/fw/progress.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/recording.hpp"
 #include "fovea/hal/sim/simulate.hpp"
@@ -38,6 +40,7 @@ struct Options {
   bool no_blur = false;
   bool no_distractors = false;
   bool robot_yaw = false;
+  bool no_progress = false;
   hal::sim::SimGyro gyro;
   double gyro_lag_ms = 0;
   std::string format = "jpg";
@@ -194,7 +197,13 @@ int run(const Options& options) {
   config.jpeg_quality = options.jpeg_quality;
   config.threads = options.threads;
 
+  std::optional<ProgressLine> progress;
+  if (!options.no_progress) {
+    progress.emplace("fovea sim");
+    config.progress = [&progress](int done, int total) { progress->update("rendering", done, total); };
+  }
   auto summary = hal::sim::simulateRecording(config, options.out);
+  if (progress) progress->finish();
   if (!summary) {
     printError("sim", summary.error());
     return summary.error().code == Errc::kInvalidConfig ? 2 : 1;  // 2: the settings, as for bad flags
@@ -250,6 +259,9 @@ Command addSimCommand(CLI::App& app) {
         "the heading jumps by this from --robot-yaw-jump-frame on (a gyro re-zeroed mid-run)");
   fault("--robot-yaw-jump-frame", options->gyro.jump_frame, "where the jump is (-1: the middle frame)");
   sub->add_flag("--no-distractors", options->no_distractors, "no red bumpers, red tape or skin-coloured blobs");
+  sub->add_flag("--no-progress", options->no_progress,
+                "no progress line on stderr (on a terminal one line in place; in a log a line at the start and at most "
+                "one per 10 s)");
   sub->add_option("--format", options->format, "frame files: jpg (like MJPG cameras) or png (lossless)")->capture_default_str();
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality 1..100")->capture_default_str();
   sub->add_option("--threads", options->threads, "frames rendered in parallel (0: one per hardware thread)")

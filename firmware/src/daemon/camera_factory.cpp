@@ -1,6 +1,7 @@
 // Backend selection for board cameras. Board data picks the backend; no #if per board.
 #include "fovea/fw/daemon/camera_factory.hpp"
-#include "fovea/fw/daemon/signals.hpp"
+
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -10,6 +11,8 @@
 #include <numbers>
 
 #include "fovea/algo/geometry/conventions.hpp"
+#include "fovea/fw/daemon/signals.hpp"
+#include "fovea/fw/progress.hpp"
 #include "fovea/hal/field_layout_io.hpp"
 #include "fovea/hal/libcamera/libcamera_module.hpp"
 #include "fovea/hal/replay/replay_camera.hpp"
@@ -136,7 +139,11 @@ Expected<std::unique_ptr<hal::Camera>> makeSim(const Board& board, const BoardCa
     std::fflush(stdout);
     const std::filesystem::path partial = dir.string() + ".partial";
     std::filesystem::remove_all(partial, ec);
+    // A first render takes seconds to minutes (a slow board, a large camera): its progress, in the daemon's log.
+    ProgressLine progress("fovea: camera " + camera.name, stdout, ::isatty(STDOUT_FILENO) == 1);
+    config.progress = [&progress](int done, int total) { progress.update("rendering", done, total); };
     auto rendered = hal::sim::simulateRecording(config, partial.string());
+    progress.finish();
     if (!rendered) {
       std::filesystem::remove_all(partial, ec);
       return std::unexpected(rendered.error());

@@ -278,6 +278,15 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
   std::vector<std::int64_t> errors(pipelines.size(), 0);
   std::vector<std::int64_t> timing(pipelines.size(), 0);
   SharedRobotPose shared_pose;
+  // The frames this run will play, for the progress line: the range of the frame list (a video has none), or
+  // --max-frames; unknown (0) when looping without it.
+  std::int64_t planned = static_cast<std::int64_t>(cam.source().frames.size());
+  if (planned > 0) {
+    const std::int64_t stop = request.stop_index >= 0 ? std::min<std::int64_t>(request.stop_index, planned) : planned;
+    planned = std::max<std::int64_t>(0, stop - std::max(0, request.start_index));
+  }
+  if (request.loop) planned = 0;
+  if (request.max_frames >= 0) planned = planned > 0 ? std::min(planned, request.max_frames) : request.max_frames;
   const auto started = std::chrono::steady_clock::now();
   for (;;) {
     if (request.max_frames >= 0 && summary.frames >= request.max_frames) break;
@@ -365,6 +374,7 @@ Expected<ReplaySummary> runReplay(const ReplayRequest& request, std::FILE* log) 
     line["timing_us"] = timings;
     out.line(line);
     ++summary.frames;
+    if (request.progress) request.progress(summary.frames, planned);
   }
   summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   for (const auto& pipeline : pipelines) {

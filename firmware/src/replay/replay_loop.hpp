@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -35,6 +36,9 @@ struct ReplayRequest {
   std::string sfm_out;                  ///< --sfm-out DIR: the sfm pipeline's model, cloud and trajectory
   bool gray = false;                    ///< hand out gray frames instead of the camera.json format
   bool robot_yaw = true;                ///< hand frames.csv's robot_yaw_deg to the pipelines (as NT4's gyro yaw)
+  /// After each frame: frames done and the frames the run will play (0 when unknown: a video, or --loop without
+  /// --max-frames), for `fovea replay`'s progress line. Empty: nothing.
+  std::function<void(std::int64_t done, std::int64_t total)> progress;
 };
 
 /// What a replay did.

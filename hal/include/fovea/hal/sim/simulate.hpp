@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "fovea/algo/core/error.hpp"
@@ -60,6 +61,9 @@ struct SimConfig {
   /// passes a stop-signal check, so SIGTERM during a long first render does not wait for it to finish). The
   /// error is then kState, "rendering stopped on request".
   bool (*stop_requested)() = nullptr;
+  /// After each frame written: frames done and `frames`, for a progress line. Called by the rendering threads
+  /// (any of them, one at a time per frame, not in frame order); empty: nothing.
+  std::function<void(int done, int total)> progress;
 };
 
 struct SimSummary {
