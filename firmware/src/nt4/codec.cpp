@@ -6,7 +6,14 @@
 #include <cstring>
 #include <exception>
 #include <limits>
+// GCC 12 at -Og (host-debug) reports msgpack::zone's own operator delete, which frees what its operator new
+// malloc'ed, as "free called on a pointer from a mismatched allocation function" once unpack() inlines both
+// (the same false-positive family as the others FoveaTargets.cmake turns off for GCC < 13). Off for this header
+// only, so fovea's code keeps the check; ASan checks mismatched deallocation at run time.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 #include <msgpack.hpp>
+#pragma GCC diagnostic pop
 
 namespace fovea::fw::nt4 {
 namespace {
