@@ -119,9 +119,7 @@ Command addReplayCommand(CLI::App& app) {
   sub->add_option("--stop", r.stop_index, "one past the last frame position (-1: the end)")->capture_default_str();
   sub->add_option("--max-frames", r.max_frames, "stop after this many frames (-1: all)")->capture_default_str();
   sub->add_flag("--gray", r.gray, "hand out gray frames instead of colour");
-  sub->add_flag("--no-progress", options->no_progress,
-                "no progress line on stderr (on a terminal one line in place; in a log a line at the start and at most "
-                "one per 10 s)");
+  sub->add_flag("--no-progress", options->no_progress, kNoProgressHelp);
   sub->add_flag("--no-robot-yaw", options->no_robot_yaw,
                 "ignore the gyro heading a recording's frames.csv holds (robot_yaw_deg; by default the pipelines get "
                 "it, as the daemon's get NT4's)");

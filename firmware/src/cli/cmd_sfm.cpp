@@ -142,8 +142,7 @@ Command addSfmCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--threads", o->run.threads, "workers for features and matching (0: one per core)")->capture_default_str();
   sub->add_flag("--verbose", o->run.verbose, "per-image feature counts, pair inliers, registrations, bundle adjustments");
-  sub->add_flag("--no-progress", o->no_progress,
-                "no progress line on stderr (on a terminal one line in place; in a log a line per stage and quarter)");
+  sub->add_flag("--no-progress", o->no_progress, kNoProgressHelp);
   return {sub, [o] { return runSfm(*o); }};
 }
 

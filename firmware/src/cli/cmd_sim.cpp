@@ -259,9 +259,7 @@ Command addSimCommand(CLI::App& app) {
         "the heading jumps by this from --robot-yaw-jump-frame on (a gyro re-zeroed mid-run)");
   fault("--robot-yaw-jump-frame", options->gyro.jump_frame, "where the jump is (-1: the middle frame)");
   sub->add_flag("--no-distractors", options->no_distractors, "no red bumpers, red tape or skin-coloured blobs");
-  sub->add_flag("--no-progress", options->no_progress,
-                "no progress line on stderr (on a terminal one line in place; in a log a line at the start and at most "
-                "one per 10 s)");
+  sub->add_flag("--no-progress", options->no_progress, kNoProgressHelp);
   sub->add_option("--format", options->format, "frame files: jpg (like MJPG cameras) or png (lossless)")->capture_default_str();
   sub->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality 1..100")->capture_default_str();
   sub->add_option("--threads", options->threads, "frames rendered in parallel (0: one per hardware thread)")

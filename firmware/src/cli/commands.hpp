@@ -9,6 +9,11 @@
 
 namespace fovea::fw::cli {
 
+/// --no-progress's help, the same on every command with a progress line (fw::ProgressLine).
+inline constexpr const char* kNoProgressHelp =
+    "no progress line on stderr (on a terminal one line in place; in a log a line as each stage starts and at most "
+    "one per 10 s)";
+
 /// A subcommand: its parser, and what runs when it was chosen (returns the process exit code).
 struct Command {
   CLI::App* app = nullptr;

@@ -407,7 +407,7 @@ Expected<OfflineSfmResult> runOfflineSfm(const OfflineSfmOptions& o) {
   });
   pool.clear();  // before the mapping, whose peak it would add to
   if (read_error) return std::unexpected(*read_error);
-  result.matched_pairs = static_cast<int>(std::count(full.begin(), full.end(), std::uint8_t{1}));
+  result.matched_pairs = static_cast<int>(n_full);
   for (auto& pair : candidates) {
     if (!pair.matches.empty()) input.pairs.push_back(std::move(pair));
   }
